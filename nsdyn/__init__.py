@@ -1,0 +1,46 @@
+"""nsdyn: nonsmooth mechanical systems with Moreau time-stepping.
+
+Build a scene with :class:`SceneBuilder`, integrate it with :func:`simulate`
+(or a :class:`MoreauMidpoint` stepper), choose the contact solver by name
+(:func:`nsdyn.solvers.get_solver`).
+"""
+
+from nsdyn.errors import (
+    ModelError,
+    NsdynError,
+    ParameterError,
+    SolverFailure,
+    SolverNotFound,
+    StepFailure,
+)
+from nsdyn.forces import RationalAttraction
+from nsdyn.results import Stats, Trajectory
+from nsdyn.scene import Contact, ContactKind, Observable, Scene, SceneBuilder
+from nsdyn.signals import Constant, Signal, Sine, SquareWave
+from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Constant",
+    "Contact",
+    "ContactKind",
+    "DEFAULT_SOLVER",
+    "ModelError",
+    "MoreauMidpoint",
+    "NsdynError",
+    "Observable",
+    "ParameterError",
+    "RationalAttraction",
+    "Scene",
+    "SceneBuilder",
+    "Signal",
+    "Sine",
+    "SolverFailure",
+    "SolverNotFound",
+    "SquareWave",
+    "StepFailure",
+    "Stats",
+    "Trajectory",
+    "simulate",
+]

@@ -1,0 +1,319 @@
+"""The contact problem of one time step, and its standard-form LCP.
+
+With the active contacts' normal directions ``W_N`` and tangent directions
+``W_T`` (columns), the post-step contact velocities are affine in the impulses
+:math:`\\Lambda = (\\Lambda_N, \\Lambda_T)` [N s]:
+
+.. math::
+
+    \\xi = G \\Lambda + c, \\qquad G = W^\\top M^{-1} W, \\qquad
+    c = (1 + \\varepsilon)\\, W^\\top u_A + W^\\top M^{-1} h \\, \\Delta t ,
+
+where :math:`\\xi = \\gamma_E + \\varepsilon \\gamma_A` [m/s]. The laws are, per
+normal row, :math:`\\Lambda_N \\ge 0 \\perp \\xi_N \\ge 0` (unilateral) or
+:math:`\\xi_N = 0` (bilateral); per tangent row,
+:math:`-\\xi_T \\in N_{[-\\beta, \\beta]}(\\Lambda_T)` with the bound
+:math:`\\beta = \\mu \\Lambda_N` (or :math:`\\mu |\\Lambda_N|` on a bilateral
+contact, or :math:`\\mu N(t) \\Delta t` when the normal force is given).
+
+Standard form (Glocker & Studer 2005)
+-------------------------------------
+Split the friction law with :math:`\\Lambda_R = \\beta + \\Lambda_T \\ge 0`,
+:math:`\\Lambda_L = \\beta - \\Lambda_T \\ge 0`, :math:`\\xi_T = \\xi_R - \\xi_L`.
+With :math:`\\beta = E \\Lambda_N + \\beta_0` (``E`` holds :math:`\\mu` or
+:math:`s\\mu` for a bilateral contact whose normal impulse has sign ``s``):
+
+.. math::
+
+    \\begin{pmatrix} \\xi_N \\\\ \\xi_R \\\\ \\Lambda_L \\end{pmatrix} =
+    \\begin{pmatrix}
+      G_{NN} - G_{NT} E & G_{NT} & 0 \\\\
+      G_{TN} - G_{TT} E & G_{TT} & I \\\\
+      2E & -I & 0
+    \\end{pmatrix}
+    \\begin{pmatrix} \\Lambda_N \\\\ \\Lambda_R \\\\ \\xi_L \\end{pmatrix} +
+    \\begin{pmatrix} c_N - G_{NT}\\beta_0 \\\\ c_T - G_{TT}\\beta_0 \\\\ 2\\beta_0 \\end{pmatrix}
+
+Bilateral rows are equalities with free impulses; they are eliminated by a
+Schur complement, which leaves a standard LCP in the remaining unknowns.
+Everything is made dimensionless first: velocities by ``v_ref``, impulses by
+``v_ref / G_ref``, so solver tolerances mean the same on a micro-robot and on a
+car.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from nsdyn.solvers.base import LCPResult, Status
+
+__all__ = ["ContactProblem", "ContactLCP", "ContactSolution"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactSolution:
+    """Impulses of one step's contact problem, with how they were obtained.
+
+    Attributes
+    ----------
+    impulse : ndarray, shape (m,)
+        :math:`(\\Lambda_N, \\Lambda_T)` [N s] in the row order of the problem.
+    status : Status
+    iterations : int
+    residual : float
+        :meth:`ContactProblem.residual` of ``impulse`` (dimensionless).
+    solver : str
+    message : str
+    """
+
+    impulse: np.ndarray
+    status: Status
+    iterations: int
+    residual: float
+    solver: str
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """True if solved."""
+        return self.status.ok
+
+    def describe(self) -> str:
+        """One line for error messages."""
+        extra = f" ({self.message})" if self.message else ""
+        return (
+            f"solver {self.solver!r}: {self.status.value}{extra}; "
+            f"{self.iterations} iterations, residual {self.residual:.3g}"
+        )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ContactProblem:
+    """One step's contact problem in contact form.
+
+    Rows are the ``n_normal`` normal rows of the active contacts, then the
+    ``n_tangent`` tangent rows of the active frictional ones.
+
+    Attributes
+    ----------
+    G : ndarray, shape (m, m)
+        Delassus matrix :math:`W^\\top M^{-1} W` [1/kg].
+    c : ndarray, shape (m,)
+        Free contact velocities [m/s] (see the module docstring).
+    n_normal : int
+    bilateral : ndarray of bool, shape (n_normal,)
+    mu : ndarray, shape (n_tangent,)
+        Friction coefficients.
+    normal_of : ndarray of int, shape (n_tangent,)
+        The normal row whose impulse bounds each tangent row, or -1 where
+        the bound is given (``bound``).
+    bound : ndarray, shape (n_tangent,)
+        Given friction bound :math:`\\mu N(t) \\Delta t` [N s] where ``normal_of`` is -1.
+    sign : ndarray, shape (n_tangent,)
+        Expected sign of the normal impulse of a bilateral frictional contact
+        (+1 elsewhere); the bound is :math:`\\mu\\, s\\, \\Lambda_N`.
+    names : tuple of str
+        Contact name of each row (for messages).
+    """
+
+    G: np.ndarray
+    c: np.ndarray
+    n_normal: int
+    bilateral: np.ndarray
+    mu: np.ndarray
+    normal_of: np.ndarray
+    bound: np.ndarray
+    sign: np.ndarray
+    names: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        """Number of rows ``m``."""
+        return self.c.shape[0]
+
+    @property
+    def n_tangent(self) -> int:
+        """Number of tangent rows."""
+        return self.size - self.n_normal
+
+    @property
+    def frictionless(self) -> bool:
+        """True if there is no tangent row."""
+        return self.n_tangent == 0
+
+    @property
+    def has_bilateral(self) -> bool:
+        """True if some normal row is bilateral."""
+        return bool(np.any(self.bilateral))
+
+    def scales(self) -> tuple[float, float]:
+        """Reference velocity [m/s] and impulse [N s] of the problem.
+
+        ``v_ref = max(|c|_inf, G_ref |bound|_inf)`` and ``P_ref = v_ref / G_ref``
+        with ``G_ref`` the largest diagonal entry of ``G``. ``v_ref`` is 0 only
+        for a problem whose solution is zero.
+        """
+        g_ref = float(np.max(np.diag(self.G))) if self.size else 1.0
+        if not g_ref > 0:
+            g_ref = 1.0
+        v_ref = float(np.max(np.abs(self.c))) if self.size else 0.0
+        if self.n_tangent:
+            v_ref = max(v_ref, g_ref * float(np.max(np.abs(self.bound))))
+        return v_ref, (v_ref / g_ref if v_ref > 0 else 0.0)
+
+    def friction_bound(self, impulse: np.ndarray) -> np.ndarray:
+        """The friction bound :math:`\\beta` of each tangent row for given impulses [N s]."""
+        nn = self.n_normal
+        beta = self.bound.copy()
+        has = self.normal_of >= 0
+        beta[has] = self.mu[has] * self.sign[has] * impulse[:nn][self.normal_of[has]]
+        return beta
+
+    def velocities(self, impulse: np.ndarray) -> np.ndarray:
+        """:math:`\\xi = G \\Lambda + c` [m/s]."""
+        return self.G @ impulse + self.c
+
+    def residual(self, impulse: np.ndarray) -> float:
+        """Natural-map residual of the contact laws, dimensionless.
+
+        In the units of :meth:`scales`: ``|min(Lambda_N, xi_N)|`` on unilateral
+        rows, ``|xi_N|`` on bilateral rows, and
+        ``|Lambda_T - proj_[-beta, beta](Lambda_T - xi_T)|`` on tangent rows
+        (with a negative bound counted as a violation). ``inf`` if not finite.
+        """
+        if self.size == 0:
+            return 0.0
+        if not np.all(np.isfinite(impulse)):
+            return float("inf")
+        v_ref, p_ref = self.scales()
+        if v_ref == 0:
+            return float(np.max(np.abs(impulse))) if impulse.size else 0.0
+        xi = self.velocities(impulse) / v_ref
+        lam = impulse / p_ref
+        nn = self.n_normal
+        r_n = np.where(self.bilateral, np.abs(xi[:nn]), np.abs(np.minimum(lam[:nn], xi[:nn])))
+        r = float(np.max(r_n)) if nn else 0.0
+        if self.n_tangent:
+            beta = self.friction_bound(impulse) / p_ref
+            lt = lam[nn:]
+            proj = np.clip(lt - xi[nn:], -np.abs(beta), np.abs(beta))
+            r_t = np.abs(lt - proj)
+            r_t = np.maximum(r_t, np.maximum(-beta, 0.0))
+            r = max(r, float(np.max(r_t)))
+        return r
+
+    def to_lcp(self) -> ContactLCP:
+        """The dimensionless standard-form LCP (see the module docstring)."""
+        return ContactLCP.from_problem(self)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ContactLCP:
+    """A contact problem written as a standard LCP(M, q), with the way back.
+
+    ``M`` and ``q`` are dimensionless. :meth:`solution` maps an LCP result to
+    a :class:`ContactSolution` in physical units.
+    """
+
+    M: np.ndarray
+    q: np.ndarray
+    problem: ContactProblem
+    v_ref: float
+    p_ref: float
+    # map from the LCP unknowns z back to the full unknowns x = (Lambda_N, Lambda_R, xi_L):
+    # x = X z + x0 (bilateral impulses come from the eliminated equalities)
+    X: np.ndarray
+    x0: np.ndarray
+
+    @classmethod
+    def from_problem(cls, p: ContactProblem) -> ContactLCP:
+        """Assemble the standard form of a contact problem."""
+        nn, nt = p.n_normal, p.n_tangent
+        v_ref, p_ref = p.scales()
+        if v_ref == 0:
+            v_ref, p_ref = 1.0, 1.0 / (float(np.max(np.diag(p.G))) if p.size else 1.0)
+        g_ref = v_ref / p_ref
+        G = p.G / g_ref  # dimensionless
+        c = p.c / v_ref
+        beta0 = p.bound / p_ref
+        E = np.zeros((nt, nn))
+        has = p.normal_of >= 0
+        rows = np.nonzero(has)[0]
+        E[rows, p.normal_of[has]] = p.mu[has] * p.sign[has]
+        beta0 = np.where(has, 0.0, beta0)
+        GNN, GNT = G[:nn, :nn], G[:nn, nn:]
+        GTN, GTT = G[nn:, :nn], G[nn:, nn:]
+        m = nn + 2 * nt
+        A = np.zeros((m, m))
+        b = np.zeros(m)
+        A[:nn, :nn] = GNN - GNT @ E
+        A[:nn, nn : nn + nt] = GNT
+        A[nn : nn + nt, :nn] = GTN - GTT @ E
+        A[nn : nn + nt, nn : nn + nt] = GTT
+        A[nn : nn + nt, nn + nt :] = np.eye(nt)
+        A[nn + nt :, :nn] = 2.0 * E
+        A[nn + nt :, nn : nn + nt] = -np.eye(nt)
+        b[:nn] = c[:nn] - GNT @ beta0
+        b[nn : nn + nt] = c[nn:] - GTT @ beta0
+        b[nn + nt :] = 2.0 * beta0
+        free = np.zeros(m, dtype=bool)
+        free[:nn] = p.bilateral
+        if not free.any():
+            return cls(A, b, p, v_ref, p_ref, np.eye(m), np.zeros(m))
+        f = np.nonzero(free)[0]
+        k = np.nonzero(~free)[0]
+        Aff = A[np.ix_(f, f)]
+        try:
+            # bilateral impulses: Lambda_B = -Aff^-1 (A_fk z + b_f)
+            S = np.linalg.solve(Aff, np.column_stack([A[np.ix_(f, k)], b[f]]))
+        except np.linalg.LinAlgError:
+            from nsdyn.errors import ModelError
+
+            names = [p.names[i] for i in f]
+            raise ModelError(
+                f"the bilateral constraints {names} are redundant or inconsistent "
+                "(their Delassus block is singular)"
+            ) from None
+        Sz, s0 = S[:, :-1], S[:, -1]
+        M = A[np.ix_(k, k)] - A[np.ix_(k, f)] @ Sz
+        q = b[k] - A[np.ix_(k, f)] @ s0
+        X = np.zeros((m, k.size))
+        x0 = np.zeros(m)
+        X[k, np.arange(k.size)] = 1.0
+        X[f] = -Sz
+        x0[f] = -s0
+        return cls(M, q, p, v_ref, p_ref, X, x0)
+
+    def warm_start(self) -> np.ndarray | None:
+        """A warm start for the LCP unknowns (none yet)."""
+        return None
+
+    def impulses(self, z: np.ndarray) -> np.ndarray:
+        """Physical impulses :math:`(\\Lambda_N, \\Lambda_T)` [N s] from LCP unknowns ``z``."""
+        p = self.problem
+        nn, nt = p.n_normal, p.n_tangent
+        x = self.X @ z + self.x0
+        lam_n = x[:nn] * self.p_ref
+        lam_r = x[nn : nn + nt] * self.p_ref
+        impulse = np.concatenate([lam_n, np.zeros(nt)])
+        beta = p.friction_bound(impulse)
+        impulse[nn:] = lam_r - beta
+        return impulse
+
+    def solution(self, result: LCPResult) -> ContactSolution:
+        """Map a solver's result on this LCP back to a :class:`ContactSolution`."""
+        impulse = self.impulses(result.z) if np.all(np.isfinite(result.z)) else np.full(
+            self.problem.size, np.nan
+        )
+        return ContactSolution(
+            impulse=impulse,
+            status=result.status,
+            iterations=result.iterations,
+            residual=self.problem.residual(impulse),
+            solver=result.solver,
+            message=result.message,
+        )

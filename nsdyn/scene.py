@@ -1,0 +1,635 @@
+"""Scenes: bodies, force elements and contacts, built by small builders.
+
+A :class:`SceneBuilder` collects parts; :meth:`SceneBuilder.build` validates
+them all at once (one :class:`~nsdyn.errors.ModelError` lists every problem)
+and returns a frozen :class:`Scene`. The scene is data: coordinate names, the
+constant mass matrix and its inverse, gaps, force elements and contacts as
+arrays. The time-stepper consumes it; nothing is global, so several scenes
+can live in one process.
+
+Example
+-------
+>>> import nsdyn
+>>> b = nsdyn.SceneBuilder("ball")
+>>> ball = b.point_mass("ball", mass=1.0, y="y")
+>>> floor = b.ground()
+>>> gap = b.gap("floor", floor.point(), ball.point())
+>>> b.constant_force("gravity", {"y": -9.81})
+>>> b.unilateral("floor", gap, restitution=0.5)
+>>> scene = b.build()
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from nsdyn.errors import ModelError, ParameterError
+from nsdyn.forces import (
+    ConstantForce,
+    Damper,
+    ForceElement,
+    GapForce,
+    GapLaw,
+    SignalForce,
+    Spring,
+    UserForce,
+)
+from nsdyn.geometry import Body, Gap, Ground, Point, PointMass, RigidBody, linear_gap, point_gap
+from nsdyn.signals import Signal, as_signal
+
+__all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder", "Observable"]
+
+
+class ContactKind(enum.Enum):
+    """Unilateral contacts may open (``g >= 0``); bilateral ones are always closed."""
+
+    UNILATERAL = "unilateral"
+    BILATERAL = "bilateral"
+
+
+@dataclasses.dataclass(frozen=True)
+class Contact:
+    """A contact on a gap.
+
+    Attributes
+    ----------
+    name : str
+    gap : Gap
+        Its gap function; the normal direction is ``gap.jacobian(q)``.
+    kind : ContactKind
+    restitution : float
+        Newton's normal restitution coefficient, in [0, 1] (0 for bilateral).
+    friction : float
+        Coulomb coefficient ``mu >= 0``; 0 means frictionless.
+    tangent_restitution : float
+        In [0, 1]; 0 by default.
+    normal_force : Signal or None
+        If given, the friction bound is ``mu * normal_force(t)`` [N] instead of
+        ``mu`` times the contact's own normal impulse.
+    """
+
+    name: str
+    gap: Gap
+    kind: ContactKind
+    restitution: float = 0.0
+    friction: float = 0.0
+    tangent_restitution: float = 0.0
+    normal_force: Signal | None = None
+
+    @property
+    def frictional(self) -> bool:
+        """True if the contact has a tangential (friction) part."""
+        return self.friction > 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Observable:
+    """A per-period observable a model declares (for sweeps).
+
+    ``func(trajectory) -> float`` is evaluated on the trajectory of one
+    forcing period (``nsdyn.results.Trajectory``), in ``unit``.
+    """
+
+    name: str
+    unit: str
+    func: Callable[[Any], float]
+    description: str = ""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Scene:
+    """A validated, immutable scene (build it with :class:`SceneBuilder`).
+
+    Attributes
+    ----------
+    name : str
+    coordinates : tuple of str
+        Names of the generalized coordinates, in the order of ``q``.
+    mass_matrix : ndarray, shape (n, n)
+        Constant, symmetric positive definite [kg, kg m, kg m^2 by coordinate].
+    inverse_mass : ndarray, shape (n, n)
+    q0, u0 : ndarray, shape (n,)
+        Initial coordinates and velocities.
+    forces : tuple of ForceElement
+    contacts : tuple of Contact
+    gaps : dict of str to Gap
+        Named gaps (used by contacts, force elements and observables).
+    parameters : dict
+        The model parameters the scene was built from (for provenance).
+    period : float or None
+        The forcing period [s], if the model declares one.
+    observables : tuple of Observable
+        Per-period observables, if the model declares any.
+    """
+
+    name: str
+    coordinates: tuple[str, ...]
+    mass_matrix: np.ndarray
+    inverse_mass: np.ndarray
+    q0: np.ndarray
+    u0: np.ndarray
+    forces: tuple[ForceElement, ...]
+    contacts: tuple[Contact, ...]
+    gaps: dict[str, Gap]
+    bodies: dict[str, Body]
+    parameters: dict[str, Any]
+    period: float | None = None
+    observables: tuple[Observable, ...] = ()
+
+    @property
+    def n(self) -> int:
+        """Number of generalized coordinates."""
+        return len(self.coordinates)
+
+    def index(self, coordinate: str) -> int:
+        """Position of a coordinate in ``q``."""
+        try:
+            return self.coordinates.index(coordinate)
+        except ValueError:
+            raise ParameterError(
+                f"unknown coordinate {coordinate!r}; coordinates are {list(self.coordinates)}"
+            ) from None
+
+    def h(self, q: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
+        """The non-contact generalized forces ``h(q, u, t)``, shape (n,)."""
+        out = np.zeros(self.n)
+        for element in self.forces:
+            element.add_to(out, q, u, t)
+        return out
+
+    def contact(self, name: str) -> Contact:
+        """The contact called ``name``."""
+        for c in self.contacts:
+            if c.name == name:
+                return c
+        raise ParameterError(
+            f"unknown contact {name!r}; contacts are {[c.name for c in self.contacts]}"
+        )
+
+    def with_initial_state(self, q0: Any = None, u0: Any = None) -> Scene:
+        """A copy with another initial state (each given as an array or a name->value dict)."""
+        return dataclasses.replace(
+            self,
+            q0=self._state(q0, self.q0, "q0"),
+            u0=self._state(u0, self.u0, "u0"),
+        )
+
+    def _state(self, value: Any, default: np.ndarray, what: str) -> np.ndarray:
+        if value is None:
+            return default.copy()
+        if isinstance(value, Mapping):
+            out = default.copy()
+            for k, v in value.items():
+                out[self.index(k)] = float(v)
+        else:
+            out = np.array(value, dtype=float)
+        if out.shape != (self.n,):
+            raise ParameterError(f"`{what}` has shape {out.shape}, expected ({self.n},)")
+        if not np.all(np.isfinite(out)):
+            raise ParameterError(f"`{what}` holds a non-finite value: {out}")
+        return out
+
+    @property
+    def is_linear(self) -> bool:
+        """True if every contact gap is affine (constant contact directions)."""
+        return all(c.gap.is_linear for c in self.contacts)
+
+    def kinetic_energy(self, u: np.ndarray) -> float:
+        """``u^T M u / 2`` [J]."""
+        return 0.5 * float(u @ self.mass_matrix @ u)
+
+
+def _finite_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value)
+
+
+class SceneBuilder:
+    """Collects the parts of a scene; :meth:`build` validates and freezes them.
+
+    Coordinates come from bodies (:meth:`point_mass`, :meth:`rigid_body`) or
+    directly, with a full mass matrix (:meth:`coordinates`). Problems are
+    collected and reported together by :meth:`build`.
+    """
+
+    def __init__(self, name: str = "scene"):
+        self.name = name
+        self._coords: list[str] = []
+        self._mass_blocks: list[tuple[list[str], np.ndarray]] = []
+        self._bodies: dict[str, Body] = {}
+        self._gap_specs: dict[str, Callable[[Mapping[str, int]], Gap]] = {}
+        self._forces: list[tuple[str, Callable[[dict[str, Gap], Mapping[str, int]], ForceElement]]] = []
+        self._contacts: list[tuple[str, dict[str, Any]]] = []
+        self._q0: dict[str, float] = {}
+        self._u0: dict[str, float] = {}
+        self._problems: list[str] = []
+        self._ground = Ground("ground", None, None, None, (0.0, 0.0, 0.0))
+        self.period: float | None = None
+        self.parameters: dict[str, Any] = {}
+        self._observables: list[Observable] = []
+
+    # -- coordinates and bodies -------------------------------------------------
+    def _add_coords(self, names: Sequence[str], owner: str) -> None:
+        for c in names:
+            if not isinstance(c, str) or not c:
+                self._problems.append(f"{owner}: coordinate names must be non-empty strings, got {c!r}")
+            elif c in self._coords:
+                self._problems.append(f"{owner}: coordinate {c!r} is defined twice")
+            else:
+                self._coords.append(c)
+
+    def _check_positive(self, owner: str, **values: Any) -> None:
+        for k, v in values.items():
+            if not _finite_number(v) or v <= 0:
+                self._problems.append(f"{owner}: `{k}` must be a finite number > 0, got {v!r}")
+
+    def ground(self) -> Ground:
+        """The fixed frame, to attach fixed points to."""
+        return self._ground
+
+    def fixed_point(self, x: float = 0.0, y: float = 0.0) -> Point:
+        """A fixed point at (x, y) [m]."""
+        return Point(self._ground, (float(x), float(y)))
+
+    def point_mass(
+        self,
+        name: str,
+        mass: float,
+        x: str | None = None,
+        y: str | None = None,
+        position: tuple[float, float] = (0.0, 0.0),
+    ) -> PointMass:
+        """A point mass [kg] with coordinates named ``x`` and/or ``y``.
+
+        An axis without a coordinate stays at ``position`` [m].
+        """
+        self._check_positive(f"point mass {name!r}", mass=mass)
+        if x is None and y is None:
+            self._problems.append(f"point mass {name!r}: give at least one of `x`, `y`")
+        coords = [c for c in (x, y) if c is not None]
+        self._add_coords(coords, f"point mass {name!r}")
+        if _finite_number(mass):
+            self._mass_blocks.append((coords, float(mass) * np.eye(len(coords))))
+        body = PointMass(name, x, y, None, (float(position[0]), float(position[1]), 0.0), float(mass))
+        self._add_body(body)
+        return body
+
+    def rigid_body(
+        self,
+        name: str,
+        mass: float,
+        inertia: float,
+        x: str | None = None,
+        y: str | None = None,
+        angle: str | None = None,
+        position: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> RigidBody:
+        """A planar rigid body: mass [kg], inertia about its centre [kg m^2].
+
+        Coordinates ``x``, ``y`` (centre of mass, m) and ``angle`` (rad); an axis
+        without a coordinate stays at ``position``.
+        """
+        self._check_positive(f"rigid body {name!r}", mass=mass, inertia=inertia)
+        coords = [c for c in (x, y) if c is not None]
+        diag = [mass] * len(coords)
+        if angle is not None:
+            coords.append(angle)
+            diag.append(inertia)
+        if not coords:
+            self._problems.append(f"rigid body {name!r}: give at least one of `x`, `y`, `angle`")
+        self._add_coords(coords, f"rigid body {name!r}")
+        if all(_finite_number(v) for v in diag):
+            self._mass_blocks.append((coords, np.diag(np.asarray(diag, dtype=float))))
+        body = RigidBody(
+            name, x, y, angle, tuple(float(p) for p in position), float(mass), float(inertia)
+        )
+        self._add_body(body)
+        return body
+
+    def coordinates(self, names: Sequence[str], mass_matrix: Any) -> None:
+        """Coordinates given directly, with their (possibly coupled) mass-matrix block."""
+        names = list(names)
+        M = np.asarray(mass_matrix, dtype=float)
+        if M.shape != (len(names), len(names)):
+            self._problems.append(
+                f"`mass_matrix` has shape {M.shape} but {len(names)} coordinates {names} were given"
+            )
+            return
+        self._add_coords(names, "coordinates")
+        self._mass_blocks.append((names, M))
+
+    def _add_body(self, body: Body) -> None:
+        if body.name in self._bodies:
+            self._problems.append(f"body {body.name!r} is defined twice")
+        self._bodies[body.name] = body
+
+    # -- gaps ---------------------------------------------------------------------
+    def _add_gap(self, name: str, spec: Callable[[Mapping[str, int]], Gap]) -> str:
+        if name in self._gap_specs:
+            self._problems.append(f"gap {name!r} is defined twice")
+        self._gap_specs[name] = spec
+        return name
+
+    def gap(
+        self,
+        name: str,
+        a: Point,
+        b: Point,
+        normal: Sequence[float] = (0.0, 1.0),
+        offset: float = 0.0,
+        tangent: Sequence[float] | None = None,
+    ) -> str:
+        """The gap ``normal . (p_b - p_a) - offset`` [m] from point ``a`` to point ``b``.
+
+        ``tangent`` defaults to the normal turned clockwise by 90 degrees (the
+        floor normal (0, 1) gets the tangent (1, 0)). Returns the gap's name.
+        """
+        return self._add_gap(name, lambda index: point_gap(name, a, b, normal, offset, tangent, index))
+
+    def linear_gap(
+        self,
+        name: str,
+        weights: Mapping[str, float],
+        constant: float = 0.0,
+        tangent: Mapping[str, float] | None = None,
+    ) -> str:
+        """An affine gap written on coordinates: ``sum weights[c] * q[c] + constant`` [m].
+
+        ``tangent`` gives the tangent direction ``w_T`` by coordinate, if a
+        contact on this gap has friction. Returns the gap's name.
+        """
+        return self._add_gap(name, lambda index: linear_gap(name, weights, constant, tangent, index))
+
+    # -- force elements -----------------------------------------------------------
+    def _vector(self, spec: Mapping[str, float], index: Mapping[str, int], owner: str) -> np.ndarray:
+        v = np.zeros(len(index))
+        for c, value in spec.items():
+            if c not in index:
+                raise ParameterError(
+                    f"{owner} names an unknown coordinate {c!r}; coordinates are {list(index)}"
+                )
+            if not _finite_number(value):
+                raise ParameterError(f"{owner}: the value for {c!r} must be finite, got {value!r}")
+            v[index[c]] = float(value)
+        return v
+
+    def constant_force(self, name: str, force: Mapping[str, float]) -> None:
+        """A constant generalized force by coordinate [N or N m] (gravity, a preload)."""
+        self._forces.append(
+            (name, lambda gaps, index: ConstantForce(name, self._vector(force, index, f"force {name!r}")))
+        )
+
+    def signal_force(self, name: str, force: Mapping[str, float], signal: Signal | float) -> None:
+        """A generalized force by coordinate [N or N m] scaled by a time signal."""
+        sig = as_signal(signal)
+        self._forces.append(
+            (
+                name,
+                lambda gaps, index: SignalForce(name, self._vector(force, index, f"force {name!r}"), sig),
+            )
+        )
+
+    def spring(self, name: str, gap: str, stiffness: float, rest: float = 0.0) -> None:
+        """A linear spring on a gap: stiffness [N/m], rest gap [m]."""
+        self._check_positive(f"spring {name!r}", stiffness=stiffness)
+        if not _finite_number(rest):
+            self._problems.append(f"spring {name!r}: `rest` must be finite, got {rest!r}")
+        self._forces.append(
+            (name, lambda gaps, index: Spring(name, self._gap(gaps, gap, name), float(stiffness), float(rest)))
+        )
+
+    def damper(self, name: str, gap: str, damping: float) -> None:
+        """A linear damper on a gap: damping [N s/m], >= 0."""
+        if not _finite_number(damping) or damping < 0:
+            self._problems.append(f"damper {name!r}: `damping` must be finite and >= 0, got {damping!r}")
+        self._forces.append((name, lambda gaps, index: Damper(name, self._gap(gaps, gap, name), float(damping))))
+
+    def gap_force(self, name: str, gap: str, law: GapLaw, signal: Signal | float = 1.0) -> None:
+        """A force along a gap, ``law(g) * signal(t)`` [N], positive pushing the gap open."""
+        sig = as_signal(signal)
+        self._forces.append((name, lambda gaps, index: GapForce(name, self._gap(gaps, gap, name), law, sig)))
+
+    def user_force(
+        self,
+        name: str,
+        func: Callable[[np.ndarray, np.ndarray, float], np.ndarray],
+        acts_on: Sequence[str],
+    ) -> None:
+        """A user force ``func(q, u, t) -> (n,)`` acting on the coordinates ``acts_on``."""
+        if not callable(func):
+            self._problems.append(f"user force {name!r}: `func` must be callable, got {func!r}")
+
+        def make(gaps, index):
+            mask = np.zeros(len(index), dtype=bool)
+            for c in acts_on:
+                if c not in index:
+                    raise ParameterError(f"user force {name!r} acts on unknown coordinate {c!r}")
+                mask[index[c]] = True
+            return UserForce(name, func, mask)
+
+        self._forces.append((name, make))
+
+    def _gap(self, gaps: dict[str, Gap], name: str, owner: str) -> Gap:
+        if name not in gaps:
+            raise ParameterError(f"{owner!r} refers to an unknown gap {name!r}; gaps are {list(gaps)}")
+        return gaps[name]
+
+    # -- contacts -----------------------------------------------------------------
+    def unilateral(
+        self,
+        name: str,
+        gap: str,
+        restitution: float = 0.0,
+        friction: float = 0.0,
+        tangent_restitution: float = 0.0,
+        normal_force: Signal | float | None = None,
+    ) -> None:
+        """A unilateral contact ``g >= 0`` with Newton restitution and optional Coulomb friction.
+
+        Parameters
+        ----------
+        restitution : float
+            Normal restitution in [0, 1].
+        friction : float
+            Coulomb coefficient mu >= 0.
+        tangent_restitution : float
+            In [0, 1].
+        normal_force : Signal or float, optional
+            A given normal force [N] for the friction bound.
+        """
+        self._contacts.append(
+            (
+                name,
+                dict(
+                    gap=gap,
+                    kind=ContactKind.UNILATERAL,
+                    restitution=restitution,
+                    friction=friction,
+                    tangent_restitution=tangent_restitution,
+                    normal_force=normal_force,
+                ),
+            )
+        )
+
+    def bilateral(
+        self,
+        name: str,
+        gap: str,
+        friction: float = 0.0,
+        tangent_restitution: float = 0.0,
+        normal_force: Signal | float | None = None,
+    ) -> None:
+        """A bilateral contact ``g = 0`` (impulse of either sign), optionally with friction.
+
+        With friction and no ``normal_force``, the bound is ``mu |Lambda_N|``.
+        """
+        self._contacts.append(
+            (
+                name,
+                dict(
+                    gap=gap,
+                    kind=ContactKind.BILATERAL,
+                    restitution=0.0,
+                    friction=friction,
+                    tangent_restitution=tangent_restitution,
+                    normal_force=normal_force,
+                ),
+            )
+        )
+
+    # -- initial state, period, observables -------------------------------------
+    def initial(self, q: Mapping[str, float] | None = None, u: Mapping[str, float] | None = None) -> None:
+        """Initial coordinates and velocities by name (others start at 0)."""
+        self._q0.update(q or {})
+        self._u0.update(u or {})
+
+    def observable(self, name: str, unit: str, func: Callable[[Any], float], description: str = "") -> None:
+        """Declare a per-period observable (see :class:`Observable`)."""
+        self._observables.append(Observable(name, unit, func, description))
+
+    # -- build ----------------------------------------------------------------------
+    def build(self) -> Scene:
+        """Validate every part and return the frozen :class:`Scene`.
+
+        Raises
+        ------
+        ModelError
+            Listing every problem found.
+        """
+        problems = list(self._problems)
+        index = {c: i for i, c in enumerate(self._coords)}
+        n = len(self._coords)
+        if n == 0:
+            problems.append("the scene has no coordinates")
+        M = np.zeros((n, n))
+        for names, block in self._mass_blocks:
+            if not all(c in index for c in names):
+                continue
+            ids = [index[c] for c in names]
+            M[np.ix_(ids, ids)] = block
+        Minv = np.zeros((n, n))
+        if n:
+            if not np.all(np.isfinite(M)):
+                problems.append(f"the mass matrix holds a non-finite value:\n{M}")
+            elif not np.allclose(M, M.T, rtol=1e-12, atol=0.0):
+                problems.append(f"the mass matrix is not symmetric:\n{M}")
+            else:
+                try:
+                    L = np.linalg.cholesky(M)
+                    Minv = np.linalg.inv(M)
+                    Minv = 0.5 * (Minv + Minv.T)
+                    del L
+                except np.linalg.LinAlgError:
+                    eig = np.linalg.eigvalsh(M)
+                    problems.append(
+                        f"the mass matrix is not positive definite (eigenvalues {eig})"
+                    )
+        gaps: dict[str, Gap] = {}
+        for gname, spec in self._gap_specs.items():
+            try:
+                gaps[gname] = spec(index)
+            except (ParameterError, KeyError) as exc:
+                problems.append(str(exc))
+        forces: list[ForceElement] = []
+        seen: set[str] = set()
+        for fname, make in self._forces:
+            if fname in seen:
+                problems.append(f"force element {fname!r} is defined twice")
+            seen.add(fname)
+            try:
+                forces.append(make(gaps, index))
+            except ParameterError as exc:
+                problems.append(str(exc))
+        contacts: list[Contact] = []
+        seen = set()
+        for cname, spec in self._contacts:
+            owner = f"contact {cname!r}"
+            if cname in seen:
+                problems.append(f"{owner} is defined twice")
+            seen.add(cname)
+            eps, mu, eps_t = spec["restitution"], spec["friction"], spec["tangent_restitution"]
+            if not _finite_number(eps) or not 0.0 <= eps <= 1.0:
+                problems.append(f"{owner}: `restitution` must be in [0, 1], got {eps!r}")
+            if not _finite_number(mu) or mu < 0:
+                problems.append(f"{owner}: `friction` must be finite and >= 0, got {mu!r}")
+            if not _finite_number(eps_t) or not 0.0 <= eps_t <= 1.0:
+                problems.append(f"{owner}: `tangent_restitution` must be in [0, 1], got {eps_t!r}")
+            nf = spec["normal_force"]
+            try:
+                nf = None if nf is None else as_signal(nf)
+            except ParameterError as exc:
+                problems.append(f"{owner}: `normal_force`: {exc}")
+                nf = None
+            if spec["gap"] not in gaps:
+                if spec["gap"] not in self._gap_specs:
+                    problems.append(f"{owner} refers to an unknown gap {spec['gap']!r}; gaps are {list(gaps)}")
+                continue
+            gap = gaps[spec["gap"]]
+            if _finite_number(mu) and mu > 0 and not np.any(gap.tangent_w0) and gap.is_linear:
+                problems.append(f"{owner} has friction but its gap {gap.name!r} has no tangent direction")
+            if not np.any(gap.w0) and gap.is_linear:
+                problems.append(f"{owner}: its gap {gap.name!r} does not depend on any coordinate")
+            contacts.append(
+                Contact(
+                    cname,
+                    gap,
+                    spec["kind"],
+                    float(eps) if _finite_number(eps) else 0.0,
+                    float(mu) if _finite_number(mu) else 0.0,
+                    float(eps_t) if _finite_number(eps_t) else 0.0,
+                    nf,
+                )
+            )
+        q0 = np.zeros(n)
+        u0 = np.zeros(n)
+        for what, values, target in (("initial q", self._q0, q0), ("initial u", self._u0, u0)):
+            for c, v in values.items():
+                if c not in index:
+                    problems.append(f"{what} names an unknown coordinate {c!r}; coordinates are {self._coords}")
+                elif not _finite_number(v):
+                    problems.append(f"{what}[{c!r}] must be finite, got {v!r}")
+                else:
+                    target[index[c]] = float(v)
+        if self.period is not None and (not _finite_number(self.period) or self.period <= 0):
+            problems.append(f"`period` must be a finite number > 0, got {self.period!r}")
+        if problems:
+            raise ModelError(problems)
+        return Scene(
+            name=self.name,
+            coordinates=tuple(self._coords),
+            mass_matrix=M,
+            inverse_mass=Minv,
+            q0=q0,
+            u0=u0,
+            forces=tuple(forces),
+            contacts=tuple(contacts),
+            gaps=gaps,
+            bodies=dict(self._bodies),
+            parameters=dict(self.parameters),
+            period=None if self.period is None else float(self.period),
+            observables=tuple(self._observables),
+        )

@@ -1,0 +1,146 @@
+"""Time signals: scalar functions of time that scale forces or give normal forces.
+
+A signal is data (frozen dataclass) with a :meth:`Signal.value` method, so that
+a compiled kernel can generate the same expression from its fields. Signals add
+up: ``Constant(a) + SquareWave(...)`` is a :class:`SignalSum`.
+
+.. math::
+
+    \\text{SquareWave}(t) = a_0 + a \\, [\\sin(2\\pi f t + \\varphi) > 0], \\qquad
+    \\text{Sine}(t) = a_0 + a \\sin(2\\pi f t + \\varphi)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from nsdyn.errors import ParameterError
+
+__all__ = ["Signal", "Constant", "SquareWave", "Sine", "SignalSum", "as_signal"]
+
+
+def _finite(owner: str, **values: float) -> None:
+    for name, value in values.items():
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f"`{name}` of {owner} must be a finite number, got {value!r}")
+
+
+class Signal:
+    """Base class of time signals (unit of the value: that of the quantity scaled)."""
+
+    def value(self, t: float) -> float:  # pragma: no cover - abstract
+        """The signal at time ``t`` [s]."""
+        raise NotImplementedError
+
+    def __call__(self, t: float) -> float:
+        return self.value(t)
+
+    def terms(self) -> tuple[Signal, ...]:
+        """The additive terms of the signal (itself, for a single signal)."""
+        return (self,)
+
+    def __add__(self, other: Signal | float) -> SignalSum:
+        return SignalSum(self.terms() + as_signal(other).terms())
+
+    __radd__ = __add__
+
+    @property
+    def is_constant(self) -> bool:
+        """True if the signal does not depend on time."""
+        return False
+
+
+@dataclasses.dataclass(frozen=True)
+class Constant(Signal):
+    """A constant value."""
+
+    level: float
+
+    def __post_init__(self) -> None:
+        _finite("Constant", level=self.level)
+
+    def value(self, t: float) -> float:
+        return self.level
+
+    @property
+    def is_constant(self) -> bool:
+        return True
+
+
+@dataclasses.dataclass(frozen=True)
+class SquareWave(Signal):
+    """On/off square wave: ``amplitude`` while ``sin(2 pi f t + phase) > 0``, else 0.
+
+    Parameters
+    ----------
+    amplitude : float
+        Value while on (unit of the scaled quantity).
+    frequency : float
+        f [Hz], > 0.
+    phase : float
+        Phase lead [rad].
+    """
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite("SquareWave", amplitude=self.amplitude, frequency=self.frequency, phase=self.phase)
+        if self.frequency <= 0:
+            raise ParameterError(f"`frequency` of SquareWave must be > 0, got {self.frequency}")
+
+    def value(self, t: float) -> float:
+        return self.amplitude if math.sin(2.0 * math.pi * self.frequency * t + self.phase) > 0.0 else 0.0
+
+    @property
+    def is_constant(self) -> bool:
+        return self.amplitude == 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Sine(Signal):
+    """``amplitude * sin(2 pi f t + phase)``."""
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite("Sine", amplitude=self.amplitude, frequency=self.frequency, phase=self.phase)
+        if self.frequency <= 0:
+            raise ParameterError(f"`frequency` of Sine must be > 0, got {self.frequency}")
+
+    def value(self, t: float) -> float:
+        return self.amplitude * math.sin(2.0 * math.pi * self.frequency * t + self.phase)
+
+    @property
+    def is_constant(self) -> bool:
+        return self.amplitude == 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SignalSum(Signal):
+    """A sum of signals."""
+
+    parts: tuple[Signal, ...]
+
+    def value(self, t: float) -> float:
+        return sum(p.value(t) for p in self.parts)
+
+    def terms(self) -> tuple[Signal, ...]:
+        return self.parts
+
+    @property
+    def is_constant(self) -> bool:
+        return all(p.is_constant for p in self.parts)
+
+
+def as_signal(value: Signal | float) -> Signal:
+    """Wrap a number as a :class:`Constant`; pass a signal through."""
+    if isinstance(value, Signal):
+        return value
+    if isinstance(value, (int, float)):
+        return Constant(float(value))
+    raise ParameterError(f"expected a Signal or a number, got {value!r}")

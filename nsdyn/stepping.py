@@ -1,0 +1,374 @@
+"""Moreau's midpoint time-stepping (the reference Python path).
+
+One step from :math:`(t_A, q_A, u_A)` to :math:`t_E = t_A + \\Delta t`:
+
+.. math::
+
+    q_M &= q_A + \\tfrac{\\Delta t}{2} u_A, \\qquad t_M = t_A + \\tfrac{\\Delta t}{2} \\\\
+    h_M &= h(q_M, u_A, t_M) \\\\
+    I &= \\{ i \\text{ unilateral} : g_i(q_M) \\le 0 \\} \\cup \\{ \\text{bilateral} \\} \\\\
+    u_E &= u_A + M^{-1} \\big( h_M \\Delta t + W_I \\Lambda_I \\big) \\\\
+    q_E &= q_M + \\tfrac{\\Delta t}{2} u_E
+
+with the impulses :math:`\\Lambda_I` from the contact problem
+(:mod:`nsdyn.contact_problem`). A step whose contact problem the solver does
+not solve raises :class:`~nsdyn.errors.StepFailure` (naming the time, the active
+contacts and the solver's report), unless a ``fallback`` solver is given and
+succeeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from nsdyn.contact_problem import ContactProblem, ContactSolution
+from nsdyn.errors import ParameterError, StepFailure
+from nsdyn.forces import ConstantForce
+from nsdyn.results import Stats, Trajectory
+from nsdyn.scene import ContactKind, Scene
+from nsdyn.solvers import LCPSolver, get_solver
+
+__all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER"]
+
+#: The solver used when none is named.
+DEFAULT_SOLVER = "enum"
+
+
+def check_dt(dt: Any) -> float:
+    """Validate a time step [s]."""
+    if not isinstance(dt, (int, float, np.floating)) or not math.isfinite(dt) or dt <= 0:
+        raise ParameterError(f"`dt` must be a finite number > 0 [s], got {dt!r}")
+    return float(dt)
+
+
+@dataclasses.dataclass
+class StepInfo:
+    """What one step did: the active contacts and their impulses (scratch, reused)."""
+
+    active: np.ndarray
+    impulse_normal: np.ndarray
+    impulse_tangent: np.ndarray
+
+
+class MoreauMidpoint:
+    """Moreau's midpoint time-stepper for a :class:`~nsdyn.scene.Scene`.
+
+    Parameters
+    ----------
+    scene : Scene
+    dt : float
+        Time step [s].
+    solver : str or LCPSolver
+        The contact solver (a registry name or an object).
+    fallback : str or LCPSolver, optional
+        A second solver tried when the first fails.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        dt: float,
+        solver: str | LCPSolver = DEFAULT_SOLVER,
+        fallback: str | LCPSolver | None = None,
+    ):
+        self.scene = scene
+        self.dt = check_dt(dt)
+        self.solver = get_solver(solver)
+        self.fallback = None if fallback is None else get_solver(fallback)
+        n, nc = scene.n, len(scene.contacts)
+        self._Minv = scene.inverse_mass
+        self._h_const = np.zeros(n)
+        self._dynamic = []
+        for element in scene.forces:
+            if isinstance(element, ConstantForce):
+                self._h_const += element.force
+            else:
+                self._dynamic.append(element)
+        contacts = scene.contacts
+        self._names = tuple(c.name for c in contacts)
+        self._bilateral = np.array([c.kind is ContactKind.BILATERAL for c in contacts], dtype=bool)
+        self._frictional = np.array([c.frictional for c in contacts], dtype=bool)
+        self._eps = np.array([c.restitution for c in contacts])
+        self._eps_t = np.array([c.tangent_restitution for c in contacts])
+        self._mu = np.array([c.friction for c in contacts])
+        self._normal_force = [c.normal_force for c in contacts]
+        # expected sign of the normal impulse of bilateral frictional contacts
+        self._sign = np.ones(nc)
+        self._linear = scene.is_linear
+        if self._linear:
+            self._WN = np.column_stack([c.gap.w0 for c in contacts]) if nc else np.zeros((n, 0))
+            self._WT = np.column_stack([c.gap.tangent_w0 for c in contacts]) if nc else np.zeros((n, 0))
+            self._b = np.array([c.gap.b0 for c in contacts])
+            W = np.hstack([self._WN, self._WT])
+            self._MinvW = self._Minv @ W
+            self._G_all = W.T @ self._MinvW
+        self.stats = Stats()
+        self.info = StepInfo(np.zeros(nc, dtype=bool), np.zeros(nc), np.zeros(nc))
+
+    # -- one step ---------------------------------------------------------------------
+    def forces(self, q: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
+        """``h(q, u, t)`` [N], shape (n,)."""
+        h = self._h_const.copy()
+        for element in self._dynamic:
+            element.add_to(h, q, u, t)
+        return h
+
+    def gaps(self, q: np.ndarray) -> np.ndarray:
+        """Gap of every contact at ``q`` [m], shape (n_contacts,)."""
+        if self._linear:
+            return self._WN.T @ q + self._b
+        return np.array([c.gap.value(q) for c in self.scene.contacts])
+
+    def step(self, t: float, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One step from ``(t, q, u)``; returns ``(q_E, u_E)``. ``self.info`` tells what happened."""
+        dt = self.dt
+        qM = q + 0.5 * dt * u
+        tM = t + 0.5 * dt
+        h = self.forces(qM, u, tM)
+        u_free = u + self._Minv @ (h * dt)
+        info = self.info
+        info.impulse_normal[:] = 0.0
+        info.impulse_tangent[:] = 0.0
+        nc = len(self._names)
+        if nc:
+            active = self._bilateral | (self.gaps(qM) <= 0.0)
+        else:
+            active = np.zeros(0, dtype=bool)
+        info.active[:] = active
+        if active.any():
+            u_free = u_free + self._contact_velocity(t, tM, qM, u, u_free, active)
+        self.stats.steps += 1
+        if not np.all(np.isfinite(u_free)):
+            raise StepFailure(
+                f"non-finite velocity after the step at t = {t:.9g} s: {u_free}",
+                t,
+                tuple(n for n, a in zip(self._names, active, strict=True) if a),
+            )
+        return qM + 0.5 * dt * u_free, u_free
+
+    def _contact_velocity(self, t, tM, qM, u, u_free, active) -> np.ndarray:
+        a = np.nonzero(active)[0]
+        f = a[self._frictional[a]]
+        nc = len(self._names)
+        if self._linear:
+            rows = np.concatenate([a, nc + f])
+            MinvW = self._MinvW[:, rows]
+            W = np.hstack([self._WN[:, a], self._WT[:, f]])
+            G = self._G_all[np.ix_(rows, rows)]
+        else:
+            contacts = self.scene.contacts
+            W = np.column_stack(
+                [contacts[i].gap.jacobian(qM) for i in a]
+                + [contacts[i].gap.tangent_jacobian(qM) for i in f]
+            )
+            MinvW = self._Minv @ W
+            G = W.T @ MinvW
+        eps = np.concatenate([self._eps[a], self._eps_t[f]])
+        c = W.T @ u_free + eps * (W.T @ u)
+        normal_of = np.full(f.size, -1, dtype=np.int64)
+        bound = np.zeros(f.size)
+        pos = {int(i): k for k, i in enumerate(a)}
+        for j, i in enumerate(f):
+            nf = self._normal_force[i]
+            if nf is None:
+                normal_of[j] = pos[int(i)]
+            else:
+                bound[j] = self._mu[i] * nf.value(tM) * self.dt
+                if bound[j] < 0:
+                    raise StepFailure(
+                        f"the given normal force of contact {self._names[i]!r} is negative "
+                        f"({nf.value(tM):.6g} N) at t = {tM:.9g} s",
+                        t,
+                        tuple(self._names[k] for k in a),
+                    )
+        problem = ContactProblem(
+            G=G,
+            c=c,
+            n_normal=a.size,
+            bilateral=self._bilateral[a],
+            mu=self._mu[f],
+            normal_of=normal_of,
+            bound=bound,
+            sign=self._sign[f].copy(),
+            names=tuple(self._names[i] for i in a) + tuple(self._names[i] for i in f),
+        )
+        sol = self._solve(problem, t, a, f)
+        impulse = sol.impulse
+        self.info.impulse_normal[a] = impulse[: a.size]
+        self.info.impulse_tangent[f] = impulse[a.size :]
+        return MinvW @ impulse
+
+    def _solve(self, problem: ContactProblem, t: float, a: np.ndarray, f: np.ndarray) -> ContactSolution:
+        stats = self.stats
+        stats.contact_solves += 1
+        bilateral_friction = problem.bilateral[problem.normal_of[problem.normal_of >= 0]] if f.size else []
+        attempts: list[ContactSolution] = []
+        for solver in (self.solver, self.fallback):
+            if solver is None:
+                continue
+            sol = solver.solve_contact(problem)
+            stats.solver_iterations += sol.iterations
+            if not sol.ok and np.any(bilateral_friction):
+                # the normal impulse of a bilateral frictional contact changed sign:
+                # flip the expected signs and solve again
+                flipped = dataclasses.replace(problem, sign=-problem.sign)
+                sol2 = solver.solve_contact(flipped)
+                stats.solver_iterations += sol2.iterations
+                if sol2.ok:
+                    self._sign[f] = -self._sign[f]
+                    stats.failures += 1
+                    sol = sol2
+            if sol.ok:
+                if solver is self.fallback:
+                    stats.fallbacks += 1
+                stats.max_residual = max(stats.max_residual, sol.residual)
+                return sol
+            stats.failures += 1
+            attempts.append(sol)
+        active = tuple(self._names[i] for i in a)
+        report = "; ".join(s.describe() for s in attempts)
+        raise StepFailure(
+            f"the contact problem of the step at t = {t:.9g} s was not solved "
+            f"(active contacts: {', '.join(active)}): {report}",
+            t,
+            active,
+            attempts[-1] if attempts else None,
+        )
+
+    # -- many steps -------------------------------------------------------------------
+    def run(
+        self,
+        n_steps: int,
+        t0: float = 0.0,
+        q0: Any = None,
+        u0: Any = None,
+        record_every: int = 1,
+        record_impulses: bool = False,
+    ) -> Trajectory:
+        """Take ``n_steps`` steps and return the :class:`~nsdyn.results.Trajectory`.
+
+        Parameters
+        ----------
+        n_steps : int
+            Number of steps, >= 0.
+        t0 : float
+            Initial time [s].
+        q0, u0 : array_like or dict, optional
+            Initial state (default: the scene's).
+        record_every : int
+            Keep every k-th state (the last state is always kept).
+        record_impulses : bool
+            Also keep per-step impulses and active sets (``record_every`` must be 1).
+        """
+        if not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
+            raise ParameterError(f"`n_steps` must be an integer >= 0, got {n_steps!r}")
+        if not isinstance(record_every, (int, np.integer)) or record_every < 1:
+            raise ParameterError(f"`record_every` must be an integer >= 1, got {record_every!r}")
+        if record_impulses and record_every != 1:
+            raise ParameterError("`record_impulses` needs `record_every` = 1")
+        if not math.isfinite(t0):
+            raise ParameterError(f"`t0` must be finite, got {t0!r}")
+        scene = self.scene
+        q = scene._state(q0, scene.q0, "q0")
+        u = scene._state(u0, scene.u0, "u0")
+        self.stats = Stats()
+        keep = list(range(0, n_steps + 1, record_every))
+        if keep[-1] != n_steps:
+            keep.append(n_steps)
+        K = len(keep)
+        T = np.empty(K)
+        Q = np.empty((K, scene.n))
+        U = np.empty((K, scene.n))
+        nc = len(scene.contacts)
+        PN = np.zeros((n_steps, nc)) if record_impulses else None
+        PT = np.zeros((n_steps, nc)) if record_impulses else None
+        ACT = np.zeros((n_steps, nc), dtype=bool) if record_impulses else None
+        T[0], Q[0], U[0] = t0, q, u
+        k = 1
+        dt = self.dt
+        for i in range(n_steps):
+            t = t0 + i * dt
+            q, u = self.step(t, q, u)
+            if record_impulses:
+                PN[i] = self.info.impulse_normal
+                PT[i] = self.info.impulse_tangent
+                ACT[i] = self.info.active
+            if k < K and keep[k] == i + 1:
+                T[k], Q[k], U[k] = t0 + (i + 1) * dt, q, u
+                k += 1
+        return Trajectory(
+            t=T,
+            q=Q,
+            u=U,
+            coordinates=scene.coordinates,
+            contacts=self._names,
+            impulse_normal=PN,
+            impulse_tangent=PT,
+            active=ACT,
+            stats=self.stats,
+            settings={
+                "dt": dt,
+                "solver": self.solver.name,
+                "fallback": None if self.fallback is None else self.fallback.name,
+                "scene": scene.name,
+                "parameters": dict(scene.parameters),
+                "path": "python",
+            },
+        )
+
+
+def simulate(
+    scene: Scene,
+    *,
+    dt: float,
+    t_end: float | None = None,
+    steps: int | None = None,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+    fallback: str | LCPSolver | None = None,
+    t0: float = 0.0,
+    q0: Any = None,
+    u0: Any = None,
+    record_every: int = 1,
+    record_impulses: bool = False,
+) -> Trajectory:
+    """Integrate a scene with Moreau's midpoint scheme.
+
+    Parameters
+    ----------
+    scene : Scene
+    dt : float
+        Time step [s].
+    t_end : float, optional
+        End time [s]; the number of steps is ``round((t_end - t0) / dt)``.
+    steps : int, optional
+        Number of steps (give this or ``t_end``).
+    solver, fallback : str or LCPSolver
+        Contact solver and an optional second one.
+    t0 : float
+        Initial time [s].
+    q0, u0 : array_like or dict, optional
+        Initial state (default: the scene's own).
+    record_every : int
+        Keep every k-th state.
+    record_impulses : bool
+        Keep per-step impulses and active sets.
+
+    Returns
+    -------
+    Trajectory
+    """
+    dt = check_dt(dt)
+    if (t_end is None) == (steps is None):
+        raise ParameterError("give exactly one of `t_end` and `steps`")
+    if t_end is not None:
+        if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
+            raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
+        steps = int(round((t_end - t0) / dt))
+    stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback)
+    return stepper.run(
+        steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses
+    )

@@ -1,0 +1,333 @@
+"""The solver interface shared by every contact solver.
+
+A solver solves the linear complementarity problem LCP(M, q):
+
+.. math::
+
+    z \\ge 0, \\qquad w = M z + q \\ge 0, \\qquad z^\\top w = 0 .
+
+Every solver is a small object with
+
+- a class attribute ``name`` (the registry name) and ``Options`` (a frozen
+  dataclass of its documented options, with their defaults);
+- ``solve(M, q, z0=None) -> LCPResult``, the standard-form entry point;
+- ``solve_contact(problem) -> ContactSolution``, the entry point of the
+  time-stepper. The default assembles the standard-form LCP of the contact
+  problem (Glocker & Studer 2005) and maps its solution back; a solver that
+  works in the contact form directly (projected Gauss-Seidel, the QP
+  reformulation) overrides it.
+
+A solver checks its own answer (:func:`lcp_residual`) before it reports
+:attr:`Status.SOLVED`, and a NaN or an infinity anywhere is never a solution.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import time
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from nsdyn.errors import ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from nsdyn.contact_problem import ContactProblem, ContactSolution
+
+__all__ = [
+    "Status",
+    "LCPResult",
+    "LCPSolver",
+    "lcp_residual",
+    "check_lcp",
+    "finalize",
+]
+
+
+class Status(enum.Enum):
+    """Outcome of one solve. Each member carries the message shown to users."""
+
+    SOLVED = "solved"
+    MAX_ITERATIONS = "iteration cap reached before the tolerance was met"
+    RAY_TERMINATION = "terminated on a secondary ray: no solution found"
+    INFEASIBLE = "the problem has no solution (infeasible)"
+    NUMERICAL_FAILURE = "numerical failure (NaN, inf or singular pivot)"
+    NOT_CONVERGED = "the method stopped without meeting the tolerance"
+    TOO_LARGE = "the problem is too large for this solver"
+    BACKEND_ERROR = "the backend raised an error"
+
+    @property
+    def ok(self) -> bool:
+        """True only for :attr:`SOLVED`."""
+        return self is Status.SOLVED
+
+
+@dataclasses.dataclass(frozen=True)
+class LCPResult:
+    """The result of one LCP solve, the same type for every solver.
+
+    Attributes
+    ----------
+    z : ndarray, shape (n,)
+        The solution candidate (the last iterate when not solved).
+    w : ndarray, shape (n,)
+        ``M z + q``.
+    status : Status
+        Solved or why not.
+    iterations : int
+        Pivots, sweeps or Newton steps, as the solver counts them.
+    residual : float
+        :func:`lcp_residual` of ``z``: ``||min(z, w)||_inf`` relative to the
+        problem's scale (dimensionless); ``inf`` if ``z`` is not finite.
+    time_s : float
+        Wall time of the solve [s].
+    solver : str
+        Registry name of the solver.
+    message : str
+        Extra detail from the solver or its backend.
+    """
+
+    z: np.ndarray
+    w: np.ndarray
+    status: Status
+    iterations: int
+    residual: float
+    time_s: float
+    solver: str
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """True when the status is :attr:`Status.SOLVED`."""
+        return self.status.ok
+
+    def describe(self) -> str:
+        """One line for error messages: status, iterations, residual."""
+        extra = f" ({self.message})" if self.message else ""
+        return (
+            f"solver {self.solver!r}: {self.status.value}{extra}; "
+            f"{self.iterations} iterations, residual {self.residual:.3g}"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary with the keys of ``nsdyn lcp --json``."""
+        return {
+            "solver": self.solver,
+            "status": self.status.name.lower(),
+            "z": [float(v) for v in self.z],
+            "w": [float(v) for v in self.w],
+            "residual": float(self.residual),
+            "iterations": int(self.iterations),
+            "time_s": float(self.time_s),
+        }
+
+
+def lcp_scale(M: np.ndarray, q: np.ndarray) -> float:
+    """The scale that makes :func:`lcp_residual` dimensionless.
+
+    ``max(1, ||q||_inf)``: a problem whose data are of order one keeps an
+    absolute residual, a large-``q`` problem gets a relative one.
+    """
+    return max(1.0, float(np.max(np.abs(q))) if q.size else 1.0)
+
+
+def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
+    """Complementarity residual of a candidate ``z`` of LCP(M, q).
+
+    .. math::
+
+        r = \\frac{\\| \\min(z, M z + q) \\|_\\infty}{\\max(1, \\|q\\|_\\infty)}
+
+    It is zero exactly at solutions and measures, in one number, the
+    violation of :math:`z \\ge 0`, :math:`w \\ge 0` and :math:`z^\\top w = 0`.
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, n)
+    q : ndarray, shape (n,)
+    z : ndarray, shape (n,)
+
+    Returns
+    -------
+    float
+        The residual; ``inf`` if ``z`` or ``w`` has a NaN or an infinity.
+    """
+    if z.size == 0:
+        return 0.0
+    w = M @ z + q
+    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
+        return float("inf")
+    return float(np.max(np.abs(np.minimum(z, w)))) / lcp_scale(M, q)
+
+
+def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Validate and convert the data of an LCP.
+
+    Raises
+    ------
+    ParameterError
+        If ``M`` is not square, ``q`` does not match it, or either holds a
+        NaN or an infinity.
+    """
+    M = np.asarray(M, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 1:
+        raise ParameterError(f"`q` must be a vector, got an array of shape {q.shape}")
+    n = q.shape[0]
+    if M.shape != (n, n):
+        raise ParameterError(f"`M` has shape {M.shape}; `q` has length {n}, so M must be ({n}, {n})")
+    if not np.all(np.isfinite(M)):
+        raise ParameterError("`M` holds a NaN or an infinity")
+    if not np.all(np.isfinite(q)):
+        raise ParameterError("`q` holds a NaN or an infinity")
+    return M, q
+
+
+def finalize(
+    name: str,
+    M: np.ndarray,
+    q: np.ndarray,
+    z: np.ndarray,
+    status: Status,
+    iterations: int,
+    t_start: float,
+    tol: float,
+    message: str = "",
+) -> LCPResult:
+    """Build the :class:`LCPResult` after checking the answer.
+
+    A solver hands in what it believes (``status``); this function computes the
+    residual itself and downgrades a claimed :attr:`Status.SOLVED` when the
+    residual is not finite or exceeds ``tol``. So no solver can report a NaN or
+    an unchecked answer as solved.
+    """
+    z = np.asarray(z, dtype=float)
+    residual = lcp_residual(M, q, z)
+    if status is Status.SOLVED:
+        if not np.isfinite(residual):
+            status = Status.NUMERICAL_FAILURE
+        elif residual > tol:
+            status = Status.NOT_CONVERGED
+            message = (message + "; " if message else "") + (
+                f"claimed solution has residual {residual:.3g} > tol {tol:.3g}"
+            )
+    w = M @ z + q if z.size else np.zeros(0)
+    return LCPResult(
+        z=z,
+        w=w,
+        status=status,
+        iterations=int(iterations),
+        residual=residual,
+        time_s=time.perf_counter() - t_start,
+        solver=name,
+        message=message,
+    )
+
+
+class LCPSolver:
+    """Base class of the contact solvers.
+
+    Subclasses set ``name``, ``Options`` (a frozen dataclass whose fields are
+    the solver's options, each with its documented default) and implement
+    ``_solve(M, q, z0)``, returning ``(z, status, iterations, message)``.
+    The public :meth:`solve` does the bookkeeping (validation, timing,
+    residual check) so that every solver reports in the same way.
+
+    Parameters
+    ----------
+    **options
+        Values for fields of ``Options``. An unknown name is an error.
+    """
+
+    name: ClassVar[str] = "base"
+    #: What the solver needs to be usable (shown by ``nsdyn solvers``).
+    requires: ClassVar[str] = ""
+
+    @dataclasses.dataclass(frozen=True)
+    class Options:
+        """No options."""
+
+        tol: float = 1e-10
+
+    def __init__(self, **options: Any):
+        fields = {f.name for f in dataclasses.fields(self.Options)}
+        unknown = sorted(set(options) - fields)
+        if unknown:
+            raise ParameterError(
+                f"unknown option(s) {unknown} for solver {self.name!r}; "
+                f"its options are {sorted(fields)}"
+            )
+        self.options = self.Options(**options)
+        self._validate_options()
+
+    def _validate_options(self) -> None:
+        for f in dataclasses.fields(self.options):
+            value = getattr(self.options, f.name)
+            if isinstance(value, float) and not np.isfinite(value):
+                raise ParameterError(f"option `{f.name}` of solver {self.name!r} is {value}")
+        tol = getattr(self.options, "tol", None)
+        if tol is not None and not tol > 0:
+            raise ParameterError(f"option `tol` of solver {self.name!r} must be > 0, got {tol}")
+        max_iter = getattr(self.options, "max_iter", None)
+        if max_iter is not None and not max_iter >= 1:
+            raise ParameterError(
+                f"option `max_iter` of solver {self.name!r} must be >= 1, got {max_iter}"
+            )
+
+    @classmethod
+    def available(cls) -> bool:
+        """True if the solver's backend is installed."""
+        return True
+
+    def with_options(self, **options: Any) -> LCPSolver:
+        """A copy of this solver with some options changed."""
+        merged = dataclasses.asdict(self.options)
+        merged.update(options)
+        return type(self)(**merged)
+
+    def solve(self, M: Any, q: Any, z0: np.ndarray | None = None) -> LCPResult:
+        """Solve LCP(M, q).
+
+        Parameters
+        ----------
+        M : array_like, shape (n, n)
+            The LCP matrix (need not be symmetric).
+        q : array_like, shape (n,)
+            The LCP vector.
+        z0 : ndarray, shape (n,), optional
+            Warm start, for the solvers that use one.
+
+        Returns
+        -------
+        LCPResult
+        """
+        M, q = check_lcp(M, q)
+        t0 = time.perf_counter()
+        if q.size == 0:
+            return finalize(self.name, M, q, np.zeros(0), Status.SOLVED, 0, t0, self.options.tol)
+        try:
+            z, status, iterations, message = self._solve(M, q, z0)
+        except np.linalg.LinAlgError as exc:
+            z, status, iterations, message = np.full(q.shape, np.nan), Status.NUMERICAL_FAILURE, 0, str(exc)
+        return finalize(self.name, M, q, z, status, iterations, t0, self.options.tol, message)
+
+    def _solve(
+        self, M: np.ndarray, q: np.ndarray, z0: np.ndarray | None
+    ) -> tuple[np.ndarray, Status, int, str]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def solve_contact(self, problem: ContactProblem) -> ContactSolution:
+        """Solve one step's contact problem.
+
+        The default writes the problem as a standard-form LCP
+        (:meth:`ContactProblem.to_lcp`), solves it with :meth:`solve` and maps
+        the solution back to impulses.
+        """
+        lcp = problem.to_lcp()
+        result = self.solve(lcp.M, lcp.q, lcp.warm_start())
+        return lcp.solution(result)
+
+    def __repr__(self) -> str:
+        opts = ", ".join(f"{k}={v!r}" for k, v in dataclasses.asdict(self.options).items())
+        return f"{type(self).__name__}({opts})"

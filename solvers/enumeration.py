@@ -1,0 +1,77 @@
+"""Exact solution by enumeration of supports (``enum``).
+
+For each support ``S`` (the set of indices where ``z > 0``), solve
+:math:`M_{SS} z_S = -q_S`, set :math:`z_{\\bar S} = 0`, and accept the first
+``z`` with :math:`z \\ge 0` and :math:`w = M z + q \\ge 0` (within ``tol``
+relative to the problem's scale). Supports are tried in order of size, smallest
+first, starting with the warm-start support if one is given. It costs up to
+:math:`2^n` small linear solves, so it is meant for the tiny problems of
+contact scenes (and as an oracle in tests); ``max_size`` caps ``n``.
+
+When no support gives a solution the problem has none (up to the tolerance
+and to singular principal blocks, which are skipped): the status is
+``INFEASIBLE``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+
+from .base import LCPSolver, Status, lcp_scale
+
+__all__ = ["Enumeration"]
+
+
+class Enumeration(LCPSolver):
+    """Enumeration of supports: exact, exponential in ``n``."""
+
+    name = "enum"
+
+    @dataclasses.dataclass(frozen=True)
+    class Options:
+        """Options of ``enum``.
+
+        Attributes
+        ----------
+        tol : float
+            Accepted residual, relative to ``max(1, ||q||_inf)``.
+        max_size : int
+            Largest ``n`` accepted (``2^n`` supports).
+        """
+
+        tol: float = 1e-10
+        max_size: int = 16
+
+    def _solve(self, M, q, z0):
+        n = q.size
+        if n > self.options.max_size:
+            return np.zeros(n), Status.TOO_LARGE, 0, f"n = {n} > max_size = {self.options.max_size}"
+        tol = self.options.tol * lcp_scale(M, q)
+        tried = 0
+        first: list[tuple[int, ...]] = []
+        if z0 is not None and np.all(np.isfinite(z0)):
+            first.append(tuple(np.nonzero(z0 > 0)[0]))
+        supports = itertools.chain(
+            first, (s for k in range(n + 1) for s in itertools.combinations(range(n), k))
+        )
+        for support in supports:
+            tried += 1
+            z = np.zeros(n)
+            if support:
+                idx = np.asarray(support)
+                block = M[np.ix_(idx, idx)]
+                try:
+                    zs = np.linalg.solve(block, -q[idx])
+                except np.linalg.LinAlgError:
+                    continue
+                if not np.all(np.isfinite(zs)):
+                    continue
+                z[idx] = zs
+            w = M @ z + q
+            if np.all(z >= -tol) and np.all(w >= -tol):
+                z = np.maximum(z, 0.0)
+                return z, Status.SOLVED, tried, ""
+        return np.zeros(n), Status.INFEASIBLE, tried, "no support gives a solution"
