@@ -1,0 +1,47 @@
+"""The ``nsdyn`` command line.
+
+Each subcommand lives in a module of :mod:`nsdyn.commands` that defines
+``add_parser(subparsers)`` and ``run(args) -> int``; this file only lists them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from nsdyn.errors import NsdynError
+
+#: Subcommand modules, one line each.
+COMMANDS = [
+    "nsdyn.commands.simulate",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="nsdyn",
+        description="Nonsmooth mechanical systems: Moreau time-stepping with swappable contact solvers.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        module = importlib.import_module(name)
+        p = module.add_parser(sub)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``nsdyn`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except NsdynError as exc:
+        print(f"nsdyn {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

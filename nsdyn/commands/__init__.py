@@ -1,0 +1,1 @@
+"""Subcommands of the ``nsdyn`` command line (one module each)."""
