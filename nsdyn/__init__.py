@@ -15,7 +15,7 @@ from nsdyn.errors import (
 )
 from nsdyn.forces import RationalAttraction
 from nsdyn.results import Stats, Trajectory
-from nsdyn.scene import Contact, ContactKind, Observable, Scene, SceneBuilder
+from nsdyn.scene import Contact, ContactKind, Scene, SceneBuilder
 from nsdyn.signals import Constant, Signal, Sine, SquareWave
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, simulate
 
@@ -29,7 +29,6 @@ __all__ = [
     "ModelError",
     "MoreauMidpoint",
     "NsdynError",
-    "Observable",
     "ParameterError",
     "RationalAttraction",
     "Scene",

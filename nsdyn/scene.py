@@ -40,9 +40,10 @@ from nsdyn.forces import (
     UserForce,
 )
 from nsdyn.geometry import Body, Gap, Ground, Point, PointMass, RigidBody, linear_gap, point_gap
+from nsdyn.observables import GapExtremum, ImpactCount, MeanVelocity, Observable, VelocityExtremum
 from nsdyn.signals import Signal, as_signal
 
-__all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder", "Observable"]
+__all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder"]
 
 
 class ContactKind(enum.Enum):
@@ -85,20 +86,6 @@ class Contact:
     def frictional(self) -> bool:
         """True if the contact has a tangential (friction) part."""
         return self.friction > 0.0
-
-
-@dataclasses.dataclass(frozen=True)
-class Observable:
-    """A per-period observable a model declares (for sweeps).
-
-    ``func(trajectory) -> float`` is evaluated on the trajectory of one
-    forcing period (``nsdyn.results.Trajectory``), in ``unit``.
-    """
-
-    name: str
-    unit: str
-    func: Callable[[Any], float]
-    description: str = ""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -507,9 +494,9 @@ class SceneBuilder:
         self._q0.update(q or {})
         self._u0.update(u or {})
 
-    def observable(self, name: str, unit: str, func: Callable[[Any], float], description: str = "") -> None:
-        """Declare a per-period observable (see :class:`Observable`)."""
-        self._observables.append(Observable(name, unit, func, description))
+    def observable(self, observable: Observable) -> None:
+        """Declare a per-period observable (see :mod:`nsdyn.observables`)."""
+        self._observables.append(observable)
 
     # -- build ----------------------------------------------------------------------
     def build(self) -> Scene:
@@ -616,6 +603,22 @@ class SceneBuilder:
                     target[index[c]] = float(v)
         if self.period is not None and (not _finite_number(self.period) or self.period <= 0):
             problems.append(f"`period` must be a finite number > 0, got {self.period!r}")
+        names = set()
+        for obs in self._observables:
+            if not isinstance(obs, Observable):
+                problems.append(f"observable {obs!r} is not an nsdyn.observables.Observable")
+                continue
+            if obs.name in names:
+                problems.append(f"observable {obs.name!r} is declared twice")
+            names.add(obs.name)
+            if isinstance(obs, (MeanVelocity, VelocityExtremum)) and obs.coordinate not in index:
+                problems.append(f"observable {obs.name!r} names an unknown coordinate {obs.coordinate!r}")
+            if isinstance(obs, GapExtremum) and obs.gap not in gaps:
+                problems.append(f"observable {obs.name!r} names an unknown gap {obs.gap!r}")
+            if isinstance(obs, ImpactCount) and obs.contact not in {c.name for c in contacts}:
+                problems.append(f"observable {obs.name!r} names an unknown contact {obs.contact!r}")
+        if self._observables and self.period is None:
+            problems.append("the scene declares observables per period but no `period`")
         if problems:
             raise ModelError(problems)
         return Scene(

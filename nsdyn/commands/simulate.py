@@ -1,0 +1,74 @@
+"""``nsdyn simulate``: integrate a model and write its trajectory as CSV.
+
+    nsdyn simulate MODEL [--set NAME=VALUE ...] (--t-end SECONDS | --periods N)
+                   [--dt SECONDS | --steps-per-period N] [--solver NAME] --out FILE.csv
+
+The CSV has a header row: ``t``, every generalized coordinate under its name,
+then every generalized velocity as ``u_<name>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from nsdyn.errors import ParameterError
+from nsdyn.modelfile import load_model, parse_assignments
+from nsdyn.stepping import DEFAULT_SOLVER, simulate
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register the ``simulate`` subcommand."""
+    p = sub.add_parser("simulate", help="integrate a model and write its trajectory (CSV)")
+    p.add_argument("model", metavar="MODEL", help="a model file's path or a bundled model's name")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a model parameter (SI units)")
+    end = p.add_mutually_exclusive_group(required=True)
+    end.add_argument("--t-end", type=float, metavar="SECONDS", help="end time [s]")
+    end.add_argument("--periods", type=int, metavar="N", help="number of forcing periods (models with a period)")
+    step = p.add_mutually_exclusive_group()
+    step.add_argument("--dt", type=float, metavar="SECONDS", help="time step [s]")
+    step.add_argument("--steps-per-period", type=int, metavar="N", help="time steps per forcing period")
+    p.add_argument("--solver", default=None, metavar="NAME", help=f"contact solver (default {DEFAULT_SOLVER})")
+    p.add_argument("--fallback", default=None, metavar="NAME", help="second solver tried when the first fails")
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="output CSV file")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``nsdyn simulate``."""
+    model = load_model(args.model)
+    scene = model.build(**parse_assignments(model, args.set))
+    period = scene.period
+    needs_period = args.periods is not None or args.steps_per_period is not None
+    if needs_period and period is None:
+        raise ParameterError(
+            f"model {model.name!r} declares no forcing period, so --periods and "
+            "--steps-per-period cannot be used; give --t-end and --dt"
+        )
+    if args.periods is not None and args.periods < 1:
+        raise ParameterError(f"--periods must be >= 1, got {args.periods}")
+    if args.steps_per_period is not None:
+        if args.steps_per_period < 1:
+            raise ParameterError(f"--steps-per-period must be >= 1, got {args.steps_per_period}")
+        dt = period / args.steps_per_period
+    elif args.dt is not None:
+        dt = args.dt
+    elif period is not None:
+        dt = period / 1000
+    else:
+        dt = getattr(model.module, "DEFAULT_DT", None)
+        if dt is None:
+            raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
+    if args.periods is not None:
+        steps = args.periods * (args.steps_per_period or int(round(period / dt)))
+        traj = simulate(scene, dt=dt, steps=steps, solver=args.solver or DEFAULT_SOLVER, fallback=args.fallback)
+    else:
+        traj = simulate(
+            scene, dt=dt, t_end=args.t_end, solver=args.solver or DEFAULT_SOLVER, fallback=args.fallback
+        )
+    traj.to_csv(args.out)
+    s = traj.stats
+    print(
+        f"{model.name}: {s.steps} steps of {dt:.6g} s, {s.contact_solves} contact solves "
+        f"({traj.settings['solver']}), written to {args.out}"
+    )
+    return 0

@@ -1,0 +1,166 @@
+"""Model files: plain Python modules that build a scene from keyword parameters.
+
+A model file defines ``build(**parameters) -> Scene``. Every parameter of
+``build`` has a default; its unit is stated in the module docstring. A model
+is named by a file path (``models/wrmma.py``) or by the name of a bundled
+model (``wrmma``, i.e. ``nsdyn.models.wrmma``).
+
+>>> from nsdyn.modelfile import load_model
+>>> model = load_model("bouncing_ball")
+>>> scene = model.build(h0=2.0)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+import inspect
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from nsdyn.errors import ModelError, ParameterError
+from nsdyn.scene import Scene
+
+__all__ = ["Model", "load_model", "parse_assignments", "bundled_models"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """A loaded model file.
+
+    Attributes
+    ----------
+    name : str
+    module : module
+        The model file's module.
+    defaults : dict
+        Every parameter of ``build`` with its default.
+    """
+
+    name: str
+    module: ModuleType
+    defaults: dict[str, Any]
+
+    def build(self, **parameters: Any) -> Scene:
+        """Build the scene; unknown parameter names are an error."""
+        unknown = sorted(set(parameters) - set(self.defaults))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter(s) {unknown} for model {self.name!r}; "
+                f"its parameters are {sorted(self.defaults)}"
+            )
+        for key, value in parameters.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ParameterError(f"parameter `{key}` of model {self.name!r} is {value}")
+        scene = self.module.build(**parameters)
+        if not isinstance(scene, Scene):
+            raise ModelError(f"build() of model {self.name!r} returned {type(scene).__name__}, not a Scene")
+        return scene
+
+    @property
+    def doc(self) -> str:
+        """The model file's docstring."""
+        return inspect.getdoc(self.module) or ""
+
+    def convert(self, name: str, text: str) -> Any:
+        """Convert the text of ``--set NAME=VALUE`` to the type of the parameter's default."""
+        if name not in self.defaults:
+            raise ParameterError(
+                f"unknown parameter {name!r} for model {self.name!r}; "
+                f"its parameters are {sorted(self.defaults)}"
+            )
+        default = self.defaults[name]
+        try:
+            if isinstance(default, bool):
+                lowered = text.strip().lower()
+                if lowered in ("1", "true", "yes", "on"):
+                    return True
+                if lowered in ("0", "false", "no", "off"):
+                    return False
+                raise ValueError(text)
+            if isinstance(default, int):
+                return int(text)
+            if isinstance(default, float):
+                value = float(text)
+                if not math.isfinite(value):
+                    raise ValueError(text)
+                return value
+        except ValueError:
+            raise ParameterError(
+                f"parameter `{name}` of model {self.name!r} expects a {type(default).__name__}, "
+                f"got {text!r}"
+            ) from None
+        return text
+
+
+def bundled_models() -> list[str]:
+    """Names of the models shipped with nsdyn."""
+    import nsdyn.models as pkg
+
+    return sorted(p.stem for p in Path(pkg.__file__).parent.glob("*.py") if not p.stem.startswith("_"))
+
+
+def load_model(model: str | Path | ModuleType | Model) -> Model:
+    """Load a model by file path, bundled name, module or :class:`Model`.
+
+    Raises
+    ------
+    ModelError
+        If the file does not exist, does not define ``build``, or a parameter
+        of ``build`` has no default.
+    """
+    if isinstance(model, Model):
+        return model
+    if isinstance(model, ModuleType):
+        module, name = model, model.__name__.rsplit(".", 1)[-1]
+    else:
+        text = str(model)
+        path = Path(text)
+        if text.endswith(".py") or path.exists():
+            if not path.is_file():
+                raise ModelError(f"model file {text!r} does not exist")
+            name = path.stem
+            spec = importlib.util.spec_from_file_location(f"nsdyn_model_{name}", path)
+            if spec is None or spec.loader is None:
+                raise ModelError(f"cannot load model file {text!r}")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        else:
+            if text not in bundled_models():
+                raise ModelError(
+                    f"no model named {text!r}; bundled models: {', '.join(bundled_models())} "
+                    "(or give a model file's path)"
+                )
+            name = text
+            module = importlib.import_module(f"nsdyn.models.{text}")
+    build = getattr(module, "build", None)
+    if not callable(build):
+        raise ModelError(f"model {name!r} does not define build(**parameters)")
+    defaults: dict[str, Any] = {}
+    missing = []
+    for p in inspect.signature(build).parameters.values():
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        if p.default is inspect.Parameter.empty:
+            missing.append(p.name)
+        else:
+            defaults[p.name] = p.default
+    if missing:
+        raise ModelError(f"parameters {missing} of build() in model {name!r} have no default")
+    return Model(name, module, defaults)
+
+
+def parse_assignments(model: Model, items: Sequence[str] | None) -> dict[str, Any]:
+    """Parse ``["NAME=VALUE", ...]`` into typed parameters of ``model``."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+        out[name.strip()] = model.convert(name.strip(), value.strip())
+    return out
+

@@ -1,0 +1,142 @@
+"""Per-period observables, declared by a model as data.
+
+A periodically forced model declares what to record at the end of each forcing
+period. Observables are small frozen dataclasses of a few kinds, so the Python
+path evaluates them with numpy on a :class:`PeriodRecord` and a compiled kernel
+can evaluate the same definitions inside its loop.
+
+Definitions, over one period of ``S`` steps with states :math:`(q_k, u_k)`,
+``k = 0..S`` (``k = 0`` the start of the period):
+
+- :class:`MeanVelocity`: :math:`(q_S - q_0)_i / T` (the robot velocity).
+- :class:`GapExtremum`: min or max of :math:`g(q_k)`, ``k = 1..S``.
+- :class:`VelocityExtremum`: max of :math:`|u_{k,i}|` (or of :math:`u_{k,i}`), ``k = 1..S``.
+- :class:`ImpactCount`: the number of steps in which the contact becomes active
+  (it was not active in the step before) and takes a positive normal impulse.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+
+import numpy as np
+
+__all__ = [
+    "Observable",
+    "Extremum",
+    "MeanVelocity",
+    "GapExtremum",
+    "VelocityExtremum",
+    "ImpactCount",
+    "PeriodRecord",
+]
+
+
+class Extremum(enum.Enum):
+    """Which extreme to take."""
+
+    MIN = "min"
+    MAX = "max"
+    MAX_ABS = "max_abs"
+
+
+@dataclasses.dataclass(frozen=True)
+class PeriodRecord:
+    """The states of one period, for evaluating observables on the Python path.
+
+    Attributes
+    ----------
+    q, u : ndarray, shape (S + 1, n)
+        States from the start to the end of the period.
+    impulse_normal : ndarray, shape (S, n_contacts)
+        Normal impulse of each step [N s].
+    active : ndarray of bool, shape (S, n_contacts)
+    active_before : ndarray of bool, shape (n_contacts,)
+        The active set of the step before the period.
+    period : float
+        T [s].
+    """
+
+    q: np.ndarray
+    u: np.ndarray
+    impulse_normal: np.ndarray
+    active: np.ndarray
+    active_before: np.ndarray
+    period: float
+
+
+class Observable:
+    """Base class: ``name``, ``unit`` and ``evaluate(scene, record) -> float``."""
+
+    name: str
+    unit: str
+
+    def evaluate(self, scene, record: PeriodRecord) -> float:  # pragma: no cover
+        raise NotImplementedError
+
+
+@dataclasses.dataclass(frozen=True)
+class MeanVelocity(Observable):
+    """Displacement of a coordinate over the period divided by the period [m/s]."""
+
+    name: str
+    coordinate: str
+    unit: str = "m/s"
+    description: str = ""
+
+    def evaluate(self, scene, record):
+        i = scene.index(self.coordinate)
+        return float(record.q[-1, i] - record.q[0, i]) / record.period
+
+
+@dataclasses.dataclass(frozen=True)
+class GapExtremum(Observable):
+    """Minimum or maximum of a named gap over the period's step ends [m]."""
+
+    name: str
+    gap: str
+    which: Extremum = Extremum.MIN
+    unit: str = "m"
+    description: str = ""
+
+    def evaluate(self, scene, record):
+        gap = scene.gaps[self.gap]
+        if gap.is_linear:
+            values = record.q[1:] @ gap.w0 + gap.b0
+        else:
+            values = np.array([gap.value(q) for q in record.q[1:]])
+        return float(values.min() if self.which is Extremum.MIN else values.max())
+
+
+@dataclasses.dataclass(frozen=True)
+class VelocityExtremum(Observable):
+    """Largest velocity (or speed, with ``MAX_ABS``) of a coordinate over the period."""
+
+    name: str
+    coordinate: str
+    which: Extremum = Extremum.MAX_ABS
+    unit: str = "m/s"
+    description: str = ""
+
+    def evaluate(self, scene, record):
+        v = record.u[1:, scene.index(self.coordinate)]
+        if self.which is Extremum.MAX_ABS:
+            return float(np.max(np.abs(v)))
+        return float(v.max() if self.which is Extremum.MAX else v.min())
+
+
+@dataclasses.dataclass(frozen=True)
+class ImpactCount(Observable):
+    """Number of impacts of a contact within the period (see the module docstring)."""
+
+    name: str
+    contact: str
+    unit: str = "1"
+    description: str = ""
+
+    def evaluate(self, scene, record):
+        j = [c.name for c in scene.contacts].index(self.contact)
+        act = record.active[:, j]
+        before = np.concatenate([[record.active_before[j]], act[:-1]])
+        return float(np.count_nonzero(act & ~before & (record.impulse_normal[:, j] > 0)))

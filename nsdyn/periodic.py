@@ -1,0 +1,172 @@
+"""Runs of periodically forced scenes, recording observables once per period.
+
+:func:`run_periodic` integrates a scene that declares a forcing ``period``
+for ``transient_periods`` periods (to let transients die), then records each
+declared observable (:mod:`nsdyn.observables`) over each of the next
+``record_periods`` periods. The run starts at ``t = 0`` (phase 0 of the
+forcing) from the given state, and lasts a whole number of periods, so a
+continuation that feeds the end state of one run into the next keeps the
+forcing phase continuous.
+
+This is the unit of work of a parameter sweep (:mod:`nsdyn.sweep`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from nsdyn.errors import ParameterError
+from nsdyn.observables import PeriodRecord
+from nsdyn.results import Stats
+from nsdyn.scene import Scene
+from nsdyn.solvers import LCPSolver
+from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint
+
+__all__ = ["PeriodicResult", "run_periodic"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PeriodicResult:
+    """What :func:`run_periodic` returns.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Observable names, the columns of ``values``.
+    units : tuple of str
+    values : ndarray, shape (record_periods, n_observables)
+        Observable values, one row per recorded period.
+    q, u : ndarray, shape (n,)
+        State at the end of the run (the continuation state).
+    active : ndarray of bool, shape (n_contacts,)
+        Active set of the last step (carried into the next run, for impact counts).
+    stats : Stats
+    settings : dict
+        dt [s], steps per period, solver, backend.
+    """
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    values: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    active: np.ndarray
+    stats: Stats
+    settings: dict[str, Any]
+
+
+def _check_count(name: str, value: Any, minimum: int) -> int:
+    if not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def run_periodic(
+    scene: Scene,
+    *,
+    steps_per_period: int = 1000,
+    transient_periods: int = 30,
+    record_periods: int = 20,
+    q0: Any = None,
+    u0: Any = None,
+    active0: np.ndarray | None = None,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+    backend: str = "auto",
+) -> PeriodicResult:
+    """Integrate whole forcing periods and record the scene's observables per period.
+
+    Parameters
+    ----------
+    scene : Scene
+        Must declare a ``period`` [s] and observables.
+    steps_per_period : int
+        Time steps per period; ``dt = period / steps_per_period`` [s].
+    transient_periods, record_periods : int
+        Periods run before recording, and periods recorded.
+    q0, u0 : array_like or dict, optional
+        Initial state (default: the scene's).
+    active0 : ndarray of bool, optional
+        Active set of the step before the run (default: none active).
+    solver : str or LCPSolver
+    backend : {"auto", "python", "compiled"}
+        ``"compiled"`` uses the compiled kernel of :mod:`nsdyn.compiled`;
+        ``"auto"`` uses it when it supports the scene and the solver.
+
+    Returns
+    -------
+    PeriodicResult
+    """
+    if scene.period is None:
+        raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
+    steps_per_period = _check_count("steps_per_period", steps_per_period, 1)
+    transient_periods = _check_count("transient_periods", transient_periods, 0)
+    record_periods = _check_count("record_periods", record_periods, 0)
+    if backend not in ("auto", "python", "compiled"):
+        raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
+    if backend != "python":
+        try:
+            from nsdyn import compiled
+        except ImportError:
+            compiled = None
+        if compiled is not None and compiled.supports(scene, solver):
+            return compiled.run_periodic(
+                scene,
+                steps_per_period=steps_per_period,
+                transient_periods=transient_periods,
+                record_periods=record_periods,
+                q0=q0,
+                u0=u0,
+                active0=active0,
+                solver=solver,
+            )
+        if backend == "compiled":
+            raise ParameterError(
+                f"the compiled backend does not support scene {scene.name!r} with solver {solver!r}"
+            )
+    return _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver)
+
+
+def _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver):
+    period = scene.period
+    stepper = MoreauMidpoint(scene, period / steps_per_period, solver=solver)
+    q = scene._state(q0, scene.q0, "q0")
+    u = scene._state(u0, scene.u0, "u0")
+    nc = len(scene.contacts)
+    active = np.zeros(nc, dtype=bool) if active0 is None else np.asarray(active0, dtype=bool).copy()
+    stats = Stats()
+    # step i of period p starts at t = p T + i dt (the compiled kernel uses the same times)
+    for p in range(transient_periods):
+        traj = stepper.run(steps_per_period, p * period, q, u, record_every=steps_per_period)
+        stats = stats.merge(traj.stats)
+        q, u = traj.q[-1], traj.u[-1]
+        active = stepper.info.active.copy()
+    observables = scene.observables
+    values = np.empty((record_periods, len(observables)))
+    for k in range(record_periods):
+        t0 = (transient_periods + k) * period
+        traj = stepper.run(steps_per_period, t0, q, u, record_impulses=True)
+        stats = stats.merge(traj.stats)
+        record = PeriodRecord(traj.q, traj.u, traj.impulse_normal, traj.active, active, period)
+        values[k] = [obs.evaluate(scene, record) for obs in observables]
+        q, u = traj.q[-1], traj.u[-1]
+        active = traj.active[-1].copy()
+    return PeriodicResult(
+        names=tuple(o.name for o in observables),
+        units=tuple(o.unit for o in observables),
+        values=values,
+        q=q.copy(),
+        u=u.copy(),
+        active=active,
+        stats=stats,
+        settings={
+            "dt": period / steps_per_period,
+            "steps_per_period": steps_per_period,
+            "transient_periods": transient_periods,
+            "record_periods": record_periods,
+            "solver": stepper.solver.name,
+            "backend": "python",
+        },
+    )
