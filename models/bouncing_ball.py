@@ -32,5 +32,6 @@ def build(h0: float = 1.0, e: float = 0.5, m: float = 1.0, g: float = 9.81) -> n
     b.initial(q={"y": h0})
     return b.build()
 
+
 #: Default time step [s] for ``nsdyn simulate`` without ``--dt``.
 DEFAULT_DT = 1e-3

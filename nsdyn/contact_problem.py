@@ -306,8 +306,8 @@ class ContactLCP:
 
     def solution(self, result: LCPResult) -> ContactSolution:
         """Map a solver's result on this LCP back to a :class:`ContactSolution`."""
-        impulse = self.impulses(result.z) if np.all(np.isfinite(result.z)) else np.full(
-            self.problem.size, np.nan
+        impulse = (
+            self.impulses(result.z) if np.all(np.isfinite(result.z)) else np.full(self.problem.size, np.nan)
         )
         return ContactSolution(
             impulse=impulse,

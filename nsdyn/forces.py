@@ -187,9 +187,7 @@ class UserForce(ForceElement):
     def add_to(self, h, q, u, t):
         f = np.asarray(self.func(q, u, t), dtype=float)
         if f.shape != h.shape:
-            raise ValueError(
-                f"user force {self.name!r} returned shape {f.shape}, expected {h.shape}"
-            )
+            raise ValueError(f"user force {self.name!r} returned shape {f.shape}, expected {h.shape}")
         if not np.all(np.isfinite(f)):
             raise ValueError(f"user force {self.name!r} returned a non-finite value {f} at t={t}")
         h += f

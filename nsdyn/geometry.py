@@ -170,9 +170,7 @@ def point_gap(
     else:
         tvec = np.asarray(tangent, dtype=float)
         if tvec.shape != (2,) or not np.all(np.isfinite(tvec)) or np.linalg.norm(tvec) == 0:
-            raise ParameterError(
-                f"`tangent` of gap {name!r} must be a nonzero 2-vector, got {tangent!r}"
-            )
+            raise ParameterError(f"`tangent` of gap {name!r} must be a nonzero 2-vector, got {tangent!r}")
         tvec = tvec / np.linalg.norm(tvec)
         if abs(tvec @ nvec) > 1e-12:
             raise ParameterError(f"`tangent` {tangent!r} of gap {name!r} is not orthogonal to the normal")

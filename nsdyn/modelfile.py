@@ -91,8 +91,7 @@ class Model:
                 return value
         except ValueError:
             raise ParameterError(
-                f"parameter `{name}` of model {self.name!r} expects a {type(default).__name__}, "
-                f"got {text!r}"
+                f"parameter `{name}` of model {self.name!r} expects a {type(default).__name__}, got {text!r}"
             ) from None
         return text
 
@@ -163,4 +162,3 @@ def parse_assignments(model: Model, items: Sequence[str] | None) -> dict[str, An
             raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
         out[name.strip()] = model.convert(name.strip(), value.strip())
     return out
-

@@ -154,9 +154,7 @@ class Scene:
         for c in self.contacts:
             if c.name == name:
                 return c
-        raise ParameterError(
-            f"unknown contact {name!r}; contacts are {[c.name for c in self.contacts]}"
-        )
+        raise ParameterError(f"unknown contact {name!r}; contacts are {[c.name for c in self.contacts]}")
 
     def with_initial_state(self, q0: Any = None, u0: Any = None) -> Scene:
         """A copy with another initial state (each given as an array or a name->value dict)."""
@@ -291,9 +289,7 @@ class SceneBuilder:
         self._add_coords(coords, f"rigid body {name!r}")
         if all(_finite_number(v) for v in diag):
             self._mass_blocks.append((coords, np.diag(np.asarray(diag, dtype=float))))
-        body = RigidBody(
-            name, x, y, angle, tuple(float(p) for p in position), float(mass), float(inertia)
-        )
+        body = RigidBody(name, x, y, angle, tuple(float(p) for p in position), float(mass), float(inertia))
         self._add_body(body)
         return body
 
@@ -386,14 +382,19 @@ class SceneBuilder:
         if not _finite_number(rest):
             self._problems.append(f"spring {name!r}: `rest` must be finite, got {rest!r}")
         self._forces.append(
-            (name, lambda gaps, index: Spring(name, self._gap(gaps, gap, name), float(stiffness), float(rest)))
+            (
+                name,
+                lambda gaps, index: Spring(name, self._gap(gaps, gap, name), float(stiffness), float(rest)),
+            )
         )
 
     def damper(self, name: str, gap: str, damping: float) -> None:
         """A linear damper on a gap: damping [N s/m], >= 0."""
         if not _finite_number(damping) or damping < 0:
             self._problems.append(f"damper {name!r}: `damping` must be finite and >= 0, got {damping!r}")
-        self._forces.append((name, lambda gaps, index: Damper(name, self._gap(gaps, gap, name), float(damping))))
+        self._forces.append(
+            (name, lambda gaps, index: Damper(name, self._gap(gaps, gap, name), float(damping)))
+        )
 
     def gap_force(self, name: str, gap: str, law: GapLaw, signal: Signal | float = 1.0) -> None:
         """A force along a gap, ``law(g) * signal(t)`` [N], positive pushing the gap open."""
@@ -532,9 +533,7 @@ class SceneBuilder:
                     del L
                 except np.linalg.LinAlgError:
                     eig = np.linalg.eigvalsh(M)
-                    problems.append(
-                        f"the mass matrix is not positive definite (eigenvalues {eig})"
-                    )
+                    problems.append(f"the mass matrix is not positive definite (eigenvalues {eig})")
         gaps: dict[str, Gap] = {}
         for gname, spec in self._gap_specs.items():
             try:
@@ -573,7 +572,9 @@ class SceneBuilder:
                 nf = None
             if spec["gap"] not in gaps:
                 if spec["gap"] not in self._gap_specs:
-                    problems.append(f"{owner} refers to an unknown gap {spec['gap']!r}; gaps are {list(gaps)}")
+                    problems.append(
+                        f"{owner} refers to an unknown gap {spec['gap']!r}; gaps are {list(gaps)}"
+                    )
                 continue
             gap = gaps[spec["gap"]]
             if _finite_number(mu) and mu > 0 and not np.any(gap.tangent_w0) and gap.is_linear:
@@ -596,7 +597,9 @@ class SceneBuilder:
         for what, values, target in (("initial q", self._q0, q0), ("initial u", self._u0, u0)):
             for c, v in values.items():
                 if c not in index:
-                    problems.append(f"{what} names an unknown coordinate {c!r}; coordinates are {self._coords}")
+                    problems.append(
+                        f"{what} names an unknown coordinate {c!r}; coordinates are {self._coords}"
+                    )
                 elif not _finite_number(v):
                     problems.append(f"{what}[{c!r}] must be finite, got {v!r}")
                 else:

@@ -162,8 +162,7 @@ class MoreauMidpoint:
         else:
             contacts = self.scene.contacts
             W = np.column_stack(
-                [contacts[i].gap.jacobian(qM) for i in a]
-                + [contacts[i].gap.tangent_jacobian(qM) for i in f]
+                [contacts[i].gap.jacobian(qM) for i in a] + [contacts[i].gap.tangent_jacobian(qM) for i in f]
             )
             MinvW = self._Minv @ W
             G = W.T @ MinvW
@@ -369,6 +368,4 @@ def simulate(
             raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
         steps = int(round((t_end - t0) / dt))
     stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback)
-    return stepper.run(
-        steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses
-    )
+    return stepper.run(steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses)

@@ -101,9 +101,7 @@ def solver_class(name: str) -> type[LCPSolver]:
     """
     names = registered()
     if name not in _REGISTRY:
-        raise SolverNotFound(
-            f"no solver named {name!r}; registered solvers: {', '.join(names)}"
-        )
+        raise SolverNotFound(f"no solver named {name!r}; registered solvers: {', '.join(names)}")
     return _resolve(name)
 
 
@@ -129,9 +127,7 @@ def get_solver(solver: str | LCPSolver | type[LCPSolver], **options: Any) -> LCP
     if isinstance(solver, type) and issubclass(solver, LCPSolver):
         return solver(**options)
     if not isinstance(solver, str):
-        raise SolverNotFound(
-            f"`solver` must be a name, an LCPSolver or an LCPSolver class, got {solver!r}"
-        )
+        raise SolverNotFound(f"`solver` must be a name, an LCPSolver or an LCPSolver class, got {solver!r}")
     cls = solver_class(solver)
     if not cls.available():
         raise SolverNotFound(

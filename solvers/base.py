@@ -255,8 +255,7 @@ class LCPSolver:
         unknown = sorted(set(options) - fields)
         if unknown:
             raise ParameterError(
-                f"unknown option(s) {unknown} for solver {self.name!r}; "
-                f"its options are {sorted(fields)}"
+                f"unknown option(s) {unknown} for solver {self.name!r}; its options are {sorted(fields)}"
             )
         self.options = self.Options(**options)
         self._validate_options()
@@ -271,9 +270,7 @@ class LCPSolver:
             raise ParameterError(f"option `tol` of solver {self.name!r} must be > 0, got {tol}")
         max_iter = getattr(self.options, "max_iter", None)
         if max_iter is not None and not max_iter >= 1:
-            raise ParameterError(
-                f"option `max_iter` of solver {self.name!r} must be >= 1, got {max_iter}"
-            )
+            raise ParameterError(f"option `max_iter` of solver {self.name!r} must be >= 1, got {max_iter}")
 
     @classmethod
     def available(cls) -> bool:

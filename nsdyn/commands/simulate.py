@@ -20,15 +20,23 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``simulate`` subcommand."""
     p = sub.add_parser("simulate", help="integrate a model and write its trajectory (CSV)")
     p.add_argument("model", metavar="MODEL", help="a model file's path or a bundled model's name")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a model parameter (SI units)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help="a model parameter (SI units)"
+    )
     end = p.add_mutually_exclusive_group(required=True)
     end.add_argument("--t-end", type=float, metavar="SECONDS", help="end time [s]")
-    end.add_argument("--periods", type=int, metavar="N", help="number of forcing periods (models with a period)")
+    end.add_argument(
+        "--periods", type=int, metavar="N", help="number of forcing periods (models with a period)"
+    )
     step = p.add_mutually_exclusive_group()
     step.add_argument("--dt", type=float, metavar="SECONDS", help="time step [s]")
     step.add_argument("--steps-per-period", type=int, metavar="N", help="time steps per forcing period")
-    p.add_argument("--solver", default=None, metavar="NAME", help=f"contact solver (default {DEFAULT_SOLVER})")
-    p.add_argument("--fallback", default=None, metavar="NAME", help="second solver tried when the first fails")
+    p.add_argument(
+        "--solver", default=None, metavar="NAME", help=f"contact solver (default {DEFAULT_SOLVER})"
+    )
+    p.add_argument(
+        "--fallback", default=None, metavar="NAME", help="second solver tried when the first fails"
+    )
     p.add_argument("--out", required=True, metavar="FILE.csv", help="output CSV file")
     return p
 
@@ -60,7 +68,9 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
     if args.periods is not None:
         steps = args.periods * (args.steps_per_period or int(round(period / dt)))
-        traj = simulate(scene, dt=dt, steps=steps, solver=args.solver or DEFAULT_SOLVER, fallback=args.fallback)
+        traj = simulate(
+            scene, dt=dt, steps=steps, solver=args.solver or DEFAULT_SOLVER, fallback=args.fallback
+        )
     else:
         traj = simulate(
             scene, dt=dt, t_end=args.t_end, solver=args.solver or DEFAULT_SOLVER, fallback=args.fallback
