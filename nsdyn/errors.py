@@ -5,6 +5,8 @@ can catch them all at once, or one kind at a time:
 
 - :class:`ParameterError`: a value handed to nsdyn is out of its domain (it names
   the parameter and the value received).
+- :class:`FileFormatError`: a data file (an LCP ``.dat`` file) is malformed; it
+  names the file, the line and what was expected there.
 - :class:`ModelError`: a scene or model file is inconsistent; all problems found
   are collected into one message.
 - :class:`SolverNotFound`: a solver name is not registered or its backend is not
@@ -19,6 +21,7 @@ from __future__ import annotations
 __all__ = [
     "NsdynError",
     "ParameterError",
+    "FileFormatError",
     "ModelError",
     "SolverNotFound",
     "SolverFailure",
@@ -32,6 +35,10 @@ class NsdynError(Exception):
 
 class ParameterError(NsdynError, ValueError):
     """A parameter value is outside its domain, of the wrong shape, or unknown."""
+
+
+class FileFormatError(ParameterError):
+    """A data file is malformed (the message names the file, the line and what was expected)."""
 
 
 class ModelError(NsdynError, ValueError):

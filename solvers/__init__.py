@@ -35,6 +35,7 @@ __all__ = [
 # nothing until it is asked for)
 _BUILTIN: dict[str, str] = {
     "enum": "nsdyn.solvers.enumeration:Enumeration",
+    "lemke": "nsdyn.solvers.lemke:Lemke",
 }
 
 _REGISTRY: dict[str, Any] = dict(_BUILTIN)

@@ -1,0 +1,307 @@
+"""Lemke's complementary pivoting method (``lemke``).
+
+The method augments LCP(M, q) with an artificial variable :math:`z_0` and a
+covering vector :math:`d > 0`:
+
+.. math::
+
+    w = M z + d\\, z_0 + q, \\qquad w, z, z_0 \\ge 0, \\qquad z^\\top w = 0 ,
+
+starts from the almost-complementary basis where :math:`z_0` has just made
+``w`` nonnegative, and pivots along the path of almost-complementary bases: the
+complement of the variable that left the basis enters next. It stops with a
+solution when :math:`z_0` leaves, or on a *secondary ray* when the entering
+column has no positive entry.
+
+What it is exact for (Cottle, Pang & Stone 1992, sec. 4.4): Lemke's method
+processes every LCP whose matrix is a P-matrix (a unique solution for every
+``q``) and every copositive-plus matrix (for those, ray termination proves
+that the LCP is infeasible); more generally strictly semimonotone matrices. On
+other classes a secondary ray is possible even when a solution exists
+(``lcp_CPS_3.dat`` is the classical example).
+
+Degeneracy is resolved by the lexicographic minimum ratio test: ties of the
+ratio :math:`\\bar q_i / a_i` are broken by the rows of :math:`B^{-1}`
+divided by :math:`a_i`, which makes the bases of the path distinct, so the
+method cannot cycle. Murty's example needs :math:`2^n` pivots, so the default
+cap is ``max(4096, 50 n)``.
+
+The pivoting core :func:`lemke_kernel` is a plain function on numpy arrays in
+the numba-compatible subset of Python (no Python objects inside, status code and
+pivot count returned, ``z`` written into an output array): the compiled
+time-stepping loop can ``numba.njit`` the same function. :class:`Lemke` calls
+the plain version by default and the jitted one with ``jit=True``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from .base import LCPSolver, Status, lcp_residual
+
+__all__ = ["Lemke", "lemke_kernel", "LEMKE_SOLVED", "LEMKE_RAY", "LEMKE_MAX_ITER", "LEMKE_FAILURE"]
+
+#: Return codes of :func:`lemke_kernel`.
+LEMKE_SOLVED = 0
+LEMKE_RAY = 1
+LEMKE_MAX_ITER = 2
+LEMKE_FAILURE = 3
+
+_STATUS = {
+    LEMKE_SOLVED: Status.SOLVED,
+    LEMKE_RAY: Status.RAY_TERMINATION,
+    LEMKE_MAX_ITER: Status.MAX_ITERATIONS,
+    LEMKE_FAILURE: Status.NUMERICAL_FAILURE,
+}
+
+
+def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
+    """Lemke's method with the lexicographic ratio test, on a dense tableau.
+
+    Written in the numba-compatible subset (``numba.njit(lemke_kernel)``
+    compiles it as it is).
+
+    Parameters
+    ----------
+    M : ndarray of float64, shape (n, n)
+    q : ndarray of float64, shape (n,)
+    d : ndarray of float64, shape (n,)
+        Covering vector, all entries > 0.
+    z_out : ndarray of float64, shape (n,)
+        Output: the solution (zeros if none was found).
+    max_iter : int
+        Pivot cap.
+    piv_tol : float
+        Relative pivot tolerance: an entry of the entering column is a pivot
+        candidate only if it exceeds ``piv_tol`` times the column's largest
+        magnitude (and ``piv_tol`` in absolute value, the data being of order
+        one in the tableau's scaling). Ratio ties are detected with the same
+        relative tolerance.
+
+    Returns
+    -------
+    status : int
+        :data:`LEMKE_SOLVED`, :data:`LEMKE_RAY`, :data:`LEMKE_MAX_ITER` or
+        :data:`LEMKE_FAILURE`.
+    pivots : int
+        Number of pivots done.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        z_out[i] = 0.0
+    # q >= 0: z = 0 solves
+    qmin = 0.0
+    for i in range(n):
+        if q[i] < qmin:
+            qmin = q[i]
+    if qmin >= 0.0:
+        return LEMKE_SOLVED, 0
+    # columns: 0..n-1 w, n..2n-1 z, 2n z0, 2n+1 right-hand side
+    z0 = 2 * n
+    rhs = 2 * n + 1
+    T = np.zeros((n, 2 * n + 2))
+    for i in range(n):
+        T[i, i] = 1.0
+        for j in range(n):
+            T[i, n + j] = -M[i, j]
+        T[i, z0] = -d[i]
+        T[i, rhs] = q[i]
+    basis = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        basis[i] = i
+    tie = piv_tol
+    # first pivot: z0 enters, the row with the lexicographically smallest
+    # (q_i, e_i) / d_i leaves (the most negative q_i / d_i)
+    r = 0
+    for i in range(1, n):
+        # ratio test on the column -d: compare (q_i, e_i)/d_i, i.e. the rows of T / (-T[:, z0])
+        ai = d[i]
+        ak = d[r]
+        ri = q[i] / ai
+        rk = q[r] / ak
+        scale = max(1.0, abs(ri), abs(rk))
+        if ri < rk - tie * scale:
+            r = i
+        elif ri <= rk + tie * scale and i > r:
+            # tie: (e_i / d_i) is lexicographically smaller than (e_r / d_r) for i > r
+            r = i
+    enter = z0
+    pivots = 0
+    while True:
+        # pivot on (r, enter)
+        p = T[r, enter]
+        if not (abs(p) > 0.0) or not np.isfinite(p):
+            return LEMKE_FAILURE, pivots
+        for j in range(2 * n + 2):
+            T[r, j] /= p
+        for i in range(n):
+            if i != r:
+                f = T[i, enter]
+                if f != 0.0:
+                    for j in range(2 * n + 2):
+                        T[i, j] -= f * T[r, j]
+                    T[i, enter] = 0.0
+        leaving = basis[r]
+        basis[r] = enter
+        pivots += 1
+        if leaving == z0:
+            break
+        if pivots >= max_iter:
+            return LEMKE_MAX_ITER, pivots
+        # the complement of the leaving variable enters
+        if leaving < n:
+            enter = leaving + n
+        else:
+            enter = leaving - n
+        colmax = 0.0
+        for i in range(n):
+            a = abs(T[i, enter])
+            if a > colmax:
+                colmax = a
+        if not np.isfinite(colmax):
+            return LEMKE_FAILURE, pivots
+        thresh = max(piv_tol * colmax, piv_tol)
+        # lexicographic minimum ratio test: compare (T[i, rhs], T[i, 0:n]) / T[i, enter]
+        # (right-hand side, then the w-columns, which hold B^-1); closer than `tie` is equal
+        r = -1
+        for i in range(n):
+            ai = T[i, enter]
+            if ai <= thresh:
+                continue
+            if r < 0:
+                r = i
+                continue
+            ak = T[r, enter]
+            smaller = False
+            for j in range(-1, n):
+                col = rhs if j < 0 else j
+                ri = T[i, col] / ai
+                rk = T[r, col] / ak
+                scale = max(1.0, abs(ri), abs(rk))
+                if ri < rk - tie * scale:
+                    smaller = True
+                    break
+                if ri > rk + tie * scale:
+                    break
+            if smaller:
+                r = i
+        if r < 0:
+            return LEMKE_RAY, pivots
+    for i in range(n):
+        b = basis[i]
+        if n <= b < 2 * n:
+            v = T[i, rhs]
+            z_out[b - n] = v if v > 0.0 else 0.0
+    for i in range(n):
+        if not np.isfinite(z_out[i]):
+            return LEMKE_FAILURE, pivots
+    return LEMKE_SOLVED, pivots
+
+
+@functools.lru_cache(maxsize=1)
+def jitted_kernel():
+    """``numba.njit`` of :func:`lemke_kernel`, compiled on first use."""
+    import numba
+
+    return numba.njit(cache=True)(lemke_kernel)
+
+
+class Lemke(LCPSolver):
+    """Lemke's complementary pivoting method with lexicographic degeneracy resolution."""
+
+    name = "lemke"
+    requires = "numpy"
+
+    @dataclasses.dataclass(frozen=True)
+    class Options:
+        """Options of ``lemke``.
+
+        Attributes
+        ----------
+        tol : float
+            Accepted residual (:func:`~nsdyn.solvers.base.lcp_residual`,
+            relative to ``max(1, ||q||_inf)``).
+        max_iter : int or None
+            Pivot cap; ``None`` means ``max(4096, 50 n)`` (Murty's example of
+            size ``n`` needs :math:`2^n` pivots).
+        pivot_tol : float
+            Relative pivot and tie tolerance of the ratio test (see
+            :func:`lemke_kernel`).
+        covering : {"ones", "row-scaled"}
+            Covering vector ``d``: all ones, or ``d_i = max_j |M_ij|`` (1 on a
+            zero row), which makes the first pivot invariant to row scaling.
+        polish : bool
+            After termination, re-solve :math:`M_{SS} z_S = -q_S` on the final
+            support and keep it if its residual is smaller (removes the
+            round-off of many pivots).
+        jit : bool
+            Use the ``numba.njit`` version of the kernel (same arithmetic).
+        """
+
+        tol: float = 1e-10
+        max_iter: int | None = None
+        pivot_tol: float = 1e-12
+        covering: str = "ones"
+        polish: bool = True
+        jit: bool = False
+
+    def _validate_options(self) -> None:
+        super()._validate_options()
+        from nsdyn.errors import ParameterError
+
+        if self.options.covering not in ("ones", "row-scaled"):
+            raise ParameterError(
+                f"option `covering` of solver 'lemke' must be 'ones' or 'row-scaled', "
+                f"got {self.options.covering!r}"
+            )
+        if not 0 < self.options.pivot_tol < 1:
+            raise ParameterError(
+                f"option `pivot_tol` of solver 'lemke' must be in (0, 1), got {self.options.pivot_tol}"
+            )
+
+    def _solve(self, M, q, z0):
+        n = q.size
+        opts = self.options
+        max_iter = opts.max_iter if opts.max_iter is not None else max(4096, 50 * n)
+        # scale the tableau to order one: the pivot tolerance is then relative to the data
+        s = max(1.0, float(np.max(np.abs(q))))
+        if opts.covering == "ones":
+            d = np.ones(n)
+        else:
+            d = np.max(np.abs(M), axis=1)
+            d[d == 0] = 1.0
+            d = d / np.max(d)
+        z = np.zeros(n)
+        kernel = jitted_kernel() if opts.jit else lemke_kernel
+        code, pivots = kernel(
+            np.ascontiguousarray(M), q / s, d, z, int(max_iter), float(opts.pivot_tol)
+        )
+        z *= s
+        status = _STATUS[int(code)]
+        message = ""
+        if status is Status.SOLVED and opts.polish:
+            z = _polish(M, q, z)
+        elif status is Status.RAY_TERMINATION:
+            message = f"secondary ray after {pivots} pivots"
+        elif status is Status.MAX_ITERATIONS:
+            message = f"pivot cap {max_iter} reached"
+        return z, status, pivots, message
+
+
+def _polish(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Re-solve on the support of ``z``; keep whichever candidate has the smaller residual."""
+    support = np.nonzero(z > 0)[0]
+    if support.size == 0:
+        return z
+    try:
+        zs = np.linalg.solve(M[np.ix_(support, support)], -q[support])
+    except np.linalg.LinAlgError:
+        return z
+    if not np.all(np.isfinite(zs)):
+        return z
+    cand = np.zeros_like(z)
+    cand[support] = np.maximum(zs, 0.0)
+    return cand if lcp_residual(M, q, cand) <= lcp_residual(M, q, z) else z
