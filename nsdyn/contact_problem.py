@@ -130,6 +130,56 @@ class ContactProblem:
     sign: np.ndarray
     names: tuple[str, ...]
 
+    @classmethod
+    def from_arrays(
+        cls,
+        G,
+        c,
+        n_normal: int,
+        *,
+        bilateral=None,
+        mu=None,
+        normal_of=None,
+        bound=None,
+        sign=None,
+        names=None,
+    ) -> ContactProblem:
+        """A contact problem from plain arrays, with defaults for what is not given.
+
+        For tests, benchmarks and problems built by hand. Defaults: every
+        normal row unilateral; tangent rows with ``mu`` 0, bounded by the normal
+        row of the same index (``normal_of[t] = t``), a zero given ``bound``,
+        ``sign`` +1; names ``c0, c1, ...``.
+
+        Parameters
+        ----------
+        G : array_like, shape (m, m)
+            Delassus matrix [1/kg].
+        c : array_like, shape (m,)
+            Free contact velocities [m/s].
+        n_normal : int
+            Number of normal rows (the first ``n_normal`` rows).
+        bilateral : array_like of bool, shape (n_normal,), optional
+        mu, bound, sign : array_like, shape (m - n_normal,), optional
+        normal_of : array_like of int, shape (m - n_normal,), optional
+        names : sequence of str, shape (m,), optional
+        """
+        G = np.asarray(G, dtype=float)
+        c = np.asarray(c, dtype=float)
+        m = c.shape[0]
+        nt = m - n_normal
+        return cls(
+            G=G,
+            c=c,
+            n_normal=n_normal,
+            bilateral=np.zeros(n_normal, dtype=bool) if bilateral is None else np.asarray(bilateral, bool),
+            mu=np.zeros(nt) if mu is None else np.asarray(mu, dtype=float),
+            normal_of=np.arange(nt, dtype=np.int64) if normal_of is None else np.asarray(normal_of, np.int64),
+            bound=np.zeros(nt) if bound is None else np.asarray(bound, dtype=float),
+            sign=np.ones(nt) if sign is None else np.asarray(sign, dtype=float),
+            names=tuple(f"c{i}" for i in range(m)) if names is None else tuple(names),
+        )
+
     @property
     def size(self) -> int:
         """Number of rows ``m``."""

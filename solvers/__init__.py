@@ -36,6 +36,7 @@ __all__ = [
 _BUILTIN: dict[str, str] = {
     "enum": "nsdyn.solvers.enumeration:Enumeration",
     "lemke": "nsdyn.solvers.lemke:Lemke",
+    "pgs": "nsdyn.solvers.pgs:PGS",
 }
 
 _REGISTRY: dict[str, Any] = dict(_BUILTIN)

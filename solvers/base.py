@@ -42,6 +42,7 @@ __all__ = [
     "lcp_residual",
     "check_lcp",
     "finalize",
+    "finalize_contact",
 ]
 
 
@@ -56,6 +57,7 @@ class Status(enum.Enum):
     NOT_CONVERGED = "the method stopped without meeting the tolerance"
     TOO_LARGE = "the problem is too large for this solver"
     BACKEND_ERROR = "the backend raised an error"
+    UNSUPPORTED = "the problem is outside the class this solver handles"
 
     @property
     def ok(self) -> bool:
@@ -220,6 +222,59 @@ def finalize(
         iterations=int(iterations),
         residual=residual,
         time_s=time.perf_counter() - t_start,
+        solver=name,
+        message=message,
+    )
+
+
+def finalize_contact(
+    name: str,
+    problem: ContactProblem,
+    impulse: np.ndarray,
+    status: Status,
+    iterations: int,
+    tol: float,
+    message: str = "",
+) -> ContactSolution:
+    """Build the :class:`~nsdyn.contact_problem.ContactSolution` after checking the answer.
+
+    The contact-form counterpart of :func:`finalize`: the residual is
+    :meth:`ContactProblem.residual` of ``impulse`` (dimensionless), computed
+    here, and a claimed :attr:`Status.SOLVED` is downgraded when it is not
+    finite (:attr:`Status.NUMERICAL_FAILURE`) or exceeds ``tol``
+    (:attr:`Status.NOT_CONVERGED`).
+
+    Parameters
+    ----------
+    name : str
+        Registry name of the solver.
+    problem : ContactProblem
+    impulse : ndarray, shape (m,)
+        Candidate impulses [N s].
+    status : Status
+        What the solver believes.
+    iterations : int
+    tol : float
+        Accepted residual (dimensionless).
+    message : str
+    """
+    from nsdyn.contact_problem import ContactSolution
+
+    impulse = np.asarray(impulse, dtype=float)
+    residual = problem.residual(impulse)
+    if status is Status.SOLVED:
+        if not np.isfinite(residual):
+            status = Status.NUMERICAL_FAILURE
+        elif residual > tol:
+            status = Status.NOT_CONVERGED
+            message = (message + "; " if message else "") + (
+                f"claimed solution has contact residual {residual:.3g} > tol {tol:.3g}"
+            )
+    return ContactSolution(
+        impulse=impulse,
+        status=status,
+        iterations=int(iterations),
+        residual=residual,
         solver=name,
         message=message,
     )
