@@ -54,6 +54,13 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["ContactProblem", "ContactLCP", "ContactSolution"]
 
 
+def _pow2(x: float) -> float:
+    """The power of two nearest to ``x`` > 0 (1 for ``x`` <= 0 or not finite)."""
+    if not (x > 0 and np.isfinite(x)):
+        return 1.0
+    return float(2.0 ** np.round(np.log2(x)))
+
+
 @dataclasses.dataclass(frozen=True)
 class ContactSolution:
     """Impulses of one step's contact problem, with how they were obtained.
@@ -204,16 +211,18 @@ class ContactProblem:
         """Reference velocity [m/s] and impulse [N s] of the problem.
 
         ``v_ref = max(|c|_inf, G_ref |bound|_inf)`` and ``P_ref = v_ref / G_ref``
-        with ``G_ref`` the largest diagonal entry of ``G``. ``v_ref`` is 0 only
-        for a problem whose solution is zero.
+        with ``G_ref`` the largest diagonal entry of ``G``, both rounded to
+        powers of two so that scaling adds no rounding error. ``v_ref`` is 0
+        only for a problem whose solution is zero.
         """
-        g_ref = float(np.max(np.diag(self.G))) if self.size else 1.0
-        if not g_ref > 0:
-            g_ref = 1.0
+        g_ref = _pow2(float(np.max(np.diag(self.G)))) if self.size else 1.0
         v_ref = float(np.max(np.abs(self.c))) if self.size else 0.0
         if self.n_tangent:
             v_ref = max(v_ref, g_ref * float(np.max(np.abs(self.bound))))
-        return v_ref, (v_ref / g_ref if v_ref > 0 else 0.0)
+        if v_ref == 0:
+            return 0.0, 0.0
+        v_ref = _pow2(v_ref)
+        return v_ref, v_ref / g_ref
 
     def friction_bound(self, impulse: np.ndarray) -> np.ndarray:
         """The friction bound :math:`\\beta` of each tangent row for given impulses [N s]."""
@@ -285,7 +294,7 @@ class ContactLCP:
         nn, nt = p.n_normal, p.n_tangent
         v_ref, p_ref = p.scales()
         if v_ref == 0:
-            v_ref, p_ref = 1.0, 1.0 / (float(np.max(np.diag(p.G))) if p.size else 1.0)
+            v_ref, p_ref = 1.0, 1.0 / (_pow2(float(np.max(np.diag(p.G)))) if p.size else 1.0)
         g_ref = v_ref / p_ref
         G = p.G / g_ref  # dimensionless
         c = p.c / v_ref

@@ -55,7 +55,7 @@ class ContactKind(enum.Enum):
 
 @dataclasses.dataclass(frozen=True)
 class Contact:
-    """A contact on a gap.
+    r"""A contact on a gap.
 
     Attributes
     ----------
@@ -72,6 +72,10 @@ class Contact:
     normal_force : Signal or None
         If given, the friction bound is ``mu * normal_force(t)`` [N] instead of
         ``mu`` times the contact's own normal impulse.
+    surface_velocity : float
+        Velocity [m/s] of the counter-surface along the tangent (a conveyor
+        belt); the tangential relative velocity is
+        :math:`\gamma_T = w_T^\top u - v_s`.
     """
 
     name: str
@@ -81,6 +85,7 @@ class Contact:
     friction: float = 0.0
     tangent_restitution: float = 0.0
     normal_force: Signal | None = None
+    surface_velocity: float = 0.0
 
     @property
     def frictional(self) -> bool:
@@ -435,6 +440,7 @@ class SceneBuilder:
         friction: float = 0.0,
         tangent_restitution: float = 0.0,
         normal_force: Signal | float | None = None,
+        surface_velocity: float = 0.0,
     ) -> None:
         """A unilateral contact ``g >= 0`` with Newton restitution and optional Coulomb friction.
 
@@ -448,6 +454,8 @@ class SceneBuilder:
             In [0, 1].
         normal_force : Signal or float, optional
             A given normal force [N] for the friction bound.
+        surface_velocity : float
+            Velocity of the counter-surface along the tangent [m/s].
         """
         self._contacts.append(
             (
@@ -459,6 +467,7 @@ class SceneBuilder:
                     friction=friction,
                     tangent_restitution=tangent_restitution,
                     normal_force=normal_force,
+                    surface_velocity=surface_velocity,
                 ),
             )
         )
@@ -470,6 +479,7 @@ class SceneBuilder:
         friction: float = 0.0,
         tangent_restitution: float = 0.0,
         normal_force: Signal | float | None = None,
+        surface_velocity: float = 0.0,
     ) -> None:
         """A bilateral contact ``g = 0`` (impulse of either sign), optionally with friction.
 
@@ -485,6 +495,7 @@ class SceneBuilder:
                     friction=friction,
                     tangent_restitution=tangent_restitution,
                     normal_force=normal_force,
+                    surface_velocity=surface_velocity,
                 ),
             )
         )
@@ -564,6 +575,10 @@ class SceneBuilder:
                 problems.append(f"{owner}: `friction` must be finite and >= 0, got {mu!r}")
             if not _finite_number(eps_t) or not 0.0 <= eps_t <= 1.0:
                 problems.append(f"{owner}: `tangent_restitution` must be in [0, 1], got {eps_t!r}")
+            vs = spec["surface_velocity"]
+            if not _finite_number(vs):
+                problems.append(f"{owner}: `surface_velocity` must be finite, got {vs!r}")
+                vs = 0.0
             nf = spec["normal_force"]
             try:
                 nf = None if nf is None else as_signal(nf)
@@ -590,6 +605,7 @@ class SceneBuilder:
                     float(mu) if _finite_number(mu) else 0.0,
                     float(eps_t) if _finite_number(eps_t) else 0.0,
                     nf,
+                    float(vs),
                 )
             )
         q0 = np.zeros(n)

@@ -96,6 +96,7 @@ class MoreauMidpoint:
         self._eps_t = np.array([c.tangent_restitution for c in contacts])
         self._mu = np.array([c.friction for c in contacts])
         self._normal_force = [c.normal_force for c in contacts]
+        self._surface_velocity = np.array([c.surface_velocity for c in contacts])
         # expected sign of the normal impulse of bilateral frictional contacts
         self._sign = np.ones(nc)
         self._linear = scene.is_linear
@@ -168,6 +169,9 @@ class MoreauMidpoint:
             G = W.T @ MinvW
         eps = np.concatenate([self._eps[a], self._eps_t[f]])
         c = W.T @ u_free + eps * (W.T @ u)
+        if f.size:
+            # moving counter-surface: gamma_T = w_T^T u - v_s, at both ends of the step
+            c[a.size :] -= (1.0 + self._eps_t[f]) * self._surface_velocity[f]
         normal_of = np.full(f.size, -1, dtype=np.int64)
         bound = np.zeros(f.size)
         pos = {int(i): k for k, i in enumerate(a)}
