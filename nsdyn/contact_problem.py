@@ -351,6 +351,30 @@ class ContactLCP:
         """A warm start for the LCP unknowns (none yet)."""
         return None
 
+    def unknowns(self, impulse: np.ndarray) -> np.ndarray:
+        """The LCP unknowns ``z`` of given impulses [N s] (the inverse of :meth:`impulses`).
+
+        ``z`` collects :math:`\\Lambda_N`, :math:`\\Lambda_R = \\beta + \\Lambda_T`
+        and :math:`\\xi_L = \\max(0, -\\xi_T)` (dimensionless), without the rows of
+        the eliminated bilateral impulses. Used to polish a solution found in
+        contact form, and as a warm start.
+
+        Returns
+        -------
+        ndarray, shape (len(q),)
+        """
+        p = self.problem
+        nn = p.n_normal
+        impulse = np.asarray(impulse, dtype=float)
+        xi_t = p.velocities(impulse)[nn:] / self.v_ref
+        beta = p.friction_bound(impulse)
+        x = np.concatenate(
+            [impulse[:nn] / self.p_ref, (beta + impulse[nn:]) / self.p_ref, np.maximum(0.0, -xi_t)]
+        )
+        keep = np.ones(x.size, dtype=bool)
+        keep[:nn] = ~np.asarray(p.bilateral, dtype=bool)
+        return x[keep]
+
     def impulses(self, z: np.ndarray) -> np.ndarray:
         """Physical impulses :math:`(\\Lambda_N, \\Lambda_T)` [N s] from LCP unknowns ``z``."""
         p = self.problem

@@ -37,6 +37,7 @@ _BUILTIN: dict[str, str] = {
     "enum": "nsdyn.solvers.enumeration:Enumeration",
     "lemke": "nsdyn.solvers.lemke:Lemke",
     "pgs": "nsdyn.solvers.pgs:PGS",
+    "qp": "nsdyn.solvers.qp:family",
 }
 
 _REGISTRY: dict[str, Any] = dict(_BUILTIN)

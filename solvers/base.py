@@ -43,6 +43,7 @@ __all__ = [
     "check_lcp",
     "finalize",
     "finalize_contact",
+    "refine_on_support",
 ]
 
 
@@ -161,6 +162,40 @@ def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
     if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
         return float("inf")
     return float(np.max(np.abs(np.minimum(z, w)))) / lcp_scale(M, q)
+
+
+def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Re-solve LCP(M, q) exactly on the support that a candidate ``z`` suggests.
+
+    With :math:`S = \\{i : z_i > w_i\\}`, solve :math:`M_{SS} z_S = -q_S`, set
+    the rest of ``z`` to zero, and return whichever of the candidate and the
+    refined point has the smaller :func:`lcp_residual`. It removes the round-off
+    of a long pivot sequence and the interior-point blur of a QP backend.
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, n)
+    q : ndarray, shape (n,)
+    z : ndarray, shape (n,)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    if z.size == 0 or not np.all(np.isfinite(z)):
+        return z
+    w = M @ z + q
+    support = np.nonzero(z > w)[0]
+    cand = np.zeros_like(z)
+    if support.size:
+        try:
+            zs = np.linalg.solve(M[np.ix_(support, support)], -q[support])
+        except np.linalg.LinAlgError:
+            return z
+        if not np.all(np.isfinite(zs)):
+            return z
+        cand[support] = np.maximum(zs, 0.0)
+    return cand if lcp_residual(M, q, cand) <= lcp_residual(M, q, z) else z
 
 
 def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:

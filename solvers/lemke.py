@@ -40,7 +40,7 @@ import functools
 
 import numpy as np
 
-from .base import LCPSolver, Status, lcp_residual
+from .base import LCPSolver, Status, refine_on_support
 
 __all__ = ["Lemke", "lemke_kernel", "LEMKE_SOLVED", "LEMKE_RAY", "LEMKE_MAX_ITER", "LEMKE_FAILURE"]
 
@@ -283,25 +283,10 @@ class Lemke(LCPSolver):
         status = _STATUS[int(code)]
         message = ""
         if status is Status.SOLVED and opts.polish:
-            z = _polish(M, q, z)
+            z = refine_on_support(M, q, z)
         elif status is Status.RAY_TERMINATION:
             message = f"secondary ray after {pivots} pivots"
         elif status is Status.MAX_ITERATIONS:
             message = f"pivot cap {max_iter} reached"
         return z, status, pivots, message
 
-
-def _polish(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Re-solve on the support of ``z``; keep whichever candidate has the smaller residual."""
-    support = np.nonzero(z > 0)[0]
-    if support.size == 0:
-        return z
-    try:
-        zs = np.linalg.solve(M[np.ix_(support, support)], -q[support])
-    except np.linalg.LinAlgError:
-        return z
-    if not np.all(np.isfinite(zs)):
-        return z
-    cand = np.zeros_like(z)
-    cand[support] = np.maximum(zs, 0.0)
-    return cand if lcp_residual(M, q, cand) <= lcp_residual(M, q, z) else z
