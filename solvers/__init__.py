@@ -38,6 +38,8 @@ _BUILTIN: dict[str, str] = {
     "lemke": "nsdyn.solvers.lemke:Lemke",
     "pgs": "nsdyn.solvers.pgs:PGS",
     "qp": "nsdyn.solvers.qp:family",
+    "newton-fb": "nsdyn.solvers.newton:NewtonFB",
+    "newton-min": "nsdyn.solvers.newton:NewtonMin",
 }
 
 _REGISTRY: dict[str, Any] = dict(_BUILTIN)

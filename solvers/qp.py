@@ -27,7 +27,9 @@ Standard-form LCP(M, q)
 The data are scaled to order one first (``M / max|M|``, ``q / max|q|``). After
 the backend returns, the candidate is polished by
 :func:`~nsdyn.solvers.base.refine_on_support` (an exact solve on the support
-it suggests), which turns an interior-point answer into a vertex answer.
+it suggests), which turns an interior-point answer into a vertex answer. (OSQP's own
+polishing is left off: OSQP 1.1 prints a line on stdout when it finds nothing to
+polish, even with ``verbose=False``, and the support solve does the same job.)
 
 Contact form
 ------------
@@ -106,7 +108,7 @@ __all__ = ["QPSolver", "QpsolversQP", "OSQPNative", "ClarabelNative", "family", 
 #: qpsolvers backend name -> the backend's own tolerance and iteration settings.
 BACKEND_OPTIONS: dict[str, Callable[[float, int], dict[str, Any]]] = {
     "osqp": lambda tol, it: {
-        "eps_abs": tol, "eps_rel": tol, "max_iter": it, "polish": True, "raise_error": False
+        "eps_abs": tol, "eps_rel": tol, "max_iter": it, "polish": False, "raise_error": False
     },
     "clarabel": lambda tol, it: {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": it},
     "daqp": lambda tol, it: {"primal_tol": tol, "dual_tol": tol, "iter_limit": it},
@@ -455,7 +457,7 @@ class OSQPNative(QPSolver):
             tol = self.options.backend_tol
             solver.setup(
                 sp.triu(sp.csc_matrix(P), format="csc"), q, sp.csc_matrix(A), low, up,
-                eps_abs=tol, eps_rel=tol, max_iter=self.options.max_iter, polish=True, verbose=False,
+                eps_abs=tol, eps_rel=tol, max_iter=self.options.max_iter, polish=False, verbose=False,
             )
             self._osqp, self._key = solver, key
         result = self._osqp.solve(raise_error=False)

@@ -1,0 +1,190 @@
+"""Semismooth Newton methods (``newton-fb``, ``newton-min``).
+
+``newton-fb`` solves the nonsmooth equation :math:`\\Phi(z) = 0` built from the
+Fischer-Burmeister function
+
+.. math::
+
+    \\varphi(a, b) = \\sqrt{a^2 + b^2} - a - b, \\qquad
+    \\Phi_i(z) = \\varphi(z_i, w_i), \\quad w = M z + q,
+
+whose zeros are exactly the solutions of LCP(M, q), globalised as De Luca,
+Facchinei & Kanzow (1996) do: the merit function
+:math:`\\Psi = \\tfrac12 \\|\\Phi\\|^2` is continuously differentiable with
+:math:`\\nabla\\Psi = H^\\top \\Phi` for any :math:`H \\in \\partial \\Phi`. Each
+step solves :math:`H d = -\\Phi` with the element
+
+.. math::
+
+    H = D_a + D_b M, \\qquad (D_a)_{ii} = \\frac{z_i}{\\|(z_i, w_i)\\|} - 1, \\quad
+    (D_b)_{ii} = \\frac{w_i}{\\|(z_i, w_i)\\|} - 1,
+
+(at a degenerate index :math:`z_i = w_i = 0` the pair :math:`(z_i, w_i)` is
+replaced by :math:`(1, (M y)_i)`, ``y`` the indicator of the degenerate set),
+takes the gradient step :math:`d = -\\nabla\\Psi` when ``H`` is singular or
+``d`` is not a sufficient descent direction
+(:math:`\\nabla\\Psi^\\top d > -\\rho \\|d\\|^{p}`), and backtracks until the Armijo
+condition :math:`\\Psi(z + t d) \\le \\Psi(z) + \\sigma t \\nabla\\Psi^\\top d` holds.
+
+What it is exact for: every stationary point of :math:`\\Psi` solves the LCP
+when ``M`` is a :math:`P_0`-matrix (Facchinei & Soares 1997), and the method
+converges to the unique solution of a P-matrix LCP, locally quadratically.
+Elsewhere it may stop at a stationary point that is not a solution (status
+``NOT_CONVERGED``).
+
+``newton-min`` takes the Newton direction of the min map
+:math:`\\min(z, w) = 0` instead (row ``i`` of ``H`` is :math:`e_i^\\top` where
+:math:`z_i \\le w_i`, else :math:`M_i`), with the same Fischer-Burmeister merit
+for the line search and the same gradient fallback (the "NewtonMinFB" hybrid of
+Siconos): min-map steps identify the active set in finitely many steps on
+P-matrices, the FB merit makes them global.
+
+Both stop on the residual of :func:`~nsdyn.solvers.base.lcp_residual`
+(``<= tol``); a NaN or an infinity is a failure, never a solution.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .base import LCPSolver, Status
+
+__all__ = ["NewtonFB", "NewtonMin"]
+
+
+def _fb(z: np.ndarray, w: np.ndarray) -> np.ndarray:
+    return np.sqrt(z * z + w * w) - z - w
+
+
+class NewtonFB(LCPSolver):
+    """Semismooth Newton on the Fischer-Burmeister reformulation, with an Armijo line search."""
+
+    name = "newton-fb"
+    requires = "numpy"
+
+    @dataclasses.dataclass(frozen=True)
+    class Options:
+        """Options of ``newton-fb`` and ``newton-min``.
+
+        Attributes
+        ----------
+        tol : float
+            Accepted residual (:func:`~nsdyn.solvers.base.lcp_residual`).
+        max_iter : int
+            Cap on Newton (or gradient) steps.
+        sigma : float
+            Armijo sufficient-decrease constant, in (0, 1/2).
+        backtrack : float
+            Step-length reduction factor of the line search, in (0, 1).
+        rho : float
+            Sufficient-descent constant of the Newton direction, > 0.
+        p : float
+            Exponent of the sufficient-descent test, > 2.
+        min_step : float
+            Smallest step length of the line search before it fails.
+        """
+
+        tol: float = 1e-10
+        max_iter: int = 200
+        sigma: float = 1e-4
+        backtrack: float = 0.5
+        rho: float = 1e-8
+        p: float = 2.1
+        min_step: float = 1e-12
+
+    def _validate_options(self) -> None:
+        super()._validate_options()
+        from nsdyn.errors import ParameterError
+
+        o = self.options
+        checks = [
+            ("sigma", 0 < o.sigma < 0.5, "in (0, 0.5)"),
+            ("backtrack", 0 < o.backtrack < 1, "in (0, 1)"),
+            ("rho", o.rho > 0, "> 0"),
+            ("p", o.p > 2, "> 2"),
+            ("min_step", 0 < o.min_step < 1, "in (0, 1)"),
+        ]
+        for field, ok, expected in checks:
+            if not ok:
+                raise ParameterError(
+                    f"option `{field}` of solver {self.name!r} must be {expected}, got {getattr(o, field)}"
+                )
+
+    def _direction(self, M: np.ndarray, z: np.ndarray, w: np.ndarray, phi: np.ndarray, H: np.ndarray):
+        """The Newton direction (``None`` if the system is singular)."""
+        try:
+            d = np.linalg.solve(H, -phi)
+        except np.linalg.LinAlgError:
+            return None
+        return d if np.all(np.isfinite(d)) else None
+
+    def _solve(self, M, q, z0):
+        o = self.options
+        n = q.size
+        s = max(1.0, float(np.max(np.abs(q))))
+        qs = q / s
+        z = np.zeros(n)
+        if z0 is not None:
+            start = np.asarray(z0, dtype=float)
+            if start.shape == (n,) and np.all(np.isfinite(start)):
+                z = np.maximum(start, 0.0) / s
+        gradient_steps = 0
+        for k in range(o.max_iter + 1):
+            w = M @ z + qs
+            if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
+                return z * s, Status.NUMERICAL_FAILURE, k, f"non-finite iterate at step {k}"
+            if float(np.max(np.abs(np.minimum(z, w)))) <= o.tol:
+                msg = f"{gradient_steps} gradient steps" if gradient_steps else ""
+                return np.maximum(z, 0.0) * s, Status.SOLVED, k, msg
+            if k == o.max_iter:
+                break
+            phi = _fb(z, w)
+            psi = 0.5 * float(phi @ phi)
+            r = np.sqrt(z * z + w * w)
+            degenerate = r <= 1e-14
+            a, b = z.copy(), w.copy()
+            if degenerate.any():
+                a[degenerate] = 1.0
+                b[degenerate] = (M @ degenerate.astype(float))[degenerate]
+                r = np.sqrt(a * a + b * b)
+            Da = a / r - 1.0
+            Db = b / r - 1.0
+            H_fb = np.diag(Da) + Db[:, None] * M
+            grad = H_fb.T @ phi
+            d = self._direction(M, z, w, phi, H_fb)
+            if d is None or float(grad @ d) > -o.rho * float(np.linalg.norm(d)) ** o.p:
+                d = -grad
+                gradient_steps += 1
+            slope = float(grad @ d)
+            t = 1.0
+            while True:
+                trial = z + t * d
+                phi_t = _fb(trial, M @ trial + qs)
+                psi_t = 0.5 * float(phi_t @ phi_t)
+                if np.isfinite(psi_t) and psi_t <= psi + o.sigma * t * slope:
+                    break
+                t *= o.backtrack
+                if t < o.min_step:
+                    return z * s, Status.NOT_CONVERGED, k, (
+                        f"line search failed at step {k} (merit {psi:.3g}): a stationary point of "
+                        "the merit function that is not a solution"
+                    )
+            z = trial
+        return z * s, Status.MAX_ITERATIONS, o.max_iter, f"{o.max_iter} steps"
+
+
+class NewtonMin(NewtonFB):
+    """Semismooth Newton on the min map, globalised by the Fischer-Burmeister merit."""
+
+    name = "newton-min"
+
+    def _direction(self, M, z, w, phi, H):
+        m = np.minimum(z, w)
+        Hm = np.where((z <= w)[:, None], np.eye(z.size), M)
+        try:
+            d = np.linalg.solve(Hm, -m)
+        except np.linalg.LinAlgError:
+            return None
+        return d if np.all(np.isfinite(d)) else None
