@@ -208,32 +208,25 @@ class MoreauMidpoint:
     def _solve(self, problem: ContactProblem, t: float, a: np.ndarray, f: np.ndarray) -> ContactSolution:
         stats = self.stats
         stats.contact_solves += 1
-        bilateral_friction = problem.bilateral[problem.normal_of[problem.normal_of >= 0]] if f.size else []
         attempts: list[ContactSolution] = []
         for solver in (self.solver, self.fallback):
             if solver is None:
                 continue
-            sol = solver.solve_contact(problem)
-            stats.solver_iterations += sol.iterations
-            if not sol.ok and np.any(bilateral_friction):
-                # the normal impulse of a bilateral frictional contact changed sign:
-                # flip the expected signs and solve again
-                flipped = dataclasses.replace(problem, sign=-problem.sign)
-                sol2 = solver.solve_contact(flipped)
-                stats.solver_iterations += sol2.iterations
-                if sol2.ok:
-                    self._sign[f] = -self._sign[f]
-                    stats.failures += 1
-                    sol = sol2
-            if sol.ok:
-                if solver is self.fallback:
-                    stats.fallbacks += 1
-                stats.max_residual = max(stats.max_residual, sol.residual)
-                return sol
-            stats.failures += 1
-            attempts.append(sol)
+            for signs in self._sign_candidates(problem):
+                trial = problem if signs is None else dataclasses.replace(problem, sign=signs)
+                sol = solver.solve_contact(trial)
+                stats.solver_iterations += sol.iterations
+                if sol.ok:
+                    if signs is not None:
+                        self._sign[f] = signs
+                    if solver is self.fallback:
+                        stats.fallbacks += 1
+                    stats.max_residual = max(stats.max_residual, sol.residual)
+                    return sol
+                stats.failures += 1
+                attempts.append(sol)
         active = tuple(self._names[i] for i in a)
-        report = "; ".join(s.describe() for s in attempts)
+        report = "; ".join(s.describe() for s in attempts[-2:])
         raise StepFailure(
             f"the contact problem of the step at t = {t:.9g} s was not solved "
             f"(active contacts: {', '.join(active)}): {report}",
@@ -241,6 +234,33 @@ class MoreauMidpoint:
             active,
             attempts[-1] if attempts else None,
         )
+
+    @staticmethod
+    def _sign_candidates(problem: ContactProblem):
+        """The problem as it is, then other sign guesses for bilateral frictional contacts.
+
+        The friction bound of a bilateral contact is mu |Lambda_N|, which the
+        standard form writes as mu s Lambda_N with the expected sign s; a wrong
+        guess makes the problem unsolvable. After the last step's signs fail,
+        all are flipped, then (up to four such contacts) every combination is tried.
+        """
+        yield None
+        if not problem.n_tangent:
+            return
+        has = problem.normal_of >= 0
+        which = np.nonzero(has & problem.bilateral[np.where(has, problem.normal_of, 0)])[0]
+        if which.size == 0:
+            return
+        flipped = problem.sign.copy()
+        flipped[which] *= -1
+        yield flipped
+        if 1 < which.size <= 4:
+            for combo in range(1, 2**which.size - 1):
+                signs = problem.sign.copy()
+                for bit, j in enumerate(which):
+                    if combo >> bit & 1:
+                        signs[j] *= -1
+                yield signs
 
     # -- many steps -------------------------------------------------------------------
     def run(

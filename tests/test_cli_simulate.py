@@ -1,0 +1,72 @@
+"""The ``nsdyn simulate`` contract: CSV header, model by name or path, errors."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from nsdyn.cli import main
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_bundled_model_by_name(tmp_path):
+    out = tmp_path / "ball.csv"
+    assert main(["simulate", "bouncing_ball", "--t-end", "0.5", "--dt", "1e-3", "--out", str(out)]) == 0
+    header, data = read_csv(out)
+    assert header == ["t", "y", "u_y"]
+    assert data.shape == (501, 3)
+    assert data[0].tolist() == [0.0, 1.0, 0.0]
+    assert data[-1, 0] == pytest.approx(0.5)
+
+
+def test_model_file_by_path_with_parameters(tmp_path, models_dir):
+    out = tmp_path / "block.csv"
+    args = ["simulate", str(models_dir / "sliding_block.py"), "--set", "v0=1.0", "--set", "mu=0.2"]
+    assert main([*args, "--t-end", "1.0", "--dt", "1e-3", "--solver", "enum", "--out", str(out)]) == 0
+    header, data = read_csv(out)
+    assert header == ["t", "x", "y", "u_x", "u_y"]
+    assert data[0, 3] == 1.0
+    assert data[-1, 3] == pytest.approx(1.0 - 0.2 * 9.81 * 1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--set", "nope=1"], "unknown parameter 'nope' for model 'bouncing_ball'"),
+        (["--set", "e=high"], "parameter `e` of model 'bouncing_ball' expects a float, got 'high'"),
+        (["--dt", "-1"], "`dt` must be a finite number > 0 [s], got -1.0"),
+        (["--solver", "nope"], "no solver named 'nope'"),
+        (["--set", "e=1.5"], "`restitution` must be in [0, 1], got 1.5"),
+    ],
+)
+def test_errors_name_parameter_and_value(tmp_path, capsys, args, needle):
+    out = tmp_path / "x.csv"
+    code = main(["simulate", "bouncing_ball", "--t-end", "0.01", *args, "--out", str(out)])
+    assert code == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_periods_need_a_period(tmp_path, capsys):
+    code = main(["simulate", "bouncing_ball", "--periods", "3", "--out", str(tmp_path / "x.csv")])
+    assert code == 2
+    assert "declares no forcing period" in capsys.readouterr().err
+
+
+def test_console_script_runs(tmp_path):
+    out = tmp_path / "ball.csv"
+    proc = subprocess.run(
+        [sys.executable, "-m", "nsdyn.cli", "simulate", "bouncing_ball", "--t-end", "0.01", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert out.read_text().splitlines()[0] == "t,y,u_y"

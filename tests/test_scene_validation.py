@@ -1,0 +1,155 @@
+"""Bad input gets a clear error naming the parameter and the value."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import nsdyn
+from nsdyn.errors import ModelError, ParameterError
+from nsdyn.modelfile import load_model
+
+
+def ball(**contact):
+    b = nsdyn.SceneBuilder()
+    ball = b.point_mass("ball", mass=1.0, y="y")
+    gap = b.gap("floor", b.fixed_point(), ball.point())
+    b.unilateral("floor", gap, **contact)
+    return b
+
+
+@pytest.mark.parametrize(
+    ("contact", "needle"),
+    [
+        ({"restitution": 1.5}, "`restitution` must be in [0, 1], got 1.5"),
+        ({"restitution": -0.1}, "`restitution` must be in [0, 1], got -0.1"),
+        ({"restitution": float("nan")}, "`restitution` must be in [0, 1], got nan"),
+        ({"friction": -0.2}, "`friction` must be finite and >= 0, got -0.2"),
+        ({"friction": float("inf")}, "`friction` must be finite and >= 0, got inf"),
+        ({"tangent_restitution": 2.0}, "`tangent_restitution` must be in [0, 1], got 2.0"),
+    ],
+)
+def test_contact_parameters(contact, needle):
+    with pytest.raises(ModelError) as err:
+        ball(**contact).build()
+    assert needle in str(err.value)
+    assert "floor" in str(err.value)
+
+
+def test_all_problems_reported_together():
+    b = nsdyn.SceneBuilder()
+    b.point_mass("a", mass=-1.0, x="x")
+    b.point_mass("b", mass=1.0, x="x")
+    b.unilateral("c", "nowhere")
+    with pytest.raises(ModelError) as err:
+        b.build()
+    text = str(err.value)
+    assert "`mass` must be a finite number > 0, got -1.0" in text
+    assert "coordinate 'x' is defined twice" in text
+    assert "unknown gap 'nowhere'" in text
+    assert len(err.value.problems) >= 3
+
+
+@pytest.mark.parametrize(
+    ("M", "needle"),
+    [
+        ([[1.0, 0.5], [0.0, 1.0]], "not symmetric"),
+        ([[1.0, 2.0], [2.0, 1.0]], "not positive definite"),
+        ([[1.0, np.nan], [np.nan, 1.0]], "non-finite"),
+        ([[1.0, 0.0, 0.0]], "has shape (1, 3) but 2 coordinates"),
+    ],
+)
+def test_mass_matrix_checked(M, needle):
+    b = nsdyn.SceneBuilder()
+    b.coordinates(["a", "b"], M)
+    with pytest.raises(ModelError, match=None) as err:
+        b.build()
+    assert needle in str(err.value)
+
+
+def test_coupled_mass_matrix_accepted():
+    M = [[2.0, 0.5], [0.5, 1.0]]
+    b = nsdyn.SceneBuilder()
+    b.coordinates(["a", "b"], M)
+    scene = b.build()
+    assert np.allclose(scene.mass_matrix @ scene.inverse_mass, np.eye(2))
+
+
+def test_unknown_coordinate_in_force_and_initial_state():
+    b = nsdyn.SceneBuilder()
+    b.point_mass("ball", mass=1.0, y="y")
+    b.constant_force("gravity", {"z": -9.81})
+    b.initial(q={"w": 1.0})
+    with pytest.raises(ModelError) as err:
+        b.build()
+    assert "unknown coordinate 'z'" in str(err.value)
+    assert "unknown coordinate 'w'" in str(err.value)
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan"), float("inf")])
+def test_bad_dt(dt):
+    scene = ball().build()
+    with pytest.raises(ParameterError, match="`dt` must be a finite number > 0"):
+        nsdyn.simulate(scene, dt=dt, steps=10)
+
+
+def test_bad_initial_state_shape():
+    scene = ball().build()
+    with pytest.raises(ParameterError, match=r"`q0` has shape \(3,\), expected \(1,\)"):
+        nsdyn.simulate(scene, dt=1e-3, steps=1, q0=[0.0, 0.0, 0.0])
+    with pytest.raises(ParameterError, match="`u0` holds a non-finite value"):
+        nsdyn.simulate(scene, dt=1e-3, steps=1, u0=[np.nan])
+
+
+def test_unknown_model_parameter():
+    model = load_model("bouncing_ball")
+    with pytest.raises(ParameterError, match=r"unknown parameter\(s\) \['hh'\] for model 'bouncing_ball'"):
+        model.build(hh=1.0)
+    with pytest.raises(ParameterError, match="expects a float, got 'abc'"):
+        model.convert("h0", "abc")
+
+
+def test_unknown_solver_lists_the_registered_ones():
+    scene = ball().build()
+    with pytest.raises(nsdyn.SolverNotFound, match="registered solvers: .*enum"):
+        nsdyn.simulate(scene, dt=1e-3, steps=1, solver="nope")
+
+
+def test_unknown_solver_option():
+    from nsdyn.solvers import get_solver
+
+    with pytest.raises(ParameterError, match=r"unknown option\(s\) \['tolerance'\] for solver 'enum'"):
+        get_solver("enum", tolerance=1e-3)
+
+
+def test_failed_step_names_time_contacts_and_solver():
+    """A contact problem the solver cannot solve raises, never passes silently."""
+    from nsdyn.solvers import get_solver
+
+    scene = ball(restitution=0.5).build().with_initial_state(q0=[-1e-3], u0=[-1.0])
+    tiny = get_solver("enum", max_size=0)  # refuses every problem
+    with pytest.raises(nsdyn.StepFailure) as err:
+        nsdyn.simulate(scene, dt=1e-3, steps=5, solver=tiny)
+    assert err.value.t == 0.0
+    assert err.value.active == ("floor",)
+    assert "t = 0 s" in str(err.value) and "floor" in str(err.value) and "enum" in str(err.value)
+    assert "too large" in str(err.value)
+
+
+def test_fallback_solver_used_and_counted():
+    from nsdyn.solvers import get_solver
+
+    scene = ball(restitution=0.5).build().with_initial_state(q0=[-1e-3], u0=[-1.0])
+    run = nsdyn.simulate(scene, dt=1e-3, steps=5, solver=get_solver("enum", max_size=0), fallback="enum")
+    assert run.stats.fallbacks >= 1
+    assert run.stats.failures == run.stats.fallbacks
+    assert run.u[1, 0] >= 0.5 - 1e-12
+
+
+def test_negative_given_normal_force_is_an_error():
+    b = nsdyn.SceneBuilder()
+    body = b.point_mass("b", mass=1.0, x="x", y="y")
+    gap = b.gap("floor", b.fixed_point(), body.point())
+    b.bilateral("floor", gap, friction=0.5, normal_force=-1.0)
+    with pytest.raises(nsdyn.StepFailure, match="given normal force of contact 'floor' is negative"):
+        nsdyn.simulate(b.build(), dt=1e-3, steps=1)
