@@ -15,6 +15,8 @@ from nsdyn.errors import NsdynError
 #: Subcommand modules, one line each.
 COMMANDS = [
     "nsdyn.commands.simulate",
+    "nsdyn.commands.solvers",
+    "nsdyn.commands.lcp",
 ]
 
 

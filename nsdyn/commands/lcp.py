@@ -1,0 +1,55 @@
+"""``nsdyn lcp``: solve one LCP read from a Siconos ``.dat`` file.
+
+    nsdyn lcp FILE [--solver NAME] [--tol TOL] [--json]
+
+Prints the status, the solution ``z``, ``w = M z + q``, the residual, the
+iteration count and the wall time; ``--json`` prints one JSON object with the
+keys ``solver``, ``status``, ``z``, ``w``, ``residual``, ``iterations``,
+``time_s`` (and ``file``, ``n``, ``message``). The exit status is 0 when the
+problem was solved, 1 when it was not, 2 on a usage or file error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from nsdyn.lcpfile import read_lcp
+from nsdyn.solvers import get_solver
+
+#: The solver used when ``--solver`` is not given.
+DEFAULT_LCP_SOLVER = "lemke"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register the ``lcp`` subcommand."""
+    p = sub.add_parser("lcp", help="solve an LCP from a Siconos .dat file")
+    p.add_argument("file", metavar="FILE", help="the .dat file")
+    p.add_argument(
+        "--solver", default=DEFAULT_LCP_SOLVER, metavar="NAME",
+        help=f"solver name (default {DEFAULT_LCP_SOLVER}; see `nsdyn solvers`)",
+    )
+    p.add_argument("--tol", type=float, default=None, metavar="TOL", help="accepted residual (solver default)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``nsdyn lcp``; 0 if solved, 1 if not."""
+    lcp = read_lcp(args.file)
+    options = {} if args.tol is None else {"tol": args.tol}
+    solver = get_solver(args.solver, **options)
+    result = solver.solve(lcp.M, lcp.q)
+    if args.json:
+        out = result.to_dict()
+        out.update(file=str(args.file), n=lcp.n, message=result.message)
+        print(json.dumps(out))
+    else:
+        with np.printoptions(precision=10, suppress=False, linewidth=100):
+            print(f"{lcp.name} (n = {lcp.n}): {result.describe()}")
+            print(f"z = {result.z}")
+            print(f"w = {result.w}")
+            print(f"time {result.time_s * 1e3:.3f} ms")
+    return 0 if result.ok else 1
