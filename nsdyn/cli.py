@@ -17,6 +17,8 @@ COMMANDS = [
     "nsdyn.commands.simulate",
     "nsdyn.commands.solvers",
     "nsdyn.commands.lcp",
+    "nsdyn.commands.sweep",
+    "nsdyn.commands.reproduce",
 ]
 
 

@@ -1,0 +1,121 @@
+"""``nsdyn sweep``: a continuation sweep of one model parameter, written as long-form CSV.
+
+    nsdyn sweep MODEL --sweep NAME=START:STOP:STEP [--direction up|down|both]
+                [--grid NAME=V1,V2,...]... [--set NAME=VALUE ...]
+                [--transient-periods 30] [--record-periods 20] [--steps-per-period 1000]
+                [--solver NAME] [--jobs N] [--checkpoint-dir DIR] --out FILE.csv
+
+STOP is inclusive; several ranges and single values can be joined with commas
+(``--sweep f_ratio=0.8:2:0.01,1.0:1.2:0.0025`` refines 1.0-1.2). The CSV has one
+row per direction, swept value, grid combination and recorded period, with the
+columns ``direction``, the swept parameter, each grid parameter, ``period``
+(0 .. record-periods - 1), then the model's observables (SI units).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from nsdyn.errors import ParameterError
+from nsdyn.modelfile import load_model, parse_assignments
+from nsdyn.stepping import DEFAULT_SOLVER
+from nsdyn.sweep import parse_values, sweep
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register the ``sweep`` subcommand."""
+    p = sub.add_parser(
+        "sweep",
+        help="continuation sweep of a model parameter (long-form CSV)",
+        description=__doc__.split("\n\n", 1)[0],
+    )
+    p.add_argument("model", metavar="MODEL", help="a model file's path or a bundled model's name")
+    p.add_argument(
+        "--sweep",
+        required=True,
+        metavar="NAME=START:STOP:STEP",
+        help="the swept parameter and its values (STOP inclusive; comma-separated ranges or values)",
+    )
+    p.add_argument("--direction", choices=("up", "down", "both"), default="up", help="sweep direction(s)")
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2,...",
+        help="a further parameter: each of its values gets its own branches (repeatable)",
+    )
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a model parameter")
+    p.add_argument("--transient-periods", type=int, default=30, metavar="N", help="periods before recording")
+    p.add_argument("--record-periods", type=int, default=20, metavar="N", help="periods recorded per value")
+    p.add_argument("--steps-per-period", type=int, default=1000, metavar="N", help="time steps per period")
+    p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="NAME", help="contact solver")
+    p.add_argument(
+        "--backend", choices=("auto", "python", "compiled"), default="auto", help=argparse.SUPPRESS
+    )
+    p.add_argument(
+        "--jobs", type=int, default=1, metavar="N", help="branches run in parallel (0: one per core)"
+    )
+    p.add_argument(
+        "--checkpoint-dir",
+        default=None,
+        metavar="DIR",
+        help="keep each branch's state here and resume from it",
+    )
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="output CSV file")
+    return p
+
+
+def _split(option: str, item: str) -> tuple[str, str]:
+    name, sep, value = item.partition("=")
+    if not sep or not name.strip() or not value.strip():
+        raise ParameterError(f"{option} expects NAME=VALUES, got {item!r}")
+    return name.strip(), value.strip()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``nsdyn sweep``."""
+    model = load_model(args.model)
+    param, text = _split("--sweep", args.sweep)
+    if param not in model.defaults:
+        raise ParameterError(
+            f"--sweep: unknown parameter {param!r} for model {model.name!r}; "
+            f"its parameters are {sorted(model.defaults)}"
+        )
+    values = parse_values(param, text)
+    grid: dict[str, list] = {}
+    for item in args.grid:
+        name, vtext = _split("--grid", item)
+        if name in grid:
+            raise ParameterError(f"--grid {name} is given twice")
+        grid[name] = [model.convert(name, v.strip()) for v in vtext.split(",")]
+    fixed = parse_assignments(model, args.set)
+    if args.jobs < 0:
+        raise ParameterError(f"--jobs must be >= 0, got {args.jobs}")
+    start = time.perf_counter()
+    result = sweep(
+        model,
+        param,
+        values,
+        direction=args.direction,
+        grid=grid,
+        fixed=fixed,
+        transient_periods=args.transient_periods,
+        record_periods=args.record_periods,
+        steps_per_period=args.steps_per_period,
+        solver=args.solver,
+        backend=args.backend,
+        executor=None if args.jobs == 1 else args.jobs,
+        checkpoint_dir=args.checkpoint_dir,
+        progress=sys.stderr.isatty(),
+    )
+    wall = time.perf_counter() - start
+    result.to_csv(args.out)
+    steps = sum(r.stats.steps for r in result.branches)
+    backends = sorted({r.backend for r in result.branches})
+    print(
+        f"{model.name}: {len(result.branches)} branch(es) x {len(values)} values of {param}, "
+        f"{steps} steps ({', '.join(backends)}), {wall:.1f} s; {len(result)} rows written to {args.out}"
+    )
+    return 0

@@ -1,0 +1,908 @@
+"""Continuation sweeps of periodically forced models.
+
+A sweep walks one model parameter through a list of values. Each value is a
+:func:`~nsdyn.periodic.run_periodic` run (transient periods, then recorded
+periods) that starts at ``t = 0`` from the state in which the previous value's
+run ended (coordinates, velocities and active set); the first value starts from
+the scene's own (resting) state. Because every run lasts a whole number of
+periods and starts at phase 0 of its forcing, the forcing phase is continuous
+along the sweep. Walking the values upwards and downwards may end on different
+branches of the response (hysteresis), so both directions belong to a result.
+
+The unit of work is a :class:`Branch`: one direction of one combination of
+the ``grid`` parameters. Branches are independent of each other, so they can
+run in parallel (``executor``); the values within a branch cannot (each needs
+the end state of the one before). With ``checkpoint_dir`` each branch saves
+its continuation state after every value, and a sweep started again with the
+same definition resumes where it stopped.
+
+>>> from nsdyn.sweep import sweep
+>>> result = sweep("wrmma", "f_ratio", [0.95, 1.0, 1.05], direction="both",
+...                fixed={"tethered": True}, steps_per_period=200,
+...                transient_periods=2, record_periods=2)        # doctest: +SKIP
+>>> result.to_csv("response.csv")                                  # doctest: +SKIP
+
+Executors
+---------
+``executor`` is ``None`` (run in this process, one branch after the other),
+an integer ``n`` (a :class:`concurrent.futures.ProcessPoolExecutor` with ``n``
+workers, 0 for one per core), ``"processes"`` (one worker per core), or any
+object with ``submit(fn, *args)`` returning a future with ``result()`` -- a
+``ProcessPoolExecutor`` of your own or a ``dask.distributed.Client``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import dataclasses
+import enum
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nsdyn.errors import ParameterError
+from nsdyn.modelfile import Model, load_model
+from nsdyn.periodic import run_periodic
+from nsdyn.results import Stats
+from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.stepping import DEFAULT_SOLVER
+
+__all__ = [
+    "Direction",
+    "SweepSettings",
+    "Branch",
+    "BranchResult",
+    "SweepResult",
+    "Task",
+    "sweep",
+    "make_branches",
+    "run_branch",
+    "run_branches",
+    "execute",
+    "read_csv",
+    "parse_values",
+]
+
+
+class Direction(enum.Enum):
+    """The order in which a branch walks its values."""
+
+    UP = "up"
+    DOWN = "down"
+
+
+def _directions(direction: str | Direction) -> tuple[Direction, ...]:
+    if isinstance(direction, Direction):
+        return (direction,)
+    if direction == "both":
+        return (Direction.UP, Direction.DOWN)
+    try:
+        return (Direction(direction),)
+    except ValueError:
+        raise ParameterError(f"`direction` must be 'up', 'down' or 'both', got {direction!r}") from None
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSettings:
+    """How each value of a sweep is run (see :func:`~nsdyn.periodic.run_periodic`).
+
+    Attributes
+    ----------
+    transient_periods : int
+        Periods run, at each value, before recording.
+    record_periods : int
+        Periods recorded at each value (rows per value in the result).
+    steps_per_period : int
+        Time steps per forcing period; ``dt = T / steps_per_period`` [s].
+    solver : str or LCPSolver
+        The contact solver.
+    backend : str
+        ``"auto"``, ``"python"`` or ``"compiled"``.
+    """
+
+    transient_periods: int = 30
+    record_periods: int = 20
+    steps_per_period: int = 1000
+    solver: str | LCPSolver = DEFAULT_SOLVER
+    backend: str = "auto"
+
+    def __post_init__(self) -> None:
+        for name, minimum in (("transient_periods", 0), ("record_periods", 1), ("steps_per_period", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+                raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+        if self.backend not in ("auto", "python", "compiled"):
+            raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {self.backend!r}")
+        get_solver(self.solver)  # an unknown solver is an error now, not in a worker later
+
+    @property
+    def solver_label(self) -> str:
+        """The solver's name, with its options when an object was given."""
+        if isinstance(self.solver, str):
+            return self.solver
+        options = dataclasses.asdict(self.solver.options)
+        return f"{self.solver.name}{json.dumps(options, sort_keys=True, default=repr)}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description."""
+        return {
+            "transient_periods": int(self.transient_periods),
+            "record_periods": int(self.record_periods),
+            "steps_per_period": int(self.steps_per_period),
+            "solver": self.solver_label,
+            "backend": self.backend,
+        }
+
+
+def _plain(value: Any) -> Any:
+    """A JSON- and CSV-friendly Python scalar."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class Branch:
+    """One direction of one grid combination of a sweep: the unit of (parallel) work.
+
+    Attributes
+    ----------
+    model : str
+        A bundled model's name or a model file's absolute path.
+    param : str
+        The swept parameter.
+    values : tuple of float
+        Its values, in the order walked (ascending for ``UP``).
+    direction : Direction
+    fixed : tuple of (str, value)
+        Every other parameter given to the model, grid values included.
+    grid : tuple of (str, value)
+        The grid parameters of this branch and their values (also in ``fixed``).
+    settings : SweepSettings
+    """
+
+    model: str
+    param: str
+    values: tuple[float, ...]
+    direction: Direction
+    fixed: tuple[tuple[str, Any], ...]
+    grid: tuple[tuple[str, Any], ...]
+    settings: SweepSettings
+
+    def parameters(self, value: float) -> dict[str, Any]:
+        """The model parameters for one value of the swept parameter."""
+        return {**dict(self.fixed), self.param: value}
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (what a checkpoint is checked against)."""
+        return {
+            "model": self.model,
+            "param": self.param,
+            "values": [float(v) for v in self.values],
+            "direction": self.direction.value,
+            "fixed": [[k, _plain(v)] for k, v in self.fixed],
+            "grid": [[k, _plain(v)] for k, v in self.grid],
+            "settings": self.settings.to_dict(),
+        }
+
+    @property
+    def key(self) -> str:
+        """A short stable identifier (hash of :meth:`to_dict`)."""
+        text = json.dumps(self.to_dict(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    @property
+    def label(self) -> str:
+        """Human-readable name, e.g. ``wrmma f_ratio up B=0.005``."""
+        grid = " ".join(f"{k}={_plain(v)}" for k, v in self.grid)
+        return f"{Path(self.model).stem} {self.param} {self.direction.value}" + (f" {grid}" if grid else "")
+
+    def checkpoint_path(self, directory: str | Path) -> Path:
+        """Where this branch keeps its continuation state in ``directory``."""
+        stem = "-".join([Path(self.model).stem, self.param, self.direction.value])
+        for k, v in self.grid:
+            stem += f"-{k}={_plain(v)}"
+        safe = "".join(ch if ch.isalnum() or ch in "-_=." else "_" for ch in stem)
+        return Path(directory) / f"{safe}-{self.key}.npz"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BranchResult:
+    """What running a :class:`Branch` gives.
+
+    Attributes
+    ----------
+    branch : Branch
+    names, units : tuple of str
+        Observable names and units.
+    values : ndarray, shape (n_values, record_periods, n_observables)
+        Observables per value (in the branch's order) and recorded period.
+    q, u : ndarray, shape (n,)
+        The continuation state after the last value.
+    active : ndarray of bool, shape (n_contacts,)
+    elapsed : ndarray, shape (n_values,)
+        Wall time of each value's run [s] (as measured when it ran, also
+        across a resume).
+    stats : Stats
+        Counters of the runs of this call (values restored from a checkpoint
+        add nothing).
+    backend : str
+        The backend that ran the values of this call (``"checkpoint"`` if all
+        were restored).
+    resumed : int
+        Number of values restored from a checkpoint.
+    """
+
+    branch: Branch
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    values: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    active: np.ndarray
+    elapsed: np.ndarray
+    stats: Stats
+    backend: str
+    resumed: int = 0
+
+    def observable(self, name: str) -> np.ndarray:
+        """The values of one observable, shape (n_values, record_periods)."""
+        if name not in self.names:
+            raise ParameterError(f"unknown observable {name!r}; observables are {list(self.names)}")
+        return self.values[:, :, self.names.index(name)]
+
+
+# -- checkpoints ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class _BranchState:
+    """The continuation state of a branch after ``done`` values."""
+
+    done: int
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    values: list[np.ndarray]
+    elapsed: list[float]
+    q: np.ndarray | None
+    u: np.ndarray | None
+    active: np.ndarray | None
+
+    def save(self, path: Path, branch: Branch) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("wb") as fh:
+            np.savez(
+                fh,
+                spec=np.array(json.dumps(branch.to_dict(), sort_keys=True)),
+                done=np.array(self.done),
+                names=np.array(self.names, dtype=str),
+                units=np.array(self.units, dtype=str),
+                values=np.array(self.values, dtype=float),
+                elapsed=np.array(self.elapsed, dtype=float),
+                q=self.q,
+                u=self.u,
+                active=self.active,
+            )
+        os.replace(tmp, path)  # atomic: a crash leaves the old checkpoint or the new one
+
+    @classmethod
+    def load(cls, path: Path, branch: Branch) -> _BranchState | None:
+        if not path.is_file():
+            return None
+        with np.load(path, allow_pickle=False) as data:
+            spec = json.loads(str(data["spec"]))
+            if spec != json.loads(json.dumps(branch.to_dict(), sort_keys=True)):
+                raise ParameterError(
+                    f"checkpoint {str(path)!r} belongs to another branch definition; remove it to start again"
+                )
+            done = int(data["done"])
+            return cls(
+                done=done,
+                names=tuple(str(s) for s in data["names"]),
+                units=tuple(str(s) for s in data["units"]),
+                values=list(data["values"]),
+                elapsed=[float(e) for e in data["elapsed"]],
+                q=data["q"].copy(),
+                u=data["u"].copy(),
+                active=data["active"].astype(bool),
+            )
+
+
+def run_branch(
+    branch: Branch,
+    checkpoint_dir: str | Path | None = None,
+    on_progress: Callable[[int], Any] | None = None,
+) -> BranchResult:
+    """Walk the values of a branch (continuation), resuming from a checkpoint if there is one.
+
+    Parameters
+    ----------
+    branch : Branch
+    checkpoint_dir : path, optional
+        Keep the continuation state after every value in
+        :meth:`Branch.checkpoint_path` of this directory.
+    on_progress : callable, optional
+        Called with 1 after each value (and with the number restored).
+
+    Returns
+    -------
+    BranchResult
+    """
+    model = load_model(branch.model)
+    path = None if checkpoint_dir is None else branch.checkpoint_path(checkpoint_dir)
+    state = _BranchState.load(path, branch) if path is not None else None
+    resumed = 0 if state is None else state.done
+    if state is None:
+        state = _BranchState(0, (), (), [], [], None, None, None)
+    elif on_progress is not None and resumed:
+        on_progress(resumed)
+    s = branch.settings
+    stats = Stats()
+    backends: set[str] = set()
+    for value in branch.values[state.done :]:
+        scene = model.build(**branch.parameters(value))
+        start = time.perf_counter()
+        result = run_periodic(
+            scene,
+            steps_per_period=s.steps_per_period,
+            transient_periods=s.transient_periods,
+            record_periods=s.record_periods,
+            q0=state.q,
+            u0=state.u,
+            active0=state.active,
+            solver=s.solver,
+            backend=s.backend,
+        )
+        state.elapsed.append(time.perf_counter() - start)
+        stats = stats.merge(result.stats)
+        backends.add(str(result.settings.get("backend", s.backend)))
+        state.names, state.units = result.names, result.units
+        state.values.append(result.values)
+        state.q, state.u, state.active = result.q, result.u, result.active
+        state.done += 1
+        if path is not None:
+            state.save(path, branch)
+        if on_progress is not None:
+            on_progress(1)
+    n_obs = len(state.names)
+    values = np.array(state.values, dtype=float) if state.values else np.zeros((0, s.record_periods, n_obs))
+    return BranchResult(
+        branch=branch,
+        names=tuple(state.names),
+        units=tuple(state.units),
+        values=values,
+        q=np.asarray(state.q),
+        u=np.asarray(state.u),
+        active=np.asarray(state.active, dtype=bool),
+        elapsed=np.asarray(state.elapsed, dtype=float),
+        stats=stats,
+        backend="+".join(sorted(backends)) or "checkpoint",
+        resumed=resumed,
+    )
+
+
+# -- executing many independent tasks ------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """An independent unit of work: ``fn(*args)``, with a weight for progress and scheduling.
+
+    ``fn`` must be a module-level function (so that it pickles) and accept the
+    keyword ``on_progress`` (a callable taking a count), which it calls as it
+    goes when it runs in this process.
+    """
+
+    fn: Callable[..., Any]
+    args: tuple[Any, ...]
+    weight: int = 1
+    label: str = ""
+
+
+def _progress_bar(total: int, enabled: bool, desc: str):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="value", dynamic_ncols=True)
+
+
+def execute(
+    tasks: Sequence[Task],
+    executor: Any = None,
+    progress: bool = False,
+    desc: str = "sweep",
+) -> list[Any]:
+    """Run independent tasks, serially or through an executor; results in the order of ``tasks``.
+
+    Parameters
+    ----------
+    tasks : sequence of Task
+    executor : None, int, "processes", or an object with ``submit``
+        See the module docstring. An executor created here is shut down here.
+    progress : bool
+        Show a tqdm progress bar (by value when serial, by task otherwise).
+    """
+    tasks = list(tasks)
+    bar = _progress_bar(sum(t.weight for t in tasks), progress, desc)
+    try:
+        if executor is None or executor == "serial":
+            update = bar.update if bar is not None else None
+            return [t.fn(*t.args, on_progress=update) for t in tasks]
+        own = None
+        if executor == "processes" or (
+            isinstance(executor, (int, np.integer)) and not isinstance(executor, bool)
+        ):
+            if executor in ("processes", 0):
+                workers = os.cpu_count() or 1
+            else:
+                workers = int(executor)
+            if workers < 1:
+                raise ParameterError(f"`executor` as a number of workers must be >= 0, got {executor!r}")
+            own = executor = concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(tasks) or 1))
+        elif not callable(getattr(executor, "submit", None)):
+            raise ParameterError(
+                "`executor` must be None, 'serial', 'processes', a number of workers, or an object "
+                f"with submit() (a ProcessPoolExecutor, a dask Client), got {executor!r}"
+            )
+        try:
+            # longest first, so that a long branch does not start last
+            order = sorted(range(len(tasks)), key=lambda i: -tasks[i].weight)
+            futures = {i: executor.submit(tasks[i].fn, *tasks[i].args) for i in order}
+            results: dict[int, Any] = {}
+            if all(isinstance(f, concurrent.futures.Future) for f in futures.values()):
+                index = {f: i for i, f in futures.items()}
+                for f in concurrent.futures.as_completed(index):
+                    results[index[f]] = f.result()
+                    if bar is not None:
+                        bar.update(tasks[index[f]].weight)
+            else:  # e.g. dask futures: wait in submission order
+                for i in order:
+                    results[i] = futures[i].result()
+                    if bar is not None:
+                        bar.update(tasks[i].weight)
+            return [results[i] for i in range(len(tasks))]
+        except BaseException:
+            if own is not None:
+                own.shutdown(wait=False, cancel_futures=True)
+                own = None
+            raise
+        finally:
+            if own is not None:
+                own.shutdown(wait=True)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def run_branches(
+    branches: Sequence[Branch],
+    *,
+    executor: Any = None,
+    checkpoint_dir: str | Path | None = None,
+    progress: bool = False,
+) -> list[BranchResult]:
+    """Run branches (in parallel if the executor allows); results in the order given."""
+    ckpt = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
+    tasks = [Task(run_branch, (b, ckpt), weight=len(b.values), label=b.label) for b in branches]
+    return execute(tasks, executor=executor, progress=progress)
+
+
+# -- building branches -----------------------------------------------------------------------
+
+
+def _model_ref(model: str | Path | Model) -> tuple[str, Model]:
+    """A picklable reference to the model (bundled name or absolute path), and the model."""
+    loaded = load_model(model)
+    if not isinstance(model, Model) and not str(model).endswith(".py") and not Path(str(model)).exists():
+        return str(model), loaded  # a bundled model's name
+    module_name = loaded.module.__name__
+    if module_name.startswith("nsdyn.models."):
+        return module_name.rsplit(".", 1)[-1], loaded
+    source = getattr(loaded.module, "__file__", None)
+    if source is None:
+        raise ParameterError(f"model {loaded.name!r} has no file to load it from in another process")
+    return str(Path(source).resolve()), loaded
+
+
+def _numeric_default(model: Model, name: str, role: str) -> None:
+    if name not in model.defaults:
+        raise ParameterError(
+            f"unknown {role} parameter {name!r} for model {model.name!r}; "
+            f"its parameters are {sorted(model.defaults)}"
+        )
+    default = model.defaults[name]
+    if isinstance(default, bool) or not isinstance(default, (int, float)):
+        raise ParameterError(
+            f"the {role} parameter {name!r} of model {model.name!r} must be numeric "
+            f"(its default is {default!r})"
+        )
+
+
+def _check_values(name: str, values: Iterable[Any]) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ParameterError(f"the values of {name!r} must be numbers, got {values!r}") from None
+    if not out:
+        raise ParameterError(f"the values of {name!r} are empty")
+    bad = [v for v in out if not math.isfinite(v)]
+    if bad:
+        raise ParameterError(f"the values of {name!r} must be finite, got {bad[0]}")
+    ordered = sorted(out)
+    for a, b in itertools.pairwise(ordered):
+        if a == b:
+            raise ParameterError(f"the values of {name!r} hold {a} twice")
+    return tuple(ordered)
+
+
+def make_branches(
+    model: str | Path | Model,
+    param: str,
+    values: Iterable[float],
+    *,
+    direction: str | Direction = "up",
+    grid: Mapping[str, Sequence[Any]] | None = None,
+    fixed: Mapping[str, Any] | None = None,
+    settings: SweepSettings | None = None,
+) -> list[Branch]:
+    """The branches of a sweep, after checking every name and value.
+
+    Branches come grid combination by grid combination (the last grid
+    parameter varying fastest), each with its directions in the order asked.
+    """
+    ref, loaded = _model_ref(model)
+    settings = settings or SweepSettings()
+    fixed = dict(fixed or {})
+    grid = {k: list(v) for k, v in (grid or {}).items()}
+    _numeric_default(loaded, param, "swept")
+    ordered = _check_values(param, values)
+    directions = _directions(direction)
+    for name in fixed:
+        if name not in loaded.defaults:
+            raise ParameterError(
+                f"unknown fixed parameter {name!r} for model {loaded.name!r}; "
+                f"its parameters are {sorted(loaded.defaults)}"
+            )
+    if param in fixed:
+        raise ParameterError(f"the swept parameter {param!r} is also given as fixed (= {fixed[param]!r})")
+    for name, gvalues in grid.items():
+        if name not in loaded.defaults:
+            raise ParameterError(
+                f"unknown grid parameter {name!r} for model {loaded.name!r}; "
+                f"its parameters are {sorted(loaded.defaults)}"
+            )
+        if name == param:
+            raise ParameterError(f"the swept parameter {param!r} cannot also be a grid parameter")
+        if name in fixed:
+            raise ParameterError(f"the grid parameter {name!r} is also given as fixed (= {fixed[name]!r})")
+        if not gvalues:
+            raise ParameterError(f"the grid parameter {name!r} has no values")
+        if len(set(map(repr, gvalues))) != len(gvalues):
+            raise ParameterError(f"the grid parameter {name!r} holds a value twice: {gvalues}")
+    names = list(grid)
+    combos = list(itertools.product(*(grid[n] for n in names)))
+    # build once at every value of the first combination and at the first value of every
+    # combination, so that a bad value fails now, naming itself, rather than mid-sweep
+    checks = [(combos[0], v) for v in ordered] + [(c, ordered[0]) for c in combos[1:]]
+    for combo, value in checks:
+        scene = loaded.build(**fixed, **dict(zip(names, combo, strict=True)), **{param: value})
+        if scene.period is None:
+            raise ParameterError(f"model {loaded.name!r} declares no forcing period, so it cannot be swept")
+        if not scene.observables:
+            raise ParameterError(f"model {loaded.name!r} declares no observables to record")
+    branches = []
+    for combo in combos:
+        gitems = tuple((n, _plain(v)) for n, v in zip(names, combo, strict=True))
+        fitems = tuple(sorted({**{k: _plain(v) for k, v in fixed.items()}, **dict(gitems)}.items()))
+        for d in directions:
+            vals = ordered if d is Direction.UP else tuple(reversed(ordered))
+            branches.append(Branch(ref, param, vals, d, fitems, gitems, settings))
+    return branches
+
+
+# -- results -----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The long-form table of a sweep, one row per (branch, value, recorded period).
+
+    Attributes
+    ----------
+    param : str
+        The swept parameter.
+    grid_names : tuple of str
+    names : tuple of str
+        Observables.
+    units : dict of str to str
+        Unit of each observable.
+    columns : dict of str to ndarray, each shape (rows,)
+        ``direction`` (str), the swept parameter, each grid parameter,
+        ``period`` (int, 0..record_periods-1), then every observable (SI units).
+    branches : tuple of BranchResult
+    """
+
+    param: str
+    grid_names: tuple[str, ...]
+    names: tuple[str, ...]
+    units: dict[str, str]
+    columns: dict[str, np.ndarray]
+    branches: tuple[BranchResult, ...]
+
+    @classmethod
+    def from_branches(cls, results: Sequence[BranchResult]) -> SweepResult:
+        """Assemble the table from branch results (all of one sweep)."""
+        if not results:
+            raise ParameterError("no branch results to assemble")
+        first = results[0]
+        param = first.branch.param
+        grid_names = tuple(k for k, _ in first.branch.grid)
+        names = first.names
+        cols: dict[str, list[np.ndarray]] = {
+            "direction": [],
+            param: [],
+            **{g: [] for g in grid_names},
+            "period": [],
+            **{n: [] for n in names},
+        }
+        for r in results:
+            if r.branch.param != param or tuple(k for k, _ in r.branch.grid) != grid_names:
+                raise ParameterError("branch results of different sweeps cannot be assembled into one table")
+            if r.names != names:
+                raise ParameterError(f"branches record different observables: {r.names} and {names}")
+            nv, nr = r.values.shape[:2]
+            rows = nv * nr
+            cols["direction"].append(np.full(rows, r.branch.direction.value, dtype=object))
+            cols[param].append(np.repeat(np.asarray(r.branch.values[:nv], dtype=float), nr))
+            for g, v in r.branch.grid:
+                cols[g].append(np.full(rows, v))
+            cols["period"].append(np.tile(np.arange(nr), nv))
+            for j, n in enumerate(names):
+                cols[n].append(r.values[:, :, j].reshape(-1))
+        columns = {k: np.concatenate(v) if v else np.zeros(0) for k, v in cols.items()}
+        columns["direction"] = columns["direction"].astype(str)
+        return cls(
+            param=param,
+            grid_names=grid_names,
+            names=names,
+            units=dict(zip(names, first.units, strict=True)),
+            columns=columns,
+            branches=tuple(results),
+        )
+
+    @property
+    def header(self) -> list[str]:
+        """The column names, in CSV order."""
+        return list(self.columns)
+
+    def __len__(self) -> int:
+        return len(self.columns["period"])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self.columns:
+            raise ParameterError(f"unknown column {name!r}; columns are {self.header}")
+        return self.columns[name]
+
+    def _mask(self, direction: str | None, grid: Mapping[str, Any]) -> np.ndarray:
+        mask = np.ones(len(self), dtype=bool)
+        if direction is not None:
+            _directions(direction)
+            mask &= self.columns["direction"] == direction
+        for name, value in grid.items():
+            if name not in self.grid_names:
+                raise ParameterError(
+                    f"{name!r} is not a grid parameter; grid parameters are {self.grid_names}"
+                )
+            col = self.columns[name]
+            if col.dtype.kind == "f":
+                mask &= np.isclose(col, float(value), rtol=1e-12, atol=0.0)
+            else:
+                mask &= col == value
+        return mask
+
+    def select(self, direction: str | None = None, **grid: Any) -> dict[str, np.ndarray]:
+        """The rows of one direction and/or grid combination, as a dict of columns."""
+        mask = self._mask(direction, grid)
+        return {k: v[mask] for k, v in self.columns.items()}
+
+    def branch(self, direction: str, **grid: Any) -> BranchResult:
+        """The one branch of ``direction`` at the given grid values."""
+        found = []
+        for r in self.branches:
+            g = dict(r.branch.grid)
+            if r.branch.direction.value != direction:
+                continue
+            if all(name in g and _same(g[name], value) for name, value in grid.items()):
+                found.append(r)
+        if len(found) != 1:
+            raise ParameterError(
+                f"{len(found)} branches match direction={direction!r} {grid}; "
+                f"branches are {[r.branch.label for r in self.branches]}"
+            )
+        return found[0]
+
+    @property
+    def elapsed(self) -> float:
+        """Total compute time of the values run [s] (the sum over branches, not wall time)."""
+        return float(sum(r.elapsed.sum() for r in self.branches))
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the long-form table with a header row; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = list(self.columns.values())
+        with path.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(self.header)
+            for row in zip(*cols, strict=True):
+                writer.writerow([_cell(v) for v in row])
+        return path
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) or isinstance(b, float):
+        return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=0.0)
+    return a == b
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(_plain(value))
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a sweep CSV back as a dict of columns (numbers as float, ``period`` as int)."""
+    with Path(path).open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise ParameterError(f"{str(path)!r} is empty")
+    header, body = rows[0], rows[1:]
+    out: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        col = [r[j] for r in body]
+        if name == "direction":
+            out[name] = np.array(col, dtype=str)
+        elif name == "period":
+            out[name] = np.array(col, dtype=int)
+        else:
+            try:
+                out[name] = np.array(col, dtype=float)
+            except ValueError:
+                out[name] = np.array(col, dtype=str)
+    return out
+
+
+# -- the front door ------------------------------------------------------------------------------
+
+
+def sweep(
+    model: str | Path | Model,
+    param: str,
+    values: Iterable[float],
+    *,
+    direction: str = "up",
+    grid: Mapping[str, Sequence[Any]] | None = None,
+    fixed: Mapping[str, Any] | None = None,
+    transient_periods: int = 30,
+    record_periods: int = 20,
+    steps_per_period: int = 1000,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+    backend: str = "auto",
+    executor: Any = None,
+    checkpoint_dir: str | Path | None = None,
+    progress: bool = False,
+) -> SweepResult:
+    """Continuation sweep of one model parameter (see the module docstring).
+
+    Parameters
+    ----------
+    model : str, path or Model
+        A bundled model's name, a model file, or a loaded model; it must
+        declare a forcing period and observables.
+    param : str
+        The swept (numeric) parameter.
+    values : iterable of float
+        Its values (walked ascending for ``up``, descending for ``down``).
+    direction : {"up", "down", "both"}
+    grid : dict of str to sequence, optional
+        Further parameters; every combination of their values is swept separately.
+    fixed : dict, optional
+        Other model parameters.
+    transient_periods, record_periods, steps_per_period : int
+        Periods before recording, periods recorded, and time steps per period, at each value.
+    solver : str or LCPSolver
+    backend : {"auto", "python", "compiled"}
+    executor : None, int, "processes", or an object with ``submit``
+        How branches are run (see the module docstring).
+    checkpoint_dir : path, optional
+        Save each branch's continuation state after every value there, and resume from it.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    SweepResult
+    """
+    settings = SweepSettings(transient_periods, record_periods, steps_per_period, solver, backend)
+    branches = make_branches(
+        model, param, values, direction=direction, grid=grid, fixed=fixed, settings=settings
+    )
+    results = run_branches(branches, executor=executor, checkpoint_dir=checkpoint_dir, progress=progress)
+    return SweepResult.from_branches(results)
+
+
+# -- values from text ----------------------------------------------------------------------------
+
+
+def _range(name: str, text: str) -> list[float]:
+    from decimal import Decimal, InvalidOperation
+
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ParameterError(f"{name}: a range is START:STOP:STEP, got {text!r}")
+    try:
+        start, stop, step = (Decimal(p.strip()) for p in parts)
+    except InvalidOperation:
+        raise ParameterError(f"{name}: START, STOP and STEP must be numbers, got {text!r}") from None
+    if not all(d.is_finite() for d in (start, stop, step)):
+        raise ParameterError(f"{name}: START, STOP and STEP must be finite, got {text!r}")
+    if step == 0:
+        raise ParameterError(f"{name}: STEP must not be 0 (in {text!r})")
+    if stop != start and (stop - start) * step < 0:
+        raise ParameterError(
+            f"{name}: STEP {step} has the wrong sign to go from {start} to {stop} (in {text!r})"
+        )
+    # decimal arithmetic: 0.8:1.3:0.01 ends exactly on 1.3 (STOP is inclusive)
+    count = int((stop - start) / step) + 1
+    if count > 1_000_000:
+        raise ParameterError(f"{name}: {text!r} gives {count} values (more than 1e6)")
+    return [float(start + i * step) for i in range(count)]
+
+
+def parse_values(name: str, text: str) -> list[float]:
+    """Parse ``START:STOP:STEP`` (STOP inclusive) and/or numbers, comma-separated, e.g.
+    ``0.8:2:0.01,1.0:1.2:0.0025``, into sorted distinct values.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter and the text, for a bad range, a step of the
+        wrong sign or zero, or a value that is not a number.
+    """
+    values: list[float] = []
+    for item in text.split(","):
+        item = item.strip()
+        if not item:
+            raise ParameterError(f"{name}: empty item in {text!r}")
+        if ":" in item:
+            values.extend(_range(name, item))
+        else:
+            try:
+                value = float(item)
+            except ValueError:
+                raise ParameterError(f"{name}: {item!r} is not a number (in {text!r})") from None
+            if not math.isfinite(value):
+                raise ParameterError(f"{name}: values must be finite, got {item!r}")
+            values.append(value)
+    # ranges that overlap share values up to rounding: keep one of each
+    out: list[float] = []
+    for v in sorted(values):
+        if not out or not math.isclose(v, out[-1], rel_tol=1e-12, abs_tol=1e-15):
+            out.append(v)
+    return out
