@@ -6,9 +6,11 @@ import importlib.util
 import subprocess
 import sys
 
+from pathlib import Path
+
 import pytest
 
-from conftest import REPO
+REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.skipif(importlib.util.find_spec("sphinx") is None, reason="sphinx is not installed")
