@@ -86,8 +86,10 @@ class _Tokens:
         return f"line {self.items[-1][1] if self.items else 1} (end of file)"
 
     def error(self, expected: str, got: str | None = None) -> FileFormatError:
-        got = got if got is not None else (
-            repr(self.items[self.pos][0]) if self.pos < len(self.items) else "the end of the file"
+        got = (
+            got
+            if got is not None
+            else (repr(self.items[self.pos][0]) if self.pos < len(self.items) else "the end of the file")
         )
         return FileFormatError(f"{self.source}, {self._where()}: expected {expected}, got {got}")
 
@@ -180,18 +182,16 @@ def _sparse_block(tk: _Tokens, n: int) -> np.ndarray:
     col_end = [tk.integer("a cumulative block-column size", low=1, high=n) for _ in range(nbc)]
     for what, ends in (("row", row_end), ("column", col_end)):
         if any(b <= a for a, b in zip(ends, ends[1:], strict=False)) or ends[-1] != n:
-            raise tk.error(
-                f"increasing cumulative block-{what} sizes ending at {n}", got=str(ends)
-            )
+            raise tk.error(f"increasing cumulative block-{what} sizes ending at {n}", got=str(ends))
     filled1 = tk.integer("the length of the row-pointer array", low=1)
     filled2 = tk.integer("the number of stored blocks", low=0)
     if filled1 != nbr + 1 or filled2 != nbblocks:
-        raise tk.error(
-            f"{nbr + 1} {nbblocks} (row-pointer length, block count)", got=f"{filled1} {filled2}"
-        )
+        raise tk.error(f"{nbr + 1} {nbblocks} (row-pointer length, block count)", got=f"{filled1} {filled2}")
     row_ptr = [tk.integer("a block-row pointer", low=0, high=nbblocks) for _ in range(filled1)]
-    if row_ptr[0] != 0 or row_ptr[-1] != nbblocks or any(
-        b < a for a, b in zip(row_ptr, row_ptr[1:], strict=False)
+    if (
+        row_ptr[0] != 0
+        or row_ptr[-1] != nbblocks
+        or any(b < a for a, b in zip(row_ptr, row_ptr[1:], strict=False))
     ):
         raise tk.error(f"non-decreasing row pointers from 0 to {nbblocks}", got=str(row_ptr))
     col_idx = [tk.integer("a block-column index", low=0, high=nbc - 1) for _ in range(filled2)]

@@ -333,6 +333,13 @@ class LCPSolver:
     name: ClassVar[str] = "base"
     #: What the solver needs to be usable (shown by ``nsdyn solvers``).
     requires: ClassVar[str] = ""
+    #: The matrix classes on which the method is exact, i.e. provably returns a
+    #: solution of every solvable LCP(M, q) of the class (within its iteration
+    #: cap). Tests check each solver against what it declares. Names:
+    #: ``"any"`` (every solvable LCP, size limits aside), ``"P"`` (P-matrices),
+    #: ``"symmetric-pd"``, ``"symmetric-psd"``, ``"monotone"`` (positive
+    #: semidefinite symmetric part), ``"copositive-plus"``.
+    exact_for: ClassVar[frozenset[str]] = frozenset()
 
     @dataclasses.dataclass(frozen=True)
     class Options:

@@ -29,6 +29,9 @@ class Enumeration(LCPSolver):
     """Enumeration of supports: exact, exponential in ``n``."""
 
     name = "enum"
+    requires = "numpy"
+    # every solvable LCP with a solution on a nonsingular principal block, n <= max_size
+    exact_for = frozenset({"any"})
 
     @dataclasses.dataclass(frozen=True)
     class Options:

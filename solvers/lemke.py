@@ -113,20 +113,21 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
     for i in range(n):
         basis[i] = i
     tie = piv_tol
-    # first pivot: z0 enters, the row with the lexicographically smallest
-    # (q_i, e_i) / d_i leaves (the most negative q_i / d_i)
-    r = 0
-    for i in range(1, n):
-        # ratio test on the column -d: compare (q_i, e_i)/d_i, i.e. the rows of T / (-T[:, z0])
-        ai = d[i]
-        ak = d[r]
-        ri = q[i] / ai
-        rk = q[r] / ak
-        scale = max(1.0, abs(ri), abs(rk))
-        if ri < rk - tie * scale:
+    # first pivot: z0 enters and the row with the most negative q_i / d_i leaves; only rows
+    # with q_i < 0 are candidates (a round-off-negative q_i must not tie with a zero one), and
+    # ties are relative, broken lexicographically: for i > r, e_i / d_i < e_r / d_r
+    r = -1
+    for i in range(n):
+        if not q[i] < 0.0:
+            continue
+        if r < 0:
             r = i
-        elif ri <= rk + tie * scale and i > r:
-            # tie: (e_i / d_i) is lexicographically smaller than (e_r / d_r) for i > r
+            continue
+        ri = q[i] / d[i]
+        rk = q[r] / d[r]
+        if ri < rk - tie * abs(rk):
+            r = i
+        elif ri <= rk + tie * abs(rk):
             r = i
     enter = z0
     pivots = 0
@@ -214,6 +215,8 @@ class Lemke(LCPSolver):
 
     name = "lemke"
     requires = "numpy"
+    # P-matrices and copositive-plus ones (PSD matrices are copositive-plus)
+    exact_for = frozenset({"P", "copositive-plus", "monotone", "symmetric-psd", "symmetric-pd"})
 
     @dataclasses.dataclass(frozen=True)
     class Options:
@@ -276,9 +279,7 @@ class Lemke(LCPSolver):
             d = d / np.max(d)
         z = np.zeros(n)
         kernel = jitted_kernel() if opts.jit else lemke_kernel
-        code, pivots = kernel(
-            np.ascontiguousarray(M), q / s, d, z, int(max_iter), float(opts.pivot_tol)
-        )
+        code, pivots = kernel(np.ascontiguousarray(M), q / s, d, z, int(max_iter), float(opts.pivot_tol))
         z *= s
         status = _STATUS[int(code)]
         message = ""
@@ -289,4 +290,3 @@ class Lemke(LCPSolver):
         elif status is Status.MAX_ITERATIONS:
             message = f"pivot cap {max_iter} reached"
         return z, status, pivots, message
-

@@ -63,6 +63,8 @@ class NewtonFB(LCPSolver):
 
     name = "newton-fb"
     requires = "numpy"
+    # P-matrices: bounded level sets of the FB merit, every stationary point a solution
+    exact_for = frozenset({"P", "symmetric-pd"})
 
     @dataclasses.dataclass(frozen=True)
     class Options:
@@ -167,9 +169,14 @@ class NewtonFB(LCPSolver):
                     break
                 t *= o.backtrack
                 if t < o.min_step:
-                    return z * s, Status.NOT_CONVERGED, k, (
-                        f"line search failed at step {k} (merit {psi:.3g}): a stationary point of "
-                        "the merit function that is not a solution"
+                    return (
+                        z * s,
+                        Status.NOT_CONVERGED,
+                        k,
+                        (
+                            f"line search failed at step {k} (merit {psi:.3g}): a stationary point of "
+                            "the merit function that is not a solution"
+                        ),
                     )
             z = trial
         return z * s, Status.MAX_ITERATIONS, o.max_iter, f"{o.max_iter} steps"

@@ -55,8 +55,15 @@ from nsdyn.errors import ParameterError
 
 from .base import LCPSolver, Status, finalize_contact, lcp_scale
 
-__all__ = ["PGS", "pgs_kernel", "pgs_contact_kernel", "PGS_SOLVED", "PGS_MAX_ITER", "PGS_BAD_DIAGONAL",
-           "PGS_NAN"]
+__all__ = [
+    "PGS",
+    "pgs_kernel",
+    "pgs_contact_kernel",
+    "PGS_SOLVED",
+    "PGS_MAX_ITER",
+    "PGS_BAD_DIAGONAL",
+    "PGS_NAN",
+]
 
 #: Return codes of the kernels.
 PGS_SOLVED = 0
@@ -128,8 +135,7 @@ def pgs_kernel(M, q, z, omega, tol, max_iter, scale):
     return PGS_MAX_ITER, sweeps, -1
 
 
-def pgs_contact_kernel(G, c, n_normal, bilateral, mu, normal_of, bound, sign, order, P, omega, tol,
-                       max_iter):
+def pgs_contact_kernel(G, c, n_normal, bilateral, mu, normal_of, bound, sign, order, P, omega, tol, max_iter):
     """Prox/SOR sweeps on a dimensionless contact problem, in place on ``P``.
 
     Parameters
@@ -221,7 +227,7 @@ def pgs_contact_kernel(G, c, n_normal, bilateral, mu, normal_of, bound, sign, or
     return PGS_MAX_ITER, sweeps, -1
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _jitted(which: str):
     import numba
 
@@ -249,6 +255,8 @@ class PGS(LCPSolver):
 
     name = "pgs"
     requires = "numpy"
+    # Cryer (1971): convergence for symmetric positive definite M, 0 < omega < 2
+    exact_for = frozenset({"symmetric-pd"})
 
     @dataclasses.dataclass(frozen=True)
     class Options:
@@ -287,12 +295,27 @@ class PGS(LCPSolver):
         if z.shape != q.shape or not np.all(np.isfinite(z)):
             z = np.zeros(q.size)
         kernel = _jitted("lcp") if opts.jit else pgs_kernel
-        code, sweeps, index = kernel(
-            np.ascontiguousarray(M), q, z, float(opts.relaxation), float(opts.tol), int(opts.max_iter),
-            lcp_scale(M, q),
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported as PGS_NAN
+            code, sweeps, index = kernel(
+                np.ascontiguousarray(M),
+                q,
+                z,
+                float(opts.relaxation),
+                float(opts.tol),
+                int(opts.max_iter),
+                lcp_scale(M, q),
+            )
+        return (
+            z,
+            *_status(
+                code,
+                sweeps,
+                index,
+                f"M[{index}, {index}]",
+                M[index, index] if index >= 0 else 0.0,
+                opts.max_iter,
+            ),
         )
-        return (z, *_status(code, sweeps, index, f"M[{index}, {index}]", M[index, index] if index >= 0
-                            else 0.0, opts.max_iter))
 
     def solve_contact(self, problem, impulse0: np.ndarray | None = None):
         """Solve a contact problem in contact form (prox/SOR sweeps).
@@ -323,16 +346,26 @@ class PGS(LCPSolver):
             if start.shape == (m,) and np.all(np.isfinite(start)):
                 P = start / p_ref
         kernel = _jitted("contact") if opts.jit else pgs_contact_kernel
-        code, sweeps, index = kernel(
-            G, c, nn, np.asarray(problem.bilateral, dtype=np.bool_),
-            np.asarray(problem.mu, dtype=float), np.asarray(problem.normal_of, dtype=np.int64),
-            np.asarray(problem.bound, dtype=float) / p_ref, np.asarray(problem.sign, dtype=float),
-            contact_order(nn, np.asarray(problem.normal_of)), P, float(opts.relaxation),
-            float(opts.tol), int(opts.max_iter),
-        )
+        with np.errstate(over="ignore", invalid="ignore"):
+            code, sweeps, index = kernel(
+                G,
+                c,
+                nn,
+                np.asarray(problem.bilateral, dtype=np.bool_),
+                np.asarray(problem.mu, dtype=float),
+                np.asarray(problem.normal_of, dtype=np.int64),
+                np.asarray(problem.bound, dtype=float) / p_ref,
+                np.asarray(problem.sign, dtype=float),
+                contact_order(nn, np.asarray(problem.normal_of)),
+                P,
+                float(opts.relaxation),
+                float(opts.tol),
+                int(opts.max_iter),
+            )
         what = f"the Delassus diagonal of row {index} ({problem.names[index]!r})" if index >= 0 else ""
-        status, _, message = _status(code, sweeps, index, what, problem.G[index, index] if index >= 0
-                                     else 0.0, opts.max_iter)
+        status, _, message = _status(
+            code, sweeps, index, what, problem.G[index, index] if index >= 0 else 0.0, opts.max_iter
+        )
         return finalize_contact(self.name, problem, P * p_ref, status, sweeps, opts.tol, message)
 
 

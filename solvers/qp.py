@@ -108,7 +108,11 @@ __all__ = ["QPSolver", "QpsolversQP", "OSQPNative", "ClarabelNative", "family", 
 #: qpsolvers backend name -> the backend's own tolerance and iteration settings.
 BACKEND_OPTIONS: dict[str, Callable[[float, int], dict[str, Any]]] = {
     "osqp": lambda tol, it: {
-        "eps_abs": tol, "eps_rel": tol, "max_iter": it, "polish": False, "raise_error": False
+        "eps_abs": tol,
+        "eps_rel": tol,
+        "max_iter": it,
+        "polish": False,
+        "raise_error": False,
     },
     "clarabel": lambda tol, it: {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": it},
     "daqp": lambda tol, it: {"primal_tol": tol, "dual_tol": tol, "iter_limit": it},
@@ -133,6 +137,8 @@ class QPSolver(LCPSolver):
 
     name = "qp"
     requires = "qpsolvers"
+    # convex QP reformulations (symmetric PSD, or monotone with the feasibility QP)
+    exact_for = frozenset({"symmetric-pd", "symmetric-psd", "monotone"})
 
     @dataclasses.dataclass(frozen=True)
     class Options:
@@ -176,7 +182,9 @@ class QPSolver(LCPSolver):
                 f"got {o.friction!r}"
             )
         if not o.backend_tol > 0:
-            raise ParameterError(f"option `backend_tol` of solver {self.name!r} must be > 0, got {o.backend_tol}")
+            raise ParameterError(
+                f"option `backend_tol` of solver {self.name!r} must be > 0, got {o.backend_tol}"
+            )
         if not o.fixed_point_iter >= 1:
             raise ParameterError(
                 f"option `fixed_point_iter` of solver {self.name!r} must be >= 1, got {o.fixed_point_iter}"
@@ -223,9 +231,14 @@ class QPSolver(LCPSolver):
         Ms, qn = M / ms, q / qs
         sym = (Ms + Ms.T) / 2
         if np.linalg.eigvalsh(sym)[0] < -opts.psd_tol:
-            return np.zeros(n), Status.UNSUPPORTED, 0, (
-                "the symmetric part of M is not positive semidefinite: the QP reformulation "
-                "would be nonconvex"
+            return (
+                np.zeros(n),
+                Status.UNSUPPORTED,
+                0,
+                (
+                    "the symmetric part of M is not positive semidefinite: the QP reformulation "
+                    "would be nonconvex"
+                ),
             )
         lb, ub = np.zeros(n), np.full(n, np.inf)
         if np.max(np.abs(Ms - Ms.T)) <= 1e-12:
@@ -269,7 +282,12 @@ class QPSolver(LCPSolver):
         c = problem.c / v_ref
         if np.linalg.eigvalsh(G)[0] < -opts.psd_tol * float(np.max(np.abs(G))):
             return finalize_contact(
-                self.name, problem, np.full(m, np.nan), Status.UNSUPPORTED, 0, opts.tol,
+                self.name,
+                problem,
+                np.full(m, np.nan),
+                Status.UNSUPPORTED,
+                0,
+                opts.tol,
                 "the Delassus matrix is not positive semidefinite",
             )
         lb = np.full(m, -np.inf)
@@ -413,6 +431,8 @@ def _qpsolvers_member(backend: str) -> type[QpsolversQP]:
             "name": f"qp:{backend}",
             "backend": backend,
             "requires": f"qpsolvers, {pip}",
+            # quadprog's dual active-set method needs a positive definite Hessian
+            "exact_for": frozenset({"symmetric-pd"}) if backend == "quadprog" else QPSolver.exact_for,
             "__doc__": f"The QP reformulation solved by {backend} through qpsolvers.",
             "__module__": __name__,
         },
@@ -456,8 +476,16 @@ class OSQPNative(QPSolver):
             solver = osqp.OSQP()
             tol = self.options.backend_tol
             solver.setup(
-                sp.triu(sp.csc_matrix(P), format="csc"), q, sp.csc_matrix(A), low, up,
-                eps_abs=tol, eps_rel=tol, max_iter=self.options.max_iter, polish=False, verbose=False,
+                sp.triu(sp.csc_matrix(P), format="csc"),
+                q,
+                sp.csc_matrix(A),
+                low,
+                up,
+                eps_abs=tol,
+                eps_rel=tol,
+                max_iter=self.options.max_iter,
+                polish=False,
+                verbose=False,
             )
             self._osqp, self._key = solver, key
         result = self._osqp.solve(raise_error=False)
@@ -512,8 +540,12 @@ class ClarabelNative(QPSolver):
             settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
             settings.max_iter = self.options.max_iter
             self._solver = clarabel.DefaultSolver(
-                sp.triu(sp.csc_matrix(P), format="csc"), q, sp.csc_matrix(A), b,
-                [clarabel.NonnegativeConeT(A.shape[0])], settings,
+                sp.triu(sp.csc_matrix(P), format="csc"),
+                q,
+                sp.csc_matrix(A),
+                b,
+                [clarabel.NonnegativeConeT(A.shape[0])],
+                settings,
             )
             self._key = key
         result = self._solver.solve()
@@ -529,4 +561,3 @@ QPSOLVERS_BACKENDS = ("osqp", "clarabel", "daqp", "proxqp", "quadprog", "highs",
 def family() -> list[type[QPSolver]]:
     """Every member of the ``qp:*`` family (installed or not)."""
     return [_qpsolvers_member(b) for b in QPSOLVERS_BACKENDS] + [OSQPNative, ClarabelNative]
-

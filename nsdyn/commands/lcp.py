@@ -28,10 +28,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("lcp", help="solve an LCP from a Siconos .dat file")
     p.add_argument("file", metavar="FILE", help="the .dat file")
     p.add_argument(
-        "--solver", default=DEFAULT_LCP_SOLVER, metavar="NAME",
+        "--solver",
+        default=DEFAULT_LCP_SOLVER,
+        metavar="NAME",
         help=f"solver name (default {DEFAULT_LCP_SOLVER}; see `nsdyn solvers`)",
     )
-    p.add_argument("--tol", type=float, default=None, metavar="TOL", help="accepted residual (solver default)")
+    p.add_argument(
+        "--tol", type=float, default=None, metavar="TOL", help="accepted residual (solver default)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
 
