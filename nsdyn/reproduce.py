@@ -236,7 +236,7 @@ def _f_axis(label: str = r"$\tilde f = f / f_n$") -> str:
 _V_ROBOT = Panel("v_robot", "robot velocity [mm/s]", MM_PER_S)
 _F_RANGE = parse_values("f_ratio", "0.8:2:0.01")
 # fig6: the resonance regions, refined (see docs/wrmma.md for why these)
-_F_RANGE_REFINED = parse_values("f_ratio", "0.8:2:0.01,0.95:1.25:0.0025,1.3:1.55:0.0025")
+_F_RANGE_REFINED = parse_values("f_ratio", "0.8:2:0.01,0.9:1.15:0.0025,1.3:1.6:0.0025")
 _PHI = tuple(i * math.pi / 36 for i in range(73))  # 0 .. 2 pi in 5 degree steps
 
 _UNCLAMPED = (("Fc", 0.0),)

@@ -198,10 +198,20 @@ class Branch:
             "settings": self.settings.to_dict(),
         }
 
+    def identity(self) -> dict[str, Any]:
+        """What determines the branch's results: :meth:`to_dict` without the backend.
+
+        The backend (Python or compiled) computes the same values up to
+        rounding, so a checkpoint written by one can be resumed by the other.
+        """
+        spec = self.to_dict()
+        del spec["settings"]["backend"]
+        return spec
+
     @property
     def key(self) -> str:
-        """A short stable identifier (hash of :meth:`to_dict`)."""
-        text = json.dumps(self.to_dict(), sort_keys=True)
+        """A short stable identifier (hash of :meth:`identity`)."""
+        text = json.dumps(self.identity(), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
     @property
@@ -287,7 +297,7 @@ class _BranchState:
         with tmp.open("wb") as fh:
             np.savez(
                 fh,
-                spec=np.array(json.dumps(branch.to_dict(), sort_keys=True)),
+                spec=np.array(json.dumps(branch.identity(), sort_keys=True)),
                 done=np.array(self.done),
                 names=np.array(self.names, dtype=str),
                 units=np.array(self.units, dtype=str),
@@ -305,7 +315,7 @@ class _BranchState:
             return None
         with np.load(path, allow_pickle=False) as data:
             spec = json.loads(str(data["spec"]))
-            if spec != json.loads(json.dumps(branch.to_dict(), sort_keys=True)):
+            if spec != json.loads(json.dumps(branch.identity(), sort_keys=True)):
                 raise ParameterError(
                     f"checkpoint {str(path)!r} belongs to another branch definition; remove it to start again"
                 )

@@ -349,3 +349,15 @@ def test_sweep_cli_errors_name_the_parameter(tmp_path, capsys, args, message):
 def test_sweep_result_needs_branches():
     with pytest.raises(ParameterError):
         SweepResult.from_branches([])
+
+
+def test_a_checkpoint_resumes_on_another_backend(tmp_path):
+    def branch(backend):
+        settings = SweepSettings(1, 1, 200, backend=backend)
+        return make_branches("wrmma", "f_ratio", [0.9, 1.0], fixed=TETHERED, settings=settings)[0]
+
+    first = run_branch(branch("python"), checkpoint_dir=tmp_path)
+    assert branch("auto").checkpoint_path(tmp_path) == branch("python").checkpoint_path(tmp_path)
+    again = run_branch(branch("auto"), checkpoint_dir=tmp_path)
+    assert again.resumed == 2
+    np.testing.assert_array_equal(again.values, first.values)

@@ -68,9 +68,10 @@ def run(args: argparse.Namespace) -> int:
     )
     for o in outcomes:
         s = o.study
+        recorded = 1 if s.sweep is None else s.record_periods
         print(
             f"{s.id}: {o.steps} steps ({o.backend}, {s.steps_per_period} per period, "
-            f"{s.transient_periods}+{s.record_periods} periods), {o.compute_seconds:.1f} s compute; "
-            f"wrote {o.csv} and {o.png}"
+            f"{s.transient_periods} transient + {recorded} recorded periods), "
+            f"{o.compute_seconds:.1f} s compute; wrote {o.csv} and {o.png}"
         )
     return 0
