@@ -31,11 +31,11 @@ def test_bundled_model_by_name(tmp_path):
 def test_model_file_by_path_with_parameters(tmp_path, models_dir):
     out = tmp_path / "block.csv"
     args = ["simulate", str(models_dir / "sliding_block.py"), "--set", "v0=1.0", "--set", "mu=0.2"]
-    assert main([*args, "--t-end", "1.0", "--dt", "1e-3", "--solver", "enum", "--out", str(out)]) == 0
+    assert main([*args, "--t-end", "0.5", "--dt", "1e-3", "--solver", "enum", "--out", str(out)]) == 0
     header, data = read_csv(out)
     assert header == ["t", "x", "y", "u_x", "u_y"]
     assert data[0, 3] == 1.0
-    assert data[-1, 3] == pytest.approx(1.0 - 0.2 * 9.81 * 1.0, abs=1e-9)
+    assert data[-1, 3] == pytest.approx(1.0 - 0.2 * 9.81 * 0.5, abs=1e-9)
 
 
 @pytest.mark.parametrize(
