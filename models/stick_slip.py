@@ -36,7 +36,9 @@ import nsdyn
 DEFAULT_DT = 1e-4
 
 
-def build(v_belt: float = 0.1, mu: float = 0.3, k: float = 100.0, m: float = 1.0, g: float = 9.81) -> nsdyn.Scene:
+def build(
+    v_belt: float = 0.1, mu: float = 0.3, k: float = 100.0, m: float = 1.0, g: float = 9.81
+) -> nsdyn.Scene:
     """The mass at rest at x = 0 on the moving belt."""
     b = nsdyn.SceneBuilder("stick_slip")
     b.parameters = dict(v_belt=v_belt, mu=mu, k=k, m=m, g=g)

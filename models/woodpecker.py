@@ -88,7 +88,9 @@ def build(
     b.constant_force("gravity", {"y": -(mM + mS) * g, "phiM": -mS * g * lM, "phiS": -mS * g * lG})
     spring = b.linear_gap("spring", {"phiS": 1.0, "phiM": -1.0})
     b.spring("torsional spring", spring, stiffness=c_phi, rest=0.0)
-    beak = b.linear_gap("beak", {"phiS": -hS}, lM + lG - lS - r0, tangent={"y": 1.0, "phiM": lM, "phiS": lG - lS})
+    beak = b.linear_gap(
+        "beak", {"phiS": -hS}, lM + lG - lS - r0, tangent={"y": 1.0, "phiM": lM, "phiS": lG - lS}
+    )
     lower = b.linear_gap("lower edge", {"phiM": hM}, rM - r0, tangent={"y": 1.0, "phiM": rM})
     upper = b.linear_gap("upper edge", {"phiM": -hM}, rM - r0, tangent={"y": 1.0, "phiM": rM})
     b.unilateral("beak", beak, restitution=eps_beak, friction=mu)

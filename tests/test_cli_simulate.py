@@ -64,7 +64,17 @@ def test_periods_need_a_period(tmp_path, capsys):
 def test_console_script_runs(tmp_path):
     out = tmp_path / "ball.csv"
     proc = subprocess.run(
-        [sys.executable, "-m", "nsdyn.cli", "simulate", "bouncing_ball", "--t-end", "0.01", "--out", str(out)],
+        [
+            sys.executable,
+            "-m",
+            "nsdyn.cli",
+            "simulate",
+            "bouncing_ball",
+            "--t-end",
+            "0.01",
+            "--out",
+            str(out),
+        ],
         capture_output=True,
         text=True,
     )

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from nsdyn.solvers import get_solver
 
 from nsdyn.contact_problem import ContactProblem
-from nsdyn.solvers import get_solver
 
 
 def problem(G, c, n_normal, bilateral=None, mu=(), normal_of=(), bound=(), sign=None):
@@ -93,7 +93,12 @@ def contact_problems(draw):
     bound = [0.2 if given_bound[i] else 0.0 for i in frictional]
     # a bilateral frictional contact needs its normal-impulse sign; the stepper retries both
     return problem(
-        G, c, n_contacts, bilateral=bilateral, mu=[friction[i] for i in frictional], normal_of=normal_of,
+        G,
+        c,
+        n_contacts,
+        bilateral=bilateral,
+        mu=[friction[i] for i in frictional],
+        normal_of=normal_of,
         bound=bound,
     )
 

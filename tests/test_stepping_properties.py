@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from nsdyn.solvers import available
 
 import nsdyn
-from nsdyn.solvers import available
 
 G = 9.81
 DT = 1e-3
@@ -64,7 +64,11 @@ def scenes(draw):
         b.constant_force("box gravity", {"by": -m * G})
         b.initial(
             q={"bx": 0.0, "by": h / 2 + draw(st.floats(0.0, 0.05)), "th": draw(st.floats(-0.3, 0.3))},
-            u={"bx": draw(st.floats(-2.0, 2.0)), "by": draw(st.floats(-2.0, 0.5)), "th": draw(st.floats(-5, 5))},
+            u={
+                "bx": draw(st.floats(-2.0, 2.0)),
+                "by": draw(st.floats(-2.0, 0.5)),
+                "th": draw(st.floats(-5, 5)),
+            },
         )
     return b.build(), total_mass
 
