@@ -614,12 +614,12 @@ def reproduce(
         s = studies[k]
         mine = results[pos : pos + count]
         pos += count
-        outcomes.append(_write_study(s, mine, out, wall, scale, solver))
+        outcomes.append(_write_study(s, mine, out, wall, scale, s.settings(solver, backend)))
     return outcomes
 
 
 def _write_study(
-    s: Study, results: list[Any], out: Path, wall: float, scale: float, solver: Any
+    s: Study, results: list[Any], out: Path, wall: float, scale: float, settings: SweepSettings
 ) -> StudyOutcome:
     csv_path, png_path, json_path = (out / f"{s.id}{ext}" for ext in (".csv", ".png", ".json"))
     meta: dict[str, Any] = {
@@ -628,7 +628,7 @@ def _write_study(
         "model": s.model,
         "params": {k: v for k, v in s.params},
         "scale": scale,
-        "settings": s.settings(solver).to_dict(),
+        "settings": settings.to_dict(),
         "wall_seconds_all_studies": wall,
     }
     if s.sweep is not None:
