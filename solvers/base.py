@@ -44,6 +44,7 @@ __all__ = [
     "finalize",
     "finalize_contact",
     "refine_on_support",
+    "refine_contact",
 ]
 
 
@@ -168,8 +169,9 @@ def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray
     """Re-solve LCP(M, q) exactly on the support that a candidate ``z`` suggests.
 
     With :math:`S = \\{i : z_i > w_i\\}`, solve :math:`M_{SS} z_S = -q_S`, set
-    the rest of ``z`` to zero, and return whichever of the candidate and the
-    refined point has the smaller :func:`lcp_residual`. It removes the round-off
+    the rest of ``z`` to zero (a singular block, as redundant contacts give,
+    is solved in the least-squares sense), and return whichever of the
+    candidate and the refined point has the smaller :func:`lcp_residual`. It removes the round-off
     of a long pivot sequence and the interior-point blur of a QP backend.
 
     Parameters
@@ -188,14 +190,48 @@ def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray
     support = np.nonzero(z > w)[0]
     cand = np.zeros_like(z)
     if support.size:
+        block = M[np.ix_(support, support)]
         try:
-            zs = np.linalg.solve(M[np.ix_(support, support)], -q[support])
+            zs = np.linalg.solve(block, -q[support])
         except np.linalg.LinAlgError:
-            return z
+            # a singular block (redundant contacts): the least-squares solution, checked below
+            zs = np.linalg.lstsq(block, -q[support], rcond=None)[0]
         if not np.all(np.isfinite(zs)):
             return z
         cand[support] = np.maximum(zs, 0.0)
     return cand if lcp_residual(M, q, cand) <= lcp_residual(M, q, z) else z
+
+
+def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
+    """:func:`refine_on_support` for a contact problem, through its standard form.
+
+    Maps the impulses [N s] to the unknowns of :meth:`ContactProblem.to_lcp`,
+    refines them there, maps them back, and returns the refined impulses if
+    their :meth:`ContactProblem.residual` is not larger (else ``impulse``).
+
+    Parameters
+    ----------
+    problem : ContactProblem
+    impulse : ndarray, shape (m,)
+
+    Returns
+    -------
+    ndarray, shape (m,)
+    """
+    if not np.all(np.isfinite(impulse)):
+        return impulse
+    from nsdyn.errors import ModelError
+
+    try:
+        lcp = problem.to_lcp()
+    except ModelError:  # a singular bilateral block: nothing to refine on
+        return impulse
+    z = lcp.unknowns(impulse)
+    refined = refine_on_support(lcp.M, lcp.q, z)
+    if refined is z:
+        return impulse
+    cand = lcp.impulses(refined)
+    return cand if problem.residual(cand) <= problem.residual(impulse) else impulse
 
 
 def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -49,7 +49,10 @@ import dataclasses
 
 import numpy as np
 
-from .base import LCPSolver, Status
+from .base import LCPSolver, Status, lcp_residual, refine_on_support
+
+#: Residual below which the support solve is tried.
+_POLISH_BELOW = 1e-3
 
 __all__ = ["NewtonFB", "NewtonMin"]
 
@@ -86,6 +89,13 @@ class NewtonFB(LCPSolver):
             Exponent of the sufficient-descent test, > 2.
         min_step : float
             Smallest step length of the line search before it fails.
+        polish : bool
+            Once the residual is below 1e-3, also try the exact solve on the
+            support the iterate suggests
+            (:func:`~nsdyn.solvers.base.refine_on_support`) and stop if it
+            meets ``tol``: the cure for the slow convergence on degenerate
+            problems (redundant contacts), where the Jacobian is singular at
+            the solution.
         """
 
         tol: float = 1e-10
@@ -95,6 +105,7 @@ class NewtonFB(LCPSolver):
         rho: float = 1e-8
         p: float = 2.1
         min_step: float = 1e-12
+        polish: bool = True
 
     def _validate_options(self) -> None:
         super()._validate_options()
@@ -137,11 +148,16 @@ class NewtonFB(LCPSolver):
             w = M @ z + qs
             if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
                 return z * s, Status.NUMERICAL_FAILURE, k, f"non-finite iterate at step {k}"
-            if float(np.max(np.abs(np.minimum(z, w)))) <= o.tol:
+            res = float(np.max(np.abs(np.minimum(z, w))))
+            if res <= o.tol:
                 msg = f"{gradient_steps} gradient steps" if gradient_steps else ""
                 return np.maximum(z, 0.0) * s, Status.SOLVED, k, msg
             if k == o.max_iter:
                 break
+            if o.polish and res <= _POLISH_BELOW:
+                refined = refine_on_support(M, qs, z)
+                if refined is not z and lcp_residual(M, qs, refined) <= o.tol:
+                    return refined * s, Status.SOLVED, k, "solved by the support solve"
             phi = _fb(z, w)
             psi = 0.5 * float(phi @ phi)
             r = np.sqrt(z * z + w * w)

@@ -53,7 +53,19 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 
-from .base import LCPSolver, Status, finalize_contact, lcp_scale
+from .base import (
+    LCPSolver,
+    Status,
+    finalize_contact,
+    lcp_residual,
+    lcp_scale,
+    refine_contact,
+    refine_on_support,
+)
+
+#: Sweeps between two polishing attempts, and the residual below which one is tried.
+_CHUNK = 50
+_POLISH_BELOW = 1e-3
 
 __all__ = [
     "PGS",
@@ -275,12 +287,21 @@ class PGS(LCPSolver):
             Gauss-Seidel.
         jit : bool
             Run the ``numba.njit`` versions of the sweeps (same arithmetic).
+        polish : bool
+            Every 50 sweeps, once the residual is below 1e-3, try the exact
+            solve on the support the iterate suggests
+            (:func:`~nsdyn.solvers.base.refine_on_support`, through the
+            standard form in contact form) and stop if it meets ``tol``. PGS
+            converges linearly, slowly on redundant contacts (a singular
+            Delassus matrix); this finishes the job once the active set is
+            identified.
         """
 
         tol: float = 1e-8
         max_iter: int = 10000
         relaxation: float = 1.0
         jit: bool = False
+        polish: bool = True
 
     def _validate_options(self) -> None:
         super()._validate_options()
@@ -295,27 +316,23 @@ class PGS(LCPSolver):
         if z.shape != q.shape or not np.all(np.isfinite(z)):
             z = np.zeros(q.size)
         kernel = _jitted("lcp") if opts.jit else pgs_kernel
-        with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported as PGS_NAN
-            code, sweeps, index = kernel(
-                np.ascontiguousarray(M),
-                q,
-                z,
-                float(opts.relaxation),
-                float(opts.tol),
-                int(opts.max_iter),
-                lcp_scale(M, q),
-            )
-        return (
-            z,
-            *_status(
-                code,
-                sweeps,
-                index,
-                f"M[{index}, {index}]",
-                M[index, index] if index >= 0 else 0.0,
-                opts.max_iter,
-            ),
-        )
+        M = np.ascontiguousarray(M)
+        scale = lcp_scale(M, q)
+        sweeps = 0
+        while True:
+            chunk = min(_CHUNK, opts.max_iter - sweeps)
+            with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported as PGS_NAN
+                code, done, index = kernel(M, q, z, float(opts.relaxation), float(opts.tol), chunk, scale)
+            sweeps += done
+            if code != PGS_MAX_ITER or sweeps >= opts.max_iter:
+                break
+            if opts.polish and lcp_residual(M, q, z) <= _POLISH_BELOW:
+                refined = refine_on_support(M, q, z)
+                if refined is not z and lcp_residual(M, q, refined) <= opts.tol:
+                    return refined, Status.SOLVED, sweeps, "solved by the support solve"
+        value = M[index, index] if index >= 0 else 0.0
+        status, message = _status(code, sweeps, f"M[{index}, {index}]", value, opts.max_iter)
+        return z, status, sweeps, message
 
     def solve_contact(self, problem, impulse0: np.ndarray | None = None):
         """Solve a contact problem in contact form (prox/SOR sweeps).
@@ -346,38 +363,45 @@ class PGS(LCPSolver):
             if start.shape == (m,) and np.all(np.isfinite(start)):
                 P = start / p_ref
         kernel = _jitted("contact") if opts.jit else pgs_contact_kernel
-        with np.errstate(over="ignore", invalid="ignore"):
-            code, sweeps, index = kernel(
-                G,
-                c,
-                nn,
-                np.asarray(problem.bilateral, dtype=np.bool_),
-                np.asarray(problem.mu, dtype=float),
-                np.asarray(problem.normal_of, dtype=np.int64),
-                np.asarray(problem.bound, dtype=float) / p_ref,
-                np.asarray(problem.sign, dtype=float),
-                contact_order(nn, np.asarray(problem.normal_of)),
-                P,
-                float(opts.relaxation),
-                float(opts.tol),
-                int(opts.max_iter),
-            )
-        what = f"the Delassus diagonal of row {index} ({problem.names[index]!r})" if index >= 0 else ""
-        status, _, message = _status(
-            code, sweeps, index, what, problem.G[index, index] if index >= 0 else 0.0, opts.max_iter
+        args = (
+            np.asarray(problem.bilateral, dtype=np.bool_),
+            np.asarray(problem.mu, dtype=float),
+            np.asarray(problem.normal_of, dtype=np.int64),
+            np.asarray(problem.bound, dtype=float) / p_ref,
+            np.asarray(problem.sign, dtype=float),
+            contact_order(nn, np.asarray(problem.normal_of)),
         )
+        sweeps = 0
+        while True:
+            chunk = min(_CHUNK, opts.max_iter - sweeps)
+            with np.errstate(over="ignore", invalid="ignore"):
+                code, done, index = kernel(G, c, nn, *args, P, float(opts.relaxation), float(opts.tol), chunk)
+            sweeps += done
+            if code != PGS_MAX_ITER or sweeps >= opts.max_iter:
+                break
+            if opts.polish and problem.residual(P * p_ref) <= _POLISH_BELOW:
+                refined = refine_contact(problem, P * p_ref)
+                if problem.residual(refined) <= opts.tol:
+                    return finalize_contact(
+                        self.name,
+                        problem,
+                        refined,
+                        Status.SOLVED,
+                        sweeps,
+                        opts.tol,
+                        "solved by the support solve",
+                    )
+        what = f"the Delassus diagonal of row {index} ({problem.names[index]!r})" if index >= 0 else ""
+        value = problem.G[index, index] if index >= 0 else 0.0
+        status, message = _status(code, sweeps, what, value, opts.max_iter)
         return finalize_contact(self.name, problem, P * p_ref, status, sweeps, opts.tol, message)
 
 
-def _status(code: int, sweeps: int, index: int, what: str, value: float, max_iter: int):
+def _status(code: int, sweeps: int, what: str, value: float, max_iter: int) -> tuple[Status, str]:
     if code == PGS_SOLVED:
-        return Status.SOLVED, sweeps, ""
+        return Status.SOLVED, ""
     if code == PGS_BAD_DIAGONAL:
-        return (
-            Status.NUMERICAL_FAILURE,
-            sweeps,
-            f"PGS needs a positive diagonal: {what} is {value:.3g}",
-        )
+        return Status.NUMERICAL_FAILURE, f"PGS needs a positive diagonal: {what} is {value:.3g}"
     if code == PGS_NAN:
-        return Status.NUMERICAL_FAILURE, sweeps, f"the iterates became non-finite at sweep {sweeps}"
-    return Status.MAX_ITERATIONS, sweeps, f"{max_iter} sweeps without meeting the tolerance"
+        return Status.NUMERICAL_FAILURE, f"the iterates became non-finite at sweep {sweeps}"
+    return Status.MAX_ITERATIONS, f"{max_iter} sweeps without meeting the tolerance"

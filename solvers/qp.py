@@ -101,7 +101,7 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 
-from .base import LCPSolver, Status, finalize_contact, refine_on_support
+from .base import LCPSolver, Status, finalize_contact, refine_contact, refine_on_support
 
 __all__ = ["QPSolver", "QpsolversQP", "OSQPNative", "ClarabelNative", "family", "BACKEND_OPTIONS"]
 
@@ -350,26 +350,10 @@ class QPSolver(LCPSolver):
                 lb[nn:] = -ub[nn:]
         impulse = lam * p_ref
         if opts.polish:
-            impulse = _polish_contact(problem, impulse)
+            impulse = refine_contact(problem, impulse)
             if status is not Status.SOLVED and problem.residual(impulse) <= opts.tol:
                 status, message = Status.SOLVED, "solved after polishing"
         return finalize_contact(self.name, problem, impulse, status, rounds, opts.tol, message)
-
-
-def _polish_contact(problem, impulse: np.ndarray) -> np.ndarray:
-    """Polish impulses through the standard form's exact support solve, if that helps."""
-    if not np.all(np.isfinite(impulse)):
-        return impulse
-    try:
-        lcp = problem.to_lcp()
-    except Exception:  # a singular bilateral block: keep the QP's answer
-        return impulse
-    z = lcp.unknowns(impulse)
-    refined = refine_on_support(lcp.M, lcp.q, z)
-    if refined is z:
-        return impulse
-    cand = lcp.impulses(refined)
-    return cand if problem.residual(cand) <= problem.residual(impulse) else impulse
 
 
 # -- qpsolvers backends --------------------------------------------------------------------
