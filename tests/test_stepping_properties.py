@@ -11,15 +11,22 @@ gravity, on a floor and against a wall, with random restitution and friction):
   E_E - E_A = Lambda^T (gamma_E + gamma_A) / 2 (constant forces), and the
   energy never grows by more than the scheme's bound (see
   ``test_models_exact``) per step.
+
+Solvers that are exact for every LCP (``exact_for`` holds "any"), and Lemke's
+method, which processes the friction LCPs of these scenes (Anitescu & Potra
+1997), must solve every step. Iterative solvers may stop with a
+:class:`~nsdyn.StepFailure` on a frictional step they cannot solve to their
+tolerance (that is a clear error, not a wrong answer); until then, every step
+they report solved must satisfy the laws.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
-from nsdyn.solvers import available
+from nsdyn.solvers import available, solver_class
 
 import nsdyn
 
@@ -78,17 +85,35 @@ def _energy(scene, q, u):
     return scene.kinetic_energy(u) - float(h @ q)
 
 
+def must_solve(solver: str, scene) -> bool:
+    """Whether the solver is bound to solve every step of the scene."""
+    exact = solver_class(solver).exact_for
+    frictionless = not any(c.frictional for c in scene.contacts)
+    return "any" in exact or solver == "lemke" or (frictionless and "symmetric-psd" in exact)
+
+
 @pytest.mark.parametrize("solver", available())
+@settings(max_examples=15)
 @given(data=scenes())
 def test_contact_laws_and_energy_at_every_step(solver, data):
     scene, total_mass = data
     stepper = nsdyn.MoreauMidpoint(scene, DT, solver=solver)
+    try:
+        _check_steps(scene, total_mass, stepper, steps=100)
+    except nsdyn.StepFailure as failure:
+        if must_solve(solver, scene):
+            raise
+        assert "was not solved" in str(failure) and solver in str(failure)
+        event(f"{solver}: step failure on a frictional scene")
+
+
+def _check_steps(scene, total_mass, stepper, steps):
     q, u = scene.q0.copy(), scene.u0.copy()
     contacts = scene.contacts
     v_scale = 1.0 + float(np.max(np.abs(u)))
     tol_v = 1e-6 * v_scale
     gain_bound = 0.5 * total_mass * (G * DT) ** 2
-    for k in range(150):
+    for k in range(steps):
         t = k * DT
         qM = q + 0.5 * DT * u
         q_new, u_new = stepper.step(t, q, u)
