@@ -1,0 +1,457 @@
+"""Compiled stepping kernels, generated per scene (the fast path).
+
+The reference path (:class:`~nsdyn.stepping.MoreauMidpoint`) costs about 30 us
+per step in Python. This package generates, from a scene's parts, the source
+of a ``numba.njit`` kernel that takes the same steps with the same arithmetic
+(see :mod:`nsdyn.compiled.codegen` for what is generated and
+:mod:`nsdyn.compiled.blas` for why the results agree to the bit) and caches
+it on disk (:mod:`nsdyn.compiled.cache`).
+
+>>> import nsdyn.compiled as compiled
+>>> compiled.supports(scene, "enum")                                # doctest: +SKIP
+True
+>>> result = compiled.run_periodic(scene, steps_per_period=1000)     # doctest: +SKIP
+>>> traj = compiled.simulate(scene, dt=1e-6, steps=10_000)           # doctest: +SKIP
+
+:func:`nsdyn.periodic.run_periodic` dispatches here with ``backend="auto"``
+(the default) or ``"compiled"``.
+
+Solvers
+-------
+``--solver`` names map to the kernel as follows (:data:`SOLVERS`):
+
+- ``enum``: enumeration of supports on the same scaled standard-form LCP as
+  the Python path. One frictionless unilateral contact uses the closed form
+  ``Lambda = max(0, -c/G)``, which is exactly what the enumeration returns;
+  active sets with a fixed LCP matrix (LCP size <= 4) are unrolled with
+  precomputed LU factors; the others go through the array path.
+- ``lemke``: :func:`nsdyn.solvers.lemke.lemke_kernel` compiled with numba, with
+  the same covering vector, scaling and refinement on the support.
+- ``pgs``: :func:`nsdyn.solvers.pgs.pgs_contact_kernel` compiled with numba
+  (contact form, as ``PGS.solve_contact``).
+
+Solver objects of these classes are accepted with their options. Other
+solvers (the ``qp:*`` family, third-party solvers) run on the Python path only.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from nsdyn.errors import ModelError, ParameterError, StepFailure
+from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
+from nsdyn.observables import GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
+from nsdyn.results import Stats, Trajectory
+from nsdyn.scene import ContactKind, Scene
+from nsdyn.signals import Constant, Signal, Sine, SquareWave
+from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.stepping import DEFAULT_SOLVER, check_dt
+
+from . import runtime as rt
+from .cache import cache_dir, counters, library_hash, load_source
+from .codegen import MAX_UNILATERAL, SolverSpec, Unsupported, generate
+
+__all__ = [
+    "SOLVERS",
+    "Kernel",
+    "Unsupported",
+    "build",
+    "cache_dir",
+    "counters",
+    "explain",
+    "run_periodic",
+    "simulate",
+    "solver_spec",
+    "supports",
+]
+
+#: Registry names of the solvers the kernels run.
+SOLVERS = ("enum", "lemke", "pgs")
+
+
+def solver_spec(solver: str | LCPSolver) -> SolverSpec:
+    """The compiled counterpart of a solver name or object.
+
+    Raises
+    ------
+    Unsupported
+        For a solver that runs only on the Python path.
+    """
+    from nsdyn.solvers.enumeration import Enumeration
+    from nsdyn.solvers.lemke import Lemke
+    from nsdyn.solvers.pgs import PGS
+
+    obj = get_solver(solver)
+    o = obj.options
+    cls = type(obj)
+    if cls is Enumeration:
+        return SolverSpec("enum", rt.ENUM, (float(o.tol), float(o.max_size)), float(o.tol))
+    if cls is Lemke:
+        max_iter = -1.0 if o.max_iter is None else float(o.max_iter)
+        covering = 1.0 if o.covering == "row-scaled" else 0.0
+        return SolverSpec(
+            "lemke",
+            rt.LEMKE,
+            (float(o.tol), max_iter, float(o.pivot_tol), covering, 1.0 if o.polish else 0.0),
+            float(o.tol),
+        )
+    if cls is PGS:
+        return SolverSpec("pgs", rt.PGS, (float(o.tol), float(o.max_iter), float(o.relaxation)), float(o.tol))
+    raise Unsupported(
+        f"solver {obj.name!r} runs on the Python path only; the compiled kernels run {', '.join(SOLVERS)}"
+    )
+
+
+def _signal_reasons(sig: Signal, owner: str) -> list[str]:
+    out = []
+    for p in sig.terms():
+        if not isinstance(p, (Constant, SquareWave, Sine)):
+            out.append(f"{owner}: signal {type(p).__name__} has no compiled form")
+    return out
+
+
+def explain(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback=None) -> list[str]:
+    """Why the kernels cannot run ``scene`` with ``solver``: one line per reason (empty if they can)."""
+    reasons = []
+    for s in (solver, fallback):
+        if s is None:
+            continue
+        try:
+            solver_spec(s)
+        except Unsupported as exc:
+            reasons.append(str(exc))
+    if not scene.is_linear:
+        names = [c.name for c in scene.contacts if not c.gap.is_linear]
+        reasons.append(f"contacts {names} have nonlinear gaps (rigid-body rotation), not compiled yet")
+    uni = sum(1 for c in scene.contacts if c.kind is ContactKind.UNILATERAL)
+    if uni > MAX_UNILATERAL:
+        reasons.append(
+            f"{uni} unilateral contacts (the kernels enumerate active sets for at most {MAX_UNILATERAL})"
+        )
+    for c in scene.contacts:
+        if c.normal_force is not None:
+            reasons += _signal_reasons(c.normal_force, f"normal force of contact {c.name!r}")
+    for element in scene.forces:
+        kind = type(element)
+        if kind in (ConstantForce, Spring, Damper):
+            pass
+        elif kind is SignalForce:
+            reasons += _signal_reasons(element.signal, f"force {element.name!r}")
+        elif kind is GapForce:
+            if type(element.law) is not RationalAttraction:
+                reasons.append(
+                    f"gap force {element.name!r}: law {type(element.law).__name__} has no compiled form"
+                )
+            reasons += _signal_reasons(element.signal, f"gap force {element.name!r}")
+        elif kind is UserForce:
+            from .user import prepare
+
+            try:
+                prepare(element)
+            except Unsupported as exc:
+                reasons.append(str(exc))
+        else:
+            reasons.append(f"force element {element.name!r} ({kind.__name__}) has no compiled form")
+        gap = getattr(element, "gap", None)
+        if gap is not None and not gap.is_linear:
+            reasons.append(f"force {element.name!r} acts on the nonlinear gap {gap.name!r}")
+    for o in scene.observables:
+        if type(o) not in (MeanVelocity, GapExtremum, VelocityExtremum, ImpactCount):
+            reasons.append(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
+        elif isinstance(o, GapExtremum) and not scene.gaps[o.gap].is_linear:
+            reasons.append(f"observable {o.name!r} is on a nonlinear gap")
+    return reasons
+
+
+def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> bool:
+    """True if a compiled kernel runs ``scene`` with ``solver`` (see :func:`explain`)."""
+    try:
+        return not explain(scene, solver)
+    except Exception:
+        return False
+
+
+class Kernel:
+    """A compiled kernel for one scene structure and solver.
+
+    Attributes
+    ----------
+    module : module
+        The generated module (functions ``periodic`` and ``trajectory``).
+    params : ndarray
+        The scene's values, in the order the kernel reads them.
+    key : str
+        Cache key (hash of the source).
+    exact : bool
+        False if some product's size is outside the range where numpy's
+        summation order is reproduced (``notes`` says which).
+    """
+
+    def __init__(self, scene, spec, fallback, module, key, generated):
+        self.scene = scene
+        self.spec = spec
+        self.fallback = fallback
+        self.module = module
+        self.key = key
+        self.params = generated.params
+        self.exact = generated.exact
+        self.notes = list(generated.notes)
+        self.source = generated.source
+
+    @property
+    def path(self):
+        """The generated file."""
+        return cache_dir() / f"nsdyn_k_{self.key}.py"
+
+    def raise_failure(self, code: int, fail: np.ndarray, n_contacts: int) -> None:
+        """Turn a kernel's failure report into the exception the Python path raises."""
+        scene = self.scene
+        t = float(fail[1])
+        aset = int(fail[2])
+        uni = [i for i, c in enumerate(scene.contacts) if c.kind is ContactKind.UNILATERAL]
+        active = tuple(
+            c.name
+            for i, c in enumerate(scene.contacts)
+            if c.kind is ContactKind.BILATERAL or (i in uni and aset >> uni.index(i) & 1)
+        )
+        if code == 1:
+            raise StepFailure(f"non-finite velocity after the step at t = {t:.9g} s", t, active)
+        if code == 2:
+            status = rt.STATUS_NAMES.get(int(fail[3]), "NUMERICAL_FAILURE")
+            from nsdyn.solvers.base import Status
+
+            st = Status[status]
+            name = self.spec.name
+            raise StepFailure(
+                f"the contact problem of the step at t = {t:.9g} s was not solved "
+                f"(active contacts: {', '.join(active)}): solver {name!r}: {st.value} (compiled kernel)",
+                t,
+                active,
+            )
+        if code == 3:
+            c = scene.contacts[int(fail[4])]
+            raise StepFailure(
+                f"the given normal force of contact {c.name!r} is negative ({fail[5]:.6g} N) "
+                f"at t = {fail[6]:.9g} s",
+                t,
+                active,
+            )
+        if code in (4, 5):
+            force = scene.forces[int(fail[4])]
+            if code == 4:
+                raise ValueError(
+                    f"user force {force.name!r} returned shape ({int(fail[5])},), expected ({scene.n},)"
+                )
+            raise ValueError(f"user force {force.name!r} returned a non-finite value at t={t}")
+        if code == 6 or int(fail[3]) == rt.BAD_DATA:
+            raise ParameterError("`q` holds a NaN or an infinity")
+        if int(fail[3]) == rt.SINGULAR_BILATERAL:
+            raise ModelError(
+                "the bilateral constraints are redundant or inconsistent (their Delassus block is singular)"
+            )
+        raise StepFailure(f"the compiled kernel failed (code {code}) at t = {t:.9g} s", t, active)
+
+
+def _user_keys(scene: Scene) -> dict[str, str]:
+    from .user import prepare
+
+    return {e.name: prepare(e) for e in scene.forces if isinstance(e, UserForce)}
+
+
+def build(
+    scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback: str | LCPSolver | None = None
+) -> Kernel:
+    """Generate (or find in the cache) the kernel of ``scene`` for ``solver``.
+
+    Raises
+    ------
+    Unsupported
+        If the scene or the solver has a part without a compiled form (the
+        message names it).
+    """
+    reasons = explain(scene, solver, fallback)
+    if reasons:
+        raise Unsupported("; ".join(reasons))
+    spec = solver_spec(solver)
+    fb = None if fallback is None else solver_spec(fallback)
+    keys = _user_keys(scene)
+    generated = generate(scene, spec, fb, {name: key for name, key in keys.items()})
+    source = f"# nsdyn library {library_hash()}\n" + generated.source
+    generated.source = source
+    module, key = load_source(source)
+    return Kernel(scene, spec, fb, module, key, generated)
+
+
+def _count(name: str, value: Any, minimum: int) -> int:
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < minimum:
+        raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _stats(arr: np.ndarray) -> Stats:
+    return Stats(
+        steps=int(arr[0]),
+        contact_solves=int(arr[1]),
+        solver_iterations=int(arr[2]),
+        failures=int(arr[3]),
+        fallbacks=int(arr[4]),
+        max_residual=float(arr[5]),
+    )
+
+
+def run_periodic(
+    scene: Scene,
+    *,
+    steps_per_period: int = 1000,
+    transient_periods: int = 30,
+    record_periods: int = 20,
+    q0: Any = None,
+    u0: Any = None,
+    active0: np.ndarray | None = None,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+):
+    """:func:`nsdyn.periodic.run_periodic` on the compiled kernel (same arguments, same result).
+
+    Returns
+    -------
+    PeriodicResult
+        With ``settings["backend"] == "compiled"``.
+    """
+    from nsdyn.periodic import PeriodicResult
+
+    if scene.period is None:
+        raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
+    spp = _count("steps_per_period", steps_per_period, 1)
+    transient = _count("transient_periods", transient_periods, 0)
+    record = _count("record_periods", record_periods, 0)
+    kernel = build(scene, solver)
+    period = scene.period
+    dt = period / spp
+    q = scene._state(q0, scene.q0, "q0")
+    u = scene._state(u0, scene.u0, "u0")
+    nc = len(scene.contacts)
+    act = np.zeros(nc, dtype=np.bool_) if active0 is None else np.asarray(active0, dtype=np.bool_).copy()
+    if act.shape != (nc,):
+        raise ParameterError(f"`active0` has shape {act.shape}, expected ({nc},)")
+    sgn = np.ones(max(nc, 1))
+    values = np.empty((record, len(scene.observables)))
+    stats = np.zeros(6)
+    fail = np.zeros(8)
+    code = kernel.module.periodic(
+        kernel.params, q, u, act, sgn, transient, record, spp, float(period), float(dt), values, stats, fail
+    )
+    if code:
+        kernel.raise_failure(int(code), fail, nc)
+    return PeriodicResult(
+        names=tuple(o.name for o in scene.observables),
+        units=tuple(o.unit for o in scene.observables),
+        values=values,
+        q=q,
+        u=u,
+        active=act,
+        stats=_stats(stats),
+        settings={
+            "dt": dt,
+            "steps_per_period": spp,
+            "transient_periods": transient,
+            "record_periods": record,
+            "solver": kernel.spec.name,
+            "backend": "compiled",
+            "kernel": kernel.key,
+        },
+    )
+
+
+def simulate(
+    scene: Scene,
+    *,
+    dt: float,
+    t_end: float | None = None,
+    steps: int | None = None,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+    fallback: str | LCPSolver | None = None,
+    t0: float = 0.0,
+    q0: Any = None,
+    u0: Any = None,
+    record_every: int = 1,
+    record_impulses: bool = False,
+) -> Trajectory:
+    """:func:`nsdyn.stepping.simulate` on the compiled kernel (same arguments, same :class:`Trajectory`).
+
+    ``settings["path"]`` is ``"compiled"``.
+    """
+    dt = check_dt(dt)
+    if (t_end is None) == (steps is None):
+        raise ParameterError("give exactly one of `t_end` and `steps`")
+    if t_end is not None:
+        if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
+            raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
+        steps = int(round((t_end - t0) / dt))
+    n_steps = _count("n_steps", steps, 0)
+    record_every = _count("record_every", record_every, 1)
+    if record_impulses and record_every != 1:
+        raise ParameterError("`record_impulses` needs `record_every` = 1")
+    if not math.isfinite(t0):
+        raise ParameterError(f"`t0` must be finite, got {t0!r}")
+    kernel = build(scene, solver, fallback)
+    q = scene._state(q0, scene.q0, "q0")
+    u = scene._state(u0, scene.u0, "u0")
+    n, nc = scene.n, len(scene.contacts)
+    K = len(range(0, n_steps + 1, record_every)) + (0 if n_steps % record_every == 0 else 1)
+    T = np.empty(K)
+    Q = np.empty((K, n))
+    U = np.empty((K, n))
+    T[0], Q[0], U[0] = t0, q, u
+    rows = n_steps if record_impulses else 0
+    PN = np.zeros((rows, nc))
+    PT = np.zeros((rows, nc))
+    ACT = np.zeros((rows, nc), dtype=np.bool_)
+    act = np.zeros(nc, dtype=np.bool_)
+    sgn = np.ones(max(nc, 1))
+    stats = np.zeros(6)
+    fail = np.zeros(8)
+    code = kernel.module.trajectory(
+        kernel.params,
+        q,
+        u,
+        act,
+        sgn,
+        n_steps,
+        float(t0),
+        dt,
+        record_every,
+        T,
+        Q,
+        U,
+        PN,
+        PT,
+        ACT,
+        bool(record_impulses),
+        stats,
+        fail,
+    )
+    if code:
+        kernel.raise_failure(int(code), fail, nc)
+    return Trajectory(
+        t=T,
+        q=Q,
+        u=U,
+        coordinates=scene.coordinates,
+        contacts=tuple(c.name for c in scene.contacts),
+        impulse_normal=PN if record_impulses else None,
+        impulse_tangent=PT if record_impulses else None,
+        active=ACT if record_impulses else None,
+        stats=_stats(stats),
+        settings={
+            "dt": dt,
+            "solver": kernel.spec.name,
+            "fallback": None if kernel.fallback is None else kernel.fallback.name,
+            "scene": scene.name,
+            "parameters": dict(scene.parameters),
+            "path": "compiled",
+            "kernel": kernel.key,
+        },
+    )

@@ -1,0 +1,1145 @@
+"""Generate the Python source of a scene's stepping kernel.
+
+:func:`generate` walks a scene's parts and writes a module with two
+``numba.njit`` functions, ``periodic`` (whole forcing periods, observables
+evaluated in the loop) and ``trajectory`` (a plain run, as ``simulate``), that
+take the step of :class:`~nsdyn.stepping.MoreauMidpoint` with the same
+arithmetic. The *structure* of the scene is written into the source: which
+coordinates each force and gap involves, which coefficients are zero or one,
+which signals exist (a zero clamping amplitude leaves no code), the active sets
+and, for each, how its contact problem is solved. The *values* (masses,
+stiffnesses, frequencies, Delassus blocks, LU factors, solver tolerances) go
+into one parameter vector ``P`` that the kernel reads at entry. So a parameter
+sweep reuses one compiled kernel as long as the structure stays the same.
+
+Contact problems per active set (the unilateral contacts with ``g(q_M) <= 0``
+plus the bilateral ones):
+
+- no contact active: no contact code at all;
+- ``enum`` on one frictionless unilateral contact: the closed form
+  ``Lambda = -c / G`` for ``c < 0`` (else 0), which is what enumeration on
+  the power-of-two scaled LCP returns, to the bit;
+- ``enum`` on an LCP whose matrix is fixed for the active set (no friction bound
+  that depends on the sign of a bilateral impulse, LCP size <= 4): the
+  standard form and the enumeration unrolled, with the LCP matrix, its
+  principal blocks' LU factors and the elimination of bilateral rows computed
+  once, when the kernel is built, with numpy's own arithmetic;
+- otherwise (``lemke``, ``pgs``, a fallback solver, sign-dependent bounds):
+  the problem is written to arrays and solved by :func:`nsdyn.compiled.runtime.solve_step`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+
+from nsdyn.contact_problem import ContactLCP, ContactProblem, _pow2
+from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
+from nsdyn.observables import Extremum, GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
+from nsdyn.scene import ContactKind, Scene
+from nsdyn.signals import Constant, Signal, SignalSum, Sine, SquareWave
+
+from . import runtime as rt
+from .blas import getf2_numpy, tree_c, tree_dot, tree_f
+from .expr import Term, emit
+
+__all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_UNILATERAL", "MAX_STATIC_LCP"]
+
+#: Most unilateral contacts a kernel enumerates active sets for (2**k sets).
+MAX_UNILATERAL = 5
+#: Largest LCP solved by the unrolled enumeration (2**n supports are written out).
+MAX_STATIC_LCP = 4
+
+
+class Unsupported(Exception):
+    """The scene or the solver has a part the kernel generator cannot compile."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverSpec:
+    """A compiled solver: kind, registry name and option vector (see :mod:`.runtime`)."""
+
+    name: str
+    kind: int
+    options: tuple[float, ...]
+    tol: float
+
+
+@dataclasses.dataclass
+class Generated:
+    """The generated module source with its parameter vector and notes."""
+
+    source: str
+    params: np.ndarray
+    user_functions: dict[str, object]
+    notes: list[str]
+    exact: bool
+    n: int
+    nc: int
+    work_rows: int
+
+
+class _Lines:
+    def __init__(self):
+        self.lines: list[str] = []
+        self.level = 0
+
+    def __call__(self, text: str = "") -> None:
+        self.lines.append("    " * self.level + text if text else "")
+
+    def indent(self):
+        self.level += 1
+
+    def dedent(self):
+        self.level -= 1
+
+    def extend(self, lines: list[str], extra: int = 0) -> None:
+        for line in lines:
+            self.lines.append("    " * (self.level + extra) + line if line else "")
+
+
+def _lit(value: float) -> str:
+    return repr(float(value))
+
+
+class _Gen:
+    def __init__(self, scene: Scene, solver: SolverSpec, fallback: SolverSpec | None, user_keys):
+        self.scene = scene
+        self.solver = solver
+        self.fallback = fallback
+        self.user_keys = user_keys
+        self.values: list[float] = []
+        self.notes: list[str] = []
+        self.exact = True
+        self.n = scene.n
+        self.nc = len(scene.contacts)
+        self.signal_cache: dict[tuple, str] = {}
+        self.tmp = 0
+
+    # -- parameters and terms -------------------------------------------------------------
+    def param(self, value: float) -> str:
+        self.values.append(float(value))
+        return f"p{len(self.values) - 1}"
+
+    def term(self, value: float, var: str | None) -> Term:
+        value = float(value)
+        if value in (0.0, 1.0, -1.0):
+            return Term(value, _lit(value), var)
+        return Term(value, self.param(value), var)
+
+    def fresh(self, stem: str) -> str:
+        self.tmp += 1
+        return f"{stem}{self.tmp}"
+
+    def check(self, exact: bool, what: str) -> None:
+        if not exact:
+            self.exact = False
+            note = f"{what}: numpy's summation order is not reproduced for this size (agrees to rounding)"
+            if note not in self.notes:
+                self.notes.append(note)
+
+    def dot(self, kind: str, coeffs, vars_, r: int = 1, row: int = 0, what: str = "") -> str | None:
+        """Source of a sum of products in numpy's order for the operation ``kind``."""
+        k = len(coeffs)
+        if kind == "dot":
+            tree, exact = tree_dot(k)
+        elif kind == "c":
+            tree, exact = tree_c(r, k)
+        else:
+            tree, exact = tree_f(r, k, row)
+        terms = [self.term(a, v) for a, v in zip(coeffs, vars_, strict=True)]
+        if any(not t.zero for t in terms):
+            nonunit = sum(1 for t in terms if not t.zero)
+            # one nonzero term (or all of unit size) is exact in any order
+            if nonunit > 1:
+                self.check(exact, what or f"a {kind} product of size {k}")
+        return emit(tree, terms)
+
+    # -- signals --------------------------------------------------------------------------
+    def signal(self, sig: Signal, L: _Lines) -> str:
+        """Emit lines computing ``sig.value(tM)``; returns an expression."""
+        parts = [p for p in sig.terms() if not self._zero_signal(p)]
+        if isinstance(sig, SignalSum) or len(sig.terms()) > 1:
+            exprs = [self._signal_term(p, L) for p in parts]
+            if not exprs:
+                return "0.0"
+            out = exprs[0]
+            for e in exprs[1:]:
+                out = f"({out} + {e})"
+            return out
+        if not parts:
+            return "0.0"
+        return self._signal_term(parts[0], L)
+
+    @staticmethod
+    def _zero_signal(p: Signal) -> bool:
+        if isinstance(p, Constant):
+            return p.level == 0.0
+        if isinstance(p, (SquareWave, Sine)):
+            return p.amplitude == 0.0
+        return False
+
+    def _phase_arg(self, p, L: _Lines) -> str:
+        w = 2.0 * math.pi * p.frequency
+        key = ("arg", w, p.phase)
+        if key in self.signal_cache:
+            return self.signal_cache[key]
+        name = self.fresh("x")
+        wn = self.param(w)
+        if p.phase == 0.0:
+            L(f"{name} = {wn} * tM")
+        else:
+            L(f"{name} = {wn} * tM + {self.param(p.phase)}")
+        self.signal_cache[key] = name
+        return name
+
+    def _signal_term(self, p: Signal, L: _Lines) -> str:
+        if isinstance(p, Constant):
+            return self.param(p.level)
+        if isinstance(p, SquareWave):
+            x = self._phase_arg(p, L)
+            key = ("on", x)
+            if key not in self.signal_cache:
+                on = self.fresh("on")
+                L(f"{on} = sin_positive({x})")
+                self.signal_cache[key] = on
+            on = self.signal_cache[key]
+            amp = _lit(1.0) if p.amplitude == 1.0 else self.param(p.amplitude)
+            return f"({amp} if {on} else 0.0)"
+        if isinstance(p, Sine):
+            x = self._phase_arg(p, L)
+            key = ("sin", x)
+            if key not in self.signal_cache:
+                s = self.fresh("sn")
+                L(f"{s} = math.sin({x})")
+                self.signal_cache[key] = s
+            return f"({self.param(p.amplitude)} * {self.signal_cache[key]})"
+        raise Unsupported(f"signal {p!r} has no compiled form")
+
+    # -- forces ---------------------------------------------------------------------------
+    def forces(self, L: _Lines) -> None:
+        n = self.n
+        hc = np.zeros(n)
+        dynamic = []
+        for element in self.scene.forces:
+            if isinstance(element, ConstantForce):
+                hc += element.force
+            else:
+                dynamic.append(element)
+        for j in range(n):
+            L(f"h{j} = {_lit(0.0) if hc[j] == 0.0 else self.param(hc[j])}")
+        qm = [f"qm{j}" for j in range(n)]
+        uu = [f"u{j}" for j in range(n)]
+        for k, element in enumerate(dynamic):
+            L(f"# {type(element).__name__} {element.name!r}")
+            if isinstance(element, SignalForce):
+                if not np.any(element.force):
+                    continue
+                s = self.signal(element.signal, L)
+                if s == "0.0":
+                    continue
+                sv = self.fresh("s")
+                L(f"{sv} = {s}")
+                L(f"if {sv} != 0.0:")
+                L.indent()
+                for j in range(n):
+                    if element.force[j] != 0.0:
+                        L(f"h{j} = h{j} + {sv} * {self.param(element.force[j])}")
+                L.dedent()
+            elif isinstance(element, Spring):
+                gap = self._linear_gap(element.gap, element.name)
+                g = self._gap_value(gap, qm, L, f"spring {element.name!r}")
+                sp = self.fresh("sp")
+                rest = "" if element.rest == 0.0 else f" - {self.param(element.rest)}"
+                L(f"{sp} = {self.param(element.k)} * ({g}{rest})")
+                self._add_along(gap.w0, sp, "-", L)
+            elif isinstance(element, Damper):
+                if element.c == 0.0:
+                    continue
+                gap = self._linear_gap(element.gap, element.name)
+                d = self.dot("dot", gap.w0, uu, what=f"damper {element.name!r}") or "0.0"
+                dc = self.fresh("dc")
+                L(f"{dc} = {self.param(element.c)} * {d}")
+                self._add_along(gap.w0, dc, "-", L)
+            elif isinstance(element, GapForce):
+                if (
+                    not isinstance(element.law, RationalAttraction)
+                    or type(element.law) is not RationalAttraction
+                ):
+                    raise Unsupported(
+                        f"gap force {element.name!r}: its law {type(element.law).__name__} "
+                        "has no compiled form"
+                    )
+                if element.law.a == 0.0:
+                    continue
+                s = self.signal(element.signal, L)
+                if s == "0.0":
+                    continue
+                gap = self._linear_gap(element.gap, element.name)
+                sv = self.fresh("s")
+                L(f"{sv} = {s}")
+                L(f"if {sv} != 0.0:")
+                L.indent()
+                g = self._gap_value(gap, qm, L, f"gap force {element.name!r}")
+                xg = self.fresh("xg")
+                L(f"{xg} = {g} if {g} > 0.0 else 0.0")
+                law = element.law
+                fv = self.fresh("fm")
+                L(
+                    f"{fv} = {self.param(-law.a)} / ({xg} * {xg} + {self.param(law.q1)} * {xg}"
+                    f" + {self.param(law.q2)}) * {sv}"
+                )
+                self._add_along(gap.w0, fv, "+", L)
+                L.dedent()
+            elif isinstance(element, UserForce):
+                key = self.user_keys[element.name]
+                k = self.scene.forces.index(element)
+                for j in range(n):
+                    L(f"qb[{j}] = qm{j}")
+                    L(f"ub[{j}] = u{j}")
+                fu = self.fresh("fu")
+                L(f"{fu} = {key}(qb, ub, tM)")
+                L(f"if {fu}.shape[0] != {n}:")
+                L(f"    fail[0] = 4.0; fail[1] = t; fail[4] = {k}; fail[5] = {fu}.shape[0]")
+                L("    return 4")
+                for j in range(n):
+                    L(f"if not math.isfinite({fu}[{j}]):")
+                    L(f"    fail[0] = 5.0; fail[1] = tM; fail[4] = {k}; fail[5] = {j}")
+                    L("    return 5")
+                for j in range(n):
+                    L(f"h{j} = h{j} + {fu}[{j}]")
+            else:
+                raise Unsupported(
+                    f"force element {element.name!r} ({type(element).__name__}) has no compiled form"
+                )
+
+    def _linear_gap(self, gap, owner):
+        if not gap.is_linear:
+            raise Unsupported(f"{owner!r} acts on the nonlinear gap {gap.name!r} (rotation terms)")
+        return gap
+
+    def _gap_value(self, gap, qvars, L: _Lines, what: str) -> str:
+        d = self.dot("dot", gap.w0, qvars, what=what) or "0.0"
+        g = self.fresh("g")
+        if gap.b0 == 0.0:
+            L(f"{g} = {d}")
+        else:
+            L(f"{g} = {d} + {self.param(gap.b0)}")
+        return g
+
+    def _add_along(self, w, s: str, op: str, L: _Lines) -> None:
+        for j in range(self.n):
+            if w[j] == 0.0:
+                continue
+            if w[j] == 1.0:
+                L(f"h{j} = h{j} {op} {s}")
+            elif w[j] == -1.0:
+                L(f"h{j} = h{j} {'+' if op == '-' else '-'} {s}")
+            else:
+                L(f"h{j} = h{j} {op} {s} * {self.param(w[j])}")
+
+    # -- the step -------------------------------------------------------------------------
+    def step(self) -> list[str]:
+        scene = self.scene
+        n, nc = self.n, self.nc
+        L = _Lines()
+        self.signal_cache = {}
+        L("tM = t + hdt")
+        for j in range(n):
+            L(f"qm{j} = q{j} + hdt * u{j}")
+        self.forces(L)
+        for j in range(n):
+            L(f"xh{j} = h{j} * dt")
+        Minv = scene.inverse_mass
+        for i in range(n):
+            du = self.dot("c", Minv[i], [f"xh{j}" for j in range(n)], r=n, what="M^-1 h dt")
+            L(f"uf{i} = u{i} + {du}" if du else f"uf{i} = u{i}")
+        contacts = scene.contacts
+        if nc == 0:
+            for j in range(n):
+                L(f"ue{j} = uf{j}")
+        else:
+            self.contacts(L)
+        L("fin = True")
+        for j in range(n):
+            L(f"if not math.isfinite(ue{j}):")
+            L("    fin = False")
+        L("if not fin:")
+        L("    fail[0] = 1.0; fail[1] = t; fail[2] = aset")
+        L("    return 1")
+        for j in range(n):
+            L(f"q{j} = qm{j} + hdt * ue{j}")
+            L(f"u{j} = ue{j}")
+        del contacts
+        return L.lines
+
+    def contacts(self, L: _Lines) -> None:
+        scene = self.scene
+        n, nc = self.n, self.nc
+        contacts = scene.contacts
+        WN = np.column_stack([c.gap.w0 for c in contacts])
+        WT = np.column_stack([c.gap.tangent_w0 for c in contacts])
+        b = np.array([c.gap.b0 for c in contacts])
+        W = np.hstack([WN, WT])
+        MinvW = scene.inverse_mass @ W
+        G_all = W.T @ MinvW
+        self.WN, self.WT, self.MinvW, self.G_all = WN, WT, MinvW, G_all
+        uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
+        if len(uni) > MAX_UNILATERAL:
+            raise Unsupported(
+                f"{len(uni)} unilateral contacts: the kernel enumerates active sets "
+                f"for at most {MAX_UNILATERAL}"
+            )
+        bil = [i for i, c in enumerate(contacts) if c.kind is ContactKind.BILATERAL]
+        qm = [f"qm{j}" for j in range(n)]
+        L("aset = 0")
+        for bit, i in enumerate(uni):
+            g = self.dot("f", WN[:, i], qm, r=nc, row=i, what=f"gap of contact {contacts[i].name!r}")
+            g = g or "0.0"
+            if b[i] != 0.0:
+                g = f"{g} + {self.param(b[i])}"
+            L(f"act{i} = ({g}) <= 0.0")
+            L(f"if act{i}:")
+            L(f"    aset |= {1 << bit}")
+        for i in bil:
+            L(f"act{i} = True")
+        self.sign_dependent = any(
+            c.kind is ContactKind.BILATERAL and c.frictional and c.normal_force is None for c in contacts
+        )
+        count = 1 << len(uni)
+        for mask in range(count):
+            a = sorted(bil + [i for bit, i in enumerate(uni) if mask >> bit & 1])
+            if count == 1:
+                L("if True:")
+            elif mask == 0:
+                L(f"if aset == {mask}:")
+            elif mask == count - 1:
+                L("else:")
+            else:
+                L(f"elif aset == {mask}:")
+            L.indent()
+            self.active_set(a, L)
+            L.dedent()
+
+    def active_set(self, a: list[int], L: _Lines) -> None:
+        scene = self.scene
+        contacts = scene.contacts
+        n, nc = self.n, self.nc
+        for i in range(nc):
+            if i not in a:
+                L(f"pn{i} = 0.0")
+                L(f"pt{i} = 0.0")
+        if not a:
+            for j in range(n):
+                L(f"ue{j} = uf{j}")
+            return
+        f = [i for i in a if contacts[i].frictional]
+        rows = a + [nc + i for i in f]
+        m = len(rows)
+        nn = len(a)
+        nt = len(f)
+        Wsub = np.hstack([self.WN[:, a], self.WT[:, f]])
+        G = self.G_all[np.ix_(rows, rows)]
+        eps = [contacts[i].restitution for i in a] + [contacts[i].tangent_restitution for i in f]
+        names = [contacts[i].name for i in a] + [contacts[i].name for i in f]
+        L(f"# active: {', '.join(names[:nn])}" + (f"; friction: {', '.join(names[nn:])}" if nt else ""))
+        ufv = [f"uf{j}" for j in range(n)]
+        uv = [f"u{j}" for j in range(n)]
+        for r in range(m):
+            wuf = self.dot("f", Wsub[:, r], ufv, r=m, row=r, what="W^T u") or "0.0"
+            if eps[r] != 0.0:
+                wu = self.dot("f", Wsub[:, r], uv, r=m, row=r, what="W^T u") or "0.0"
+                L(f"c{r} = {wuf} + {self.param(eps[r])} * {wu}")
+            else:
+                L(f"c{r} = {wuf}")
+        for t, i in enumerate(f):
+            vs = contacts[i].surface_velocity
+            if vs != 0.0:
+                L(f"c{nn + t} = c{nn + t} - {self.param((1.0 + contacts[i].tangent_restitution) * vs)}")
+        # friction bounds
+        pos = {i: k for k, i in enumerate(a)}
+        normal_of = []
+        given = []
+        for t, i in enumerate(f):
+            nf = contacts[i].normal_force
+            if nf is None:
+                normal_of.append(pos[i])
+                given.append(False)
+                L(f"bd{t} = 0.0")
+            else:
+                normal_of.append(-1)
+                given.append(True)
+                N = self.signal(nf, L)
+                L(f"nf{t} = {N}")
+                L(f"bd{t} = {self.param(contacts[i].friction)} * nf{t} * dt")
+                L(f"if bd{t} < 0.0:")
+                L(
+                    f"    fail[0] = 3.0; fail[1] = t; fail[2] = aset; fail[4] = {i}; "
+                    f"fail[5] = nf{t}; fail[6] = tM"
+                )
+                L("    return 3")
+        bilateral = [contacts[i].kind is ContactKind.BILATERAL for i in a]
+        mu = [contacts[i].friction for i in f]
+        spec = self.solver
+        closed = (
+            spec.kind == rt.ENUM
+            and self.fallback is None
+            and m == 1
+            and not bilateral[0]
+            and spec.tol < 0.5
+            and spec.options[1] >= 1
+        )
+        sign_dep = self.sign_dependent and any(k >= 0 for k in normal_of)
+        static = spec.kind == rt.ENUM and self.fallback is None and not sign_dep
+        prob = ContactProblem(
+            G=G,
+            c=np.ones(m),
+            n_normal=nn,
+            bilateral=np.array(bilateral, dtype=bool),
+            mu=np.array(mu, dtype=float),
+            normal_of=np.array(normal_of, dtype=np.int64),
+            bound=np.ones(nt),
+            sign=np.ones(nt),
+            names=tuple(names),
+        )
+        lcp = None
+        if static and not closed:
+            try:
+                lcp = ContactLCP.from_problem(prob)
+            except Exception:
+                static = False
+            if lcp is not None and (lcp.q.size > MAX_STATIC_LCP or lcp.q.size > spec.options[1]):
+                static = False
+        if closed:
+            self.closed_form(G, a, L)
+        elif static:
+            self.static_enum(prob, lcp, given, L)
+        else:
+            self.dynamic(prob, given, f, L)
+        # impulses -> velocity
+        for i in range(n):
+            du = self.dot("c", self.MinvW[i, rows], [f"imp{r}" for r in range(m)], r=n, what="M^-1 W Lambda")
+            L(f"ue{i} = uf{i} + {du}" if du else f"ue{i} = uf{i}")
+        for k, i in enumerate(a):
+            L(f"pn{i} = imp{k}")
+        for i in a:
+            if i not in f:
+                L(f"pt{i} = 0.0")
+        for t, i in enumerate(f):
+            L(f"pt{i} = imp{nn + t}")
+
+    # -- the three ways of solving --------------------------------------------------------
+    def closed_form(self, G, a, L: _Lines) -> None:
+        g00 = self.param(G[0, 0])
+        L("if not math.isfinite(c0):")
+        L("    fail[0] = 6.0; fail[1] = t; fail[2] = aset")
+        L("    return 6")
+        L("if c0 < 0.0:")
+        L(f"    imp0 = (-c0) / {g00}")
+        L("    it = 2")
+        L("else:")
+        L("    imp0 = 0.0")
+        L("    it = 1")
+        L("n_solves += 1")
+        L("n_iter += it")
+        # ContactProblem.residual, for the statistics (v_ref, p_ref are powers of two:
+        # dividing by them and multiplying by their reciprocals give the same bits)
+        L("if c0 != 0.0:")
+        L("    vr, ivr = pow2_pair(abs(c0))")
+        L(f"    ipr = ivr * {self.param(_pow2(float(G[0, 0])))}")
+        L(f"    xi = ({g00} * imp0 + c0) * ivr")
+        L("    res = abs(min(imp0 * ipr, xi))")
+        L("    if res > max_res:")
+        L("        max_res = res")
+
+    def dynamic(self, prob: ContactProblem, given, f, L: _Lines) -> None:
+        m, nn = prob.size, prob.n_normal
+        nt = m - nn
+        for i in range(m):
+            for j in range(m):
+                v = prob.G[i, j]
+                L(f"wG[{i}, {j}] = {_lit(0.0) if v == 0.0 else self.param(v)}")
+            L(f"wc[{i}] = c{i}")
+        for i in range(nn):
+            L(f"wbil[{i}] = {bool(prob.bilateral[i])}")
+        for t in range(nt):
+            L(f"wmu[{t}] = {self.param(prob.mu[t])}")
+            L(f"wnof[{t}] = {int(prob.normal_of[t])}")
+            L(f"wbd[{t}] = bd{t}")
+            L(f"wsg[{t}] = sg{f[t]}")
+        fb = "-1, opt" if self.fallback is None else f"{self.fallback.kind}, opt2"
+        L(
+            f"st, fl = solve_step({self.solver.kind}, opt, {fb}, {m}, {nn}, "
+            "wG, wc, wbil, wmu, wnof, wbd, wsg, "
+            "work, wimp, stats)"
+        )
+        L("if st != 0:")
+        L("    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = st")
+        L("    return 2")
+        if nt:
+            L("if fl:")
+            for i in f:
+                L(f"    sg{i} = -sg{i}")
+        for r in range(m):
+            L(f"imp{r} = wimp[{r}]")
+
+    def static_enum(self, prob: ContactProblem, lcp: ContactLCP, given, L: _Lines) -> None:
+        """The standard form and the enumeration for a fixed LCP matrix, unrolled."""
+        m, nn = prob.size, prob.n_normal
+        nt = m - nn
+        mf = nn + 2 * nt
+        G = prob.G
+        g_ref = _pow2(float(np.max(np.diag(G))))
+        Gs = G / g_ref
+        tol = self.solver.tol
+        L("ok_c = True")
+        for r in range(m):
+            L(f"if not math.isfinite(c{r}):")
+            L("    ok_c = False")
+        L("if not ok_c:")
+        L("    fail[0] = 6.0; fail[1] = t; fail[2] = aset")
+        L("    return 6")
+        # scales (ContactProblem.scales, ContactLCP.from_problem)
+        L("vr0 = " + ("max(" + ", ".join(f"abs(c{r})" for r in range(m)) + ")" if m > 1 else "abs(c0)"))
+        gidx = [t for t in range(nt) if given[t]]
+        gr = self.param(g_ref)
+        if nt:
+            if gidx:
+                bmax = (
+                    "max(" + ", ".join(f"abs(bd{t})" for t in gidx) + ")"
+                    if len(gidx) > 1
+                    else f"abs(bd{gidx[0]})"
+                )
+                L(f"vr0 = max(vr0, {gr} * {bmax})")
+        # Below, the LCP's right-hand side and unknowns are v_ref times those of
+        # ContactLCP.from_problem. v_ref and p_ref are powers of two and scaling by
+        # a power of two changes no bit, so the arithmetic is the same; only the
+        # tolerance tests, relative to max(1, |q|), need v_ref (and it is off the
+        # critical path of the step).
+        ig = self.param(1.0 / g_ref)
+        L("if vr0 == 0.0:")
+        L("    vr = 1.0")
+        L("    ivr = 1.0")
+        L("else:")
+        L("    vr, ivr = pow2_pair(vr0)")
+        beta_vars = []
+        for t in range(nt):
+            if given[t]:
+                L(f"b0{t} = bd{t} * {gr}")
+                beta_vars.append(f"b0{t}")
+            else:
+                beta_vars.append(None)
+        # b = (c_N - G_NT beta0, c_T - G_TT beta0, 2 beta0)
+        bexpr = []
+        for i in range(nn):
+            s = self.dot("c", Gs[i, nn:], beta_vars, r=nn, what="G_NT beta0") if nt else None
+            bexpr.append(f"c{i} - {s}" if s else f"c{i}")
+        for t in range(nt):
+            s = self.dot("c", Gs[nn + t, nn:], beta_vars, r=nt, what="G_TT beta0")
+            bexpr.append(f"c{nn + t} - {s}" if s else f"c{nn + t}")
+        for t in range(nt):
+            bexpr.append(f"2.0 * b0{t}" if given[t] else None)
+        for k, e in enumerate(bexpr):
+            L(f"bb{k} = {e if e is not None else '0.0'}")
+        free = [i for i in range(nn) if prob.bilateral[i]]
+        kept = [i for i in range(mf) if i not in free]
+        nl = lcp.q.size
+        assert nl == (len(kept) if free else mf)
+        Mst = lcp.M
+        if free:
+            A = self._assemble_A(prob, Gs)
+            Aff = A[np.ix_(free, free)]
+            LU, ipiv, info = getf2_numpy(Aff)
+            assert info == 0  # from_problem succeeded
+            nf = len(free)
+            self.check(nf in (1, 2, 4) or len(kept) == 0, "the elimination of bilateral rows")
+            s = [f"bb{i}" for i in free]
+            s = self._perm(s, ipiv)
+            multi = len(kept) + 1 > 1
+            names = self._tri_solve(LU, s, multi, "sv", L)
+            Akf = A[np.ix_(kept, free)]
+            for j, kk in enumerate(kept):
+                d = self.dot("c", Akf[j], names, r=len(kept), what="A_kf s0")
+                L(f"qq{j} = bb{kk} - {d}" if d else f"qq{j} = bb{kk}")
+        else:
+            for j in range(mf):
+                L(f"qq{j} = bb{j}")
+        qv = [f"qq{j}" for j in range(nl)]
+        self._enum(Mst, qv, tol, L, unit="vr")
+        # x = X z + x0, impulses
+        X = lcp.X
+        zv = [f"z{j}" for j in range(nl)]
+        xv = []
+        for i in range(mf):
+            if free and i in free:
+                d = self.dot("c", X[i], zv, r=mf, what="X z")
+                k = free.index(i)
+                x0 = f"(-{names[k]})"
+                L(f"xx{i} = {d} + {x0}" if d else f"xx{i} = {x0}")
+            else:
+                d = self.dot("c", X[i], zv, r=mf, what="X z")
+                L(f"xx{i} = {d if d else '0.0'}")
+            xv.append(f"xx{i}")
+        for i in range(nn):
+            L(f"imp{i} = xx{i} * {ig}")
+        for t in range(nt):
+            if given[t]:
+                L(f"imp{nn + t} = xx{nn + t} * {ig} - bd{t}")
+            else:
+                mus = self.param(float(prob.mu[t] * prob.sign[t]))
+                L(f"imp{nn + t} = xx{nn + t} * {ig} - {mus} * imp{prob.normal_of[t]}")
+        L("n_solves += 1")
+        L("n_iter += it")
+        self._residual(prob, given, gr, L)
+
+    def _assemble_A(self, p: ContactProblem, G: np.ndarray) -> np.ndarray:
+        # the matrix of ContactLCP.from_problem, with the same numpy operations
+        nn, nt = p.n_normal, p.n_tangent
+        E = np.zeros((nt, nn))
+        has = p.normal_of >= 0
+        rows = np.nonzero(has)[0]
+        E[rows, p.normal_of[has]] = p.mu[has] * p.sign[has]
+        GNN, GNT = G[:nn, :nn], G[:nn, nn:]
+        GTN, GTT = G[nn:, :nn], G[nn:, nn:]
+        mm = nn + 2 * nt
+        A = np.zeros((mm, mm))
+        A[:nn, :nn] = GNN - GNT @ E
+        A[:nn, nn : nn + nt] = GNT
+        A[nn : nn + nt, :nn] = GTN - GTT @ E
+        A[nn : nn + nt, nn : nn + nt] = GTT
+        A[nn : nn + nt, nn + nt :] = np.eye(nt)
+        A[nn + nt :, :nn] = 2.0 * E
+        A[nn + nt :, nn : nn + nt] = -np.eye(nt)
+        return A
+
+    @staticmethod
+    def _perm(names: list[str], ipiv) -> list[str]:
+        names = list(names)
+        for i, ip in enumerate(ipiv):
+            if ip != i:
+                names[i], names[ip] = names[ip], names[i]
+        return names
+
+    def _tri_solve(self, LU, rhs: list[str | None], multi: bool, stem: str, L: _Lines) -> list[str]:
+        """Forward and back substitution with fixed factors (``trsm`` if ``multi`` else ``trsv``).
+
+        ``rhs`` holds the (already permuted) right-hand side names, ``None`` for
+        an exact zero. Returns the names of the solution.
+        """
+        k = len(rhs)
+        cur = list(rhs)
+
+        def new():
+            return self.fresh(stem)
+
+        for i in range(k):
+            for r in range(i + 1, k):
+                lv = float(LU[r, i])
+                if lv == 0.0 or cur[i] is None:
+                    continue
+                nm = new()
+                if cur[r] is None:
+                    # fma(-x, l, 0) = -(x l)
+                    if lv == 1.0:
+                        L(f"{nm} = -{cur[i]}")
+                    elif lv == -1.0:
+                        L(f"{nm} = {cur[i]}")
+                    else:
+                        L(f"{nm} = -({cur[i]} * {self.param(lv)})")
+                elif lv == 1.0:
+                    L(f"{nm} = {cur[r]} - {cur[i]}")
+                elif lv == -1.0:
+                    L(f"{nm} = {cur[r]} + {cur[i]}")
+                else:
+                    L(f"{nm} = fma(-{cur[i]}, {self.param(lv)}, {cur[r]})")
+                cur[r] = nm
+        for i in range(k - 1, -1, -1):
+            nm = new()
+            d = float(LU[i, i])
+            if cur[i] is None:
+                L(f"{nm} = 0.0")
+            elif multi:
+                inv = 1.0 / d
+                L(f"{nm} = {cur[i]}" if inv == 1.0 else f"{nm} = {cur[i]} * {self.param(inv)}")
+            else:
+                L(f"{nm} = {cur[i]}" if d == 1.0 else f"{nm} = {cur[i]} / {self.param(d)}")
+            cur[i] = nm
+            for r in range(i):
+                uv = float(LU[r, i])
+                if uv == 0.0:
+                    continue
+                nm2 = new()
+                if cur[r] is None:
+                    if uv == 1.0:
+                        L(f"{nm2} = -{cur[i]}")
+                    elif uv == -1.0:
+                        L(f"{nm2} = {cur[i]}")
+                    else:
+                        L(f"{nm2} = -({cur[i]} * {self.param(uv)})")
+                elif uv == 1.0:
+                    L(f"{nm2} = {cur[r]} - {cur[i]}")
+                elif uv == -1.0:
+                    L(f"{nm2} = {cur[r]} + {cur[i]}")
+                else:
+                    L(f"{nm2} = fma(-{cur[i]}, {self.param(uv)}, {cur[r]})")
+                cur[r] = nm2
+        return cur
+
+    def _enum(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines, unit: str = "1.0") -> None:
+        """``Enumeration._solve`` and ``finalize`` on a fixed matrix, written out.
+
+        ``unit`` is the scale of ``qv`` (1 for the LCP itself): the tolerance
+        is relative to ``max(unit, |q|)``.
+        """
+        nl = len(qv)
+        self.check(nl <= 5, "the LU factorization of the enumeration")
+        L("sc = " + (f"max({unit}, " + ", ".join(f"abs({q})" for q in qv) + ")" if nl else unit))
+        tp = self.param(tol)
+        L(f"tola = {tp} * sc")
+        for j in range(nl):
+            L(f"z{j} = 0.0")
+        L("found = False")
+        L("it = 0")
+        for size in range(nl + 1):
+            for S in itertools.combinations(range(nl), size):
+                L("if not found:")
+                L.indent()
+                L("it += 1")
+                if size == 0:
+                    cond = " and ".join(f"{q} >= -tola" for q in qv) or "True"
+                    L(f"if {cond}:")
+                    L("    found = True")
+                    L.dedent()
+                    continue
+                block = M[np.ix_(S, S)]
+                LU, ipiv, info = getf2_numpy(block)
+                if info != 0:
+                    L("pass  # singular block")
+                    L.dedent()
+                    continue
+                rhs = [f"(-{qv[j]})" for j in S]
+                rhs = self._perm(rhs, ipiv)
+                ys = self._tri_solve(LU, rhs, False, "y", L)
+                fin = " and ".join(f"math.isfinite({y})" for y in ys)
+                L(f"if {fin}:")
+                L.indent()
+                zmap = {j: ys[k] for k, j in enumerate(S)}
+                conds = [f"{y} >= -tola" for y in ys]
+                for i in range(nl):
+                    d = self.dot("c", M[i], [zmap.get(j) for j in range(nl)], r=nl, what="M z")
+                    wn = f"w{i}"
+                    L(f"{wn} = {d} + {qv[i]}" if d else f"{wn} = {qv[i]}")
+                    conds.append(f"{wn} >= -tola")
+                L(f"if {' and '.join(conds)}:")
+                L.indent()
+                L("found = True")
+                for j, y in zmap.items():
+                    L(f"z{j} = max({y}, 0.0)")
+                L.dedent()
+                L.dedent()
+                L.dedent()
+        L("if not found:")
+        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.INFEASIBLE}")
+        L("    return 2")
+        # finalize: the residual of the clipped z
+        zv = [f"z{j}" for j in range(nl)]
+        if nl:
+            parts = []
+            for i in range(nl):
+                d = self.dot("c", M[i], zv, r=nl, what="M z")
+                L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
+                parts.append(f"abs(min(z{i}, w{i}))")
+            L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]) + " / sc")
+            L(f"if not lres <= {tp}:")
+            L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
+            L("    return 2")
+
+    def _residual(self, prob: ContactProblem, given, gr: str, L: _Lines) -> None:
+        """``ContactProblem.residual`` of the impulses, for ``Stats.max_residual``.
+
+        Written ``v_ref`` times larger (exact, see :meth:`static_enum`): with
+        ``imp / p_ref = imp g_ref / v_ref``.
+        """
+        m, nn = prob.size, prob.n_normal
+        nt = m - nn
+        G = prob.G
+        L("if vr0 == 0.0:")
+        parts = [f"abs(imp{r})" for r in range(m)]
+        L("    res = " + (f"max({', '.join(parts)})" if m > 1 else parts[0]))
+        L("else:")
+        L.indent()
+        iv = [f"imp{r}" for r in range(m)]
+        parts = []
+        for r in range(m):
+            d = self.dot("c", G[r], iv, r=m, what="G Lambda")
+            L(f"xi{r} = {d} + c{r}" if d else f"xi{r} = c{r}")
+        for i in range(nn):
+            if prob.bilateral[i]:
+                parts.append(f"abs(xi{i})")
+            else:
+                parts.append(f"abs(min(imp{i} * {gr}, xi{i}))")
+        for t in range(nt):
+            if given[t]:
+                L(f"be{t} = b0{t}")
+            else:
+                L(f"be{t} = {self.param(float(prob.mu[t] * prob.sign[t]))} * imp{prob.normal_of[t]} * {gr}")
+            L(f"lt{t} = imp{nn + t} * {gr}")
+            L(f"pj{t} = min(max(lt{t} - xi{nn + t}, -abs(be{t})), abs(be{t}))")
+            L(f"rt{t} = max(abs(lt{t} - pj{t}), max(-be{t}, 0.0))")
+            parts.append(f"rt{t}")
+        L("res = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]) + " * ivr")
+        L.dedent()
+        L("if res > max_res:")
+        L("    max_res = res")
+
+    # -- the module -----------------------------------------------------------------------
+    def module(self) -> str:
+        scene = self.scene
+        n, nc = self.n, self.nc
+        step = self.step()
+        # observables
+        obs = scene.observables
+        pre = _Lines()
+        pre.level = 1
+        P = len(self.values)  # parameters used by the step; loads are written below
+        del P
+        mmax = max(1, nc + sum(1 for c in scene.contacts if c.frictional))
+        frictional = [i for i, c in enumerate(scene.contacts) if c.frictional]
+        obs_init = _Lines()
+        obs_step = _Lines()
+        obs_end = _Lines()
+        index = {c: i for i, c in enumerate(scene.coordinates)}
+        cnames = [c.name for c in scene.contacts]
+        for k, o in enumerate(obs):
+            if isinstance(o, MeanVelocity):
+                j = index[o.coordinate]
+                obs_init(f"o{k} = q{j}")
+                obs_end(f"values[row, {k}] = (q{j} - o{k}) / period")
+            elif isinstance(o, GapExtremum):
+                gap = scene.gaps[o.gap]
+                if not gap.is_linear:
+                    raise Unsupported(f"observable {o.name!r} is on the nonlinear gap {gap.name!r}")
+                mn = o.which is Extremum.MIN
+                obs_init(f"o{k} = {'math.inf' if mn else '-math.inf'}")
+                d = self.dot("c", gap.w0, [f"q{j}" for j in range(n)], r=2, what=f"observable {o.name!r}")
+                d = d or "0.0"
+                if gap.b0 != 0.0:
+                    d = f"{d} + {self.param(gap.b0)}"
+                obs_step(f"ov = {d}")
+                obs_step(f"if ov {'<' if mn else '>'} o{k}:")
+                obs_step(f"    o{k} = ov")
+                obs_end(f"values[row, {k}] = o{k}")
+            elif isinstance(o, VelocityExtremum):
+                j = index[o.coordinate]
+                if o.which is Extremum.MAX_ABS:
+                    obs_init(f"o{k} = -math.inf")
+                    obs_step(f"if abs(u{j}) > o{k}:")
+                    obs_step(f"    o{k} = abs(u{j})")
+                elif o.which is Extremum.MAX:
+                    obs_init(f"o{k} = -math.inf")
+                    obs_step(f"if u{j} > o{k}:")
+                    obs_step(f"    o{k} = u{j}")
+                else:
+                    obs_init(f"o{k} = math.inf")
+                    obs_step(f"if u{j} < o{k}:")
+                    obs_step(f"    o{k} = u{j}")
+                obs_end(f"values[row, {k}] = o{k}")
+            elif isinstance(o, ImpactCount):
+                j = cnames.index(o.contact)
+                obs_init(f"o{k} = 0")
+                obs_step(f"if act{j} and not pa{j} and pn{j} > 0.0:")
+                obs_step(f"    o{k} += 1")
+                obs_end(f"values[row, {k}] = float(o{k})")
+            else:
+                raise Unsupported(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
+        opt_lines = self._opt_lines()
+        loads = [f"p{k} = P[{k}]" for k in range(len(self.values))]
+        head = [
+            '"""nsdyn kernel (generated by nsdyn.compiled.codegen; do not edit)."""',
+            f"# scene {scene.name!r}: {n} coordinates {list(scene.coordinates)}, {nc} contacts {cnames}",
+            f"# solver {self.solver.name!r}"
+            + (f", fallback {self.fallback.name!r}" if self.fallback else ""),
+            "import math",
+            "",
+            "import numpy as np",
+            "from numba import njit",
+            "",
+            "from nsdyn.compiled.blas import fma",
+            "from nsdyn.compiled.runtime import make_work, pow2_pair, sin_positive, solve_step",
+            "",
+        ]
+        if self.user_keys:
+            head.append("from nsdyn.compiled.user import lookup")
+            for name, key in self.user_keys.items():
+                head.append(f"{key} = lookup({key!r})  # user force {name!r}")
+            head.append("")
+        head.append(f"N_PARAMS = {len(self.values)}")
+        head.append("")
+
+        def setup(L: _Lines) -> None:
+            L.extend(loads)
+            L.extend(opt_lines)
+            L(f"work = make_work({mmax})")
+            L(f"wG = np.zeros(({mmax}, {mmax}))")
+            L(f"wc = np.zeros({mmax})")
+            L(f"wbil = np.zeros({mmax}, dtype=np.bool_)")
+            L(f"wmu = np.zeros({mmax})")
+            L(f"wnof = np.zeros({mmax}, dtype=np.int64)")
+            L(f"wbd = np.zeros({mmax})")
+            L(f"wsg = np.ones({mmax})")
+            L(f"wimp = np.zeros({mmax})")
+            L(f"qb = np.zeros({n})")
+            L(f"ub = np.zeros({n})")
+            for j in range(n):
+                L(f"q{j} = q[{j}]")
+                L(f"u{j} = u[{j}]")
+            for i in range(nc):
+                L(f"pa{i} = act[{i}]")
+                L(f"act{i} = pa{i}")
+                L(f"pn{i} = 0.0")
+                L(f"pt{i} = 0.0")
+            for i in frictional:
+                L(f"sg{i} = sgn[{i}]")
+            L("hdt = 0.5 * dt")
+            L("n_steps = 0")
+            L("n_solves = 0")
+            L("n_iter = 0")
+            L("max_res = 0.0")
+            L("aset = 0")
+
+        def writeback(L: _Lines) -> None:
+            for j in range(n):
+                L(f"q[{j}] = q{j}")
+                L(f"u[{j}] = u{j}")
+            for i in range(nc):
+                L(f"act[{i}] = pa{i}")
+            for i in frictional:
+                L(f"sgn[{i}] = sg{i}")
+            L("stats[0] += n_steps")
+            L("stats[1] += n_solves")
+            L("stats[2] += n_iter")
+            L("stats[5] = max(stats[5], max_res)")
+
+        B = _Lines()
+        B.lines = list(head)
+        B("@njit(cache=True, nogil=True)")
+        B("def periodic(P, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, fail):")
+        B.indent()
+        B('"""Whole forcing periods; observables of the recorded ones in ``values``."""')
+        setup(B)
+        B("for per in range(n_transient + n_record):")
+        B.indent()
+        B("t0 = per * period")
+        B("rec = per >= n_transient")
+        B("row = per - n_transient")
+        if obs:
+            B("if rec:")
+            B.indent()
+            B.extend(obs_init.lines)
+            B.dedent()
+        B("for i in range(spp):")
+        B.indent()
+        B("t = t0 + i * dt")
+        B.extend(step)
+        B("n_steps += 1")
+        if obs:
+            B("if rec:")
+            B.indent()
+            B.extend(obs_step.lines)
+            B.dedent()
+        for i in range(nc):
+            B(f"pa{i} = act{i}")
+        B.dedent()
+        if obs:
+            B("if rec:")
+            B.indent()
+            B.extend(obs_end.lines)
+            B.dedent()
+        B.dedent()
+        writeback(B)
+        B("return 0")
+        B.dedent()
+        B("")
+        B("")
+        B("@njit(cache=True, nogil=True)")
+        B(
+            "def trajectory(P, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
+            "rec_imp, stats, fail):"
+        )
+        B.indent()
+        B('"""A plain run of ``n_steps_run`` steps from ``t0``, keeping every ``record_every``-th state."""')
+        setup(B)
+        B("k = 1")
+        B("for i in range(n_steps_run):")
+        B.indent()
+        B("t = t0 + i * dt")
+        B.extend(step)
+        B("n_steps += 1")
+        for i in range(nc):
+            B(f"pa{i} = act{i}")
+        B("if rec_imp:")
+        B.indent()
+        if nc:
+            for i in range(nc):
+                B(f"PN[i, {i}] = pn{i}")
+                B(f"PT[i, {i}] = pt{i}")
+                B(f"ACT[i, {i}] = act{i}")
+        else:
+            B("pass")
+        B.dedent()
+        B("if (i + 1) % record_every == 0 or i + 1 == n_steps_run:")
+        B.indent()
+        B("T[k] = t0 + (i + 1) * dt")
+        for j in range(n):
+            B(f"Q[k, {j}] = q{j}")
+            B(f"U[k, {j}] = u{j}")
+        B("k += 1")
+        B.dedent()
+        B.dedent()
+        writeback(B)
+        B("return 0")
+        B.dedent()
+        B("")
+        self.mmax = mmax
+        return "\n".join(B.lines)
+
+    def _opt_lines(self) -> list[str]:
+        out = []
+        for name, spec in (("opt", self.solver), ("opt2", self.fallback or self.solver)):
+            out.append(f"{name} = np.empty({len(spec.options)})")
+            for k, v in enumerate(spec.options):
+                out.append(f"{name}[{k}] = {self.param(v)}")
+        return out
+
+
+def generate(
+    scene: Scene,
+    solver: SolverSpec,
+    fallback: SolverSpec | None = None,
+    user_keys: dict[str, str] | None = None,
+) -> Generated:
+    """Generate the kernel module of ``scene`` for ``solver``.
+
+    Raises
+    ------
+    Unsupported
+        Naming the part that has no compiled form.
+    """
+    if not scene.is_linear:
+        names = [c.name for c in scene.contacts if not c.gap.is_linear]
+        raise Unsupported(f"contacts {names} have nonlinear gaps (rigid-body rotation): not compiled yet")
+    gen = _Gen(scene, solver, fallback, dict(user_keys or {}))
+    source = gen.module()
+    return Generated(
+        source=source,
+        params=np.array(gen.values, dtype=float),
+        user_functions={},
+        notes=gen.notes,
+        exact=gen.exact,
+        n=scene.n,
+        nc=len(scene.contacts),
+        work_rows=gen.mmax,
+    )

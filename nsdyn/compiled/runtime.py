@@ -1,0 +1,737 @@
+"""Compiled helpers shared by every generated kernel.
+
+- :func:`pow2`, :func:`sin_positive`: scalar helpers of the step.
+- The *dynamic contact path*: one step's contact problem in arrays, written as
+  the standard-form LCP exactly as :meth:`nsdyn.contact_problem.ContactLCP.from_problem`
+  does it (power-of-two scaling, bilateral rows eliminated by a Schur
+  complement), solved by the compiled counterpart of a registered solver, and
+  mapped back to impulses; :func:`solve_step` adds the stepper's sign retry
+  for bilateral friction and the fallback solver
+  (:meth:`nsdyn.stepping.MoreauMidpoint._solve`).
+
+Every product and solve goes through :mod:`nsdyn.compiled.blas`, so the results
+are those of the Python path bit for bit (within the limits stated there).
+Generated kernels use this path for ``lemke`` and ``pgs``, and for ``enum`` on
+active sets whose LCP matrix changes at run time; the common ``enum`` cases are
+unrolled by the code generator instead.
+
+Status codes (:data:`STATUS_NAMES` maps them to :class:`~nsdyn.solvers.base.Status`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+from nsdyn.solvers.lemke import lemke_kernel
+from nsdyn.solvers.pgs import pgs_contact_kernel
+
+from .blas import dot_c, getf2, getrs1, getrs_multi, lu_solve
+
+__all__ = [
+    "ENUM",
+    "LEMKE",
+    "PGS",
+    "SOLVED",
+    "STATUS_NAMES",
+    "pow2",
+    "pow2_pair",
+    "sin_positive",
+    "make_work",
+    "solve_step",
+]
+
+# solver kinds
+ENUM = 0
+LEMKE = 1
+PGS = 2
+
+# status codes
+SOLVED = 0
+MAX_ITERATIONS = 1
+RAY_TERMINATION = 2
+INFEASIBLE = 3
+NUMERICAL_FAILURE = 4
+NOT_CONVERGED = 5
+TOO_LARGE = 6
+BAD_DATA = 7  # NaN or inf in the LCP: the Python path raises ParameterError
+SINGULAR_BILATERAL = 8  # the Python path raises ModelError
+
+#: Status code -> name of the :class:`~nsdyn.solvers.base.Status` member.
+STATUS_NAMES = {
+    SOLVED: "SOLVED",
+    MAX_ITERATIONS: "MAX_ITERATIONS",
+    RAY_TERMINATION: "RAY_TERMINATION",
+    INFEASIBLE: "INFEASIBLE",
+    NUMERICAL_FAILURE: "NUMERICAL_FAILURE",
+    NOT_CONVERGED: "NOT_CONVERGED",
+    TOO_LARGE: "TOO_LARGE",
+}
+
+_PI = math.pi
+_INV_PI = 1.0 / math.pi
+
+
+@njit(cache=True)
+def pow2(x):
+    """The power of two nearest to ``x`` > 0, 1 otherwise (``contact_problem._pow2``)."""
+    if not (x > 0.0 and math.isfinite(x)):
+        return 1.0
+    return math.ldexp(1.0, int(np.rint(math.log2(x))))
+
+
+@intrinsic
+def _bits(typingctx, x):
+    """The IEEE bits of a float64 as an int64."""
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+@intrinsic
+def _from_bits(typingctx, b):
+    """The float64 with the IEEE bits ``b``."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return sig, codegen
+
+
+_MANT = (1 << 52) - 1
+# mantissa bits of sqrt(2) = 1.0110101000001001111...: 1.f >= sqrt(2) rounds log2 up
+_F_SQRT2 = 0x6A09E667F3BCD
+_NEAR = 1 << 14  # mantissas this close to sqrt(2) (relative 4e-12) go through log2
+
+
+@njit(cache=True)
+def pow2_pair(x):
+    """``(pow2(x), 1 / pow2(x))`` for a finite ``x`` > 0, from the binary exponent.
+
+    With ``x = 1.f * 2**E``, ``round(log2(x))`` is ``E`` or ``E + 1`` as ``1.f``
+    is below or above ``sqrt(2)``; close to that threshold, and for subnormal
+    or huge ``x``, the logarithm decides, as in :func:`pow2`. Both results are
+    exact powers of two; no library call on the common path.
+    """
+    b = _bits(x)
+    E = ((b >> 52) & 0x7FF) - 1023
+    f = b & _MANT
+    if E <= -1000 or E >= 1000 or abs(f - _F_SQRT2) < _NEAR:
+        k = int(np.rint(math.log2(x)))
+        return math.ldexp(1.0, k), math.ldexp(1.0, -k)
+    k = E + 1 if f > _F_SQRT2 else E
+    return _from_bits((k + 1023) << 52), _from_bits((1023 - k) << 52)
+
+
+@njit(cache=True)
+def sin_positive(x):
+    """``math.sin(x) > 0.0``, without calling ``sin`` where the sign is certain.
+
+    The argument is reduced by ``pi``; when the remainder is more than 1e-7
+    from a zero crossing (the reduction error is below 1e-9 for
+    ``|x| < 1e6``), the sign of ``sin`` follows from the parity of the
+    quotient. Otherwise ``sin`` decides, so the answer is always that of
+    ``math.sin(x) > 0.0``.
+    """
+    if -1e6 < x < 1e6:
+        k = math.floor(x * _INV_PI)
+        r = x - k * _PI
+        if 1e-7 < r < _PI - 1e-7:
+            return (int(k) & 1) == 0
+    return math.sin(x) > 0.0
+
+
+@njit(cache=True)
+def make_work(m):
+    """Scratch arrays for contact problems of up to ``m`` rows."""
+    mf = 2 * m
+    return (
+        np.zeros((mf, mf)),  # 0 A (standard form, full)
+        np.zeros((mf, mf)),  # 1 M (LCP matrix)
+        np.zeros((mf, mf)),  # 2 X (back map)
+        np.zeros((mf, mf)),  # 3 LU scratch
+        np.zeros((mf, mf)),  # 4 scaled G / bilateral solves
+        np.zeros(mf),  # 5 b
+        np.zeros(mf),  # 6 q
+        np.zeros(mf),  # 7 x0
+        np.zeros(mf),  # 8 z
+        np.zeros(mf),  # 9 w
+        np.zeros(mf),  # 10 rhs / scratch
+        np.zeros(mf),  # 11 scratch
+        np.zeros(mf),  # 12 candidate
+        np.zeros(mf),  # 13 beta0
+        np.zeros(mf),  # 14 impulse (second attempt)
+        np.zeros(mf),  # 15 sign (flipped)
+        np.zeros(mf, dtype=np.int64),  # 16 idx
+        np.zeros(mf, dtype=np.int64),  # 17 ipiv
+        np.zeros(mf, dtype=np.int64),  # 18 free rows
+        np.zeros(mf, dtype=np.int64),  # 19 kept rows
+        np.zeros(mf, dtype=np.int64),  # 20 order
+        np.zeros(mf, dtype=np.bool_),  # 21 bilateral scratch
+    )
+
+
+@njit(cache=True)
+def _scales(m, nn, G, c, bound):
+    # ContactProblem.scales
+    nt = m - nn
+    gmax = G[0, 0]
+    for i in range(1, m):
+        if G[i, i] > gmax:
+            gmax = G[i, i]
+    g_ref = pow2(gmax)
+    v_ref = 0.0
+    for i in range(m):
+        if abs(c[i]) > v_ref:
+            v_ref = abs(c[i])
+    if nt > 0:
+        bmax = 0.0
+        for t in range(nt):
+            if abs(bound[t]) > bmax:
+                bmax = abs(bound[t])
+        v_ref = max(v_ref, g_ref * bmax)
+    if v_ref == 0.0:
+        return 0.0, 0.0, g_ref
+    v_ref = pow2(v_ref)
+    return v_ref, v_ref / g_ref, g_ref
+
+
+@njit(cache=True)
+def contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, tmp):
+    """:meth:`ContactProblem.residual` of ``imp`` (dimensionless)."""
+    if m == 0:
+        return 0.0
+    for i in range(m):
+        if not math.isfinite(imp[i]):
+            return math.inf
+    v_ref, p_ref, g_ref = _scales(m, nn, G, c, bound)
+    if v_ref == 0.0:
+        r = 0.0
+        for i in range(m):
+            r = max(r, abs(imp[i]))
+        return r
+    r = 0.0
+    for i in range(m):
+        tmp[i] = (dot_c(G, i, imp, m, m) + c[i]) / v_ref
+    for i in range(nn):
+        if bil[i]:
+            ri = abs(tmp[i])
+        else:
+            ri = abs(min(imp[i] / p_ref, tmp[i]))
+        r = max(r, ri)
+    nt = m - nn
+    for t in range(nt):
+        if nof[t] >= 0:
+            beta = mu[t] * sign[t] * imp[nof[t]]
+        else:
+            beta = bound[t]
+        beta = beta / p_ref
+        lt = imp[nn + t] / p_ref
+        b = abs(beta)
+        proj = min(max(lt - tmp[nn + t], -b), b)
+        rt = abs(lt - proj)
+        rt = max(rt, max(-beta, 0.0))
+        r = max(r, rt)
+    return r
+
+
+@njit(cache=True)
+def lcp_residual(M, q, z, n, w):
+    """:func:`nsdyn.solvers.base.lcp_residual` (``w`` is scratch, left holding ``M z + q``)."""
+    if n == 0:
+        return 0.0
+    r = 0.0
+    s = 1.0
+    for i in range(n):
+        w[i] = dot_c(M, i, z, n, n) + q[i]
+        if not (math.isfinite(z[i]) and math.isfinite(w[i])):
+            return math.inf
+        s = max(s, abs(q[i]))
+    for i in range(n):
+        r = max(r, abs(min(z[i], w[i])))
+    return r / s
+
+
+@njit(cache=True)
+def to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work):
+    """Assemble the standard form (``ContactLCP.from_problem``) into ``work``.
+
+    Returns ``(status, nl, nk_f, v_ref, p_ref)``: ``nl`` LCP unknowns, the LCP in
+    ``work[1]`` (M), ``work[6]`` (q), the back map in ``work[2]`` (X),
+    ``work[7]`` (x0), full size ``nn + 2 nt``.
+    """
+    A = work[0]
+    Mm = work[1]
+    X = work[2]
+    Gs = work[4]
+    b = work[5]
+    q = work[6]
+    x0 = work[7]
+    beta0 = work[13]
+    free = work[18]
+    kept = work[19]
+    nt = m - nn
+    mf = nn + 2 * nt
+    v_ref, p_ref, g_ref = _scales(m, nn, G, c, bound)
+    if v_ref == 0.0:
+        v_ref = 1.0
+        p_ref = 1.0 / g_ref
+    g2 = v_ref / p_ref
+    for i in range(m):
+        for j in range(m):
+            Gs[i, j] = G[i, j] / g2
+    for t in range(nt):
+        beta0[t] = 0.0 if nof[t] >= 0 else bound[t] / p_ref
+    for i in range(mf):
+        for j in range(mf):
+            A[i, j] = 0.0
+    # GNN - GNT E and GTN - GTT E: E has one entry mu*sign per bounded tangent row
+    for i in range(nn):
+        for j in range(nn):
+            A[i, j] = Gs[i, j]
+    for t in range(nt):
+        for j in range(nn):
+            A[nn + t, j] = Gs[nn + t, j]
+    for j in range(nn):
+        # column j of GNT E (a single product: one tangent row per contact)
+        for i in range(nn):
+            s = 0.0
+            first = True
+            for t in range(nt):
+                if nof[t] == j:
+                    p = Gs[i, nn + t] * (mu[t] * sign[t])
+                    s = p if first else s + p
+                    first = False
+            A[i, j] = A[i, j] - s
+        for tt in range(nt):
+            s = 0.0
+            first = True
+            for t in range(nt):
+                if nof[t] == j:
+                    p = Gs[nn + tt, nn + t] * (mu[t] * sign[t])
+                    s = p if first else s + p
+                    first = False
+            A[nn + tt, j] = A[nn + tt, j] - s
+    for i in range(nn):
+        for t in range(nt):
+            A[i, nn + t] = Gs[i, nn + t]
+    for t in range(nt):
+        for tt in range(nt):
+            A[nn + t, nn + tt] = Gs[nn + t, nn + tt]
+        A[nn + t, nn + nt + t] = 1.0
+        if nof[t] >= 0:
+            A[nn + nt + t, nof[t]] = 2.0 * (mu[t] * sign[t])
+        A[nn + nt + t, nn + t] = -1.0
+    # b
+    for i in range(nn):
+        b[i] = c[i] / v_ref - dot_c(Gs[:nn, nn:], i, beta0, nn, nt)
+    for t in range(nt):
+        b[nn + t] = c[nn + t] / v_ref - dot_c(Gs[nn:, nn:], t, beta0, nt, nt)
+        b[nn + nt + t] = 2.0 * beta0[t]
+    nf = 0
+    nk = 0
+    for i in range(mf):
+        if i < nn and bil[i]:
+            free[nf] = i
+            nf += 1
+        else:
+            kept[nk] = i
+            nk += 1
+    if nf == 0:
+        for i in range(mf):
+            q[i] = b[i]
+            x0[i] = 0.0
+            for j in range(mf):
+                Mm[i, j] = A[i, j]
+                X[i, j] = 1.0 if i == j else 0.0
+        return SOLVED, mf, 0, v_ref, p_ref
+    # eliminate the bilateral rows: S = Aff^-1 [A_fk, b_f]
+    LU = work[3]
+    ipiv = work[17]
+    for i in range(nf):
+        for j in range(nf):
+            LU[i, j] = A[free[i], free[j]]
+    if getf2(LU, nf, ipiv) != 0:
+        return SINGULAR_BILATERAL, 0, 0, v_ref, p_ref
+    S = work[4]  # Gs is no longer needed
+    col = work[10]
+    for j in range(nk + 1):
+        for i in range(nf):
+            col[i] = A[free[i], kept[j]] if j < nk else b[free[i]]
+        if nk + 1 == 1:
+            getrs1(LU, nf, ipiv, col)
+        else:
+            getrs_multi(LU, nf, ipiv, col)
+        for i in range(nf):
+            S[i, j] = col[i]
+    # M = A_kk - A_kf Sz, q = b_k - A_kf s0 (A_kf Sz: single products for one bilateral row)
+    Akf = work[3]
+    for i in range(nk):
+        for j in range(nf):
+            Akf[i, j] = A[kept[i], free[j]]
+    tmpv = work[11]
+    for i in range(nk):
+        for j in range(nk):
+            for r in range(nf):
+                tmpv[r] = S[r, j]
+            Mm[i, j] = A[kept[i], kept[j]] - dot_c(Akf, i, tmpv, nk, nf)
+        for r in range(nf):
+            tmpv[r] = S[r, nk]
+        q[i] = b[kept[i]] - dot_c(Akf, i, tmpv, nk, nf)
+    for i in range(mf):
+        x0[i] = 0.0
+        for j in range(nk):
+            X[i, j] = 0.0
+    for j in range(nk):
+        X[kept[j], j] = 1.0
+    for i in range(nf):
+        for j in range(nk):
+            X[free[i], j] = -S[i, j]
+        x0[free[i]] = -S[i, nk]
+    return SOLVED, nk, nf, v_ref, p_ref
+
+
+@njit(cache=True)
+def impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp):
+    """``ContactLCP.impulses``: physical impulses from ``work[8]`` (z) into ``imp``."""
+    X = work[2]
+    x0 = work[7]
+    z = work[8]
+    nt = m - nn
+    mf = nn + 2 * nt
+    for i in range(nl):
+        if not math.isfinite(z[i]):
+            for r in range(m):
+                imp[r] = math.nan
+            return
+    for i in range(nn):
+        imp[i] = (dot_c(X, i, z, mf, nl) + x0[i]) * p_ref
+    for t in range(nt):
+        lam_r = (dot_c(X, nn + t, z, mf, nl) + x0[nn + t]) * p_ref
+        if nof[t] >= 0:
+            beta = mu[t] * sign[t] * imp[nof[t]]
+        else:
+            beta = bound[t]
+        imp[nn + t] = lam_r - beta
+
+
+@njit(cache=True)
+def _finalize(M, q, z, n, w, status, tol):
+    if status != SOLVED:
+        return status
+    r = lcp_residual(M, q, z, n, w)
+    if not math.isfinite(r):
+        return NUMERICAL_FAILURE
+    if r > tol:
+        return NOT_CONVERGED
+    return SOLVED
+
+
+@njit(cache=True)
+def enum_lcp(M, q, n, tol, max_size, work):
+    """``Enumeration._solve`` + ``finalize`` on LCP(M[:n,:n], q[:n]); z in ``work[8]``."""
+    z = work[8]
+    w = work[9]
+    rhs = work[10]
+    sol = work[11]
+    LU = work[3]
+    idx = work[16]
+    ipiv = work[17]
+    if n == 0:
+        return SOLVED, 0
+    if n > max_size:
+        for i in range(n):
+            z[i] = 0.0
+        return TOO_LARGE, 0
+    scale = 1.0
+    for i in range(n):
+        scale = max(scale, abs(q[i]))
+    tola = tol * scale
+    tried = 0
+    for size in range(n + 1):
+        # supports of this size in lexicographic order
+        for i in range(size):
+            idx[i] = i
+        while True:
+            tried += 1
+            for i in range(n):
+                z[i] = 0.0
+            ok = True
+            if size > 0:
+                for i in range(size):
+                    rhs[i] = -q[idx[i]]
+                if not lu_solve(M, idx, size, rhs, LU, ipiv, sol):
+                    ok = False
+                else:
+                    for i in range(size):
+                        if not math.isfinite(sol[i]):
+                            ok = False
+                    if ok:
+                        for i in range(size):
+                            z[idx[i]] = sol[i]
+            if ok:
+                good = True
+                for i in range(n):
+                    wi = dot_c(M, i, z, n, n) + q[i]
+                    if not (z[i] >= -tola and wi >= -tola):
+                        good = False
+                if good:
+                    for i in range(n):
+                        z[i] = max(z[i], 0.0)
+                    return _finalize(M, q, z, n, w, SOLVED, tol), tried
+            # next combination
+            j = size - 1
+            while j >= 0 and idx[j] == n - size + j:
+                j -= 1
+            if j < 0:
+                break
+            idx[j] += 1
+            for i in range(j + 1, size):
+                idx[i] = idx[i - 1] + 1
+    for i in range(n):
+        z[i] = 0.0
+    return INFEASIBLE, tried
+
+
+_lemke = njit(cache=True)(lemke_kernel)
+_pgs_contact = njit(cache=True)(pgs_contact_kernel)
+
+
+@njit(cache=True)
+def _refine(M, q, z, n, work):
+    # nsdyn.solvers.base.refine_on_support, in place on z
+    w = work[9]
+    cand = work[12]
+    rhs = work[10]
+    sol = work[11]
+    idx = work[16]
+    if n == 0:
+        return
+    for i in range(n):
+        if not math.isfinite(z[i]):
+            return
+    for i in range(n):
+        w[i] = dot_c(M, i, z, n, n) + q[i]
+    ns = 0
+    for i in range(n):
+        cand[i] = 0.0
+        if z[i] > w[i]:
+            idx[ns] = i
+            ns += 1
+    if ns > 0:
+        for i in range(ns):
+            rhs[i] = -q[idx[i]]
+        if not lu_solve(M, idx, ns, rhs, work[3], work[17], sol):
+            return
+        for i in range(ns):
+            if not math.isfinite(sol[i]):
+                return
+        for i in range(ns):
+            cand[idx[i]] = max(sol[i], 0.0)
+    rc = lcp_residual(M, q, cand, n, w)
+    rz = lcp_residual(M, q, z, n, w)
+    if rc <= rz:
+        for i in range(n):
+            z[i] = cand[i]
+
+
+@njit(cache=True)
+def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, work):
+    """``Lemke._solve`` + ``finalize``; z in ``work[8]``."""
+    z = work[8]
+    if n == 0:
+        return SOLVED, 0
+    if max_iter < 0:
+        max_iter = max(4096, 50 * n)
+    s = 1.0
+    for i in range(n):
+        s = max(s, abs(q[i]))
+    d = np.ones(n)
+    if covering == 1:
+        big = 0.0
+        for i in range(n):
+            di = 0.0
+            for j in range(n):
+                di = max(di, abs(M[i, j]))
+            d[i] = di
+        for i in range(n):
+            if d[i] == 0.0:
+                d[i] = 1.0
+        for i in range(n):
+            big = max(big, d[i])
+        for i in range(n):
+            d[i] = d[i] / big
+    Mc = np.ascontiguousarray(M[:n, :n])
+    qs = np.empty(n)
+    for i in range(n):
+        qs[i] = q[i] / s
+    zz = np.zeros(n)
+    code, pivots = _lemke(Mc, qs, d, zz, max_iter, pivot_tol)
+    for i in range(n):
+        z[i] = zz[i] * s
+    if code == 0:
+        status = SOLVED
+        if polish:
+            _refine(M, q, z, n, work)
+    elif code == 1:
+        status = RAY_TERMINATION
+    elif code == 2:
+        status = MAX_ITERATIONS
+    else:
+        status = NUMERICAL_FAILURE
+    return _finalize(M, q, z, n, work[9], status, tol), pivots
+
+
+@njit(cache=True)
+def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, work, imp):
+    """``PGS.solve_contact`` (contact form) into ``imp``; returns ``(status, sweeps)``."""
+    tmp = work[11]
+    if m == 0:
+        return SOLVED, 0
+    v_ref, p_ref, g_ref = _scales(m, nn, G, c, bound)
+    if v_ref == 0.0:
+        for i in range(m):
+            imp[i] = 0.0
+        r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, tmp)
+        return (SOLVED if r <= tol else NOT_CONVERGED), 0
+    nt = m - nn
+    Gs = np.empty((m, m))
+    cs = np.empty(m)
+    f = p_ref / v_ref
+    for i in range(m):
+        cs[i] = c[i] / v_ref
+        for j in range(m):
+            Gs[i, j] = G[i, j] * f
+    bs = np.empty(nt)
+    for t in range(nt):
+        bs[t] = bound[t] / p_ref
+    order = np.empty(m, dtype=np.int64)
+    k = 0
+    for i in range(nn):
+        order[k] = i
+        k += 1
+        for t in range(nt):
+            if nof[t] == i:
+                order[k] = nn + t
+                k += 1
+    for t in range(nt):
+        if nof[t] < 0:
+            order[k] = nn + t
+            k += 1
+    P = np.zeros(m)
+    code, sweeps, index = _pgs_contact(
+        Gs,
+        cs,
+        nn,
+        bil[:nn].copy(),
+        mu[:nt].copy(),
+        nof[:nt].copy(),
+        bs,
+        sign[:nt].copy(),
+        order,
+        P,
+        omega,
+        tol,
+        max_iter,
+    )
+    for i in range(m):
+        imp[i] = P[i] * p_ref
+    if code == 0:
+        status = SOLVED
+    elif code == 2:
+        status = MAX_ITERATIONS
+    else:
+        status = NUMERICAL_FAILURE
+    if status == SOLVED:
+        r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, tmp)
+        if not math.isfinite(r):
+            status = NUMERICAL_FAILURE
+        elif r > tol:
+            status = NOT_CONVERGED
+    return status, sweeps
+
+
+@njit(cache=True)
+def solve_contact(kind, opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
+    """``solver.solve_contact(problem)`` for a compiled solver; returns ``(status, iterations)``."""
+    if kind == PGS:
+        return pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], work, imp)
+    for i in range(m):
+        if not math.isfinite(c[i]):
+            return BAD_DATA, 0
+    status, nl, nf, v_ref, p_ref = to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work)
+    if status != SOLVED:
+        return status, 0
+    Mm = work[1]
+    q = work[6]
+    for i in range(nl):
+        if not math.isfinite(q[i]):
+            return BAD_DATA, 0
+        for j in range(nl):
+            if not math.isfinite(Mm[i, j]):
+                return BAD_DATA, 0
+    if kind == ENUM:
+        status, it = enum_lcp(Mm, q, nl, opt[0], int(opt[1]), work)
+    else:
+        status, it = lemke_lcp(Mm, q, nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, work)
+    impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
+    return status, it
+
+
+@njit(cache=True)
+def solve_step(kind, opt, kind2, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, stats):
+    """``MoreauMidpoint._solve``: first solver, sign retry, fallback; counters in ``stats``.
+
+    ``stats`` is ``[steps, contact_solves, iterations, failures, fallbacks, max_residual]``.
+    Returns ``(status, flipped)``: ``flipped`` tells the caller to negate the
+    expected signs of the active frictional contacts.
+    """
+    stats[1] += 1.0
+    nt = m - nn
+    bil_friction = False
+    for t in range(nt):
+        if nof[t] >= 0 and bil[nof[t]]:
+            bil_friction = True
+    sign2 = work[15]
+    imp2 = work[14]
+    last = SOLVED
+    flipped = False
+    for attempt in range(2):
+        k = kind if attempt == 0 else kind2
+        o = opt if attempt == 0 else opt2
+        if k < 0:
+            continue
+        status, it = solve_contact(k, o, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
+        stats[2] += it
+        if status != SOLVED and bil_friction and status != BAD_DATA and status != SINGULAR_BILATERAL:
+            for t in range(nt):
+                sign2[t] = -sign[t]
+            status2, it2 = solve_contact(k, o, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
+            stats[2] += it2
+            if status2 == SOLVED:
+                flipped = True
+                for t in range(nt):
+                    sign[t] = sign2[t]
+                for i in range(m):
+                    imp[i] = imp2[i]
+                stats[3] += 1.0
+                status = SOLVED
+        if status == BAD_DATA or status == SINGULAR_BILATERAL:
+            return status, flipped
+        if status == SOLVED:
+            if attempt == 1:
+                stats[4] += 1.0
+            r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, work[11])
+            stats[5] = max(stats[5], r)
+            return SOLVED, flipped
+        stats[3] += 1.0
+        last = status
+    return last, flipped

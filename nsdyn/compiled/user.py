@@ -1,0 +1,102 @@
+"""User force functions in compiled kernels.
+
+A :class:`~nsdyn.forces.UserForce` is compiled when its function is a
+``numba.njit`` dispatcher, or a plain function that numba can compile in
+nopython mode, for the signature ``(float64[::1], float64[::1], float64)``
+returning a 1-D float64 array. The generated kernel reaches the function
+through :func:`lookup` under a key that hashes the function's code, so an
+edited function gets a new kernel instead of a stale cached one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Any
+
+from nsdyn.forces import UserForce
+
+__all__ = ["prepare", "lookup"]
+
+_REGISTRY: dict[str, Any] = {}
+_PREPARED: dict[int, tuple[Any, str]] = {}
+
+
+def lookup(key: str):
+    """The compiled function registered under ``key`` (used by generated modules)."""
+    return _REGISTRY[key]
+
+
+def _fingerprint(func) -> str:
+    h = hashlib.sha256()
+    h.update(f"{getattr(func, '__module__', '')}.{getattr(func, '__qualname__', repr(func))}".encode())
+    code = getattr(func, "__code__", None)
+    if code is not None:
+        h.update(code.co_code)
+        h.update(repr(code.co_consts).encode())
+        h.update(repr(code.co_names).encode())
+        glb = getattr(func, "__globals__", {})
+        for name in code.co_names:
+            value = glb.get(name)
+            if isinstance(value, (int, float, bool, str, tuple)):
+                h.update(f"{name}={value!r}".encode())
+        for cell in getattr(func, "__closure__", None) or ():
+            try:
+                value = cell.cell_contents
+            except ValueError:  # pragma: no cover - empty cell
+                continue
+            if isinstance(value, (int, float, bool, str, tuple)):
+                h.update(repr(value).encode())
+    return h.hexdigest()[:16]
+
+
+def prepare(force: UserForce) -> str:
+    """Compile ``force.func`` with numba and register it; returns its key.
+
+    Raises
+    ------
+    Unsupported
+        Naming the force, when numba cannot compile its function or it does
+        not return a 1-D float array.
+    """
+    from .codegen import Unsupported
+
+    func = force.func
+    cached = _PREPARED.get(id(func))
+    if cached is not None and cached[0] is func:
+        return cached[1]
+    import numba
+    from numba import types
+    from numba.core.registry import CPUDispatcher
+
+    name = getattr(func, "__qualname__", repr(func))
+    if isinstance(func, CPUDispatcher):
+        disp = func
+        py = func.py_func
+    else:
+        py = func
+        try:
+            disp = numba.njit(func)
+        except Exception as exc:  # pragma: no cover - njit itself rarely fails
+            raise Unsupported(f"user force {force.name!r}: numba cannot wrap {name}: {exc}") from None
+    sig = (types.float64[::1], types.float64[::1], types.float64)
+    try:
+        disp.compile(sig)
+    except Exception as exc:
+        first = str(exc).strip().splitlines()
+        detail = first[0] if first else type(exc).__name__
+        raise Unsupported(
+            f"user force {force.name!r}: numba cannot compile its function {name} in nopython mode "
+            f"({type(exc).__name__}: {detail})"
+        ) from None
+    ret = None
+    for s in disp.nopython_signatures:
+        if tuple(s.args) == sig:
+            ret = s.return_type
+    if not (isinstance(ret, types.Array) and ret.ndim == 1 and isinstance(ret.dtype, types.Float)):
+        raise Unsupported(
+            f"user force {force.name!r}: its function {name} returns {ret}, expected a 1-D float64 array"
+        )
+    key = f"user_{_fingerprint(py)}"
+    _REGISTRY[key] = disp
+    _PREPARED[id(func)] = (func, key)
+    return key
