@@ -153,10 +153,12 @@ def parse_lcp(text: str, name: str = "<string>", source: str | None = None) -> L
     tk = _Tokens(text, source or name)
     n = tk.integer("the problem size n", low=1)
     storage = tk.integer("the matrix storage (0 = dense, 1 = sparse-block)", low=0, high=1)
+    start = tk.pos
     rows = tk.integer("the number of rows of M", low=1)
     cols = tk.integer("the number of columns of M", low=1)
     if rows != n or cols != n:
-        raise tk.error(f"an {n} x {n} matrix", got=f"{rows} x {cols}")
+        tk.pos = start
+        raise tk.error(f"the size of a {n} x {n} matrix", got=f"{rows} x {cols}")
     if storage == 0:
         M = _dense(tk, n)
     else:
@@ -166,9 +168,11 @@ def parse_lcp(text: str, name: str = "<string>", source: str | None = None) -> L
 
 
 def _dense(tk: _Tokens, n: int) -> np.ndarray:
+    start = tk.pos
     rows = tk.integer("the number of rows of M (dense block)", low=1)
     cols = tk.integer("the number of columns of M (dense block)", low=1)
     if rows != n or cols != n:
+        tk.pos = start
         raise tk.error(f"{n} {n} (the dense block size)", got=f"{rows} {cols}")
     values = tk.values(n * n, "an entry of M in column-major order")
     return values.reshape((n, n), order="F")

@@ -1,0 +1,197 @@
+"""The solver registry, third-party solvers, the ``nsdyn solvers`` and ``nsdyn lcp`` commands."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.metadata
+import json
+
+import numpy as np
+import pytest
+from nsdyn.solvers import LCPSolver, Status, available, get_solver, registered, solver_class
+
+from nsdyn import cli, solvers
+from nsdyn.commands import lcp as lcp_command
+from nsdyn.commands import solvers as solvers_command
+from nsdyn.errors import FileFormatError, SolverNotFound
+
+
+class ThirdPartySolver(LCPSolver):
+    """A solver from elsewhere: z = max(0, -q) (right for diagonal M = I)."""
+
+    name = "third-party"
+
+    @dataclasses.dataclass(frozen=True)
+    class Options:
+        tol: float = 1e-10
+
+    def _solve(self, M, q, z0):
+        return np.maximum(0.0, -q), Status.SOLVED, 1, ""
+
+
+@pytest.fixture
+def clean_registry(monkeypatch):
+    """A private copy of the registry, with entry points not yet loaded."""
+    monkeypatch.setattr(solvers, "_REGISTRY", dict(solvers._BUILTIN))
+    monkeypatch.setattr(solvers, "_ENTRY_POINTS_LOADED", False)
+
+
+def test_register_a_third_party_solver(clean_registry):
+    solvers.register(ThirdPartySolver)
+    assert "third-party" in registered() and "third-party" in available()
+    solver = get_solver("third-party")
+    assert isinstance(solver, ThirdPartySolver)
+    assert solver.solve(np.eye(2), np.array([-1.0, 2.0])).ok
+
+
+def test_a_solver_from_an_entry_point(clean_registry, monkeypatch, tmp_path):
+    module = tmp_path / "nsdyn_fake_plugin.py"
+    module.write_text(
+        "import dataclasses\n"
+        "import numpy as np\n"
+        "from nsdyn.solvers import LCPSolver, Status\n"
+        "class Fake(LCPSolver):\n"
+        "    '''A plugin solver.'''\n"
+        "    name = 'fake-plugin'\n"
+        "    def _solve(self, M, q, z0):\n"
+        "        return np.maximum(0.0, -q), Status.SOLVED, 1, ''\n"
+        "def family():\n"
+        "    make = lambda name: type(name, (Fake,), {'name': name})\n"
+        "    return [make('fake-a'), make('fake-b')]\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    eps = [
+        importlib.metadata.EntryPoint("fake-plugin", "nsdyn_fake_plugin:Fake", "nsdyn.solvers"),
+        importlib.metadata.EntryPoint("fake-family", "nsdyn_fake_plugin:family", "nsdyn.solvers"),
+    ]
+
+    def entry_points(**kwargs):
+        assert kwargs == {"group": "nsdyn.solvers"}
+        return eps
+
+    monkeypatch.setattr(importlib.metadata, "entry_points", entry_points)
+    names = registered()
+    assert {"fake-plugin", "fake-a", "fake-b"} <= set(names)
+    assert "fake-family" not in names
+    solver = get_solver("fake-plugin")
+    assert type(solver).__name__ == "Fake"
+    assert get_solver("fake-b").solve(np.eye(1), np.array([-2.0])).z[0] == 2.0
+
+
+def test_a_name_an_object_or_a_class():
+    lemke = get_solver("lemke", tol=1e-9)
+    assert get_solver(lemke) is lemke
+    assert get_solver(lemke, tol=1e-6).options.tol == 1e-6
+    assert isinstance(get_solver(type(lemke)), type(lemke))
+
+
+def test_unknown_and_unavailable_solvers(clean_registry, monkeypatch):
+    with pytest.raises(SolverNotFound, match="registered solvers: .*lemke"):
+        get_solver("no-such-solver")
+
+    class Missing(ThirdPartySolver):
+        name = "missing-backend"
+        requires = "a package that is not installed"
+
+        @classmethod
+        def available(cls):
+            return False
+
+    solvers.register(Missing)
+    assert "missing-backend" in registered() and "missing-backend" not in available()
+    with pytest.raises(SolverNotFound, match="not installed .*a package that is not installed"):
+        get_solver("missing-backend")
+
+
+def test_qp_family_lists_every_backend_installed_or_not():
+    qp = [n for n in registered() if n.startswith("qp:")]
+    assert {"qp:osqp", "qp:clarabel", "qp:osqp-native", "qp:clarabel-native"} <= set(qp)
+    for name in qp:
+        cls = solver_class(name)
+        assert cls.name == name and cls.requires
+
+
+@pytest.mark.parametrize("name", available())
+def test_every_solver_documents_its_options(name):
+    cls = solver_class(name)
+    doc = cls.Options.__doc__ or ""
+    for field in dataclasses.fields(cls.Options):
+        assert field.name in doc, f"{name}: option {field.name} is not documented"
+
+
+def _parser():
+    parser = argparse.ArgumentParser(prog="nsdyn")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for module in (solvers_command, lcp_command):
+        module.add_parser(sub).set_defaults(_run=module.run)
+    return parser
+
+
+def _run(argv):
+    args = _parser().parse_args(argv)
+    return args._run(args)
+
+
+def test_the_commands_are_listed_in_the_cli():
+    assert "nsdyn.commands.solvers" in cli.COMMANDS and "nsdyn.commands.lcp" in cli.COMMANDS
+
+
+def test_nsdyn_solvers_table_and_json(capsys):
+    assert _run(["solvers"]) == 0
+    table = capsys.readouterr().out
+    assert "available" in table.splitlines()[0]
+    for name in registered():
+        assert name in table
+    assert _run(["solvers", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in rows] == registered()
+    assert {r["name"] for r in rows if r["available"]} == set(available())
+    assert all(isinstance(r["available"], bool) for r in rows)
+
+
+DEUDEU = "2\n0\n2\n2\n2\t2\n2 1\n1 2\n-5 -6\n"
+
+
+@pytest.mark.parametrize("name", available())
+def test_nsdyn_lcp_json(name, tmp_path, capsys):
+    path = tmp_path / "deudeu.dat"
+    path.write_text(DEUDEU)
+    assert _run(["lcp", str(path), "--solver", name, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"solver", "status", "z", "w", "residual", "iterations", "time_s"} <= set(out)
+    assert out["solver"] == name and out["status"] == "solved"
+    np.testing.assert_allclose(out["z"], [4 / 3, 7 / 3], atol=1e-6)
+
+
+def test_nsdyn_lcp_exit_status_and_text(tmp_path, capsys):
+    path = tmp_path / "infeasible.dat"
+    path.write_text("1\n0\n1\n1\n1 1\n-1\n-1\n")
+    assert _run(["lcp", str(path)]) == 1
+    assert "secondary ray" in capsys.readouterr().out
+    good = tmp_path / "deudeu.dat"
+    good.write_text(DEUDEU)
+    assert _run(["lcp", str(good), "--tol", "1e-12"]) == 0
+    assert "solved" in capsys.readouterr().out
+
+
+def test_nsdyn_lcp_malformed_file(tmp_path):
+    path = tmp_path / "bad.dat"
+    path.write_text("2\n0\n2\n2\n2 2\n2 1\n1 x\n")
+    with pytest.raises(FileFormatError, match="line 7"):
+        _run(["lcp", str(path)])
+
+
+def test_jitted_kernels_give_the_same_answers():
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(7)
+    for n in (1, 3, 6):
+        A = rng.standard_normal((n, n))
+        M = A @ A.T + 0.5 * np.eye(n)
+        q = rng.standard_normal(n)
+        for name in ("lemke", "pgs"):
+            plain = get_solver(name).solve(M, q)
+            jitted = get_solver(name, jit=True).solve(M, q)
+            assert plain.ok and jitted.ok
+            assert plain.iterations == jitted.iterations
+            np.testing.assert_allclose(jitted.z, plain.z, rtol=0, atol=1e-14)
