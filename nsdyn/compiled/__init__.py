@@ -99,7 +99,10 @@ def solver_spec(solver: str | LCPSolver) -> SolverSpec:
             float(o.tol),
         )
     if cls is PGS:
-        return SolverSpec("pgs", rt.PGS, (float(o.tol), float(o.max_iter), float(o.relaxation)), float(o.tol))
+        polish = 1.0 if getattr(o, "polish", False) else 0.0
+        return SolverSpec(
+            "pgs", rt.PGS, (float(o.tol), float(o.max_iter), float(o.relaxation), polish), float(o.tol)
+        )
     raise Unsupported(
         f"solver {obj.name!r} runs on the Python path only; the compiled kernels run {', '.join(SOLVERS)}"
     )

@@ -163,7 +163,7 @@ def evaluate_tree(tree, a, x) -> float:
 
 
 # -- run-time versions (the dynamic contact path) ---------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tail_row(A, i, x, s, k):
     if k == 1:
         return A[i, s] * x[s]
@@ -172,7 +172,7 @@ def _tail_row(A, i, x, s, k):
     return fma(A[i, s + 2], x[s + 2], fma(A[i, s], x[s], A[i, s + 1] * x[s + 1]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dot1(a, x, k):
     """``a[:k] @ x[:k]`` as ``ddot`` (forward FMA chain)."""
     if k == 0:
@@ -183,7 +183,7 @@ def dot1(a, x, k):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dot_c(A, i, x, r, k):
     """Row ``i`` of ``A[:r, :k] @ x[:k]`` for a C-ordered ``A`` (see :func:`tree_c`)."""
     if k == 0:
@@ -203,7 +203,7 @@ def dot_c(A, i, x, r, k):
     return lanes + _tail_row(A, i, x, 4, k - 4)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dot_f(A, i, x, r, k):
     """Row ``i`` of ``A[:r, :k] @ x[:k]`` for an F-ordered ``A`` (see :func:`tree_f`)."""
     if k == 0:
@@ -229,7 +229,7 @@ def dot_f(A, i, x, r, k):
     return fma(A[i, 0], x[0], A[i, 1] * x[1]) + fma(A[i, 2], x[2], A[i, 3] * x[3])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def getf2(a, n, ipiv):
     """LU factorization with partial pivoting in place, as OpenBLAS ``getf2``.
 
@@ -289,7 +289,7 @@ def getf2(a, n, ipiv):
     return info
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def getrs1(a, n, ipiv, b):
     """Solve with the factors of :func:`getf2` and one right-hand side in place (``trsv``)."""
     for i in range(n):
@@ -307,7 +307,7 @@ def getrs1(a, n, ipiv, b):
             b[r] = fma(-b[i], a[r, i], b[r])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def getrs_multi(a, n, ipiv, b):
     """Solve for one column of a several-right-hand-side solve, in place (``trsm``).
 
@@ -328,7 +328,7 @@ def getrs_multi(a, n, ipiv, b):
             b[r] = fma(-b[i], a[r, i], b[r])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lu_solve(A, idx, m, rhs, lu, ipiv, out):
     """``np.linalg.solve(A[ix_(idx, idx)], rhs)`` for one right-hand side.
 

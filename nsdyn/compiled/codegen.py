@@ -118,6 +118,7 @@ class _Gen:
         self.nc = len(scene.contacts)
         self.signal_cache: dict[tuple, str] = {}
         self.tmp = 0
+        self.uses_dynamic = False
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -570,12 +571,8 @@ class _Gen:
             L(f"wnof[{t}] = {int(prob.normal_of[t])}")
             L(f"wbd[{t}] = bd{t}")
             L(f"wsg[{t}] = sg{f[t]}")
-        fb = "-1, opt" if self.fallback is None else f"{self.fallback.kind}, opt2"
-        L(
-            f"st, fl = solve_step({self.solver.kind}, opt, {fb}, {m}, {nn}, "
-            "wG, wc, wbil, wmu, wnof, wbd, wsg, "
-            "work, wimp, stats)"
-        )
+        self.uses_dynamic = True
+        L(f"st, fl = solve_step(opt, opt2, {m}, {nn}, wG, wc, wbil, wmu, wnof, wbd, wsg, work, wimp, stats)")
         L("if st != 0:")
         L("    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = st")
         L("    return 2")
@@ -968,9 +965,16 @@ class _Gen:
             "from numba import njit",
             "",
             "from nsdyn.compiled.blas import fma",
-            "from nsdyn.compiled.runtime import make_work, pow2_pair, sin_positive, solve_step",
-            "",
+            "from nsdyn.compiled.runtime import pow2_pair, sin_positive",
         ]
+        if self.uses_dynamic:
+            entries = sorted(
+                {rt.SOLVE_CONTACT[s.kind] for s in (self.solver, self.fallback) if s is not None}
+            )
+            head.append(
+                f"from nsdyn.compiled.runtime import contact_residual, make_work, {', '.join(entries)}"
+            )
+        head.append("")
         if self.user_keys:
             head.append("from nsdyn.compiled.user import lookup")
             for name, key in self.user_keys.items():
@@ -981,18 +985,20 @@ class _Gen:
 
         def setup(L: _Lines) -> None:
             L.extend(loads)
-            L.extend(opt_lines)
-            L(f"work = make_work({mmax})")
-            L(f"wG = np.zeros(({mmax}, {mmax}))")
-            L(f"wc = np.zeros({mmax})")
-            L(f"wbil = np.zeros({mmax}, dtype=np.bool_)")
-            L(f"wmu = np.zeros({mmax})")
-            L(f"wnof = np.zeros({mmax}, dtype=np.int64)")
-            L(f"wbd = np.zeros({mmax})")
-            L(f"wsg = np.ones({mmax})")
-            L(f"wimp = np.zeros({mmax})")
-            L(f"qb = np.zeros({n})")
-            L(f"ub = np.zeros({n})")
+            if self.uses_dynamic:
+                L.extend(opt_lines)
+                L(f"work = make_work({mmax})")
+                L(f"wG = np.zeros(({mmax}, {mmax}))")
+                L(f"wc = np.zeros({mmax})")
+                L(f"wbil = np.zeros({mmax}, dtype=np.bool_)")
+                L(f"wmu = np.zeros({mmax})")
+                L(f"wnof = np.zeros({mmax}, dtype=np.int64)")
+                L(f"wbd = np.zeros({mmax})")
+                L(f"wsg = np.ones({mmax})")
+                L(f"wimp = np.zeros({mmax})")
+            if self.user_keys:
+                L(f"qb = np.zeros({n})")
+                L(f"ub = np.zeros({n})")
             for j in range(n):
                 L(f"q{j} = q[{j}]")
                 L(f"u{j} = u[{j}]")
@@ -1025,7 +1031,7 @@ class _Gen:
 
         B = _Lines()
         B.lines = list(head)
-        B("@njit(cache=True, nogil=True)")
+        B('@njit(cache=True, nogil=True, error_model="numpy")')
         B("def periodic(P, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, fail):")
         B.indent()
         B('"""Whole forcing periods; observables of the recorded ones in ``values``."""')
@@ -1064,7 +1070,7 @@ class _Gen:
         B.dedent()
         B("")
         B("")
-        B("@njit(cache=True, nogil=True)")
+        B('@njit(cache=True, nogil=True, error_model="numpy")')
         B(
             "def trajectory(P, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
             "rec_imp, stats, fail):"
@@ -1103,6 +1109,12 @@ class _Gen:
         B("return 0")
         B.dedent()
         B("")
+        if self.uses_dynamic:
+            first = rt.SOLVE_CONTACT[self.solver.kind]
+            second = rt.SOLVE_CONTACT[(self.fallback or self.solver).kind]
+            text = rt.SOLVE_STEP_TEMPLATE.replace("NATTEMPTS", "1" if self.fallback is None else "2")
+            text = text.replace("FIRST", first).replace("SECOND", second)
+            B.lines.extend(text.splitlines())
         self.mmax = mmax
         return "\n".join(B.lines)
 

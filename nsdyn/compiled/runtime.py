@@ -28,6 +28,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from nsdyn.solvers.lemke import lemke_kernel
+from nsdyn.solvers import pgs as _pgs_module
 from nsdyn.solvers.pgs import pgs_contact_kernel
 
 from .blas import dot_c, getf2, getrs1, getrs_multi, lu_solve
@@ -42,7 +43,9 @@ __all__ = [
     "pow2_pair",
     "sin_positive",
     "make_work",
-    "solve_step",
+    "solve_contact_enum",
+    "solve_contact_lemke",
+    "solve_contact_pgs",
 ]
 
 # solver kinds
@@ -73,10 +76,14 @@ STATUS_NAMES = {
 }
 
 _PI = math.pi
+_EPS = float(np.finfo(np.float64).eps)
+# PGS polishing (nsdyn.solvers.pgs): sweeps between attempts, residual below which one is tried
+_PGS_CHUNK = getattr(_pgs_module, "_CHUNK", 50)
+_PGS_POLISH_BELOW = getattr(_pgs_module, "_POLISH_BELOW", 1e-3)
 _INV_PI = 1.0 / math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pow2(x):
     """The power of two nearest to ``x`` > 0, 1 otherwise (``contact_problem._pow2``)."""
     if not (x > 0.0 and math.isfinite(x)):
@@ -112,7 +119,7 @@ _F_SQRT2 = 0x6A09E667F3BCD
 _NEAR = 1 << 14  # mantissas this close to sqrt(2) (relative 4e-12) go through log2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pow2_pair(x):
     """``(pow2(x), 1 / pow2(x))`` for a finite ``x`` > 0, from the binary exponent.
 
@@ -131,7 +138,7 @@ def pow2_pair(x):
     return _from_bits((k + 1023) << 52), _from_bits((1023 - k) << 52)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sin_positive(x):
     """``math.sin(x) > 0.0``, without calling ``sin`` where the sign is certain.
 
@@ -149,37 +156,21 @@ def sin_positive(x):
     return math.sin(x) > 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def make_work(m):
-    """Scratch arrays for contact problems of up to ``m`` rows."""
+    """Scratch arrays for contact problems of up to ``m`` rows: ``(matrices, vectors, indices)``.
+
+    Matrices: 0 the standard form, 1 the LCP matrix, 2 the back map, 3 LU
+    scratch, 4 the scaled Delassus matrix / bilateral solves. Vectors: 0 b,
+    1 q, 2 x0, 3 z, 4 w, 5 right-hand side, 6 scratch, 7 candidate, 8 beta0,
+    9 impulses of a retry, 10 flipped signs. Indices: 0 support, 1 pivots,
+    2 free rows, 3 kept rows, 4 row order.
+    """
     mf = 2 * m
-    return (
-        np.zeros((mf, mf)),  # 0 A (standard form, full)
-        np.zeros((mf, mf)),  # 1 M (LCP matrix)
-        np.zeros((mf, mf)),  # 2 X (back map)
-        np.zeros((mf, mf)),  # 3 LU scratch
-        np.zeros((mf, mf)),  # 4 scaled G / bilateral solves
-        np.zeros(mf),  # 5 b
-        np.zeros(mf),  # 6 q
-        np.zeros(mf),  # 7 x0
-        np.zeros(mf),  # 8 z
-        np.zeros(mf),  # 9 w
-        np.zeros(mf),  # 10 rhs / scratch
-        np.zeros(mf),  # 11 scratch
-        np.zeros(mf),  # 12 candidate
-        np.zeros(mf),  # 13 beta0
-        np.zeros(mf),  # 14 impulse (second attempt)
-        np.zeros(mf),  # 15 sign (flipped)
-        np.zeros(mf, dtype=np.int64),  # 16 idx
-        np.zeros(mf, dtype=np.int64),  # 17 ipiv
-        np.zeros(mf, dtype=np.int64),  # 18 free rows
-        np.zeros(mf, dtype=np.int64),  # 19 kept rows
-        np.zeros(mf, dtype=np.int64),  # 20 order
-        np.zeros(mf, dtype=np.bool_),  # 21 bilateral scratch
-    )
+    return np.zeros((5, mf, mf)), np.zeros((11, mf)), np.zeros((5, mf), dtype=np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _scales(m, nn, G, c, bound):
     # ContactProblem.scales
     nt = m - nn
@@ -204,7 +195,7 @@ def _scales(m, nn, G, c, bound):
     return v_ref, v_ref / g_ref, g_ref
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, tmp):
     """:meth:`ContactProblem.residual` of ``imp`` (dimensionless)."""
     if m == 0:
@@ -243,7 +234,7 @@ def contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, tmp):
     return r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lcp_residual(M, q, z, n, w):
     """:func:`nsdyn.solvers.base.lcp_residual` (``w`` is scratch, left holding ``M z + q``)."""
     if n == 0:
@@ -260,24 +251,24 @@ def lcp_residual(M, q, z, n, w):
     return r / s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work):
     """Assemble the standard form (``ContactLCP.from_problem``) into ``work``.
 
     Returns ``(status, nl, nk_f, v_ref, p_ref)``: ``nl`` LCP unknowns, the LCP in
-    ``work[1]`` (M), ``work[6]`` (q), the back map in ``work[2]`` (X),
-    ``work[7]`` (x0), full size ``nn + 2 nt``.
+    ``work[0][1]`` (M), ``work[1][1]`` (q), the back map in ``work[0][2]`` (X),
+    ``work[1][2]`` (x0), full size ``nn + 2 nt``.
     """
-    A = work[0]
-    Mm = work[1]
-    X = work[2]
-    Gs = work[4]
-    b = work[5]
-    q = work[6]
-    x0 = work[7]
-    beta0 = work[13]
-    free = work[18]
-    kept = work[19]
+    A = work[0][0]
+    Mm = work[0][1]
+    X = work[0][2]
+    Gs = work[0][4]
+    b = work[1][0]
+    q = work[1][1]
+    x0 = work[1][2]
+    beta0 = work[1][8]
+    free = work[2][2]
+    kept = work[2][3]
     nt = m - nn
     mf = nn + 2 * nt
     v_ref, p_ref, g_ref = _scales(m, nn, G, c, bound)
@@ -354,15 +345,15 @@ def to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work):
                 X[i, j] = 1.0 if i == j else 0.0
         return SOLVED, mf, 0, v_ref, p_ref
     # eliminate the bilateral rows: S = Aff^-1 [A_fk, b_f]
-    LU = work[3]
-    ipiv = work[17]
+    LU = work[0][3]
+    ipiv = work[2][1]
     for i in range(nf):
         for j in range(nf):
             LU[i, j] = A[free[i], free[j]]
     if getf2(LU, nf, ipiv) != 0:
         return SINGULAR_BILATERAL, 0, 0, v_ref, p_ref
-    S = work[4]  # Gs is no longer needed
-    col = work[10]
+    S = work[0][4]  # Gs is no longer needed
+    col = work[1][5]
     for j in range(nk + 1):
         for i in range(nf):
             col[i] = A[free[i], kept[j]] if j < nk else b[free[i]]
@@ -373,11 +364,11 @@ def to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work):
         for i in range(nf):
             S[i, j] = col[i]
     # M = A_kk - A_kf Sz, q = b_k - A_kf s0 (A_kf Sz: single products for one bilateral row)
-    Akf = work[3]
+    Akf = work[0][3]
     for i in range(nk):
         for j in range(nf):
             Akf[i, j] = A[kept[i], free[j]]
-    tmpv = work[11]
+    tmpv = work[1][6]
     for i in range(nk):
         for j in range(nk):
             for r in range(nf):
@@ -399,12 +390,12 @@ def to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work):
     return SOLVED, nk, nf, v_ref, p_ref
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp):
-    """``ContactLCP.impulses``: physical impulses from ``work[8]`` (z) into ``imp``."""
-    X = work[2]
-    x0 = work[7]
-    z = work[8]
+    """``ContactLCP.impulses``: physical impulses from ``work[1][3]`` (z) into ``imp``."""
+    X = work[0][2]
+    x0 = work[1][2]
+    z = work[1][3]
     nt = m - nn
     mf = nn + 2 * nt
     for i in range(nl):
@@ -423,7 +414,7 @@ def impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp):
         imp[nn + t] = lam_r - beta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _finalize(M, q, z, n, w, status, tol):
     if status != SOLVED:
         return status
@@ -435,16 +426,16 @@ def _finalize(M, q, z, n, w, status, tol):
     return SOLVED
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def enum_lcp(M, q, n, tol, max_size, work):
-    """``Enumeration._solve`` + ``finalize`` on LCP(M[:n,:n], q[:n]); z in ``work[8]``."""
-    z = work[8]
-    w = work[9]
-    rhs = work[10]
-    sol = work[11]
-    LU = work[3]
-    idx = work[16]
-    ipiv = work[17]
+    """``Enumeration._solve`` + ``finalize`` on LCP(M[:n,:n], q[:n]); z in ``work[1][3]``."""
+    z = work[1][3]
+    w = work[1][4]
+    rhs = work[1][5]
+    sol = work[1][6]
+    LU = work[0][3]
+    idx = work[2][0]
+    ipiv = work[2][1]
     if n == 0:
         return SOLVED, 0
     if n > max_size:
@@ -501,23 +492,23 @@ def enum_lcp(M, q, n, tol, max_size, work):
     return INFEASIBLE, tried
 
 
-_lemke = njit(cache=True)(lemke_kernel)
-_pgs_contact = njit(cache=True)(pgs_contact_kernel)
+_lemke = njit(cache=True, error_model="numpy")(lemke_kernel)
+_pgs_contact = njit(cache=True, error_model="numpy")(pgs_contact_kernel)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _refine(M, q, z, n, work):
-    # nsdyn.solvers.base.refine_on_support, in place on z
-    w = work[9]
-    cand = work[12]
-    rhs = work[10]
-    sol = work[11]
-    idx = work[16]
+    """``refine_on_support`` in place on ``z``; returns True if the refined point replaced it."""
+    w = work[1][4]
+    cand = work[1][7]
+    rhs = work[1][5]
+    sol = work[1][6]
+    idx = work[2][0]
     if n == 0:
-        return
+        return False
     for i in range(n):
         if not math.isfinite(z[i]):
-            return
+            return False
     for i in range(n):
         w[i] = dot_c(M, i, z, n, n) + q[i]
     ns = 0
@@ -529,11 +520,20 @@ def _refine(M, q, z, n, work):
     if ns > 0:
         for i in range(ns):
             rhs[i] = -q[idx[i]]
-        if not lu_solve(M, idx, ns, rhs, work[3], work[17], sol):
-            return
+        if not lu_solve(M, idx, ns, rhs, work[0][3], work[2][1], sol):
+            # a singular block (redundant contacts): the least-squares solution
+            block = np.empty((ns, ns))
+            b = np.empty(ns)
+            for i in range(ns):
+                b[i] = rhs[i]
+                for j in range(ns):
+                    block[i, j] = M[idx[i], idx[j]]
+            x, _res, _rank, _sv = np.linalg.lstsq(block, b, _EPS * ns)
+            for i in range(ns):
+                sol[i] = x[i]
         for i in range(ns):
             if not math.isfinite(sol[i]):
-                return
+                return False
         for i in range(ns):
             cand[idx[i]] = max(sol[i], 0.0)
     rc = lcp_residual(M, q, cand, n, w)
@@ -541,12 +541,14 @@ def _refine(M, q, z, n, work):
     if rc <= rz:
         for i in range(n):
             z[i] = cand[i]
+        return True
+    return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, work):
-    """``Lemke._solve`` + ``finalize``; z in ``work[8]``."""
-    z = work[8]
+    """``Lemke._solve`` + ``finalize``; z in ``work[1][3]``."""
+    z = work[1][3]
     if n == 0:
         return SOLVED, 0
     if max_iter < 0:
@@ -587,13 +589,61 @@ def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, work):
         status = MAX_ITERATIONS
     else:
         status = NUMERICAL_FAILURE
-    return _finalize(M, q, z, n, work[9], status, tol), pivots
+    return _finalize(M, q, z, n, work[1][4], status, tol), pivots
 
 
-@njit(cache=True)
-def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, work, imp):
-    """``PGS.solve_contact`` (contact form) into ``imp``; returns ``(status, sweeps)``."""
-    tmp = work[11]
+@njit(cache=True, error_model="numpy")
+def contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, z):
+    """``ContactLCP.unknowns``: LCP unknowns of impulses ``imp`` into ``z``; returns their number."""
+    nt = m - nn
+    k = 0
+    for i in range(nn):
+        if not bil[i]:
+            z[k] = imp[i] / p_ref
+            k += 1
+    for t in range(nt):
+        if nof[t] >= 0:
+            beta = mu[t] * sign[t] * imp[nof[t]]
+        else:
+            beta = bound[t]
+        z[k] = (beta + imp[nn + t]) / p_ref
+        k += 1
+    for t in range(nt):
+        xi = (dot_c(G, nn + t, imp, m, m) + c[nn + t]) / v_ref
+        z[k] = max(0.0, -xi)
+        k += 1
+    return k
+
+
+@njit(cache=True, error_model="numpy")
+def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, work, out):
+    """``nsdyn.solvers.base.refine_contact``: refined impulses of ``imp`` into ``out``."""
+    for i in range(m):
+        out[i] = imp[i]
+    for i in range(m):
+        if not math.isfinite(imp[i]):
+            return
+    status, nl, nf, v_ref, p_ref = to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work)
+    if status != SOLVED:
+        return
+    z = work[1][3]
+    contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, z)
+    if not _refine(work[0][1], work[1][1], z, nl, work):
+        return
+    cand = np.empty(m)
+    impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, cand)
+    tmp = work[1][6]
+    rc = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, cand, tmp)
+    ri = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, tmp)
+    if rc <= ri:
+        for i in range(m):
+            out[i] = cand[i]
+
+
+@njit(cache=True, error_model="numpy")
+def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, work, imp):
+    """``PGS.solve_contact`` (contact form, polished) into ``imp``; returns ``(status, sweeps)``."""
+    tmp = work[1][6]
     if m == 0:
         return SOLVED, 0
     v_ref, p_ref, g_ref = _scales(m, nn, G, c, bound)
@@ -626,22 +676,33 @@ def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, wo
         if nof[t] < 0:
             order[k] = nn + t
             k += 1
+    bil_c = bil[:nn].copy()
+    mu_c = mu[:nt].copy()
+    nof_c = nof[:nt].copy()
+    sign_c = sign[:nt].copy()
     P = np.zeros(m)
-    code, sweeps, index = _pgs_contact(
-        Gs,
-        cs,
-        nn,
-        bil[:nn].copy(),
-        mu[:nt].copy(),
-        nof[:nt].copy(),
-        bs,
-        sign[:nt].copy(),
-        order,
-        P,
-        omega,
-        tol,
-        max_iter,
-    )
+    cand = np.empty(m)
+    refined = np.empty(m)
+    sweeps = 0
+    code = 0
+    while True:
+        chunk = min(_PGS_CHUNK, max_iter - sweeps)
+        code, done, index = _pgs_contact(
+            Gs, cs, nn, bil_c, mu_c, nof_c, bs, sign_c, order, P, omega, tol, chunk
+        )
+        sweeps += done
+        if code != 2 or sweeps >= max_iter:
+            break
+        if polish:
+            for i in range(m):
+                cand[i] = P[i] * p_ref
+            if contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, cand, tmp) <= _PGS_POLISH_BELOW:
+                refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, cand, work, refined)
+                r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, refined, tmp)
+                if r <= tol:
+                    for i in range(m):
+                        imp[i] = refined[i]
+                    return SOLVED, sweeps
     for i in range(m):
         imp[i] = P[i] * p_ref
     if code == 0:
@@ -659,79 +720,111 @@ def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, wo
     return status, sweeps
 
 
-@njit(cache=True)
-def solve_contact(kind, opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
-    """``solver.solve_contact(problem)`` for a compiled solver; returns ``(status, iterations)``."""
-    if kind == PGS:
-        return pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], work, imp)
+@njit(cache=True, error_model="numpy")
+def _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work):
+    # check_lcp and ContactLCP.from_problem; returns (status, nl, v_ref, p_ref)
     for i in range(m):
         if not math.isfinite(c[i]):
-            return BAD_DATA, 0
+            return BAD_DATA, 0, 1.0, 1.0
     status, nl, nf, v_ref, p_ref = to_lcp(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
-        return status, 0
-    Mm = work[1]
-    q = work[6]
+        return status, 0, v_ref, p_ref
+    Mm = work[0][1]
+    q = work[1][1]
     for i in range(nl):
         if not math.isfinite(q[i]):
-            return BAD_DATA, 0
+            return BAD_DATA, 0, v_ref, p_ref
         for j in range(nl):
             if not math.isfinite(Mm[i, j]):
-                return BAD_DATA, 0
-    if kind == ENUM:
-        status, it = enum_lcp(Mm, q, nl, opt[0], int(opt[1]), work)
-    else:
-        status, it = lemke_lcp(Mm, q, nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, work)
+                return BAD_DATA, 0, v_ref, p_ref
+    return SOLVED, nl, v_ref, p_ref
+
+
+@njit(cache=True, error_model="numpy")
+def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
+    """``Enumeration.solve_contact``; ``opt = (tol, max_size)``. Returns ``(status, iterations)``."""
+    status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
+    if status != SOLVED:
+        return status, 0
+    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), work)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
     return status, it
 
 
-@njit(cache=True)
-def solve_step(kind, opt, kind2, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, stats):
-    """``MoreauMidpoint._solve``: first solver, sign retry, fallback; counters in ``stats``.
+@njit(cache=True, error_model="numpy")
+def solve_contact_lemke(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
+    """``Lemke.solve_contact``; ``opt = (tol, max_iter, pivot_tol, covering, polish)``."""
+    status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
+    if status != SOLVED:
+        return status, 0
+    status, it = lemke_lcp(
+        work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, work
+    )
+    impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
+    return status, it
 
-    ``stats`` is ``[steps, contact_solves, iterations, failures, fallbacks, max_residual]``.
-    Returns ``(status, flipped)``: ``flipped`` tells the caller to negate the
-    expected signs of the active frictional contacts.
-    """
+
+@njit(cache=True, error_model="numpy")
+def solve_contact_pgs(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
+    """``PGS.solve_contact``; ``opt = (tol, max_iter, relaxation, polish)``."""
+    return pgs_contact(
+        m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], opt[3] != 0.0, work, imp
+    )
+
+
+#: The run-time entry point of each solver kind (used by the generated step solver).
+SOLVE_CONTACT = {ENUM: "solve_contact_enum", LEMKE: "solve_contact_lemke", PGS: "solve_contact_pgs"}
+
+#: Source of the step solver (MoreauMidpoint._solve) that the code generator
+#: writes into a kernel module, with FIRST and SECOND the solvers' entry points.
+SOLVE_STEP_TEMPLATE = """
+@njit(cache=True, nogil=True, error_model="numpy")
+def solve_step(opt, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, stats):
+    # MoreauMidpoint._solve: first solver, sign retry, fallback; counters in stats
+    # ([steps, contact_solves, iterations, failures, fallbacks, max_residual]).
+    # Returns (status, flipped); flipped: negate the expected signs of the active
+    # frictional contacts.
     stats[1] += 1.0
     nt = m - nn
     bil_friction = False
     for t in range(nt):
         if nof[t] >= 0 and bil[nof[t]]:
             bil_friction = True
-    sign2 = work[15]
-    imp2 = work[14]
-    last = SOLVED
+    sign2 = work[1][10]
+    imp2 = work[1][9]
+    last = 0
     flipped = False
-    for attempt in range(2):
-        k = kind if attempt == 0 else kind2
-        o = opt if attempt == 0 else opt2
-        if k < 0:
-            continue
-        status, it = solve_contact(k, o, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
+    for attempt in range(NATTEMPTS):
+        if attempt == 0:
+            status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
+        else:
+            status, it = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
         stats[2] += it
-        if status != SOLVED and bil_friction and status != BAD_DATA and status != SINGULAR_BILATERAL:
+        if status != 0 and bil_friction and status != 7 and status != 8:
             for t in range(nt):
                 sign2[t] = -sign[t]
-            status2, it2 = solve_contact(k, o, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
+            if attempt == 0:
+                status2, it2 = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
+            else:
+                status2, it2 = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
             stats[2] += it2
-            if status2 == SOLVED:
+            if status2 == 0:
                 flipped = True
                 for t in range(nt):
                     sign[t] = sign2[t]
                 for i in range(m):
                     imp[i] = imp2[i]
                 stats[3] += 1.0
-                status = SOLVED
-        if status == BAD_DATA or status == SINGULAR_BILATERAL:
+                status = 0
+        if status == 7 or status == 8:
             return status, flipped
-        if status == SOLVED:
+        if status == 0:
             if attempt == 1:
                 stats[4] += 1.0
-            r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, work[11])
+            r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, work[1][6])
             stats[5] = max(stats[5], r)
-            return SOLVED, flipped
+            return 0, flipped
         stats[3] += 1.0
         last = status
     return last, flipped
+"""
