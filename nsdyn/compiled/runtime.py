@@ -27,8 +27,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from nsdyn.solvers.lemke import lemke_kernel
 from nsdyn.solvers import pgs as _pgs_module
+from nsdyn.solvers.lemke import lemke_kernel
 from nsdyn.solvers.pgs import pgs_contact_kernel
 
 from .blas import dot_c, getf2, getrs1, getrs_multi, lu_solve
