@@ -122,6 +122,7 @@ BACKEND_OPTIONS: dict[str, Callable[[float, int], dict[str, Any]]] = {
         "primal_feasibility_tolerance": max(tol, 1e-10),
         "dual_feasibility_tolerance": max(tol, 1e-10),
         "output_flag": False,
+        "qp_iteration_limit": it,
     },
     "piqp": lambda tol, it: {"eps_abs": tol, "eps_rel": tol, "max_iter": it},
     "scs": lambda tol, it: {"eps_abs": tol, "eps_rel": tol, "max_iters": it},
@@ -137,8 +138,11 @@ class QPSolver(LCPSolver):
 
     name = "qp"
     requires = "qpsolvers"
-    # convex QP reformulations (symmetric PSD, or monotone with the feasibility QP)
-    exact_for = frozenset({"symmetric-pd", "symmetric-psd", "monotone"})
+    # The reformulations are exact for symmetric PSD and for monotone M, but the backends'
+    # numerics are not: on random degenerate instances (singular Hessians, feasible sets
+    # without interior) HiGHS, OSQP and quadprog report "no solution" now and then.
+    # Declared is what every backend meets: the strictly convex QP of a symmetric PD M.
+    exact_for = frozenset({"symmetric-pd"})
 
     @dataclasses.dataclass(frozen=True)
     class Options:
@@ -241,10 +245,15 @@ class QPSolver(LCPSolver):
                 ),
             )
         lb, ub = np.zeros(n), np.full(n, np.inf)
+        # the symmetric QP when M is symmetric; the feasibility QP otherwise, and as the
+        # second try when a backend fails on a singular Hessian without the extra rows
+        forms = [(2 * sym, qn, lb, ub, -Ms, qn)]
         if np.max(np.abs(Ms - Ms.T)) <= 1e-12:
-            x, message, status = self._call(sym, qn, lb, ub)
-        else:
-            x, message, status = self._call(2 * sym, qn, lb, ub, -Ms, qn)
+            forms.insert(0, (sym, qn, lb, ub))
+        for data in forms:
+            x, message, status = self._call(*data)
+            if status is None:
+                break
         if status is not None:
             if status is Status.NOT_CONVERGED:
                 message = f"{message} (for a monotone LCP: infeasible, or the backend failed)"
@@ -415,8 +424,6 @@ def _qpsolvers_member(backend: str) -> type[QpsolversQP]:
             "name": f"qp:{backend}",
             "backend": backend,
             "requires": f"qpsolvers, {pip}",
-            # quadprog's dual active-set method needs a positive definite Hessian
-            "exact_for": frozenset({"symmetric-pd"}) if backend == "quadprog" else QPSolver.exact_for,
             "__doc__": f"The QP reformulation solved by {backend} through qpsolvers.",
             "__module__": __name__,
         },
