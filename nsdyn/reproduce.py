@@ -38,13 +38,13 @@ from nsdyn.periodic import run_periodic
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint
 from nsdyn.sweep import (
     Branch,
-    BranchResult,
     SweepResult,
     SweepSettings,
     Task,
     execute,
     make_branches,
     parse_values,
+    run_branch,
 )
 
 __all__ = [
@@ -59,6 +59,8 @@ __all__ = [
     "reproduce",
     "run_time_history",
     "count_distinct",
+    "plot_sweep",
+    "plot_time_history",
 ]
 
 MODEL = "wrmma"
@@ -131,6 +133,7 @@ class PlotSpec:
     series: str | None = None
     series_label: str = "{}"
     series_scale: float = 1.0
+    legend: str = "best"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -234,10 +237,10 @@ def _f_axis(label: str = r"$\tilde f = f / f_n$") -> str:
 
 
 _V_ROBOT = Panel("v_robot", "robot velocity [mm/s]", MM_PER_S)
-_F_RANGE = parse_values("f_ratio", "0.8:2:0.01")
-# fig6: the resonance regions, refined (see docs/wrmma.md for why these)
-_F_RANGE_REFINED = parse_values("f_ratio", "0.8:2:0.01,0.9:1.15:0.0025,1.3:1.6:0.0025")
-_PHI = tuple(i * math.pi / 36 for i in range(73))  # 0 .. 2 pi in 5 degree steps
+# untethered sweeps: 0.01 over 0.8-2, refined to 0.0025 over 0.9-1.6, where a coarse
+# sweep showed the responses (near f_n with the body stuck, near sqrt(2) f_n when it slides)
+_F_RANGE = parse_values("f_ratio", "0.8:2:0.01,0.9:1.6:0.0025")
+_PHI = tuple(i * math.pi / 72 for i in range(145))  # 0 .. 2 pi in 2.5 degree steps
 
 _UNCLAMPED = (("Fc", 0.0),)
 
@@ -265,7 +268,7 @@ STUDIES: dict[str, Study] = {
             params=(("tethered", True),),
             sweep=SweepSpec(
                 "f_ratio",
-                tuple(parse_values("f_ratio", "0.8:1.3:0.005")),
+                tuple(parse_values("f_ratio", "0.8:1.3:0.0025")),
                 grid=(("B", (1e-3, 1.42e-3, 2e-3, 3e-3, 5e-3)),),
             ),
             plot=PlotSpec(
@@ -275,6 +278,7 @@ STUDIES: dict[str, Study] = {
                 series="B",
                 series_label="B = {:g} mT",
                 series_scale=MT,
+                legend="upper left",
             ),
         ),
         Study(
@@ -290,7 +294,7 @@ STUDIES: dict[str, Study] = {
             title="Untethered, unclamped robot velocity, B = 5 mT, beta = 10",
             paper="Fig. 6a: robot velocity without clamping against frequency (beta = 10).",
             params=(("B", 5e-3), ("beta", 10.0), *_UNCLAMPED),
-            sweep=SweepSpec("f_ratio", tuple(_F_RANGE_REFINED)),
+            sweep=SweepSpec("f_ratio", tuple(_F_RANGE)),
             plot=PlotSpec("f_ratio", _f_axis(), (_V_ROBOT,)),
         ),
         Study(
@@ -298,7 +302,7 @@ STUDIES: dict[str, Study] = {
             title="Untethered, unclamped robot velocity, B = 5 mT, beta = 100",
             paper="Fig. 6b: robot velocity without clamping against frequency (beta = 100).",
             params=(("B", 5e-3), ("beta", 100.0), *_UNCLAMPED),
-            sweep=SweepSpec("f_ratio", tuple(_F_RANGE_REFINED)),
+            sweep=SweepSpec("f_ratio", tuple(_F_RANGE)),
             plot=PlotSpec("f_ratio", _f_axis(), (_V_ROBOT,)),
         ),
         Study(
@@ -450,7 +454,7 @@ def plot_sweep(study: Study, result: SweepResult, path: str | Path) -> Path:
                 )
         ax.set_ylabel(panel.label)
         ax.grid(True, lw=0.3, alpha=0.5)
-        ax.legend(fontsize=7, markerscale=2, ncol=2 if len(series) > 1 else 1, loc="best")
+        ax.legend(fontsize=7, markerscale=2, ncol=2 if len(series) > 1 else 1, loc=plot.legend)
     axes[-1].set_xlabel(plot.x_label)
     path = Path(path)
     fig.savefig(path, dpi=150)
@@ -472,7 +476,7 @@ def plot_time_history(study: Study, columns: dict[str, np.ndarray], path: str | 
                             color="tab:blue", alpha=0.1, lw=0, label="clamping on")  # fmt: skip
         ax.set_ylabel(panel.label)
         ax.grid(True, lw=0.3, alpha=0.5)
-    axes[0].legend(fontsize=7, loc="best")
+    axes[0].legend(fontsize=7, loc=plot.legend)
     axes[-1].set_xlabel(plot.x_label)
     axes[-1].set_xlim(0, 1)
     path = Path(path)
@@ -492,20 +496,6 @@ def count_distinct(samples: Sequence[float], tol: float) -> int:
     if x.size == 0:
         return 0
     return int(1 + np.count_nonzero(np.diff(x) > tol))
-
-
-def summarize_branch(result: BranchResult, column: str, tol: float) -> list[dict[str, Any]]:
-    """Per value of a branch: min, max and the number of distinct recorded values of ``column``."""
-    values = result.observable(column)
-    return [
-        {
-            "value": float(v),
-            "min": float(values[i].min()),
-            "max": float(values[i].max()),
-            "distinct": count_distinct(values[i], tol),
-        }
-        for i, v in enumerate(result.branch.values[: values.shape[0]])
-    ]
 
 
 # -- running studies -----------------------------------------------------------------------------------
@@ -594,8 +584,6 @@ def reproduce(
     ckpt = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
     tasks: list[Task] = []
     owners: list[tuple[int, int]] = []  # (study index, number of tasks)
-    from nsdyn.sweep import run_branch
-
     for k, s in enumerate(studies):
         if s.sweep is not None:
             branches = s.branches(solver, backend)
@@ -638,20 +626,16 @@ def _write_study(
         compute = result.elapsed
         steps = sum(r.stats.steps for r in results)
         backend = "+".join(sorted({r.backend for r in results}))
-        column = s.plot.panels[0].column
-        data = result[column]
-        tol = 1e-3 * float(np.ptp(data)) if data.size and np.ptp(data) > 0 else 0.0
         meta["sweep"] = {"param": s.sweep.param, "values": len(s.sweep.values), "grid": dict(s.sweep.grid)}
         meta["branches"] = [
             {
                 "label": r.branch.label,
                 "direction": r.branch.direction.value,
                 "grid": dict(r.branch.grid),
+                "values": len(r.branch.values),
                 "seconds": float(r.elapsed.sum()),
                 "resumed": r.resumed,
-                "summary_of": column,
-                "distinct_tolerance": tol,
-                "per_value": summarize_branch(r, column, tol),
+                "steps": r.stats.steps,
             }
             for r in results
         ]

@@ -100,7 +100,7 @@ def test_reproduce_fig5_reduced_writes_csv_and_png(tmp_path, capsys):
     assert (out / "fig5.png").read_bytes()[:8] == PNG
     meta = json.loads((out / "fig5.json").read_text())
     assert meta["settings"]["steps_per_period"] == 200 and meta["compute_seconds"] > 0
-    assert len(meta["branches"]) == 2 and len(meta["branches"][0]["per_value"]) == n
+    assert len(meta["branches"]) == 2 and meta["branches"][0]["values"] == n
 
 
 def test_reproduce_time_history_reduced(tmp_path):

@@ -4,7 +4,7 @@
 
 For every branch of a sweep study: where the response jumps (folds), which
 values show more than one distinct recorded value (period-k, chaos), where
-the robot is stuck (every recorded velocity exactly 0) and where the mean
+the robot is stuck (every recorded velocity below 1e-9 mm/s, i.e. rounding) and where the mean
 velocity changes sign. Values are in the plotted units (mm/s, um); distinct values are counted with
 a tolerance of 1e-3 times the largest magnitude of the observable in the study.
 """
@@ -44,7 +44,7 @@ def branch_summary(x: np.ndarray, samples: np.ndarray, tol: float, velocity: boo
     typical = np.median(steps) if steps.size else 0.0
     jumps = [
         (float(x[i]), float(x[i + 1]), float(mean[i]), float(mean[i + 1]))
-        for i in np.nonzero(steps > max(10 * typical, 0.1 * np.ptp(mean)))[0]
+        for i in np.nonzero(steps > max(10 * typical, 0.25 * np.ptp(mean)))[0]
     ]
     out = {
         "jumps": jumps,
@@ -55,7 +55,7 @@ def branch_summary(x: np.ndarray, samples: np.ndarray, tol: float, velocity: boo
         "max_distinct": int(distinct.max()),
     }
     if velocity:
-        stuck = np.all(samples == 0.0, axis=1)
+        stuck = np.all(np.abs(samples) < 1e-9, axis=1)  # below 1e-9 mm/s: rounding of a stuck body
         out["stuck"] = _runs(stuck, x)
         signs = np.sign(np.where(np.abs(mean) < 1e-6, 0.0, mean))  # below 1 nm/s counts as 0
         nz = np.nonzero(signs)[0]
@@ -89,6 +89,7 @@ def summarize(directory: Path) -> dict:
             "scale": meta["scale"],
         }
         for combo in combos:
+            means = {}
             for direction in ("up", "down"):
                 mask = data["direction"] == direction
                 for g, v in zip(grid_names, combo, strict=True):
@@ -98,6 +99,13 @@ def summarize(directory: Path) -> dict:
                 order = np.argsort(x)
                 label = " ".join([direction, *(f"{g}={v:g}" for g, v in zip(grid_names, combo, strict=True))])
                 entry[label] = branch_summary(x[order], samples[order], tol, column.startswith("v_robot"))
+                means[direction] = (x[order], samples[order].mean(axis=1))
+            (xu, mu), (xd, md) = means["up"], means["down"]
+            if np.array_equal(xu, xd):
+                # hysteresis: where the two branches differ by more than 5 % of the largest mean
+                apart = np.abs(mu - md) > 0.05 * max(np.max(np.abs(mu)), np.max(np.abs(md)))
+                grid_label = " ".join(f"{g}={v:g}" for g, v in zip(grid_names, combo, strict=True))
+                entry[f"hysteresis {grid_label}".strip()] = _runs(apart, xu)
         report[sid] = entry
     return report
 
@@ -116,6 +124,9 @@ def format_report(report: dict) -> str:
             f"{entry['compute_seconds']:.0f} s compute)"
         )
         for label, b in entry.items():
+            if label.startswith("hysteresis"):
+                lines.append(f"  {label}: up and down differ at {_fmt_runs(b)}")
+                continue
             if not isinstance(b, dict) or "jumps" not in b:
                 continue
             lines.append(f"  {label}: max distinct {b['max_distinct']}")
@@ -128,7 +139,7 @@ def format_report(report: dict) -> str:
                 lines.append(f"    {k} distinct at: {', '.join(f'{x:g}' for x in xs)}")
             lines.append(f"    chaotic bands (>= {CHAOS} distinct): {_fmt_runs(b['chaotic_bands'])}")
             if "stuck" in b:
-                lines.append(f"    stuck (v = 0 in every period): {_fmt_runs(b['stuck'])}")
+                lines.append(f"    stuck (|v| < 1e-9 mm/s in every period): {_fmt_runs(b['stuck'])}")
                 rev = ", ".join(f"{a:g}..{c:g}" for a, c in b["reversals"]) or "none"
                 lines.append(f"    sign changes of the mean velocity: {rev}")
                 lo, hi = b["mean_range"]
