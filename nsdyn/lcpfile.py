@@ -63,8 +63,8 @@ class LCPFile:
     comment: str = ""
 
     @property
-    def n(self) -> int:
-        """Problem size."""
+    def size(self) -> int:
+        """Problem size ``n``."""
         return self.q.shape[0]
 
 

@@ -13,7 +13,7 @@ def test_dense_storage_is_column_major():
     lcp = parse_lcp("2\n0\n2\n2\n2 2\n1 3\n2 4\n-1 -2\n", name="t")
     np.testing.assert_array_equal(lcp.M, [[1, 2], [3, 4]])
     np.testing.assert_array_equal(lcp.q, [-1, -2])
-    assert lcp.name == "t" and lcp.storage == 0 and lcp.n == 2 and lcp.comment == ""
+    assert lcp.name == "t" and lcp.storage == 0 and lcp.size == 2 and lcp.comment == ""
 
 
 def test_reading_stops_at_the_first_non_number_after_q():
@@ -93,4 +93,4 @@ def test_the_collection_reads_and_block_twins_match(siconos_dir):
     # column-major: Murty's matrix is upper triangular with 2 above the unit diagonal
     M = lcps["lcp_exp_murty"].M
     np.testing.assert_array_equal(M, np.eye(6) + 2 * np.triu(np.ones((6, 6)), 1))
-    assert lcps["lcp_tobenna"].n == 40 and lcps["lcp_mmc"].n == 26
+    assert lcps["lcp_tobenna"].size == 40 and lcps["lcp_mmc"].size == 26

@@ -98,7 +98,7 @@ def expected(name: str, lcp, classes: set[str]) -> bool | None:
     if issubclass(cls, QPSolver) and "monotone" not in classes:
         return False
     max_size = getattr(solver.options, "max_size", None)
-    if max_size is not None and lcp.n > max_size:
+    if max_size is not None and lcp.size > max_size:
         return False
     if issubclass(cls, Lemke) and lcp.name in LEMKE_FACTS:
         return LEMKE_FACTS[lcp.name]

@@ -48,11 +48,11 @@ def run(args: argparse.Namespace) -> int:
     result = solver.solve(lcp.M, lcp.q)
     if args.json:
         out = result.to_dict()
-        out.update(file=str(args.file), n=lcp.n, message=result.message)
+        out.update(file=str(args.file), n=lcp.size, message=result.message)
         print(json.dumps(out))
     else:
         with np.printoptions(precision=10, suppress=False, linewidth=100):
-            print(f"{lcp.name} (n = {lcp.n}): {result.describe()}")
+            print(f"{lcp.name} (n = {lcp.size}): {result.describe()}")
             print(f"z = {result.z}")
             print(f"w = {result.w}")
             print(f"time {result.time_s * 1e3:.3f} ms")
