@@ -195,3 +195,39 @@ def test_jitted_kernels_give_the_same_answers():
             assert plain.ok and jitted.ok
             assert plain.iterations == jitted.iterations
             np.testing.assert_allclose(jitted.z, plain.z, rtol=0, atol=1e-14)
+
+
+def test_a_nan_answer_is_never_solved():
+    class Liar(ThirdPartySolver):
+        name = "liar"
+
+        def _solve(self, M, q, z0):
+            return np.full(q.shape, np.nan), Status.SOLVED, 1, ""
+
+    result = Liar().solve(np.eye(2), np.array([-1.0, 1.0]))
+    assert result.status is Status.NUMERICAL_FAILURE and not np.isfinite(result.residual)
+
+
+def test_iteration_caps_are_reported_not_solved():
+    M = np.array([[1.0, 0.9], [0.9, 1.0]])
+    q = np.array([-1.0, -1.0])
+    assert get_solver("pgs", max_iter=1, polish=False).solve(M, q).status is Status.MAX_ITERATIONS
+    assert get_solver("newton-fb", max_iter=1, polish=False).solve(M, q).status is Status.MAX_ITERATIONS
+    M6, q6 = np.eye(6) + 2 * np.triu(np.ones((6, 6)), 1), -np.array([126, 124, 120, 112, 96, 64.0])
+    assert get_solver("lemke", max_iter=10).solve(M6, q6).status is Status.MAX_ITERATIONS
+
+
+def test_pgs_zero_diagonal_message():
+    result = get_solver("pgs").solve(np.array([[1.0, 1.0], [1.0, 0.0]]), np.array([-1.0, -1.0]))
+    assert result.status is Status.NUMERICAL_FAILURE
+    assert "M[1, 1] is 0" in result.message
+
+
+def test_qp_refuses_an_indefinite_symmetric_part():
+    name = next((n for n in available() if n.startswith("qp:")), None)
+    if name is None:
+        pytest.skip("no QP backend installed")
+    result = get_solver(name).solve(
+        np.array([[0.0, 2.0], [-3.0, 0.0]]) + np.eye(2) * 0.1, np.array([-1.0, -1.0])
+    )
+    assert result.status is Status.UNSUPPORTED
