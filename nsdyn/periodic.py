@@ -123,8 +123,9 @@ def run_periodic(
                 solver=solver,
             )
         if backend == "compiled":
+            why = "; ".join(compiled.explain(scene, solver)) if compiled is not None else "numba is missing"
             raise ParameterError(
-                f"the compiled backend does not support scene {scene.name!r} with solver {solver!r}"
+                f"the compiled backend does not support scene {scene.name!r} with solver {solver!r}: {why}"
             )
     return _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver)
 

@@ -37,6 +37,7 @@ solvers (the ``qp:*`` family, third-party solvers) run on the Python path only.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -56,6 +57,7 @@ from .codegen import MAX_UNILATERAL, SolverSpec, Unsupported, generate
 
 __all__ = [
     "SOLVERS",
+    "CompiledFallbackWarning",
     "Kernel",
     "Unsupported",
     "build",
@@ -169,12 +171,26 @@ def explain(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback=Non
     return reasons
 
 
+class CompiledFallbackWarning(UserWarning):
+    """A scene runs on the Python path because numba cannot compile one of its user forces."""
+
+
 def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> bool:
-    """True if a compiled kernel runs ``scene`` with ``solver`` (see :func:`explain`)."""
+    """True if a compiled kernel runs ``scene`` with ``solver`` (see :func:`explain`).
+
+    When the only obstacle is a user force that numba cannot compile, a
+    :class:`CompiledFallbackWarning` names it: the caller will run the
+    (about a thousand times slower) Python path.
+    """
     try:
-        return not explain(scene, solver)
+        reasons = explain(scene, solver)
     except Exception:
         return False
+    if reasons and all(r.startswith("user force ") for r in reasons):
+        warnings.warn(
+            "running on the Python path: " + "; ".join(reasons), CompiledFallbackWarning, stacklevel=2
+        )
+    return not reasons
 
 
 class Kernel:
@@ -200,6 +216,7 @@ class Kernel:
         self.module = module
         self.key = key
         self.params = generated.params
+        self.contact_params = generated.contact_params
         self.exact = generated.exact
         self.notes = list(generated.notes)
         self.source = generated.source
@@ -344,7 +361,20 @@ def run_periodic(
     stats = np.zeros(6)
     fail = np.zeros(8)
     code = kernel.module.periodic(
-        kernel.params, q, u, act, sgn, transient, record, spp, float(period), float(dt), values, stats, fail
+        kernel.params,
+        kernel.contact_params,
+        q,
+        u,
+        act,
+        sgn,
+        transient,
+        record,
+        spp,
+        float(period),
+        float(dt),
+        values,
+        stats,
+        fail,
     )
     if code:
         kernel.raise_failure(int(code), fail, nc)
@@ -418,6 +448,7 @@ def simulate(
     fail = np.zeros(8)
     code = kernel.module.trajectory(
         kernel.params,
+        kernel.contact_params,
         q,
         u,
         act,

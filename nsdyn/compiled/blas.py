@@ -139,7 +139,7 @@ def tree_f(r: int, k: int, row: int):
         if k == 4:
             return ("fma", 3, ("fma", 2, ("fma", 0, ("p", 1)))), True
         return tree_chain(k), False
-    if k <= 3:
+    if k <= 3 or (k == 4 and r >= 4):
         return tree_chain(k), True
     if k == 4:
         return ("add", ("fma", 0, ("p", 1)), ("fma", 2, ("p", 3))), True
@@ -221,7 +221,7 @@ def dot_f(A, i, x, r, k):
         if k == 3:
             return A[i, 2] * x[2] + fma(A[i, 0], x[0], A[i, 1] * x[1])
         return fma(A[i, 3], x[3], fma(A[i, 2], x[2], fma(A[i, 0], x[0], A[i, 1] * x[1])))
-    if k <= 3:
+    if k <= 3 or r >= 4:
         s = A[i, 0] * x[0]
         for j in range(1, k):
             s = fma(A[i, j], x[j], s)

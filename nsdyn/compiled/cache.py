@@ -28,7 +28,7 @@ from types import ModuleType
 __all__ = ["cache_dir", "load_source", "library_hash", "counters"]
 
 _LOCK = threading.Lock()
-_MODULES: dict[str, ModuleType] = {}
+_MODULES: dict[tuple[str, str], ModuleType] = {}
 
 #: Counters of this process: sources ``written`` to disk, modules ``imported``,
 #: and ``reused`` (a source already imported in this process).
@@ -72,11 +72,11 @@ def load_source(source: str) -> tuple[ModuleType, str]:
     """Import a generated source through the cache; returns ``(module, key)``."""
     key = source_key(source)
     with _LOCK:
-        module = _MODULES.get(key)
+        directory = cache_dir()
+        module = _MODULES.get((str(directory), key))
         if module is not None:
             counters["reused"] += 1
             return module, key
-        directory = cache_dir()
         path = directory / f"nsdyn_k_{key}.py"
         if not path.exists() or path.read_text() != source:
             # write atomically: parallel workers may race for the same kernel
@@ -91,5 +91,5 @@ def load_source(source: str) -> tuple[ModuleType, str]:
         sys.modules[name] = module
         spec.loader.exec_module(module)
         counters["imported"] += 1
-        _MODULES[key] = module
+        _MODULES[(str(directory), key)] = module
         return module, key

@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from nsdyn.contact_problem import ContactLCP, ContactProblem, _pow2
+from nsdyn.errors import ParameterError
 from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
 from nsdyn.observables import Extremum, GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
 from nsdyn.scene import ContactKind, Scene
@@ -46,6 +47,9 @@ from . import runtime as rt
 from .blas import getf2_numpy, tree_c, tree_dot, tree_f
 from .expr import Term, emit
 
+#: Contact code already generated in this process, by the contacts' data (see ``_Gen.contacts``).
+_CONTACT_CODE: dict = {}
+
 __all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_UNILATERAL", "MAX_STATIC_LCP"]
 
 #: Most unilateral contacts a kernel enumerates active sets for (2**k sets).
@@ -54,8 +58,8 @@ MAX_UNILATERAL = 5
 MAX_STATIC_LCP = 4
 
 
-class Unsupported(Exception):
-    """The scene or the solver has a part the kernel generator cannot compile."""
+class Unsupported(ParameterError):
+    """The scene or the solver has a part the kernel generator cannot compile (the message names it)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,6 +78,7 @@ class Generated:
 
     source: str
     params: np.ndarray
+    contact_params: np.ndarray
     user_functions: dict[str, object]
     notes: list[str]
     exact: bool
@@ -111,7 +116,11 @@ class _Gen:
         self.solver = solver
         self.fallback = fallback
         self.user_keys = user_keys
+        # parameters of the forces, signals and observables (P), and of the contacts (PC):
+        # the contact code and its parameters are reused for scenes with the same contacts
         self.values: list[float] = []
+        self.cvalues: list[float] = []
+        self.sink = self.values
         self.notes: list[str] = []
         self.exact = True
         self.n = scene.n
@@ -122,8 +131,11 @@ class _Gen:
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
-        self.values.append(float(value))
-        return f"p{len(self.values) - 1}"
+        if self.sink is self.values:
+            self.values.append(float(value))
+            return f"p{len(self.values) - 1}"
+        self.cvalues.append(float(value))
+        return f"pc{len(self.cvalues) - 1}"
 
     def term(self, value: float, var: str | None) -> Term:
         value = float(value)
@@ -352,6 +364,10 @@ class _Gen:
         for j in range(n):
             L(f"qm{j} = q{j} + hdt * u{j}")
         self.forces(L)
+        for i, c in enumerate(scene.contacts):
+            if c.frictional and c.normal_force is not None:
+                L(f"# normal force of contact {c.name!r}")
+                L(f"nfs{i} = {self.signal(c.normal_force, L)}")
         for j in range(n):
             L(f"xh{j} = h{j} * dt")
         Minv = scene.inverse_mass
@@ -378,6 +394,53 @@ class _Gen:
         return L.lines
 
     def contacts(self, L: _Lines) -> None:
+        """The contact part of the step, reused from :data:`_CONTACT_CODE` for equal contacts."""
+        key = self._contact_key()
+        hit = _CONTACT_CODE.get(key)
+        if hit is None:
+            sub = _Lines()
+            notes, exact = list(self.notes), self.exact
+            self.sink = self.cvalues
+            try:
+                self._contacts(sub)
+            finally:
+                self.sink = self.values
+            new_notes = [x for x in self.notes if x not in notes]
+            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, new_notes, self.exact)
+            self.exact = exact
+            if len(_CONTACT_CODE) > 256:
+                _CONTACT_CODE.clear()
+            _CONTACT_CODE[key] = hit
+        lines, cvalues, dynamic, notes, exact = hit
+        L.extend(lines)
+        self.cvalues = list(cvalues)
+        self.uses_dynamic = self.uses_dynamic or dynamic
+        for x in notes:
+            if x not in self.notes:
+                self.notes.append(x)
+        self.exact = self.exact and exact
+
+    def _contact_key(self):
+        scene = self.scene
+        parts = [self.n, self.nc, scene.inverse_mass.tobytes(), self.solver, self.fallback]
+        for c in scene.contacts:
+            g = c.gap
+            parts.append(
+                (
+                    c.kind.value,
+                    g.w0.tobytes(),
+                    g.tangent_w0.tobytes(),
+                    float(g.b0),
+                    c.restitution,
+                    c.tangent_restitution,
+                    c.friction,
+                    c.normal_force is None,
+                    c.surface_velocity,
+                )
+            )
+        return tuple(parts)
+
+    def _contacts(self, L: _Lines) -> None:
         scene = self.scene
         n, nc = self.n, self.nc
         contacts = scene.contacts
@@ -473,8 +536,7 @@ class _Gen:
             else:
                 normal_of.append(-1)
                 given.append(True)
-                N = self.signal(nf, L)
-                L(f"nf{t} = {N}")
+                L(f"nf{t} = nfs{i}")
                 L(f"bd{t} = {self.param(contacts[i].friction)} * nf{t} * dt")
                 L(f"if bd{t} < 0.0:")
                 L(
@@ -954,6 +1016,7 @@ class _Gen:
                 raise Unsupported(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
         opt_lines = self._opt_lines()
         loads = [f"p{k} = P[{k}]" for k in range(len(self.values))]
+        loads += [f"pc{k} = PC[{k}]" for k in range(len(self.cvalues))]
         head = [
             '"""nsdyn kernel (generated by nsdyn.compiled.codegen; do not edit)."""',
             f"# scene {scene.name!r}: {n} coordinates {list(scene.coordinates)}, {nc} contacts {cnames}",
@@ -981,6 +1044,7 @@ class _Gen:
                 head.append(f"{key} = lookup({key!r})  # user force {name!r}")
             head.append("")
         head.append(f"N_PARAMS = {len(self.values)}")
+        head.append(f"N_CONTACT_PARAMS = {len(self.cvalues)}")
         head.append("")
 
         def setup(L: _Lines) -> None:
@@ -1032,7 +1096,7 @@ class _Gen:
         B = _Lines()
         B.lines = list(head)
         B('@njit(cache=True, nogil=True, error_model="numpy")')
-        B("def periodic(P, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, fail):")
+        B("def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, fail):")
         B.indent()
         B('"""Whole forcing periods; observables of the recorded ones in ``values``."""')
         setup(B)
@@ -1072,7 +1136,7 @@ class _Gen:
         B("")
         B('@njit(cache=True, nogil=True, error_model="numpy")')
         B(
-            "def trajectory(P, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
+            "def trajectory(P, PC, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
             "rec_imp, stats, fail):"
         )
         B.indent()
@@ -1148,6 +1212,7 @@ def generate(
     return Generated(
         source=source,
         params=np.array(gen.values, dtype=float),
+        contact_params=np.array(gen.cvalues, dtype=float),
         user_functions={},
         notes=gen.notes,
         exact=gen.exact,

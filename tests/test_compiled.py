@@ -1,0 +1,253 @@
+"""The compiled kernels (nsdyn.compiled) against the Python path (MoreauMidpoint).
+
+The kernels reproduce the Python path's arithmetic, so on these short runs the
+two agree to the bit; the tests allow a relative difference of 1e-12 (the
+contract), on coordinates, velocities, impulses and observables, and require
+the same statistics.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+import nsdyn
+import nsdyn.compiled as compiled
+from nsdyn.errors import ParameterError
+from nsdyn.modelfile import load_model
+from nsdyn.periodic import run_periodic
+
+RTOL = 1e-12
+L, H = 150e-6, 50e-6
+
+
+def max_rel(a, b) -> float:
+    """Largest relative difference between two arrays (0 where both are 0)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    assert a.shape == b.shape
+    scale = np.maximum(np.abs(a), np.abs(b))
+    diff = np.abs(a - b)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.where(scale > 0, diff / scale, 0.0)
+    return float(rel.max()) if rel.size else 0.0
+
+
+@pytest.fixture(scope="module")
+def wrmma(models_dir):
+    return load_model(models_dir / "wrmma.py")
+
+
+WRMMA_CASES = {
+    "tethered": (dict(tethered=True, f_ratio=1.0), {"x2": L + 2e-6}, {"x2": -1.0}),
+    "unclamped": (
+        dict(Fc=0.0, beta=10.0, B=5e-3, f_ratio=1.1),
+        {"x1": 0.0, "y1": H / 2, "x2": L + 2e-6},
+        {"x2": -1.0},
+    ),
+    "clamped": (dict(phi=np.pi, B=5e-3, f_ratio=1.1), {"x1": 0.0, "y1": H / 2, "x2": L + 2e-6}, {"x2": -1.0}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(WRMMA_CASES))
+def test_wrmma_periodic_equals_python(wrmma, case):
+    params, q0, u0 = WRMMA_CASES[case]
+    scene = wrmma.build(**params)
+    # the untethered impacts happen in the first period; the tethered hammer keeps hitting
+    transient = 1 if case == "tethered" else 0
+    kw = dict(steps_per_period=500, transient_periods=transient, record_periods=3, q0=q0, u0=u0)
+    fast = run_periodic(scene, backend="compiled", **kw)
+    ref = run_periodic(scene, backend="python", **kw)
+    assert fast.settings["backend"] == "compiled"
+    assert ref.settings["backend"] == "python"
+    assert fast.names == ref.names
+    assert ref.values[:, ref.names.index("impacts")].sum() > 0  # the impact code ran
+    assert max_rel(fast.values, ref.values) <= RTOL
+    assert max_rel(fast.q, ref.q) <= RTOL
+    assert max_rel(fast.u, ref.u) <= RTOL
+    assert np.array_equal(fast.active, ref.active)
+    assert fast.stats == ref.stats
+
+
+def test_auto_backend_uses_the_kernel(wrmma):
+    scene = wrmma.build(tethered=True)
+    result = run_periodic(scene, steps_per_period=100, transient_periods=0, record_periods=1)
+    assert result.settings["backend"] == "compiled"
+
+
+def _compare_trajectories(scene, solver, dt, steps, **kw):
+    fast = compiled.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True, **kw)
+    ref = nsdyn.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True, **kw)
+    assert fast.settings["path"] == "compiled"
+    assert max_rel(fast.t, ref.t) == 0.0
+    for name in ("q", "u", "impulse_normal", "impulse_tangent"):
+        assert max_rel(getattr(fast, name), getattr(ref, name)) <= RTOL, name
+    assert np.array_equal(fast.active, ref.active)
+    assert fast.stats == ref.stats
+    return fast, ref
+
+
+SIMULATE_CASES = {
+    # impacts, then the Zeno accumulation and rest on the floor
+    "bouncing_ball": ("bouncing_ball", {}, 1e-3, 2500),
+    # a frictional unilateral contact: sliding, then stuck
+    "sliding_block": ("sliding_block", {}, 1e-3, 600),
+    # bilateral friction bounded by the normal impulse, whose sign changes (sign retry)
+    "rail_lifted": ("rail", {"lift": 20.0, "push": 3.0}, 1e-3, 400),
+    # friction against a moving surface and a spring
+    "stick_slip": ("stick_slip", {}, 1e-3, 1500),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SIMULATE_CASES))
+def test_simulate_equals_python_enum(case):
+    model, params, dt, steps = SIMULATE_CASES[case]
+    scene = load_model(model).build(**params)
+    fast, ref = _compare_trajectories(scene, "enum", dt, steps)
+    if case == "rail_lifted":
+        assert ref.stats.failures > 0  # the sign retry happened
+
+
+@pytest.mark.parametrize("solver", ["lemke", "pgs"])
+def test_simulate_equals_python_iterative_and_pivoting(solver, wrmma):
+    _compare_trajectories(load_model("rail").build(lift=20.0, push=3.0), solver, 1e-3, 300)
+    params, q0, u0 = WRMMA_CASES["clamped"]
+    scene = wrmma.build(**params)
+    _compare_trajectories(scene, solver, scene.period / 500, 800, q0=q0, u0=u0)
+
+
+def test_sweep_values_share_one_kernel(wrmma):
+    a = compiled.build(wrmma.build(Fc=0.0, f_ratio=1.0, B=5e-3))
+    b = compiled.build(wrmma.build(Fc=0.0, f_ratio=1.3, B=3e-3, beta=100.0))
+    assert a.key == b.key
+    assert not np.array_equal(a.params, b.params)
+
+
+def test_only_the_effects_present_are_generated(wrmma):
+    unclamped = compiled.build(wrmma.build(Fc=0.0)).source
+    clamped = compiled.build(wrmma.build(Fc=1e-4)).source
+    tethered = compiled.build(wrmma.build(tethered=True)).source
+    assert "clamping" not in unclamped and "clamping" in clamped
+    assert "floor" not in tethered and "solve_step" not in tethered
+    # one unilateral frictionless contact: the closed form, no LCP
+    assert "(-c0) / " in tethered and "tola" not in tethered
+    ball = compiled.build(load_model("bouncing_ball").build()).source
+    assert "friction" not in ball
+
+
+def _drag_scene(func):
+    b = nsdyn.SceneBuilder("dragged block")
+    block = b.point_mass("block", mass=1.0, x="x", y="y")
+    floor = b.gap("floor", b.fixed_point(), block.point())
+    b.constant_force("gravity", {"y": -9.81})
+    b.unilateral("floor", floor, friction=0.2)
+    b.user_force("drag", func, acts_on=["x"])
+    b.initial(u={"x": 2.0})
+    return b.build()
+
+
+def drag(q, u, t):
+    out = np.zeros(q.shape[0])
+    out[0] = -0.5 * u[0] * abs(u[0]) + 0.1 * np.sin(3.0 * t)
+    return out
+
+
+class _Holder:
+    k = 0.5
+
+
+_holder = _Holder()
+
+
+def opaque_drag(q, u, t):
+    return np.array([-_holder.k * u[0], 0.0])
+
+
+def test_user_force_compiled_equals_python():
+    scene = _drag_scene(drag)
+    assert compiled.supports(scene, "enum")
+    _compare_trajectories(scene, "enum", 1e-3, 500)
+    import numba
+
+    jitted = _drag_scene(numba.njit(drag))
+    _compare_trajectories(jitted, "enum", 1e-3, 200)
+
+
+def test_user_force_numba_cannot_compile():
+    scene = _drag_scene(opaque_drag)
+    with pytest.warns(compiled.CompiledFallbackWarning, match="'drag'"):
+        assert not compiled.supports(scene, "enum")
+    reasons = compiled.explain(scene, "enum")
+    assert len(reasons) == 1 and "user force 'drag'" in reasons[0] and "opaque_drag" in reasons[0]
+    with pytest.raises(compiled.Unsupported, match="user force 'drag'"):
+        compiled.simulate(scene, dt=1e-3, steps=10)
+    # the periodic runner falls back to the Python path (auto) or says why not (compiled)
+    b = nsdyn.SceneBuilder("periodic drag")
+    b.point_mass("m", mass=1.0, x="x")
+    b.user_force("drag", lambda q, u, t: np.array([-_holder.k * u[0]]), acts_on=["x"])
+    b.period = 0.1
+    b.observable(nsdyn.observables.MeanVelocity("v", "x"))
+    b.initial(u={"x": 1.0})
+    periodic_scene = b.build()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", compiled.CompiledFallbackWarning)
+        result = run_periodic(periodic_scene, steps_per_period=10, transient_periods=0, record_periods=1)
+        assert result.settings["backend"] == "python"
+        with pytest.raises(ParameterError, match="user force 'drag'"):
+            run_periodic(periodic_scene, steps_per_period=10, record_periods=1, backend="compiled")
+
+
+def test_user_force_wrong_shape_is_reported():
+    scene = _drag_scene(lambda q, u, t: np.zeros(3))
+    with pytest.raises(ValueError, match="user force 'drag' returned shape"):
+        nsdyn.simulate(scene, dt=1e-3, steps=2)
+    with pytest.raises(ValueError, match="user force 'drag' returned shape"):
+        compiled.simulate(scene, dt=1e-3, steps=2)
+
+
+def test_unsupported_solver_is_explained(wrmma):
+    scene = wrmma.build(tethered=True)
+    assert compiled.supports(scene, "enum")
+    assert not compiled.supports(scene, "newton-fb")
+    assert "Python path only" in compiled.explain(scene, "newton-fb")[0]
+
+
+def test_kernel_cache_is_reused(tmp_path, monkeypatch):
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path))
+    scene = load_model("bouncing_ball").build(h0=0.3)
+    written = compiled.counters["written"]
+    first = compiled.build(scene)
+    assert compiled.counters["written"] == written + 1
+    assert first.path.parent.parent == tmp_path
+    mtime = first.path.stat().st_mtime_ns
+    compiled.simulate(scene, dt=1e-3, steps=50)
+    again = compiled.build(load_model("bouncing_ball").build(h0=0.7))
+    assert again.module is first.module and compiled.counters["written"] == written + 1
+    # a new process finds the source and numba's machine code on disk
+    code = (
+        "import nsdyn.compiled as c; from nsdyn.modelfile import load_model\n"
+        "s = load_model('bouncing_ball').build(h0=0.5); c.simulate(s, dt=1e-3, steps=50)\n"
+        "k = c.build(s); hits = sum(k.module.trajectory.stats.cache_hits.values())\n"
+        "print(c.counters['written'], hits)\n"
+    )
+    env = dict(os.environ, NSDYN_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    written_there, hits = map(int, out.stdout.split())
+    assert written_there == 0 and hits == 1
+    assert first.path.stat().st_mtime_ns == mtime
+
+
+def test_failures_raise_like_the_python_path():
+    b = nsdyn.SceneBuilder("blow-up")
+    b.point_mass("m", mass=1.0, x="x")
+    b.user_force("spring", lambda q, u, t: np.array([1e300 * q[0] + 1e300]), acts_on=["x"])
+    scene = b.build()
+    with pytest.raises((nsdyn.StepFailure, ValueError)):
+        nsdyn.simulate(scene, dt=1.0, steps=5)
+    with pytest.raises((nsdyn.StepFailure, ValueError)):
+        compiled.simulate(scene, dt=1.0, steps=5)
