@@ -133,7 +133,7 @@ class PlotSpec:
     series: str | None = None
     series_label: str = "{}"
     series_scale: float = 1.0
-    legend: str = "best"
+    legend: str = "best"  # a matplotlib location, or "outside" (to the right of the axes)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -278,7 +278,7 @@ STUDIES: dict[str, Study] = {
                 series="B",
                 series_label="B = {:g} mT",
                 series_scale=MT,
-                legend="upper left",
+                legend="outside",
             ),
         ),
         Study(
@@ -331,6 +331,7 @@ STUDIES: dict[str, Study] = {
                 x_scale=1 / math.pi,
                 series="f_ratio",
                 series_label="f~ = {:g}",
+                legend="outside",
             ),
         ),
         _fig9("a", 2.5e-3, 10.0),
@@ -418,7 +419,8 @@ def _figure(study: Study, height: float):
     from matplotlib.figure import Figure
 
     n = len(study.plot.panels)
-    fig = Figure(figsize=(7.0, height * n), layout="constrained")
+    width = 8.5 if study.plot.legend == "outside" else 7.0
+    fig = Figure(figsize=(width, height * n), layout="constrained")
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     fig.suptitle(f"{study.id}: {study.title}", fontsize=10)
     return fig, axes
@@ -454,7 +456,10 @@ def plot_sweep(study: Study, result: SweepResult, path: str | Path) -> Path:
                 )
         ax.set_ylabel(panel.label)
         ax.grid(True, lw=0.3, alpha=0.5)
-        ax.legend(fontsize=7, markerscale=2, ncol=2 if len(series) > 1 else 1, loc=plot.legend)
+        if plot.legend == "outside":
+            ax.legend(fontsize=7, markerscale=2, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        else:
+            ax.legend(fontsize=7, markerscale=2, ncol=2 if len(series) > 1 else 1, loc=plot.legend)
     axes[-1].set_xlabel(plot.x_label)
     path = Path(path)
     fig.savefig(path, dpi=150)
