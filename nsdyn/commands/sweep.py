@@ -29,7 +29,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "sweep",
         help="continuation sweep of a model parameter (long-form CSV)",
-        description=__doc__.split("\n\n", 1)[0],
+        description="A continuation sweep of one model parameter, written as long-form CSV: one row per "
+        "direction, swept value, grid combination and recorded period.",
     )
     p.add_argument("model", metavar="MODEL", help="a model file's path or a bundled model's name")
     p.add_argument(
