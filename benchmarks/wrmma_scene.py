@@ -7,6 +7,7 @@ is only used in a checkout without ``models/wrmma.py``.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -91,10 +92,15 @@ def _spec_build(
     return scene
 
 
+@functools.lru_cache(maxsize=1)
+def _model():
+    from nsdyn.modelfile import load_model
+
+    return load_model(str(MODEL))
+
+
 def wrmma(**parameters) -> nsdyn.Scene:
     """The WRMMA scene with the given parameters."""
     if MODEL.is_file():
-        from nsdyn.modelfile import load_model
-
-        return load_model(str(MODEL)).build(**parameters)
+        return _model().build(**parameters)
     return _spec_build(**parameters)

@@ -114,11 +114,10 @@ def test_simulate_equals_python_enum(case):
 
 
 @pytest.mark.parametrize("solver", ["lemke", "pgs"])
-def test_simulate_equals_python_iterative_and_pivoting(solver, wrmma):
-    _compare_trajectories(load_model("rail").build(lift=20.0, push=3.0), solver, 1e-3, 300)
-    params, q0, u0 = WRMMA_CASES["clamped"]
-    scene = wrmma.build(**params)
-    _compare_trajectories(scene, solver, scene.period / 500, 800, q0=q0, u0=u0)
+def test_simulate_equals_python_iterative_and_pivoting(solver):
+    # (whole WRMMA sweeps with these solvers: benchmarks/validate_sweep.py --solver NAME)
+    fast, ref = _compare_trajectories(load_model("rail").build(lift=20.0, push=3.0), solver, 1e-3, 300)
+    assert ref.stats.failures > 0
 
 
 def test_sweep_values_share_one_kernel(wrmma):
@@ -203,7 +202,10 @@ def test_user_force_numba_cannot_compile():
 
 
 def test_user_force_wrong_shape_is_reported():
-    scene = _drag_scene(lambda q, u, t: np.zeros(3))
+    b = nsdyn.SceneBuilder("wrong shape")
+    b.point_mass("m", mass=1.0, x="x", y="y")
+    b.user_force("drag", lambda q, u, t: np.zeros(3), acts_on=["x"])
+    scene = b.build()
     with pytest.raises(ValueError, match="user force 'drag' returned shape"):
         nsdyn.simulate(scene, dt=1e-3, steps=2)
     with pytest.raises(ValueError, match="user force 'drag' returned shape"):

@@ -282,9 +282,17 @@ def _user_keys(scene: Scene) -> dict[str, str]:
 
 
 def build(
-    scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback: str | LCPSolver | None = None
+    scene: Scene,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+    fallback: str | LCPSolver | None = None,
+    kind: str | None = None,
 ) -> Kernel:
     """Generate (or find in the cache) the kernel of ``scene`` for ``solver``.
+
+    ``kind`` is ``"periodic"`` (the module's function ``periodic``, used by
+    :func:`run_periodic`), ``"trajectory"`` (``trajectory``, used by
+    :func:`simulate`) or ``"both"``; by default ``"periodic"`` for a scene
+    with a forcing period, else ``"trajectory"``.
 
     Raises
     ------
@@ -298,7 +306,11 @@ def build(
     spec = solver_spec(solver)
     fb = None if fallback is None else solver_spec(fallback)
     keys = _user_keys(scene)
-    generated = generate(scene, spec, fb, {name: key for name, key in keys.items()})
+    if kind is None:
+        kind = "periodic" if scene.period is not None else "trajectory"
+    if kind not in ("periodic", "trajectory", "both"):
+        raise ParameterError(f"`kind` must be 'periodic', 'trajectory' or 'both', got {kind!r}")
+    generated = generate(scene, spec, fb, dict(keys), kind=kind)
     source = f"# nsdyn library {library_hash()}\n" + generated.source
     generated.source = source
     module, key = load_source(source)
@@ -347,7 +359,7 @@ def run_periodic(
     spp = _count("steps_per_period", steps_per_period, 1)
     transient = _count("transient_periods", transient_periods, 0)
     record = _count("record_periods", record_periods, 0)
-    kernel = build(scene, solver)
+    kernel = build(scene, solver, kind="periodic")
     period = scene.period
     dt = period / spp
     q = scene._state(q0, scene.q0, "q0")
@@ -429,7 +441,7 @@ def simulate(
         raise ParameterError("`record_impulses` needs `record_every` = 1")
     if not math.isfinite(t0):
         raise ParameterError(f"`t0` must be finite, got {t0!r}")
-    kernel = build(scene, solver, fallback)
+    kernel = build(scene, solver, fallback, kind="trajectory")
     q = scene._state(q0, scene.q0, "q0")
     u = scene._state(u0, scene.u0, "u0")
     n, nc = scene.n, len(scene.contacts)

@@ -38,7 +38,11 @@ counters = {"written": 0, "imported": 0, "reused": 0}
 def cache_dir() -> Path:
     """The directory holding generated kernels (created on first use)."""
     base = os.environ.get("NSDYN_CACHE_DIR")
-    root = Path(base) if base else Path.home() / ".cache" / "nsdyn"
+    return _made(Path(base) if base else Path.home() / ".cache" / "nsdyn")
+
+
+@functools.lru_cache(maxsize=16)
+def _made(root: Path) -> Path:
     path = root / "kernels"
     path.mkdir(parents=True, exist_ok=True)
     return path

@@ -102,8 +102,8 @@ class _Lines:
         self.level -= 1
 
     def extend(self, lines: list[str], extra: int = 0) -> None:
-        for line in lines:
-            self.lines.append("    " * (self.level + extra) + line if line else "")
+        prefix = "    " * (self.level + extra)
+        self.lines.extend([prefix + line if line else "" for line in lines])
 
 
 def _lit(value: float) -> str:
@@ -955,12 +955,13 @@ class _Gen:
         L("    max_res = res")
 
     # -- the module -----------------------------------------------------------------------
-    def module(self) -> str:
+    def module(self, kind: str = "both") -> str:
+        """The module source with the kernel function ``kind`` ("periodic", "trajectory" or "both")."""
         scene = self.scene
         n, nc = self.n, self.nc
         step = self.step()
         # observables
-        obs = scene.observables
+        obs = scene.observables if kind != "trajectory" else ()
         pre = _Lines()
         pre.level = 1
         P = len(self.values)  # parameters used by the step; loads are written below
@@ -1095,6 +1096,21 @@ class _Gen:
 
         B = _Lines()
         B.lines = list(head)
+        if kind in ("periodic", "both"):
+            self._periodic(B, setup, writeback, step, obs, obs_init, obs_step, obs_end)
+        if kind in ("trajectory", "both"):
+            self._trajectory(B, setup, writeback, step)
+        if self.uses_dynamic:
+            first = rt.SOLVE_CONTACT[self.solver.kind]
+            second = rt.SOLVE_CONTACT[(self.fallback or self.solver).kind]
+            text = rt.SOLVE_STEP_TEMPLATE.replace("NATTEMPTS", "1" if self.fallback is None else "2")
+            text = text.replace("FIRST", first).replace("SECOND", second)
+            B.lines.extend(text.splitlines())
+        self.mmax = mmax
+        return "\n".join(B.lines)
+
+    def _periodic(self, B, setup, writeback, step, obs, obs_init, obs_step, obs_end) -> None:
+        nc = self.nc
         B('@njit(cache=True, nogil=True, error_model="numpy")')
         B("def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, fail):")
         B.indent()
@@ -1134,6 +1150,9 @@ class _Gen:
         B.dedent()
         B("")
         B("")
+
+    def _trajectory(self, B, setup, writeback, step) -> None:
+        n, nc = self.n, self.nc
         B('@njit(cache=True, nogil=True, error_model="numpy")')
         B(
             "def trajectory(P, PC, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
@@ -1173,14 +1192,6 @@ class _Gen:
         B("return 0")
         B.dedent()
         B("")
-        if self.uses_dynamic:
-            first = rt.SOLVE_CONTACT[self.solver.kind]
-            second = rt.SOLVE_CONTACT[(self.fallback or self.solver).kind]
-            text = rt.SOLVE_STEP_TEMPLATE.replace("NATTEMPTS", "1" if self.fallback is None else "2")
-            text = text.replace("FIRST", first).replace("SECOND", second)
-            B.lines.extend(text.splitlines())
-        self.mmax = mmax
-        return "\n".join(B.lines)
 
     def _opt_lines(self) -> list[str]:
         out = []
@@ -1196,8 +1207,11 @@ def generate(
     solver: SolverSpec,
     fallback: SolverSpec | None = None,
     user_keys: dict[str, str] | None = None,
+    kind: str = "both",
 ) -> Generated:
     """Generate the kernel module of ``scene`` for ``solver``.
+
+    ``kind`` selects the kernel functions: ``"periodic"``, ``"trajectory"`` or ``"both"``.
 
     Raises
     ------
@@ -1208,7 +1222,7 @@ def generate(
         names = [c.name for c in scene.contacts if not c.gap.is_linear]
         raise Unsupported(f"contacts {names} have nonlinear gaps (rigid-body rotation): not compiled yet")
     gen = _Gen(scene, solver, fallback, dict(user_keys or {}))
-    source = gen.module()
+    source = gen.module(kind)
     return Generated(
         source=source,
         params=np.array(gen.values, dtype=float),

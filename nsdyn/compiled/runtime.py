@@ -134,7 +134,7 @@ def pow2_pair(x):
     if E <= -1000 or E >= 1000 or abs(f - _F_SQRT2) < _NEAR:
         k = int(np.rint(math.log2(x)))
         return math.ldexp(1.0, k), math.ldexp(1.0, -k)
-    k = E + 1 if f > _F_SQRT2 else E
+    k = E + (f > _F_SQRT2)  # no branch: the mantissa is as good as random
     return _from_bits((k + 1023) << 52), _from_bits((1023 - k) << 52)
 
 
