@@ -51,12 +51,13 @@ def _made(root: Path) -> Path:
 @functools.lru_cache(maxsize=1)
 def library_hash() -> str:
     """Hash of the compiled code that generated kernels call."""
-    from nsdyn.solvers import lemke, pgs
+    from nsdyn.solvers import base, enumeration, lemke, pgs
 
     from . import blas, codegen, runtime
 
     h = hashlib.sha256()
-    for module in (blas, runtime, codegen, lemke, pgs):
+    # the solvers' code too: the kernels reproduce it (and call its numba kernels)
+    for module in (blas, runtime, codegen, base, enumeration, lemke, pgs):
         h.update(Path(module.__file__).read_bytes())
     try:
         import numba

@@ -727,7 +727,10 @@ class _Gen:
             for j in range(mf):
                 L(f"qq{j} = bb{j}")
         qv = [f"qq{j}" for j in range(nl)]
-        self._enum(Mst, qv, tol, L, unit="vr")
+        if rt.SCALED_LCP and nl:
+            self._enum_scaled(Mst, qv, tol, L)
+        else:
+            self._enum(Mst, qv, tol, L, unit="vr")
         # x = X z + x0, impulses
         X = lcp.X
         zv = [f"z{j}" for j in range(nl)]
@@ -847,17 +850,71 @@ class _Gen:
                 cur[r] = nm2
         return cur
 
-    def _enum(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines, unit: str = "1.0") -> None:
+    def _enum_scaled(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
+        """``Enumeration.solve`` when ``LCPSolver.solve`` scales the LCP to order one.
+
+        ``M / s_M`` is fixed; ``q / s_q`` is formed at run time (``qv`` is
+        ``v_ref`` times the LCP's ``q``, which leaves ``q / s_q`` unchanged), the
+        enumeration runs with the absolute tolerance, ``z`` is mapped back
+        with ``rescale`` and checked with the residual relative to the data.
+        """
+        nl = len(qv)
+        sm = float(np.max(np.abs(M)))
+        sm = sm if sm > 0 else 1.0
+        with np.errstate(under="ignore"):
+            Ms = M / sm if sm != 1.0 else M
+        mm, em = math.frexp(sm)
+        L("sq = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
+        L("if sq == 0.0:")
+        L("    sq = 1.0")
+        for j in range(nl):
+            L(f"qs{j} = {qv[j]} / sq")
+        qs = [f"qs{j}" for j in range(nl)]
+        self._enum(Ms, qs, tol, L, absolute=True, finalize=False)
+        # z = rescale(z', s_q, s_M)
+        pmm = self.param(mm)
+        L("mq, eq = frexp_fast(sq)")
+        L(f"rz = mq / {pmm}")
+        for j in range(nl):
+            L(f"z{j} = scale2(z{j}, rz, eq - {em})")
+        # finalize: the residual relative to the data, at rescale(z, s_M, s_q)
+        L(f"rz2 = {pmm} / mq")
+        for j in range(nl):
+            L(f"zt{j} = scale2(z{j}, rz2, {em} - eq)")
+        zt = [f"zt{j}" for j in range(nl)]
+        parts = []
+        for i in range(nl):
+            d = self.dot("c", Ms[i], zt, r=nl, what="M z")
+            L(f"wt{i} = {d} + {qs[i]}" if d else f"wt{i} = {qs[i]}")
+            parts.append(f"abs(min(zt{i}, wt{i}))")
+        L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
+        L(f"if not lres <= {self.param(tol)}:")
+        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
+        L("    return 2")
+
+    def _enum(
+        self,
+        M: np.ndarray,
+        qv: list[str],
+        tol: float,
+        L: _Lines,
+        unit: str = "1.0",
+        absolute: bool = False,
+        finalize: bool = True,
+    ) -> None:
         """``Enumeration._solve`` and ``finalize`` on a fixed matrix, written out.
 
         ``unit`` is the scale of ``qv`` (1 for the LCP itself): the tolerance
-        is relative to ``max(unit, |q|)``.
+        is relative to ``max(unit, |q|)``, or ``tol`` itself if ``absolute``.
         """
         nl = len(qv)
         self.check(nl <= 5, "the LU factorization of the enumeration")
-        L("sc = " + (f"max({unit}, " + ", ".join(f"abs({q})" for q in qv) + ")" if nl else unit))
         tp = self.param(tol)
-        L(f"tola = {tp} * sc")
+        if absolute:
+            L(f"tola = {tp}")
+        else:
+            L("sc = " + (f"max({unit}, " + ", ".join(f"abs({q})" for q in qv) + ")" if nl else unit))
+            L(f"tola = {tp} * sc")
         for j in range(nl):
             L(f"z{j} = 0.0")
         L("found = False")
@@ -905,7 +962,7 @@ class _Gen:
         L("    return 2")
         # finalize: the residual of the clipped z
         zv = [f"z{j}" for j in range(nl)]
-        if nl:
+        if nl and finalize:
             parts = []
             for i in range(nl):
                 d = self.dot("c", M[i], zv, r=nl, what="M z")
@@ -1029,7 +1086,7 @@ class _Gen:
             "from numba import njit",
             "",
             "from nsdyn.compiled.blas import fma",
-            "from nsdyn.compiled.runtime import pow2_pair, sin_positive",
+            "from nsdyn.compiled.runtime import frexp_fast, pow2_pair, scale2, sin_positive",
         ]
         if self.uses_dynamic:
             entries = sorted(
@@ -1105,6 +1162,7 @@ class _Gen:
             second = rt.SOLVE_CONTACT[(self.fallback or self.solver).kind]
             text = rt.SOLVE_STEP_TEMPLATE.replace("NATTEMPTS", "1" if self.fallback is None else "2")
             text = text.replace("FIRST", first).replace("SECOND", second)
+            text = text.replace("SCALED", "True" if rt.SCALED_LCP else "False")
             B.lines.extend(text.splitlines())
         self.mmax = mmax
         return "\n".join(B.lines)

@@ -27,6 +27,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from nsdyn.solvers import base as _base_module
 from nsdyn.solvers import pgs as _pgs_module
 from nsdyn.solvers.lemke import lemke_kernel
 from nsdyn.solvers.pgs import pgs_contact_kernel
@@ -74,6 +75,12 @@ STATUS_NAMES = {
     NOT_CONVERGED: "NOT_CONVERGED",
     TOO_LARGE: "TOO_LARGE",
 }
+
+#: True if ``LCPSolver.solve`` hands the solvers the LCP scaled to order one
+#: (``nsdyn.solvers.base.scale_lcp``), with residuals relative to the data.
+#: Passed to the compiled functions as an argument (numba's cache would not
+#: notice a change of a global).
+SCALED_LCP = hasattr(_base_module, "scale_lcp")
 
 _PI = math.pi
 _EPS = float(np.finfo(np.float64).eps)
@@ -139,6 +146,25 @@ def pow2_pair(x):
 
 
 @njit(cache=True, error_model="numpy")
+def frexp_fast(x):
+    """``math.frexp(x)`` for a finite ``x`` > 0, from the bits where ``x`` is normal."""
+    b = _bits(x)
+    E = (b >> 52) & 0x7FF
+    if E == 0 or E == 0x7FF:
+        return math.frexp(x)
+    return _from_bits((b & _MANT) | (1022 << 52)), E - 1022
+
+
+@njit(cache=True, error_model="numpy")
+def scale2(x, r, e):
+    """``math.ldexp(x * r, e)``: a product with an exact power of two where it is normal."""
+    y = x * r
+    if -1000 < e < 1000:
+        return y * _from_bits((e + 1023) << 52)
+    return math.ldexp(y, e)
+
+
+@njit(cache=True, error_model="numpy")
 def sin_positive(x):
     """``math.sin(x) > 0.0``, without calling ``sin`` where the sign is certain.
 
@@ -160,14 +186,15 @@ def sin_positive(x):
 def make_work(m):
     """Scratch arrays for contact problems of up to ``m`` rows: ``(matrices, vectors, indices)``.
 
-    Matrices: 0 the standard form, 1 the LCP matrix, 2 the back map, 3 LU
-    scratch, 4 the scaled Delassus matrix / bilateral solves. Vectors: 0 b,
-    1 q, 2 x0, 3 z, 4 w, 5 right-hand side, 6 scratch, 7 candidate, 8 beta0,
-    9 impulses of a retry, 10 flipped signs. Indices: 0 support, 1 pivots,
-    2 free rows, 3 kept rows, 4 row order.
+    Matrices: 0 the standard form (then the LCP scaled to order one), 1 the
+    LCP matrix, 2 the back map, 3 LU scratch, 4 the scaled Delassus matrix /
+    bilateral solves, 5 scaled matrix of a residual. Vectors: 0 b, 1 q, 2 x0,
+    3 z, 4 w, 5 right-hand side, 6 scratch, 7 candidate, 8 beta0, 9 impulses
+    of a retry, 10 flipped signs, 11-13 scaled q, z, w of a residual. Indices:
+    0 support, 1 pivots, 2 free rows, 3 kept rows, 4 row order.
     """
     mf = 2 * m
-    return np.zeros((5, mf, mf)), np.zeros((11, mf)), np.zeros((5, mf), dtype=np.int64)
+    return np.zeros((6, mf, mf)), np.zeros((14, mf)), np.zeros((5, mf), dtype=np.int64)
 
 
 @njit(cache=True, error_model="numpy")
@@ -249,6 +276,93 @@ def lcp_residual(M, q, z, n, w):
     for i in range(n):
         r = max(r, abs(min(z[i], w[i])))
     return r / s
+
+
+@njit(cache=True, error_model="numpy")
+def lcp_scales(M, q, n):
+    """``nsdyn.solvers.base.lcp_scales``: ``(max |M|, max |q|)``, each 1 where zero."""
+    sm = 0.0
+    sq = 0.0
+    for i in range(n):
+        sq = max(sq, abs(q[i]))
+        for j in range(n):
+            sm = max(sm, abs(M[i, j]))
+    return (sm if sm > 0.0 else 1.0), (sq if sq > 0.0 else 1.0)
+
+
+@njit(cache=True, error_model="numpy")
+def rescale(x, n, num, den, out):
+    """``nsdyn.solvers.base.rescale``: ``out = x num / den`` (mantissas divided, exponents exact)."""
+    if num == den:
+        for i in range(n):
+            out[i] = x[i]
+        return
+    mn, en = math.frexp(num)
+    md, ed = math.frexp(den)
+    r = mn / md
+    e = en - ed
+    for i in range(n):
+        out[i] = math.ldexp(x[i] * r, e)
+
+
+@njit(cache=True, error_model="numpy")
+def _scale_into(M, q, n, sm, sq, Ms, qs):
+    # scale_lcp: M / s_M, q / s_q (no division by 1)
+    for i in range(n):
+        qs[i] = q[i] / sq if sq != 1.0 else q[i]
+        for j in range(n):
+            Ms[i, j] = M[i, j] / sm if sm != 1.0 else M[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _scaled_map(M, q, z, n, work):
+    # _scaled_natural_map: z' and w' = M' z' + q' in work[1][12], work[1][13]
+    Ms = work[0][5]
+    qs = work[1][11]
+    zs = work[1][12]
+    ws = work[1][13]
+    sm, sq = lcp_scales(M, q, n)
+    _scale_into(M, q, n, sm, sq, Ms, qs)
+    rescale(z, n, sm, sq, zs)
+    for i in range(n):
+        ws[i] = dot_c(Ms, i, zs, n, n) + qs[i]
+    return sq
+
+
+@njit(cache=True, error_model="numpy")
+def lcp_residual_scaled(M, q, z, n, work):
+    """``lcp_residual`` relative to the data (``scale_lcp``), the newer definition."""
+    if n == 0:
+        return 0.0
+    _scaled_map(M, q, z, n, work)
+    zs = work[1][12]
+    ws = work[1][13]
+    r = 0.0
+    for i in range(n):
+        if not (math.isfinite(zs[i]) and math.isfinite(ws[i])):
+            return math.inf
+    for i in range(n):
+        r = max(r, abs(min(zs[i], ws[i])))
+    return r
+
+
+@njit(cache=True, error_model="numpy")
+def _finalize_scaled(M, q, z, n, status, tol, work):
+    # finalize with the residual relative to the data
+    if status != SOLVED or n == 0:
+        return status
+    _scaled_map(M, q, z, n, work)
+    zs = work[1][12]
+    ws = work[1][13]
+    r = 0.0
+    for i in range(n):
+        if not (math.isfinite(zs[i]) and math.isfinite(ws[i]) and math.isfinite(z[i])):
+            return NUMERICAL_FAILURE
+    for i in range(n):
+        r = max(r, abs(min(zs[i], ws[i])))
+    if r > tol:
+        return NOT_CONVERGED
+    return SOLVED
 
 
 @njit(cache=True, error_model="numpy")
@@ -427,25 +541,15 @@ def _finalize(M, q, z, n, w, status, tol):
 
 
 @njit(cache=True, error_model="numpy")
-def enum_lcp(M, q, n, tol, max_size, work):
-    """``Enumeration._solve`` + ``finalize`` on LCP(M[:n,:n], q[:n]); z in ``work[1][3]``."""
+def _enum_core(M, q, n, tola, work):
+    # Enumeration._solve's loop on LCP(M, q) with the absolute tolerance tola:
+    # (found, tried), z (clipped at 0 when found) in work[1][3]
     z = work[1][3]
-    w = work[1][4]
     rhs = work[1][5]
     sol = work[1][6]
     LU = work[0][3]
     idx = work[2][0]
     ipiv = work[2][1]
-    if n == 0:
-        return SOLVED, 0
-    if n > max_size:
-        for i in range(n):
-            z[i] = 0.0
-        return TOO_LARGE, 0
-    scale = 1.0
-    for i in range(n):
-        scale = max(scale, abs(q[i]))
-    tola = tol * scale
     tried = 0
     for size in range(n + 1):
         # supports of this size in lexicographic order
@@ -477,7 +581,7 @@ def enum_lcp(M, q, n, tol, max_size, work):
                 if good:
                     for i in range(n):
                         z[i] = max(z[i], 0.0)
-                    return _finalize(M, q, z, n, w, SOLVED, tol), tried
+                    return True, tried
             # next combination
             j = size - 1
             while j >= 0 and idx[j] == n - size + j:
@@ -489,7 +593,40 @@ def enum_lcp(M, q, n, tol, max_size, work):
                 idx[i] = idx[i - 1] + 1
     for i in range(n):
         z[i] = 0.0
-    return INFEASIBLE, tried
+    return False, tried
+
+
+@njit(cache=True, error_model="numpy")
+def enum_lcp(M, q, n, tol, max_size, scaled, work):
+    """``Enumeration.solve`` (with ``finalize``) on LCP(M[:n,:n], q[:n]); z in ``work[1][3]``.
+
+    ``scaled``: the solver sees the problem scaled to order one (``scale_lcp``)
+    and ``tol`` is absolute there; else ``tol`` is relative to ``max(1, |q|)``.
+    """
+    z = work[1][3]
+    if n == 0:
+        return SOLVED, 0
+    if n > max_size:
+        for i in range(n):
+            z[i] = 0.0
+        return TOO_LARGE, 0
+    if scaled:
+        sm, sq = lcp_scales(M, q, n)
+        Ms = work[0][0]
+        qs = work[1][8]
+        _scale_into(M, q, n, sm, sq, Ms, qs)
+        found, tried = _enum_core(Ms, qs, n, tol, work)
+        if not found:
+            return INFEASIBLE, tried
+        rescale(z, n, sq, sm, z)
+        return _finalize_scaled(M, q, z, n, SOLVED, tol, work), tried
+    scale = 1.0
+    for i in range(n):
+        scale = max(scale, abs(q[i]))
+    found, tried = _enum_core(M, q, n, tol * scale, work)
+    if not found:
+        return INFEASIBLE, tried
+    return _finalize(M, q, z, n, work[1][4], SOLVED, tol), tried
 
 
 _lemke = njit(cache=True, error_model="numpy")(lemke_kernel)
@@ -497,8 +634,12 @@ _pgs_contact = njit(cache=True, error_model="numpy")(pgs_contact_kernel)
 
 
 @njit(cache=True, error_model="numpy")
-def _refine(M, q, z, n, work):
-    """``refine_on_support`` in place on ``z``; returns True if the refined point replaced it."""
+def _refine(M, q, z, n, scaled, work):
+    """``refine_on_support`` in place on ``z``; returns True if the refined point replaced it.
+
+    ``scaled``: the support is read off ``z`` and ``w`` in the units of
+    ``scale_lcp`` and residuals are relative to the data (the newer definition).
+    """
     w = work[1][4]
     cand = work[1][7]
     rhs = work[1][5]
@@ -509,14 +650,24 @@ def _refine(M, q, z, n, work):
     for i in range(n):
         if not math.isfinite(z[i]):
             return False
-    for i in range(n):
-        w[i] = dot_c(M, i, z, n, n) + q[i]
     ns = 0
-    for i in range(n):
-        cand[i] = 0.0
-        if z[i] > w[i]:
-            idx[ns] = i
-            ns += 1
+    if scaled:
+        _scaled_map(M, q, z, n, work)
+        zs = work[1][12]
+        ws = work[1][13]
+        for i in range(n):
+            cand[i] = 0.0
+            if zs[i] > ws[i]:
+                idx[ns] = i
+                ns += 1
+    else:
+        for i in range(n):
+            w[i] = dot_c(M, i, z, n, n) + q[i]
+        for i in range(n):
+            cand[i] = 0.0
+            if z[i] > w[i]:
+                idx[ns] = i
+                ns += 1
     if ns > 0:
         for i in range(ns):
             rhs[i] = -q[idx[i]]
@@ -536,8 +687,12 @@ def _refine(M, q, z, n, work):
                 return False
         for i in range(ns):
             cand[idx[i]] = max(sol[i], 0.0)
-    rc = lcp_residual(M, q, cand, n, w)
-    rz = lcp_residual(M, q, z, n, w)
+    if scaled:
+        rc = lcp_residual_scaled(M, q, cand, n, work)
+        rz = lcp_residual_scaled(M, q, z, n, work)
+    else:
+        rc = lcp_residual(M, q, cand, n, w)
+        rz = lcp_residual(M, q, z, n, w)
     if rc <= rz:
         for i in range(n):
             z[i] = cand[i]
@@ -546,23 +701,34 @@ def _refine(M, q, z, n, work):
 
 
 @njit(cache=True, error_model="numpy")
-def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, work):
-    """``Lemke._solve`` + ``finalize``; z in ``work[1][3]``."""
+def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, scaled, work):
+    """``Lemke.solve`` (with ``finalize``); z in ``work[1][3]``. ``scaled`` as in :func:`enum_lcp`."""
     z = work[1][3]
     if n == 0:
         return SOLVED, 0
     if max_iter < 0:
         max_iter = max(4096, 50 * n)
-    s = 1.0
-    for i in range(n):
-        s = max(s, abs(q[i]))
+    if scaled:
+        sm, sq = lcp_scales(M, q, n)
+        A = work[0][0]
+        qa = np.empty(n)
+        _scale_into(M, q, n, sm, sq, A, qa)
+        s = 1.0
+    else:
+        A = M
+        s = 1.0
+        for i in range(n):
+            s = max(s, abs(q[i]))
+        qa = np.empty(n)
+        for i in range(n):
+            qa[i] = q[i] / s
     d = np.ones(n)
     if covering == 1:
         big = 0.0
         for i in range(n):
             di = 0.0
             for j in range(n):
-                di = max(di, abs(M[i, j]))
+                di = max(di, abs(A[i, j]))
             d[i] = di
         for i in range(n):
             if d[i] == 0.0:
@@ -571,24 +737,31 @@ def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, work):
             big = max(big, d[i])
         for i in range(n):
             d[i] = d[i] / big
-    Mc = np.ascontiguousarray(M[:n, :n])
-    qs = np.empty(n)
-    for i in range(n):
-        qs[i] = q[i] / s
+    Mc = np.ascontiguousarray(A[:n, :n])
     zz = np.zeros(n)
-    code, pivots = _lemke(Mc, qs, d, zz, max_iter, pivot_tol)
-    for i in range(n):
-        z[i] = zz[i] * s
+    code, pivots = _lemke(Mc, qa.copy(), d, zz, max_iter, pivot_tol)
+    if scaled:
+        for i in range(n):
+            z[i] = zz[i]
+    else:
+        for i in range(n):
+            z[i] = zz[i] * s
     if code == 0:
         status = SOLVED
         if polish:
-            _refine(M, q, z, n, work)
+            if scaled:
+                _refine(A, qa, z, n, True, work)
+            else:
+                _refine(M, q, z, n, False, work)
     elif code == 1:
         status = RAY_TERMINATION
     elif code == 2:
         status = MAX_ITERATIONS
     else:
         status = NUMERICAL_FAILURE
+    if scaled:
+        rescale(z, n, sq, sm, z)
+        return _finalize_scaled(M, q, z, n, status, tol, work), pivots
     return _finalize(M, q, z, n, work[1][4], status, tol), pivots
 
 
@@ -616,7 +789,7 @@ def contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, 
 
 
 @njit(cache=True, error_model="numpy")
-def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, work, out):
+def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, scaled, work, out):
     """``nsdyn.solvers.base.refine_contact``: refined impulses of ``imp`` into ``out``."""
     for i in range(m):
         out[i] = imp[i]
@@ -628,7 +801,7 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, work, out):
         return
     z = work[1][3]
     contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, z)
-    if not _refine(work[0][1], work[1][1], z, nl, work):
+    if not _refine(work[0][1], work[1][1], z, nl, scaled, work):
         return
     cand = np.empty(m)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, cand)
@@ -641,7 +814,7 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, work, out):
 
 
 @njit(cache=True, error_model="numpy")
-def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, work, imp):
+def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, scaled, work, imp):
     """``PGS.solve_contact`` (contact form, polished) into ``imp``; returns ``(status, sweeps)``."""
     tmp = work[1][6]
     if m == 0:
@@ -697,7 +870,7 @@ def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, po
             for i in range(m):
                 cand[i] = P[i] * p_ref
             if contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, cand, tmp) <= _PGS_POLISH_BELOW:
-                refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, cand, work, refined)
+                refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, cand, scaled, work, refined)
                 r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, refined, tmp)
                 if r <= tol:
                     for i in range(m):
@@ -741,34 +914,34 @@ def _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
+def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, scaled, work, imp):
     """``Enumeration.solve_contact``; ``opt = (tol, max_size)``. Returns ``(status, iterations)``."""
     status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
         return status, 0
-    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), work)
+    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), scaled, work)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
     return status, it
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_lemke(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
+def solve_contact_lemke(opt, m, nn, G, c, bil, mu, nof, bound, sign, scaled, work, imp):
     """``Lemke.solve_contact``; ``opt = (tol, max_iter, pivot_tol, covering, polish)``."""
     status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
         return status, 0
     status, it = lemke_lcp(
-        work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, work
+        work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, scaled, work
     )
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
     return status, it
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_pgs(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
+def solve_contact_pgs(opt, m, nn, G, c, bil, mu, nof, bound, sign, scaled, work, imp):
     """``PGS.solve_contact``; ``opt = (tol, max_iter, relaxation, polish)``."""
     return pgs_contact(
-        m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], opt[3] != 0.0, work, imp
+        m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], opt[3] != 0.0, scaled, work, imp
     )
 
 
@@ -796,17 +969,17 @@ def solve_step(opt, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, sta
     flipped = False
     for attempt in range(NATTEMPTS):
         if attempt == 0:
-            status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
+            status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, SCALED, work, imp)
         else:
-            status, it = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
+            status, it = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign, SCALED, work, imp)
         stats[2] += it
         if status != 0 and bil_friction and status != 7 and status != 8:
             for t in range(nt):
                 sign2[t] = -sign[t]
             if attempt == 0:
-                status2, it2 = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
+                status2, it2 = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign2, SCALED, work, imp2)
             else:
-                status2, it2 = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
+                status2, it2 = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign2, SCALED, work, imp2)
             stats[2] += it2
             if status2 == 0:
                 flipped = True
