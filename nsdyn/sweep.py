@@ -755,12 +755,13 @@ class SweepResult:
         """Write the long-form table with a header row; returns the path."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        cols = list(self.columns.values())
+        # format column by column (a row-by-row csv.writer is several times slower on
+        # the 10^5-row tables of the studies); cells are those of _cell
+        cells = [_column_cells(v) for v in self.columns.values()]
         with path.open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(self.header)
-            for row in zip(*cols, strict=True):
-                writer.writerow([_cell(v) for v in row])
+            writer.writerows(zip(*cells, strict=True))
         return path
 
 
@@ -768,6 +769,14 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, float) or isinstance(b, float):
         return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=0.0)
     return a == b
+
+
+def _column_cells(values: Any) -> list[str]:
+    """The CSV cells of one column: ``repr`` of floats, ``str`` of the rest."""
+    arr = np.asarray(values)
+    if arr.dtype.kind == "f":
+        return [repr(v) for v in arr.tolist()]
+    return [_cell(v) for v in values]
 
 
 def _cell(value: Any) -> str:
