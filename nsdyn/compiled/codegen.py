@@ -58,6 +58,14 @@ MAX_UNILATERAL = 5
 MAX_STATIC_LCP = 4
 
 
+def _pow2_base(x: float) -> float:
+    """``nsdyn.solvers.base._pow2`` (powers of two by ``frexp``), in Python."""
+    if not (x > 0 and math.isfinite(x)):
+        return 1.0
+    m, e = math.frexp(x)
+    return math.ldexp(1.0, e if m >= 0.7071067811865476 else e - 1)
+
+
 class Unsupported(ParameterError):
     """The scene or the solver has a part the kernel generator cannot compile (the message names it)."""
 
@@ -617,6 +625,11 @@ class _Gen:
         L("    res = abs(min(imp0 * ipr, xi))")
         L("    if res > max_res:")
         L("        max_res = res")
+        if rt.SOLVER_FLAGS & rt.F_FINALIZE_CONTACT:
+            # finalize_contact (the impulse is exact: this never fails, but it is the contract)
+            L(f"    if not res <= {self.param(self.solver.tol)}:")
+            L(f"        fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
+            L("        return 2")
 
     def dynamic(self, prob: ContactProblem, given, f, L: _Lines) -> None:
         m, nn = prob.size, prob.n_normal
@@ -727,7 +740,12 @@ class _Gen:
             for j in range(mf):
                 L(f"qq{j} = bb{j}")
         qv = [f"qq{j}" for j in range(nl)]
-        if rt.SCALED_LCP and nl:
+        flags = rt.SOLVER_FLAGS
+        if flags & rt.F_SCALED and flags & rt.F_POW2 and nl:
+            # scaling by powers of two changes no bit: solve with M and the v_ref-scaled q,
+            # test with the tolerances of the scaled problem
+            self._enum(Mst, qv, tol, L, mode="pow2")
+        elif flags & rt.F_SCALED and nl:
             self._enum_scaled(Mst, qv, tol, L)
         else:
             self._enum(Mst, qv, tol, L, unit="vr")
@@ -870,7 +888,7 @@ class _Gen:
         for j in range(nl):
             L(f"qs{j} = {qv[j]} / sq")
         qs = [f"qs{j}" for j in range(nl)]
-        self._enum(Ms, qs, tol, L, absolute=True, finalize=False)
+        self._enum(Ms, qs, tol, L, mode="absolute", finalize=False)
         # z = rescale(z', s_q, s_M)
         pmm = self.param(mm)
         L("mq, eq = frexp_fast(sq)")
@@ -899,22 +917,42 @@ class _Gen:
         tol: float,
         L: _Lines,
         unit: str = "1.0",
-        absolute: bool = False,
+        mode: str = "relative",
         finalize: bool = True,
     ) -> None:
         """``Enumeration._solve`` and ``finalize`` on a fixed matrix, written out.
 
-        ``unit`` is the scale of ``qv`` (1 for the LCP itself): the tolerance
-        is relative to ``max(unit, |q|)``, or ``tol`` itself if ``absolute``.
+        ``mode``: ``"relative"``, the tolerance is relative to ``max(unit, |q|)``
+        (``unit`` the scale of ``qv``, 1 for the LCP itself); ``"absolute"``,
+        ``tol`` itself (``qv`` already scaled to order one); ``"pow2"``, the
+        LCP is scaled to order one by powers of two (``scale_lcp``): ``M`` and
+        ``qv`` are used as they are (the scaling changes no bit) and the
+        tolerances are those of the scaled problem, ``tol s_q`` on ``w`` and
+        ``tol s_q / s_M`` on ``z``.
         """
         nl = len(qv)
         self.check(nl <= 5, "the LU factorization of the enumeration")
+        comp = bool(rt.SOLVER_FLAGS & rt.F_COMPLEMENTARITY)
         tp = self.param(tol)
-        if absolute:
+        zs = "1.0"  # the factor that puts z in the units of w
+        if mode == "absolute":
             L(f"tola = {tp}")
+            L("tolz = tola")
+        elif mode == "pow2":
+            sm = _pow2_base(float(np.max(np.abs(M))))
+            L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
+            L("sq = pow2_nearest(sqm)")
+            L(f"tola = {tp} * sq")
+            L(f"tolz = tola * {self.param(1.0 / sm)}")
+            zs = self.param(sm)
         else:
             L("sc = " + (f"max({unit}, " + ", ".join(f"abs({q})" for q in qv) + ")" if nl else unit))
             L(f"tola = {tp} * sc")
+            L("tolz = tola")
+
+        def zw(z: str) -> str:
+            return z if zs == "1.0" else f"{z} * {zs}"
+
         for j in range(nl):
             L(f"z{j} = 0.0")
         L("found = False")
@@ -925,6 +963,7 @@ class _Gen:
                 L.indent()
                 L("it += 1")
                 if size == 0:
+                    # z = 0: min(z, w) = min(0, q), within tola if q >= -tola
                     cond = " and ".join(f"{q} >= -tola" for q in qv) or "True"
                     L(f"if {cond}:")
                     L("    found = True")
@@ -943,12 +982,18 @@ class _Gen:
                 L(f"if {fin}:")
                 L.indent()
                 zmap = {j: ys[k] for k, j in enumerate(S)}
-                conds = [f"{y} >= -tola" for y in ys]
+                conds = [f"{y} >= -tolz" for y in ys]
+                gaps = []
                 for i in range(nl):
                     d = self.dot("c", M[i], [zmap.get(j) for j in range(nl)], r=nl, what="M z")
                     wn = f"w{i}"
                     L(f"{wn} = {d} + {qv[i]}" if d else f"{wn} = {qv[i]}")
                     conds.append(f"{wn} >= -tola")
+                    zi = zmap.get(i)
+                    gaps.append(f"abs(min({zw(zi)}, {wn}))" if zi is not None else f"abs(min(0.0, {wn}))")
+                if comp:
+                    L("gp = " + (f"max({', '.join(gaps)})" if len(gaps) > 1 else gaps[0]))
+                    conds.append("gp <= tola")
                 L(f"if {' and '.join(conds)}:")
                 L.indent()
                 L("found = True")
@@ -967,9 +1012,14 @@ class _Gen:
             for i in range(nl):
                 d = self.dot("c", M[i], zv, r=nl, what="M z")
                 L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
-                parts.append(f"abs(min(z{i}, w{i}))")
-            L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]) + " / sc")
-            L(f"if not lres <= {tp}:")
+                parts.append(f"abs(min({zw(f'z{i}')}, w{i}))")
+            lres = f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]
+            if mode == "pow2":
+                L(f"lres = {lres}")
+                L("if not lres <= tola:")
+            else:
+                L(f"lres = {lres} / sc")
+                L(f"if not lres <= {tp}:")
             L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
             L("    return 2")
 
@@ -1010,6 +1060,11 @@ class _Gen:
         L.dedent()
         L("if res > max_res:")
         L("    max_res = res")
+        if rt.SOLVER_FLAGS & rt.F_FINALIZE_CONTACT:
+            # finalize_contact: the answer must meet the tolerance in contact units too
+            L(f"if not res <= {self.param(self.solver.tol)}:")
+            L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
+            L("    return 2")
 
     # -- the module -----------------------------------------------------------------------
     def module(self, kind: str = "both") -> str:
@@ -1086,7 +1141,7 @@ class _Gen:
             "from numba import njit",
             "",
             "from nsdyn.compiled.blas import fma",
-            "from nsdyn.compiled.runtime import frexp_fast, pow2_pair, scale2, sin_positive",
+            "from nsdyn.compiled.runtime import frexp_fast, pow2_nearest, pow2_pair, scale2, sin_positive",
         ]
         if self.uses_dynamic:
             entries = sorted(
@@ -1162,7 +1217,7 @@ class _Gen:
             second = rt.SOLVE_CONTACT[(self.fallback or self.solver).kind]
             text = rt.SOLVE_STEP_TEMPLATE.replace("NATTEMPTS", "1" if self.fallback is None else "2")
             text = text.replace("FIRST", first).replace("SECOND", second)
-            text = text.replace("SCALED", "True" if rt.SCALED_LCP else "False")
+            text = text.replace("FLAGS", str(rt.SOLVER_FLAGS))
             B.lines.extend(text.splitlines())
         self.mmax = mmax
         return "\n".join(B.lines)

@@ -20,6 +20,7 @@ Status codes (:data:`STATUS_NAMES` maps them to :class:`~nsdyn.solvers.base.Stat
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -76,11 +77,50 @@ STATUS_NAMES = {
     TOO_LARGE: "TOO_LARGE",
 }
 
-#: True if ``LCPSolver.solve`` hands the solvers the LCP scaled to order one
-#: (``nsdyn.solvers.base.scale_lcp``), with residuals relative to the data.
-#: Passed to the compiled functions as an argument (numba's cache would not
-#: notice a change of a global).
-SCALED_LCP = hasattr(_base_module, "scale_lcp")
+
+def _source_has(obj, text: str) -> bool:
+    try:
+        return text in inspect.getsource(obj)
+    except (OSError, TypeError):  # pragma: no cover - no source
+        return False
+
+
+# What the installed Python solvers do, which the compiled path reproduces. The
+# flags are passed to the compiled functions as an argument (numba's cache would
+# not notice a change of a global) and written into the generated kernels.
+#: ``LCPSolver.solve`` hands the solvers the LCP scaled to order one (``scale_lcp``).
+F_SCALED = 1
+#: ... by powers of two (``lcp_scales`` rounds with ``base._pow2``).
+F_POW2 = 2
+#: ``Enumeration._solve`` also requires ``max |min(z, w)| <= tol``.
+F_COMPLEMENTARITY = 4
+#: ``LCPSolver.solve_contact`` ends with ``finalize_contact`` (the contact residual).
+F_FINALIZE_CONTACT = 8
+#: ``refine_on_support`` takes the least-squares solution nearest to the candidate.
+F_LSTSQ_NEAREST = 16
+
+
+def _solver_flags() -> int:
+    from nsdyn.solvers.enumeration import Enumeration
+
+    flags = 0
+    if hasattr(_base_module, "scale_lcp"):
+        flags |= F_SCALED
+        if hasattr(_base_module, "_pow2") and _source_has(_base_module.lcp_scales, "_pow2"):
+            flags |= F_POW2
+    if _source_has(Enumeration._solve, "np.minimum(z, w)"):
+        flags |= F_COMPLEMENTARITY
+    if _source_has(_base_module.LCPSolver.solve_contact, "finalize_contact"):
+        flags |= F_FINALIZE_CONTACT
+    if _source_has(_base_module.refine_on_support, "block @ start"):
+        flags |= F_LSTSQ_NEAREST
+    return flags
+
+
+#: The flags of the installed solvers.
+SOLVER_FLAGS = _solver_flags()
+#: Kept for the code generator: the LCP is scaled to order one by ``LCPSolver.solve``.
+SCALED_LCP = bool(SOLVER_FLAGS & F_SCALED)
 
 _PI = math.pi
 _EPS = float(np.finfo(np.float64).eps)
@@ -143,6 +183,17 @@ def pow2_pair(x):
         return math.ldexp(1.0, k), math.ldexp(1.0, -k)
     k = E + (f > _F_SQRT2)  # no branch: the mantissa is as good as random
     return _from_bits((k + 1023) << 52), _from_bits((1023 - k) << 52)
+
+
+@njit(cache=True, error_model="numpy")
+def pow2_nearest(x):
+    """:func:`pow2_frexp` from the bits where ``x`` is normal (no library call)."""
+    b = _bits(x)
+    E = (b >> 52) & 0x7FF
+    if not (x > 0.0) or E == 0 or E == 0x7FF:
+        return pow2_frexp(x)
+    k = E - 1023 + ((b & _MANT) >= _F_SQRT2)
+    return _from_bits((k + 1023) << 52)
 
 
 @njit(cache=True, error_model="numpy")
@@ -279,14 +330,28 @@ def lcp_residual(M, q, z, n, w):
 
 
 @njit(cache=True, error_model="numpy")
-def lcp_scales(M, q, n):
-    """``nsdyn.solvers.base.lcp_scales``: ``(max |M|, max |q|)``, each 1 where zero."""
+def pow2_frexp(x):
+    """``nsdyn.solvers.base._pow2``: the power of two nearest to ``x`` > 0 (1 otherwise), by ``frexp``."""
+    if not (x > 0.0 and math.isfinite(x)):
+        return 1.0
+    m, e = math.frexp(x)
+    return math.ldexp(1.0, e if m >= 0.7071067811865476 else e - 1)
+
+
+@njit(cache=True, error_model="numpy")
+def lcp_scales(M, q, n, flags):
+    """``nsdyn.solvers.base.lcp_scales``: ``(max |M|, max |q|)``, each 1 where zero.
+
+    With :data:`F_POW2`, the powers of two nearest to them.
+    """
     sm = 0.0
     sq = 0.0
     for i in range(n):
         sq = max(sq, abs(q[i]))
         for j in range(n):
             sm = max(sm, abs(M[i, j]))
+    if flags & F_POW2:
+        return pow2_frexp(sm), pow2_frexp(sq)
     return (sm if sm > 0.0 else 1.0), (sq if sq > 0.0 else 1.0)
 
 
@@ -315,13 +380,13 @@ def _scale_into(M, q, n, sm, sq, Ms, qs):
 
 
 @njit(cache=True, error_model="numpy")
-def _scaled_map(M, q, z, n, work):
+def _scaled_map(M, q, z, n, flags, work):
     # _scaled_natural_map: z' and w' = M' z' + q' in work[1][12], work[1][13]
     Ms = work[0][5]
     qs = work[1][11]
     zs = work[1][12]
     ws = work[1][13]
-    sm, sq = lcp_scales(M, q, n)
+    sm, sq = lcp_scales(M, q, n, flags)
     _scale_into(M, q, n, sm, sq, Ms, qs)
     rescale(z, n, sm, sq, zs)
     for i in range(n):
@@ -330,11 +395,11 @@ def _scaled_map(M, q, z, n, work):
 
 
 @njit(cache=True, error_model="numpy")
-def lcp_residual_scaled(M, q, z, n, work):
+def lcp_residual_scaled(M, q, z, n, flags, work):
     """``lcp_residual`` relative to the data (``scale_lcp``), the newer definition."""
     if n == 0:
         return 0.0
-    _scaled_map(M, q, z, n, work)
+    _scaled_map(M, q, z, n, flags, work)
     zs = work[1][12]
     ws = work[1][13]
     r = 0.0
@@ -347,11 +412,11 @@ def lcp_residual_scaled(M, q, z, n, work):
 
 
 @njit(cache=True, error_model="numpy")
-def _finalize_scaled(M, q, z, n, status, tol, work):
+def _finalize_scaled(M, q, z, n, status, tol, flags, work):
     # finalize with the residual relative to the data
     if status != SOLVED or n == 0:
         return status
-    _scaled_map(M, q, z, n, work)
+    _scaled_map(M, q, z, n, flags, work)
     zs = work[1][12]
     ws = work[1][13]
     r = 0.0
@@ -541,7 +606,7 @@ def _finalize(M, q, z, n, w, status, tol):
 
 
 @njit(cache=True, error_model="numpy")
-def _enum_core(M, q, n, tola, work):
+def _enum_core(M, q, n, tola, comp, work):
     # Enumeration._solve's loop on LCP(M, q) with the absolute tolerance tola:
     # (found, tried), z (clipped at 0 when found) in work[1][3]
     z = work[1][3]
@@ -574,10 +639,14 @@ def _enum_core(M, q, n, tola, work):
                             z[idx[i]] = sol[i]
             if ok:
                 good = True
+                gap = 0.0
                 for i in range(n):
                     wi = dot_c(M, i, z, n, n) + q[i]
                     if not (z[i] >= -tola and wi >= -tola):
                         good = False
+                    gap = max(gap, abs(min(z[i], wi)))
+                if comp and not gap <= tola:
+                    good = False
                 if good:
                     for i in range(n):
                         z[i] = max(z[i], 0.0)
@@ -597,11 +666,12 @@ def _enum_core(M, q, n, tola, work):
 
 
 @njit(cache=True, error_model="numpy")
-def enum_lcp(M, q, n, tol, max_size, scaled, work):
+def enum_lcp(M, q, n, tol, max_size, flags, work):
     """``Enumeration.solve`` (with ``finalize``) on LCP(M[:n,:n], q[:n]); z in ``work[1][3]``.
 
-    ``scaled``: the solver sees the problem scaled to order one (``scale_lcp``)
-    and ``tol`` is absolute there; else ``tol`` is relative to ``max(1, |q|)``.
+    With :data:`F_SCALED` the solver sees the problem scaled to order one
+    (``scale_lcp``) and ``tol`` is absolute there; else ``tol`` is relative to
+    ``max(1, |q|)``.
     """
     z = work[1][3]
     if n == 0:
@@ -610,20 +680,21 @@ def enum_lcp(M, q, n, tol, max_size, scaled, work):
         for i in range(n):
             z[i] = 0.0
         return TOO_LARGE, 0
-    if scaled:
-        sm, sq = lcp_scales(M, q, n)
+    comp = (flags & F_COMPLEMENTARITY) != 0
+    if flags & F_SCALED:
+        sm, sq = lcp_scales(M, q, n, flags)
         Ms = work[0][0]
         qs = work[1][8]
         _scale_into(M, q, n, sm, sq, Ms, qs)
-        found, tried = _enum_core(Ms, qs, n, tol, work)
+        found, tried = _enum_core(Ms, qs, n, tol, comp, work)
         if not found:
             return INFEASIBLE, tried
         rescale(z, n, sq, sm, z)
-        return _finalize_scaled(M, q, z, n, SOLVED, tol, work), tried
+        return _finalize_scaled(M, q, z, n, SOLVED, tol, flags, work), tried
     scale = 1.0
     for i in range(n):
         scale = max(scale, abs(q[i]))
-    found, tried = _enum_core(M, q, n, tol * scale, work)
+    found, tried = _enum_core(M, q, n, tol * scale, comp, work)
     if not found:
         return INFEASIBLE, tried
     return _finalize(M, q, z, n, work[1][4], SOLVED, tol), tried
@@ -634,11 +705,11 @@ _pgs_contact = njit(cache=True, error_model="numpy")(pgs_contact_kernel)
 
 
 @njit(cache=True, error_model="numpy")
-def _refine(M, q, z, n, scaled, work):
+def _refine(M, q, z, n, flags, work):
     """``refine_on_support`` in place on ``z``; returns True if the refined point replaced it.
 
-    ``scaled``: the support is read off ``z`` and ``w`` in the units of
-    ``scale_lcp`` and residuals are relative to the data (the newer definition).
+    With :data:`F_SCALED` the support is read off ``z`` and ``w`` in the units
+    of ``scale_lcp`` and residuals are relative to the data (the newer definition).
     """
     w = work[1][4]
     cand = work[1][7]
@@ -651,8 +722,8 @@ def _refine(M, q, z, n, scaled, work):
         if not math.isfinite(z[i]):
             return False
     ns = 0
-    if scaled:
-        _scaled_map(M, q, z, n, work)
+    if flags & F_SCALED:
+        _scaled_map(M, q, z, n, flags, work)
         zs = work[1][12]
         ws = work[1][13]
         for i in range(n):
@@ -679,17 +750,28 @@ def _refine(M, q, z, n, scaled, work):
                 b[i] = rhs[i]
                 for j in range(ns):
                     block[i, j] = M[idx[i], idx[j]]
-            x, _res, _rank, _sv = np.linalg.lstsq(block, b, _EPS * ns)
-            for i in range(ns):
-                sol[i] = x[i]
+            if flags & F_LSTSQ_NEAREST:
+                # the least-squares solution nearest to the candidate: z_S + lstsq(B, -q_S - B z_S)
+                start = np.empty(ns)
+                for i in range(ns):
+                    start[i] = z[idx[i]]
+                for i in range(ns):
+                    b[i] = b[i] - dot_c(block, i, start, ns, ns)
+                x, _res, _rank, _sv = np.linalg.lstsq(block, b, _EPS * ns)
+                for i in range(ns):
+                    sol[i] = start[i] + x[i]
+            else:
+                x, _res, _rank, _sv = np.linalg.lstsq(block, b, _EPS * ns)
+                for i in range(ns):
+                    sol[i] = x[i]
         for i in range(ns):
             if not math.isfinite(sol[i]):
                 return False
         for i in range(ns):
             cand[idx[i]] = max(sol[i], 0.0)
-    if scaled:
-        rc = lcp_residual_scaled(M, q, cand, n, work)
-        rz = lcp_residual_scaled(M, q, z, n, work)
+    if flags & F_SCALED:
+        rc = lcp_residual_scaled(M, q, cand, n, flags, work)
+        rz = lcp_residual_scaled(M, q, z, n, flags, work)
     else:
         rc = lcp_residual(M, q, cand, n, w)
         rz = lcp_residual(M, q, z, n, w)
@@ -701,15 +783,16 @@ def _refine(M, q, z, n, scaled, work):
 
 
 @njit(cache=True, error_model="numpy")
-def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, scaled, work):
-    """``Lemke.solve`` (with ``finalize``); z in ``work[1][3]``. ``scaled`` as in :func:`enum_lcp`."""
+def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, flags, work):
+    """``Lemke.solve`` (with ``finalize``); z in ``work[1][3]``. ``flags`` as in :func:`enum_lcp`."""
     z = work[1][3]
     if n == 0:
         return SOLVED, 0
     if max_iter < 0:
         max_iter = max(4096, 50 * n)
+    scaled = (flags & F_SCALED) != 0
     if scaled:
-        sm, sq = lcp_scales(M, q, n)
+        sm, sq = lcp_scales(M, q, n, flags)
         A = work[0][0]
         qa = np.empty(n)
         _scale_into(M, q, n, sm, sq, A, qa)
@@ -750,9 +833,9 @@ def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, scaled, work)
         status = SOLVED
         if polish:
             if scaled:
-                _refine(A, qa, z, n, True, work)
+                _refine(A, qa, z, n, flags, work)
             else:
-                _refine(M, q, z, n, False, work)
+                _refine(M, q, z, n, flags, work)
     elif code == 1:
         status = RAY_TERMINATION
     elif code == 2:
@@ -761,7 +844,7 @@ def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, scaled, work)
         status = NUMERICAL_FAILURE
     if scaled:
         rescale(z, n, sq, sm, z)
-        return _finalize_scaled(M, q, z, n, status, tol, work), pivots
+        return _finalize_scaled(M, q, z, n, status, tol, flags, work), pivots
     return _finalize(M, q, z, n, work[1][4], status, tol), pivots
 
 
@@ -789,7 +872,7 @@ def contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, 
 
 
 @njit(cache=True, error_model="numpy")
-def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, scaled, work, out):
+def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, flags, work, out):
     """``nsdyn.solvers.base.refine_contact``: refined impulses of ``imp`` into ``out``."""
     for i in range(m):
         out[i] = imp[i]
@@ -801,7 +884,7 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, scaled, work, ou
         return
     z = work[1][3]
     contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, z)
-    if not _refine(work[0][1], work[1][1], z, nl, scaled, work):
+    if not _refine(work[0][1], work[1][1], z, nl, flags, work):
         return
     cand = np.empty(m)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, cand)
@@ -814,7 +897,7 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, scaled, work, ou
 
 
 @njit(cache=True, error_model="numpy")
-def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, scaled, work, imp):
+def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, flags, work, imp):
     """``PGS.solve_contact`` (contact form, polished) into ``imp``; returns ``(status, sweeps)``."""
     tmp = work[1][6]
     if m == 0:
@@ -870,7 +953,7 @@ def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, po
             for i in range(m):
                 cand[i] = P[i] * p_ref
             if contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, cand, tmp) <= _PGS_POLISH_BELOW:
-                refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, cand, scaled, work, refined)
+                refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, cand, flags, work, refined)
                 r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, refined, tmp)
                 if r <= tol:
                     for i in range(m):
@@ -914,34 +997,51 @@ def _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work):
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, scaled, work, imp):
+def _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, tol, work, imp):
+    # finalize_contact: the contact residual of the impulses
+    if status != SOLVED:
+        return status
+    r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, work[1][6])
+    if not math.isfinite(r):
+        return NUMERICAL_FAILURE
+    if r > tol:
+        return NOT_CONVERGED
+    return SOLVED
+
+
+@njit(cache=True, error_model="numpy")
+def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, flags, work, imp):
     """``Enumeration.solve_contact``; ``opt = (tol, max_size)``. Returns ``(status, iterations)``."""
     status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
         return status, 0
-    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), scaled, work)
+    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), flags, work)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
+    if flags & F_FINALIZE_CONTACT:
+        status = _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, opt[0], work, imp)
     return status, it
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_lemke(opt, m, nn, G, c, bil, mu, nof, bound, sign, scaled, work, imp):
+def solve_contact_lemke(opt, m, nn, G, c, bil, mu, nof, bound, sign, flags, work, imp):
     """``Lemke.solve_contact``; ``opt = (tol, max_iter, pivot_tol, covering, polish)``."""
     status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
         return status, 0
     status, it = lemke_lcp(
-        work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, scaled, work
+        work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, flags, work
     )
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
+    if flags & F_FINALIZE_CONTACT:
+        status = _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, opt[0], work, imp)
     return status, it
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_pgs(opt, m, nn, G, c, bil, mu, nof, bound, sign, scaled, work, imp):
+def solve_contact_pgs(opt, m, nn, G, c, bil, mu, nof, bound, sign, flags, work, imp):
     """``PGS.solve_contact``; ``opt = (tol, max_iter, relaxation, polish)``."""
     return pgs_contact(
-        m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], opt[3] != 0.0, scaled, work, imp
+        m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], opt[3] != 0.0, flags, work, imp
     )
 
 
@@ -969,17 +1069,17 @@ def solve_step(opt, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, sta
     flipped = False
     for attempt in range(NATTEMPTS):
         if attempt == 0:
-            status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, SCALED, work, imp)
+            status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, FLAGS, work, imp)
         else:
-            status, it = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign, SCALED, work, imp)
+            status, it = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign, FLAGS, work, imp)
         stats[2] += it
         if status != 0 and bil_friction and status != 7 and status != 8:
             for t in range(nt):
                 sign2[t] = -sign[t]
             if attempt == 0:
-                status2, it2 = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign2, SCALED, work, imp2)
+                status2, it2 = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign2, FLAGS, work, imp2)
             else:
-                status2, it2 = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign2, SCALED, work, imp2)
+                status2, it2 = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign2, FLAGS, work, imp2)
             stats[2] += it2
             if status2 == 0:
                 flipped = True
