@@ -80,3 +80,19 @@ def test_console_script_runs(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert out.read_text().splitlines()[0] == "t,y,u_y"
+
+
+def test_compiled_backend_writes_the_same_csv(tmp_path):
+    python, compiled = tmp_path / "python.csv", tmp_path / "compiled.csv"
+    base = ["simulate", "wrmma", "--set", "f_ratio=1.05", "--periods", "3", "--steps-per-period", "200"]
+    assert main([*base, "--out", str(python)]) == 0
+    assert main([*base, "--backend", "compiled", "--out", str(compiled)]) == 0
+    assert python.read_text() == compiled.read_text()
+
+
+def test_compiled_backend_refuses_what_it_cannot_run(tmp_path, capsys):
+    args = ["simulate", "bouncing_ball", "--t-end", "0.01", "--solver", "qp:osqp", "--backend", "compiled"]
+    code = main([*args, "--out", str(tmp_path / "b.csv")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--backend compiled" in err and "qp:osqp" in err

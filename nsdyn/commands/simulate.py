@@ -37,6 +37,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--fallback", default=None, metavar="NAME", help="second solver tried when the first fails"
     )
+    p.add_argument(
+        "--backend",
+        choices=("python", "compiled", "auto"),
+        default="python",
+        help="python: the reference stepper; compiled: the scene's compiled kernel (compiled once, "
+        "then cached); auto: compiled when it supports the scene and the solver",
+    )
     p.add_argument("--out", required=True, metavar="FILE.csv", help="output CSV file")
     return p
 
@@ -79,6 +86,22 @@ def run(args: argparse.Namespace) -> int:
     s = traj.stats
     print(
         f"{model.name}: {s.steps} steps of {dt:.6g} s, {s.contact_solves} contact solves "
-        f"({traj.settings['solver']}), written to {args.out}"
+        f"({traj.settings['solver']}, {traj.settings['path']} path), written to {args.out}"
     )
     return 0
+
+
+def _simulator(scene, solver: str, backend: str):
+    """``nsdyn.simulate`` or its compiled twin, as ``--backend`` asks."""
+    if backend == "python":
+        return simulate
+    from nsdyn import compiled
+
+    if compiled.supports(scene, solver):
+        return compiled.simulate
+    if backend == "compiled":
+        raise ParameterError(
+            f"--backend compiled: the compiled kernel does not run this scene with solver {solver!r}: "
+            + "; ".join(compiled.explain(scene, solver))
+        )
+    return simulate
