@@ -82,11 +82,12 @@ def test_console_script_runs(tmp_path):
     assert out.read_text().splitlines()[0] == "t,y,u_y"
 
 
-def test_compiled_backend_writes_the_same_csv(tmp_path):
+def test_compiled_backend_writes_the_same_csv(tmp_path, capsys):
     python, compiled = tmp_path / "python.csv", tmp_path / "compiled.csv"
     base = ["simulate", "wrmma", "--set", "f_ratio=1.05", "--periods", "3", "--steps-per-period", "200"]
     assert main([*base, "--out", str(python)]) == 0
     assert main([*base, "--backend", "compiled", "--out", str(compiled)]) == 0
+    assert "compiled path" in capsys.readouterr().out
     assert python.read_text() == compiled.read_text()
 
 

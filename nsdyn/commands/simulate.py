@@ -73,15 +73,13 @@ def run(args: argparse.Namespace) -> int:
         dt = getattr(model.module, "DEFAULT_DT", None)
         if dt is None:
             raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
+    solver = args.solver or DEFAULT_SOLVER
+    run = _simulator(scene, solver, args.backend)
     if args.periods is not None:
         steps = args.periods * (args.steps_per_period or int(round(period / dt)))
-        traj = simulate(
-            scene, dt=dt, steps=steps, solver=args.solver or DEFAULT_SOLVER, fallback=args.fallback
-        )
+        traj = run(scene, dt=dt, steps=steps, solver=solver, fallback=args.fallback)
     else:
-        traj = simulate(
-            scene, dt=dt, t_end=args.t_end, solver=args.solver or DEFAULT_SOLVER, fallback=args.fallback
-        )
+        traj = run(scene, dt=dt, t_end=args.t_end, solver=solver, fallback=args.fallback)
     traj.to_csv(args.out)
     s = traj.stats
     print(
