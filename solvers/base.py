@@ -40,6 +40,9 @@ __all__ = [
     "LCPResult",
     "LCPSolver",
     "lcp_residual",
+    "lcp_scales",
+    "scale_lcp",
+    "rescale",
     "check_lcp",
     "finalize",
     "finalize_contact",
@@ -82,8 +85,9 @@ class LCPResult:
     iterations : int
         Pivots, sweeps or Newton steps, as the solver counts them.
     residual : float
-        :func:`lcp_residual` of ``z``: ``||min(z, w)||_inf`` relative to the
-        problem's scale (dimensionless); ``inf`` if ``z`` is not finite.
+        :func:`lcp_residual` of ``z``: ``||min(z', w')||_inf`` of the problem
+        scaled to order one (dimensionless, the same for LCP(a M, b q) at
+        ``z b / a``); ``inf`` if ``z`` is not finite.
     time_s : float
         Wall time of the solve [s].
     solver : str
@@ -128,23 +132,105 @@ class LCPResult:
 
 
 def lcp_scale(M: np.ndarray, q: np.ndarray) -> float:
-    """The scale that makes :func:`lcp_residual` dimensionless.
+    """``max(1, ||q||_inf)``: the scale of an absolute-or-relative check on ``z`` and ``w``.
 
-    ``max(1, ||q||_inf)``: a problem whose data are of order one keeps an
-    absolute residual, a large-``q`` problem gets a relative one.
+    Not the scale of :func:`lcp_residual` (which is relative to the data in
+    both ``M`` and ``q``); kept for checks that want an absolute tolerance on
+    order-one data, as the tests do.
     """
     return max(1.0, float(np.max(np.abs(q))) if q.size else 1.0)
 
 
+def _pow2(x: float) -> float:
+    """The power of two nearest to ``x`` > 0 (1 for zero), exact for every finite double.
+
+    :func:`numpy.frexp` splits ``x`` exactly, subnormals included, where
+    ``2 ** round(log2(x))`` could round the logarithm.
+    """
+    if not (x > 0 and np.isfinite(x)):
+        return 1.0
+    mantissa, e = np.frexp(x)  # x = mantissa 2^e, mantissa in [1/2, 1)
+    return float(np.ldexp(1.0, int(e) if mantissa >= 0.7071067811865476 else int(e) - 1))
+
+
+def lcp_scales(M: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+    """The scales of LCP(M, q): the powers of two nearest to :math:`\\max_{ij} |M_{ij}|` and
+    :math:`\\|q\\|_\\infty` (1 where ``M`` or ``q`` is zero).
+
+    Powers of two, as in :meth:`ContactProblem.scales`, so that scaling by them
+    adds no rounding error: the scaled problem is the problem in other units,
+    and mapping an answer back and forth gives the same digits.
+    """
+    s_m = _pow2(float(np.max(np.abs(M)))) if M.size else 1.0
+    s_q = _pow2(float(np.max(np.abs(q)))) if q.size else 1.0
+    return s_m, s_q
+
+
+def rescale(x: np.ndarray, num: float, den: float) -> np.ndarray:
+    """``x * num / den`` without intermediate overflow or underflow.
+
+    The ratio of two scales can leave the double range (1e-300 / 1e300) while
+    ``x * num / den`` does not: the mantissas are divided, the binary exponents
+    are applied last and exactly (:func:`numpy.ldexp`); for powers of two (the
+    scales of :func:`lcp_scales`) the result is exact. A result beyond the
+    double range is an infinity (or a zero, or a subnormal), not an error.
+    """
+    x = np.asarray(x, dtype=float)
+    if num == den:
+        return x
+    m_num, e_num = np.frexp(num)
+    m_den, e_den = np.frexp(den)
+    with np.errstate(over="ignore", under="ignore"):
+        return np.ldexp(x * (m_num / m_den), int(e_num) - int(e_den))
+
+
+def scale_lcp(M: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """LCP(M, q) scaled to order one: ``(M / s_M, q / s_q, s_M, s_q)`` (:func:`lcp_scales`).
+
+    ``z`` solves LCP(M, q) exactly when ``z' = z s_M / s_q`` solves
+    LCP(M / s_M, q / s_q), and then ``w = s_q w'``. The largest entries of the
+    scaled data are in :math:`[2^{-1/2}, 2^{1/2})` (or zero), so a solver's
+    tolerances and pivot thresholds, applied to them, are relative:
+    LCP(a M, b q) becomes the very same scaled problem as LCP(M, q) when ``a``
+    and ``b`` are powers of two, and the same up to the rounding of ``a M``,
+    ``b q`` and a factor in [1/2, 2] on each otherwise.
+    """
+    s_m, s_q = lcp_scales(M, q)
+    with np.errstate(under="ignore"):
+        Ms = rescale(M, 1.0, s_m)
+        qs = rescale(q, 1.0, s_q)
+    return Ms, qs, s_m, s_q
+
+
+def _scaled_natural_map(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(z', w', s_q)``: ``z`` and ``w = M z + q`` in the units of :func:`scale_lcp`."""
+    Ms, qs, s_m, s_q = scale_lcp(M, q)
+    zs = rescale(z, s_m, s_q)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        ws = Ms @ zs + qs
+    return zs, ws, s_q
+
+
 def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
-    """Complementarity residual of a candidate ``z`` of LCP(M, q).
+    """Complementarity residual of a candidate ``z`` of LCP(M, q), relative to the data.
+
+    The natural-map residual of the problem scaled to order one
+    (:func:`scale_lcp`):
 
     .. math::
 
-        r = \\frac{\\| \\min(z, M z + q) \\|_\\infty}{\\max(1, \\|q\\|_\\infty)}
+        r = \\| \\min(z', M' z' + q') \\|_\\infty, \\qquad
+        M' = M / s_M,\\; q' = q / s_q,\\; z' = z\\, s_M / s_q ,
 
-    It is zero exactly at solutions and measures, in one number, the
-    violation of :math:`z \\ge 0`, :math:`w \\ge 0` and :math:`z^\\top w = 0`.
+    with :math:`s_M` and :math:`s_q` the powers of two nearest to
+    :math:`\\max_{ij} |M_{ij}|` and :math:`\\|q\\|_\\infty` (1 where ``M`` or
+    ``q`` is zero). It is zero exactly at solutions and measures, in one
+    dimensionless number, the violation of :math:`z \\ge 0`, :math:`w \\ge 0`
+    and :math:`z^\\top w = 0`. It is scale-invariant: LCP(a M, b q) at
+    ``z b / a`` has the residual of LCP(M, q) at ``z``, exactly when ``a`` and
+    ``b`` are powers of two and within a factor 4 otherwise, so a tolerance
+    means the same on a problem of any magnitude, and a tiny problem is not
+    "solved" by ``z = 0`` because its ``q`` is below the tolerance.
 
     Parameters
     ----------
@@ -155,24 +241,56 @@ def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
     Returns
     -------
     float
-        The residual; ``inf`` if ``z`` or ``w`` has a NaN or an infinity.
+        The residual; ``inf`` if ``z`` or ``w`` (scaled) has a NaN or an infinity.
     """
     if z.size == 0:
         return 0.0
-    w = M @ z + q
-    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
+    zs, ws, _ = _scaled_natural_map(M, q, np.asarray(z, dtype=float))
+    if not (np.all(np.isfinite(zs)) and np.all(np.isfinite(ws))):
         return float("inf")
-    return float(np.max(np.abs(np.minimum(z, w)))) / lcp_scale(M, q)
+    return float(np.max(np.abs(np.minimum(zs, ws))))
+
+
+#: Support solves of :func:`refine_on_support` after the first, while each improves the residual.
+_REFINE_ROUNDS = 8
+
+
+def _support_solve(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray | None:
+    """One support solve (see :func:`refine_on_support`); ``None`` if it is not finite."""
+    zs, ws, _ = _scaled_natural_map(M, q, z)  # compare z with w in the same units
+    support = np.nonzero(zs > ws)[0]
+    cand = np.zeros_like(z)
+    if support.size:
+        block = M[np.ix_(support, support)]
+        try:
+            zs = np.linalg.solve(block, -q[support])
+        except np.linalg.LinAlgError:
+            # a singular block (redundant contacts, a degenerate friction row): the
+            # least-squares solution nearest to the candidate, checked by the caller. The
+            # minimum-norm one would throw away the candidate's component in the null space
+            # of the block, e.g. set a sliding row's xi_L to 0 where its block is [0]
+            start = z[support]
+            zs = start + np.linalg.lstsq(block, -q[support] - block @ start, rcond=None)[0]
+        if not np.all(np.isfinite(zs)):
+            return None
+        cand[support] = np.maximum(zs, 0.0)
+    return cand
 
 
 def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Re-solve LCP(M, q) exactly on the support that a candidate ``z`` suggests.
 
-    With :math:`S = \\{i : z_i > w_i\\}`, solve :math:`M_{SS} z_S = -q_S`, set
-    the rest of ``z`` to zero (a singular block, as redundant contacts give,
-    is solved in the least-squares sense), and return whichever of the
-    candidate and the refined point has the smaller :func:`lcp_residual`. It removes the round-off
-    of a long pivot sequence and the interior-point blur of a QP backend.
+    With :math:`S = \\{i : z'_i > w'_i\\}` (``z`` and ``w`` in the units of
+    :func:`scale_lcp`), solve :math:`M_{SS} z_S = -q_S` and set the rest of
+    ``z`` to zero (a singular block, as redundant contacts give, is solved in
+    the least-squares sense, by the solution nearest to ``z_S``). The refined
+    point replaces the candidate if its :func:`lcp_residual` is not larger;
+    then the support it suggests is solved again, up to 8 more times, while
+    the residual strictly decreases (the primal-dual active-set iteration: a
+    candidate far from converged on a degenerate row, as an interior-point
+    answer can be, has its support corrected by the signs of the first solve).
+    It removes the round-off of a long pivot sequence and the interior-point
+    blur of a QP backend.
 
     Parameters
     ----------
@@ -183,23 +301,22 @@ def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray
     Returns
     -------
     ndarray, shape (n,)
+        The best point, ``z`` itself if no support solve improved on it.
     """
     if z.size == 0 or not np.all(np.isfinite(z)):
         return z
-    w = M @ z + q
-    support = np.nonzero(z > w)[0]
-    cand = np.zeros_like(z)
-    if support.size:
-        block = M[np.ix_(support, support)]
-        try:
-            zs = np.linalg.solve(block, -q[support])
-        except np.linalg.LinAlgError:
-            # a singular block (redundant contacts): the least-squares solution, checked below
-            zs = np.linalg.lstsq(block, -q[support], rcond=None)[0]
-        if not np.all(np.isfinite(zs)):
-            return z
-        cand[support] = np.maximum(zs, 0.0)
-    return cand if lcp_residual(M, q, cand) <= lcp_residual(M, q, z) else z
+    best, best_r = z, lcp_residual(M, q, z)
+    for rounds in range(1 + _REFINE_ROUNDS):
+        cand = _support_solve(M, q, best)
+        if cand is None:
+            break
+        r = lcp_residual(M, q, cand)
+        if not (r < best_r or (rounds == 0 and r <= best_r)):
+            break
+        best, best_r = cand, r
+        if best_r == 0.0:
+            break
+    return best
 
 
 def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
@@ -271,21 +388,29 @@ def finalize(
     """Build the :class:`LCPResult` after checking the answer.
 
     A solver hands in what it believes (``status``); this function computes the
-    residual itself and downgrades a claimed :attr:`Status.SOLVED` when the
-    residual is not finite or exceeds ``tol``. So no solver can report a NaN or
-    an unchecked answer as solved.
+    residual itself (:func:`lcp_residual`, relative to the data) and downgrades a
+    claimed :attr:`Status.SOLVED` when the residual is not finite or exceeds
+    ``tol``. So no solver can report a NaN or an unchecked answer as solved, nor
+    an answer that overflows the double range.
     """
     z = np.asarray(z, dtype=float)
-    residual = lcp_residual(M, q, z)
+    if z.size:
+        zs, ws, s_q = _scaled_natural_map(M, q, z)
+        finite = bool(np.all(np.isfinite(zs)) and np.all(np.isfinite(ws)) and np.all(np.isfinite(z)))
+        residual = float(np.max(np.abs(np.minimum(zs, ws)))) if finite else float("inf")
+        w = rescale(ws, s_q, 1.0)
+    else:
+        zs, residual, w = z, 0.0, np.zeros(0)
     if status is Status.SOLVED:
         if not np.isfinite(residual):
             status = Status.NUMERICAL_FAILURE
+            if np.all(np.isfinite(zs)) and not np.all(np.isfinite(z)):
+                message = (message + "; " if message else "") + "the solution overflows float64"
         elif residual > tol:
             status = Status.NOT_CONVERGED
             message = (message + "; " if message else "") + (
                 f"claimed solution has residual {residual:.3g} > tol {tol:.3g}"
             )
-    w = M @ z + q if z.size else np.zeros(0)
     return LCPResult(
         z=z,
         w=w,
@@ -357,8 +482,11 @@ class LCPSolver:
     Subclasses set ``name``, ``Options`` (a frozen dataclass whose fields are
     the solver's options, each with its documented default) and implement
     ``_solve(M, q, z0)``, returning ``(z, status, iterations, message)``.
-    The public :meth:`solve` does the bookkeeping (validation, timing,
-    residual check) so that every solver reports in the same way.
+    The public :meth:`solve` does the bookkeeping (validation, scaling,
+    timing, residual check) so that every solver reports in the same way:
+    ``_solve`` receives the problem scaled to order one (:func:`scale_lcp`:
+    the largest entries of ``M`` and of ``q`` in :math:`[2^{-1/2}, 2^{1/2})`,
+    or zero), and its ``z`` is mapped back, exactly.
 
     Parameters
     ----------
@@ -436,10 +564,16 @@ class LCPSolver:
         t0 = time.perf_counter()
         if q.size == 0:
             return finalize(self.name, M, q, np.zeros(0), Status.SOLVED, 0, t0, self.options.tol)
+        # every method sees the problem scaled to order one, so its tolerances and pivot
+        # thresholds are relative and LCP(a M, b q) is solved as LCP(M, q); the solution
+        # is mapped back, and checked, in the caller's units
+        Ms, qs, s_m, s_q = scale_lcp(M, q)
+        z0s = None if z0 is None else rescale(z0, s_m, s_q)
         try:
-            z, status, iterations, message = self._solve(M, q, z0)
+            zs, status, iterations, message = self._solve(Ms, qs, z0s)
         except np.linalg.LinAlgError as exc:
-            z, status, iterations, message = np.full(q.shape, np.nan), Status.NUMERICAL_FAILURE, 0, str(exc)
+            zs, status, iterations, message = np.full(q.shape, np.nan), Status.NUMERICAL_FAILURE, 0, str(exc)
+        z = rescale(zs, s_q, s_m)
         return finalize(self.name, M, q, z, status, iterations, t0, self.options.tol, message)
 
     def _solve(
@@ -452,11 +586,18 @@ class LCPSolver:
 
         The default writes the problem as a standard-form LCP
         (:meth:`ContactProblem.to_lcp`), solves it with :meth:`solve` and maps
-        the solution back to impulses.
+        the solution back to impulses, which :func:`finalize_contact` checks
+        against the contact laws: the LCP residual and the contact residual
+        measure the same laws in different units (the friction law is split
+        into two rows), and an answer within ``tol`` in one can be just beyond
+        it in the other.
         """
         lcp = problem.to_lcp()
         result = self.solve(lcp.M, lcp.q, lcp.warm_start())
-        return lcp.solution(result)
+        sol = lcp.solution(result)
+        return finalize_contact(
+            self.name, problem, sol.impulse, sol.status, sol.iterations, self.options.tol, sol.message
+        )
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in dataclasses.asdict(self.options).items())

@@ -2,9 +2,10 @@
 
 For each support ``S`` (the set of indices where ``z > 0``), solve
 :math:`M_{SS} z_S = -q_S`, set :math:`z_{\\bar S} = 0`, and accept the first
-``z`` with :math:`z \\ge 0` and :math:`w = M z + q \\ge 0` (within ``tol``
-relative to the problem's scale). Supports are tried in order of size, smallest
-first, starting with the warm-start support if one is given. It costs up to
+``z`` with :math:`z \\ge 0`, :math:`w = M z + q \\ge 0` and
+:math:`\\min(z, w) = 0` (within ``tol``, on the problem scaled to order one).
+Supports are tried in order of size, smallest first, starting with the
+warm-start support if one is given. It costs up to
 :math:`2^n` small linear solves, so it is meant for the tiny problems of
 contact scenes (and as an oracle in tests); ``max_size`` caps ``n``.
 
@@ -20,7 +21,7 @@ import itertools
 
 import numpy as np
 
-from .base import LCPSolver, Status, lcp_scale
+from .base import LCPSolver, Status
 
 __all__ = ["Enumeration"]
 
@@ -40,7 +41,8 @@ class Enumeration(LCPSolver):
         Attributes
         ----------
         tol : float
-            Accepted residual, relative to ``max(1, ||q||_inf)``.
+            Accepted sign tolerance on ``z`` and ``w``, on the problem scaled
+            to order one (:func:`~nsdyn.solvers.base.scale_lcp`).
         max_size : int
             Largest ``n`` accepted (``2^n`` supports).
         """
@@ -52,7 +54,7 @@ class Enumeration(LCPSolver):
         n = q.size
         if n > self.options.max_size:
             return np.zeros(n), Status.TOO_LARGE, 0, f"n = {n} > max_size = {self.options.max_size}"
-        tol = self.options.tol * lcp_scale(M, q)
+        tol = self.options.tol  # M and q arrive scaled to order one (LCPSolver.solve)
         tried = 0
         first: list[tuple[int, ...]] = []
         if z0 is not None and np.all(np.isfinite(z0)):
@@ -74,7 +76,9 @@ class Enumeration(LCPSolver):
                     continue
                 z[idx] = zs
             w = M @ z + q
-            if np.all(z >= -tol) and np.all(w >= -tol):
+            # complementarity too: on a nearly singular block, w_S = M_S z + q_S is not 0 but
+            # the round-off of a huge z, and finalize would refuse what was accepted here
+            if np.all(z >= -tol) and np.all(w >= -tol) and np.max(np.abs(np.minimum(z, w))) <= tol:
                 z = np.maximum(z, 0.0)
                 return z, Status.SOLVED, tried, ""
         return np.zeros(n), Status.INFEASIBLE, tried, "no support gives a solution"

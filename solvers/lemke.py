@@ -11,7 +11,9 @@ starts from the almost-complementary basis where :math:`z_0` has just made
 ``w`` nonnegative, and pivots along the path of almost-complementary bases: the
 complement of the variable that left the basis enters next. It stops with a
 solution when :math:`z_0` leaves, or on a *secondary ray* when the entering
-column has no positive entry.
+column has no positive entry. The last point of a ray solves the LCP perturbed
+by :math:`d\\, z_0`; when its residual is within ``tol`` (:math:`z_0`
+negligible) it is reported as the solution.
 
 What it is exact for (Cottle, Pang & Stone 1992, sec. 4.4): Lemke's method
 processes every LCP whose matrix is a P-matrix (a unique solution for every
@@ -40,7 +42,7 @@ import functools
 
 import numpy as np
 
-from .base import LCPSolver, Status, refine_on_support
+from .base import LCPSolver, Status, lcp_residual, refine_on_support
 
 __all__ = ["Lemke", "lemke_kernel", "LEMKE_SOLVED", "LEMKE_RAY", "LEMKE_MAX_ITER", "LEMKE_FAILURE"]
 
@@ -71,14 +73,18 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
     d : ndarray of float64, shape (n,)
         Covering vector, all entries > 0.
     z_out : ndarray of float64, shape (n,)
-        Output: the solution (zeros if none was found).
+        Output: the solution; on a secondary ray the last point of the path
+        (the ``z`` part of the last almost-complementary basis); zeros otherwise.
     max_iter : int
         Pivot cap.
     piv_tol : float
         Relative pivot tolerance: an entry of the entering column is a pivot
         candidate only if it exceeds ``piv_tol`` times the column's largest
-        magnitude (and ``piv_tol`` in absolute value, the data being of order
-        one in the tableau's scaling). Ratio ties are detected with the same
+        magnitude (and ``piv_tol`` in absolute value, which assumes data of
+        order one: :class:`Lemke` hands in the problem scaled by
+        :func:`~nsdyn.solvers.base.scale_lcp`; on unscaled data of magnitude
+        below ``piv_tol`` every column would look empty and the method would
+        end on a false secondary ray). Ratio ties are detected with the same
         relative tolerance.
 
     Returns
@@ -190,6 +196,13 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
             if smaller:
                 r = i
         if r < 0:
+            # the last point of the path: a solution of the augmented problem with z0 > 0,
+            # of the LCP itself if z0 is negligible (the caller checks its residual)
+            for i in range(n):
+                b = basis[i]
+                if n <= b < 2 * n:
+                    v = T[i, rhs]
+                    z_out[b - n] = v if v > 0.0 else 0.0
             return LEMKE_RAY, pivots
     for i in range(n):
         b = basis[i]
@@ -226,7 +239,7 @@ class Lemke(LCPSolver):
         ----------
         tol : float
             Accepted residual (:func:`~nsdyn.solvers.base.lcp_residual`,
-            relative to ``max(1, ||q||_inf)``).
+            relative to the data).
         max_iter : int or None
             Pivot cap; ``None`` means ``max(4096, 50 n)`` (Murty's example of
             size ``n`` needs :math:`2^n` pivots).
@@ -269,8 +282,8 @@ class Lemke(LCPSolver):
         n = q.size
         opts = self.options
         max_iter = opts.max_iter if opts.max_iter is not None else max(4096, 50 * n)
-        # scale the tableau to order one: the pivot tolerance is then relative to the data
-        s = max(1.0, float(np.max(np.abs(q))))
+        # M and q arrive scaled to order one (LCPSolver.solve): the pivot and tie tolerances
+        # of the kernel, and its absolute floor, are relative to the data
         if opts.covering == "ones":
             d = np.ones(n)
         else:
@@ -279,14 +292,28 @@ class Lemke(LCPSolver):
             d = d / np.max(d)
         z = np.zeros(n)
         kernel = jitted_kernel() if opts.jit else lemke_kernel
-        code, pivots = kernel(np.ascontiguousarray(M), q / s, d, z, int(max_iter), float(opts.pivot_tol))
-        z *= s
+        code, pivots = kernel(
+            np.ascontiguousarray(M), np.ascontiguousarray(q), d, z, int(max_iter), float(opts.pivot_tol)
+        )
         status = _STATUS[int(code)]
         message = ""
         if status is Status.SOLVED and opts.polish:
             z = refine_on_support(M, q, z)
         elif status is Status.RAY_TERMINATION:
-            message = f"secondary ray after {pivots} pivots"
+            # A ray proves infeasibility (copositive-plus M) in exact arithmetic only. Its last
+            # point solves the LCP perturbed by d z0, so when z0 is negligible (a row negligible
+            # against the others, e.g. entries of 1e-311 beside entries of 1, whose entries in
+            # the entering column are below the pivot tolerance) the point itself is a solution
+            # within tol. Only then is it polished: polishing any ray point could find a
+            # solution the path did not reach, which would no longer be Lemke's method.
+            if lcp_residual(M, q, z) <= opts.tol:
+                status = Status.SOLVED
+                message = f"secondary ray after {pivots} pivots, at a point that solves the LCP within tol"
+                if opts.polish:
+                    z = refine_on_support(M, q, z)
+            else:
+                z = np.zeros(n)
+                message = f"secondary ray after {pivots} pivots"
         elif status is Status.MAX_ITERATIONS:
             message = f"pivot cap {max_iter} reached"
         return z, status, pivots, message

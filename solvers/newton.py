@@ -136,28 +136,29 @@ class NewtonFB(LCPSolver):
     def _solve(self, M, q, z0):
         o = self.options
         n = q.size
-        s = max(1.0, float(np.max(np.abs(q))))
-        qs = q / s
+        # M and q arrive scaled to order one (LCPSolver.solve), so max|min(z, w)| below is
+        # lcp_residual itself: the stopping test and the final check agree
+        qs = q
         z = np.zeros(n)
         if z0 is not None:
             start = np.asarray(z0, dtype=float)
             if start.shape == (n,) and np.all(np.isfinite(start)):
-                z = np.maximum(start, 0.0) / s
+                z = np.maximum(start, 0.0)
         gradient_steps = 0
         for k in range(o.max_iter + 1):
             w = M @ z + qs
             if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
-                return z * s, Status.NUMERICAL_FAILURE, k, f"non-finite iterate at step {k}"
+                return z, Status.NUMERICAL_FAILURE, k, f"non-finite iterate at step {k}"
             res = float(np.max(np.abs(np.minimum(z, w))))
             if res <= o.tol:
                 msg = f"{gradient_steps} gradient steps" if gradient_steps else ""
-                return np.maximum(z, 0.0) * s, Status.SOLVED, k, msg
+                return np.maximum(z, 0.0), Status.SOLVED, k, msg
             if k == o.max_iter:
                 break
             if o.polish and res <= _POLISH_BELOW:
                 refined = refine_on_support(M, qs, z)
                 if refined is not z and lcp_residual(M, qs, refined) <= o.tol:
-                    return refined * s, Status.SOLVED, k, "solved by the support solve"
+                    return refined, Status.SOLVED, k, "solved by the support solve"
             phi = _fb(z, w)
             psi = 0.5 * float(phi @ phi)
             r = np.sqrt(z * z + w * w)
@@ -172,7 +173,13 @@ class NewtonFB(LCPSolver):
             H_fb = np.diag(Da) + Db[:, None] * M
             grad = H_fb.T @ phi
             d = self._direction(M, z, w, phi, H_fb)
-            if d is None or float(grad @ d) > -o.rho * float(np.linalg.norm(d)) ** o.p:
+            if d is not None:
+                # numpy arithmetic: a direction too long for ||d||^p (a nearly singular H)
+                # gives inf and fails the test, where float ** float would raise OverflowError
+                with np.errstate(over="ignore", invalid="ignore"):
+                    slope_d = grad @ d
+                    descent = bool(slope_d <= -o.rho * np.linalg.norm(d) ** o.p)
+            if d is None or not descent:
                 d = -grad
                 gradient_steps += 1
             slope = float(grad @ d)
@@ -186,7 +193,7 @@ class NewtonFB(LCPSolver):
                 t *= o.backtrack
                 if t < o.min_step:
                     return (
-                        z * s,
+                        z,
                         Status.NOT_CONVERGED,
                         k,
                         (
@@ -195,7 +202,7 @@ class NewtonFB(LCPSolver):
                         ),
                     )
             z = trial
-        return z * s, Status.MAX_ITERATIONS, o.max_iter, f"{o.max_iter} steps"
+        return z, Status.MAX_ITERATIONS, o.max_iter, f"{o.max_iter} steps"
 
 
 class NewtonMin(NewtonFB):

@@ -58,7 +58,6 @@ from .base import (
     Status,
     finalize_contact,
     lcp_residual,
-    lcp_scale,
     refine_contact,
     refine_on_support,
 )
@@ -100,7 +99,7 @@ def pgs_kernel(M, q, z, omega, tol, max_iter, scale):
     max_iter : int
         Sweep cap.
     scale : float
-        The residual's scale, ``max(1, ||q||_inf)``.
+        The residual's scale (1 for the order-one data :class:`PGS` hands in).
 
     Returns
     -------
@@ -277,8 +276,8 @@ class PGS(LCPSolver):
         Attributes
         ----------
         tol : float
-            Accepted change per sweep and residual (dimensionless: relative to
-            ``max(1, ||q||_inf)`` in standard form, in the units of
+            Accepted change per sweep and residual (dimensionless: on the
+            problem scaled to order one in standard form, in the units of
             :meth:`ContactProblem.scales` in contact form).
         max_iter : int
             Sweep cap.
@@ -317,7 +316,8 @@ class PGS(LCPSolver):
             z = np.zeros(q.size)
         kernel = _jitted("lcp") if opts.jit else pgs_kernel
         M = np.ascontiguousarray(M)
-        scale = lcp_scale(M, q)
+        # M and q arrive scaled to order one (LCPSolver.solve): residual units are lcp_residual's
+        scale = 1.0
         sweeps = 0
         while True:
             chunk = min(_CHUNK, opts.max_iter - sweeps)
@@ -330,8 +330,10 @@ class PGS(LCPSolver):
                 refined = refine_on_support(M, q, z)
                 if refined is not z and lcp_residual(M, q, refined) <= opts.tol:
                     return refined, Status.SOLVED, sweeps, "solved by the support solve"
+        # M is scaled to order one here (by a power of two): the value is not the caller's
         value = M[index, index] if index >= 0 else 0.0
-        status, message = _status(code, sweeps, f"M[{index}, {index}]", value, opts.max_iter)
+        shown = "0" if value == 0 else f"negative ({value:.3g} with M scaled to order one)"
+        status, message = _status(code, sweeps, f"M[{index}, {index}]", shown, opts.max_iter)
         return z, status, sweeps, message
 
     def solve_contact(self, problem, impulse0: np.ndarray | None = None):
@@ -393,15 +395,15 @@ class PGS(LCPSolver):
                     )
         what = f"the Delassus diagonal of row {index} ({problem.names[index]!r})" if index >= 0 else ""
         value = problem.G[index, index] if index >= 0 else 0.0
-        status, message = _status(code, sweeps, what, value, opts.max_iter)
+        status, message = _status(code, sweeps, what, f"{value:.3g}", opts.max_iter)
         return finalize_contact(self.name, problem, P * p_ref, status, sweeps, opts.tol, message)
 
 
-def _status(code: int, sweeps: int, what: str, value: float, max_iter: int) -> tuple[Status, str]:
+def _status(code: int, sweeps: int, what: str, value: str, max_iter: int) -> tuple[Status, str]:
     if code == PGS_SOLVED:
         return Status.SOLVED, ""
     if code == PGS_BAD_DIAGONAL:
-        return Status.NUMERICAL_FAILURE, f"PGS needs a positive diagonal: {what} is {value:.3g}"
+        return Status.NUMERICAL_FAILURE, f"PGS needs a positive diagonal: {what} is {value}"
     if code == PGS_NAN:
         return Status.NUMERICAL_FAILURE, f"the iterates became non-finite at sweep {sweeps}"
     return Status.MAX_ITERATIONS, f"{max_iter} sweeps without meeting the tolerance"

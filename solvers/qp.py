@@ -24,7 +24,8 @@ Standard-form LCP(M, q)
 - Otherwise the QP is nonconvex, which no backend here handles: the status is
   :attr:`~nsdyn.solvers.base.Status.UNSUPPORTED`, without a call.
 
-The data are scaled to order one first (``M / max|M|``, ``q / max|q|``). After
+The data arrive scaled to order one (by the powers of two nearest to ``max|M|``
+and ``max|q|``, :func:`~nsdyn.solvers.base.scale_lcp`). After
 the backend returns, the candidate is polished by
 :func:`~nsdyn.solvers.base.refine_on_support` (an exact solve on the support
 it suggests), which turns an interior-point answer into a vertex answer. (OSQP's own
@@ -101,7 +102,7 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 
-from .base import LCPSolver, Status, finalize_contact, refine_contact, refine_on_support
+from .base import LCPSolver, Status, finalize_contact, lcp_residual, refine_contact, refine_on_support
 
 __all__ = ["QPSolver", "QpsolversQP", "OSQPNative", "ClarabelNative", "family", "BACKEND_OPTIONS"]
 
@@ -206,7 +207,9 @@ class QPSolver(LCPSolver):
     ) -> tuple[np.ndarray | None, str]:  # pragma: no cover - abstract
         """Solve min 1/2 x'Px + q'x s.t. lb <= x <= ub (entries may be infinite), G x <= h.
 
-        Returns the minimizer (``None`` if the backend found none) and a message.
+        Returns the minimizer (``None`` if the backend found none) and a message,
+        empty unless the backend called the point inexact; every answer is checked
+        by nsdyn anyway.
         """
         raise NotImplementedError
 
@@ -220,19 +223,20 @@ class QPSolver(LCPSolver):
             return None, f"{type(exc).__name__}: {exc}", Status.BACKEND_ERROR
         if x is None or not np.all(np.isfinite(x)):
             return None, message or "the backend found no solution", Status.NOT_CONVERGED
-        return np.asarray(x, dtype=float), message, None
+        # a copy: some backends return a read-only array (PIQP) or a view of a buffer
+        # that their next solve overwrites, and the iterate is updated in place
+        return np.array(x, dtype=float), message, None
 
     # -- standard form -----------------------------------------------------------------
     def _solve(self, M, q, z0):
         opts = self.options
         n = q.size
-        ms = float(np.max(np.abs(M)))
-        qs = float(np.max(np.abs(q)))
-        if qs == 0 or np.all(q >= 0):
+        # M and q arrive scaled to order one (LCPSolver.solve)
+        if np.all(q >= 0):
             return np.zeros(n), Status.SOLVED, 0, ""
-        if ms == 0:
+        if not np.any(M):
             return np.zeros(n), Status.INFEASIBLE, 0, "M = 0 and q has a negative entry"
-        Ms, qn = M / ms, q / qs
+        Ms, qn = M, q
         sym = (Ms + Ms.T) / 2
         if np.linalg.eigvalsh(sym)[0] < -opts.psd_tol:
             return (
@@ -250,18 +254,32 @@ class QPSolver(LCPSolver):
         forms = [(2 * sym, qn, lb, ub, -Ms, qn)]
         if np.max(np.abs(Ms - Ms.T)) <= 1e-12:
             forms.insert(0, (sym, qn, lb, ub))
-        for data in forms:
+        # a form is done when its (polished) answer meets tol; a backend's inexact answer
+        # (see _qp) that does not, and a backend failure, hand over to the next form
+        best = None
+        for tries, data in enumerate(forms, start=1):
             x, message, status = self._call(*data)
-            if status is None:
-                break
-        if status is not None:
-            if status is Status.NOT_CONVERGED:
-                message = f"{message} (for a monotone LCP: infeasible, or the backend failed)"
-            return np.zeros(n), status, 1, message
-        z = np.maximum(x, 0.0) * (qs / ms)
-        if opts.polish:
-            z = refine_on_support(M, q, z)
-        return z, Status.SOLVED, 1, message
+            if status is not None:
+                continue
+            z = np.maximum(x, 0.0)
+            if opts.polish:
+                z = refine_on_support(M, q, z)
+            residual = lcp_residual(M, q, z)
+            if residual <= opts.tol:
+                return z, Status.SOLVED, tries, message
+            if best is None or residual < best[1]:
+                best = (z, residual, message)
+        if best is not None:
+            z, residual, message = best
+            return (
+                z,
+                Status.NOT_CONVERGED,
+                len(forms),
+                f"{message}; residual {residual:.3g} > tol {opts.tol:.3g}",
+            )
+        if status is Status.NOT_CONVERGED:
+            message = f"{message} (for a monotone LCP: infeasible, or the backend failed)"
+        return np.zeros(n), status, len(forms), message
 
     # -- contact form ------------------------------------------------------------------
     def solve_contact(self, problem, impulse0: np.ndarray | None = None):
@@ -316,7 +334,7 @@ class QPSolver(LCPSolver):
             rounds = 1
             if fail is not None:
                 return finalize_contact(self.name, problem, np.full(m, np.nan), fail, 1, opts.tol, message)
-            lam = x
+            lam = _feasible(problem, x * p_ref) / p_ref
         else:
             mu_s = np.asarray(problem.mu, dtype=float) * np.asarray(problem.sign, dtype=float)
             normal = np.arange(nn)
@@ -347,6 +365,9 @@ class QPSolver(LCPSolver):
                     return finalize_contact(
                         self.name, problem, np.full(m, np.nan), fail, rounds, opts.tol, msg
                     )
+                # the QP bounded the tangent impulses by the normal impulses of the round
+                # before; the answer must satisfy the bounds of its own normal impulses
+                lam = _feasible(problem, lam * p_ref) / p_ref
                 if problem.residual(lam * p_ref) <= opts.tol:
                     status, message = Status.SOLVED, ""
                     break
@@ -359,10 +380,32 @@ class QPSolver(LCPSolver):
                 lb[nn:] = -ub[nn:]
         impulse = lam * p_ref
         if opts.polish:
-            impulse = refine_contact(problem, impulse)
+            impulse = _feasible(problem, refine_contact(problem, impulse))
             if status is not Status.SOLVED and problem.residual(impulse) <= opts.tol:
                 status, message = Status.SOLVED, "solved after polishing"
         return finalize_contact(self.name, problem, impulse, status, rounds, opts.tol, message)
+
+
+def _feasible(problem, impulse: np.ndarray) -> np.ndarray:
+    """Project impulses [N s] onto the sets of the contact laws.
+
+    Unilateral normal impulses onto :math:`\\Lambda_N \\ge 0`, then each tangent
+    impulse onto :math:`[-\\beta, \\beta]` with the bound :math:`\\beta \\ge 0` of
+    these normal impulses (:meth:`ContactProblem.friction_bound`). A QP backend
+    meets its bounds only to its own tolerance, and the Tresca fixed point bounds
+    the tangent impulses of a round by the normal impulses of the round before;
+    the natural-map residual accepts either violation up to ``tol``, but a
+    friction force outside the cone or a pulling normal force is a wrong answer,
+    not an inaccurate one. The projection is exact, moves each impulse by no
+    more than its violation, and the residual is checked after it.
+    """
+    out = np.array(impulse, dtype=float)
+    nn = problem.n_normal
+    out[:nn] = np.where(problem.bilateral, out[:nn], np.maximum(out[:nn], 0.0))
+    if problem.n_tangent:
+        beta = np.maximum(problem.friction_bound(out), 0.0)
+        out[nn:] = np.clip(out[nn:], -beta, beta)
+    return out
 
 
 # -- qpsolvers backends --------------------------------------------------------------------
@@ -394,6 +437,12 @@ class QpsolversQP(QPSolver):
         problem = qpsolvers.Problem(P, q, G, h, None, None, lb, ub)
         solution = qpsolvers.solve_problem(problem, solver=self.backend, verbose=False, **opts)
         if not solution.found:
+            # qpsolvers calls "not found" what the native members accept as inexact
+            # (Clarabel's AlmostSolved, e.g. on a box of width 1e-9): the last iterate is a
+            # candidate like any other, projected, polished and checked by nsdyn
+            x = solution.x
+            if x is not None and np.all(np.isfinite(x)):
+                return x, f"{self.backend} reports no solution; its last iterate was used"
             return None, f"{self.backend} reports no solution"
         return solution.x, ""
 

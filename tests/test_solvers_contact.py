@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from nsdyn.solvers import available, get_solver, solver_class
+from nsdyn.solvers import Status, available, get_solver, solver_class
 from nsdyn.solvers.qp import QPSolver
 
 from nsdyn.contact_problem import ContactProblem
@@ -128,3 +128,124 @@ def test_qp_friction_strategies(strategy):
     ref = get_solver("enum").solve_contact(problem)
     assert sol.ok, sol.describe()
     np.testing.assert_allclose(sol.impulse, ref.impulse, atol=1e-7)
+
+
+# A rigid box on a frictional floor (mu = 0.3) on its two lower corners, one step's problem
+# captured from test_contact_laws_and_energy_at_every_step[qp:daqp] (rows: normal left,
+# normal right, tangent left, tangent right). The Tresca fixed point of the QP family stopped
+# with the tangent impulses bounded by the normal impulses of the round before: qp:daqp,
+# qp:highs, qp:osqp-native and qp:scs reported SOLVED (residual 2.8e-7 < tol 1e-6) with
+# |Lambda_T| above mu Lambda_N by 2.8e-7 P_ref; qp:piqp with friction="alternate" raised
+# (it updated PIQP's read-only answer in place).
+BOX_ON_TWO_CORNERS_G = np.array(
+    [
+        [3.399835477151225, -1.3999999859036536, -1.2001233745161481, -1.1997943570112914],
+        [-1.3999999859036536, 3.400164505933159, 1.2002056429887087, 1.1998766029296977],
+        [-1.2001233745161481, 1.2002056429887087, 1.6001645228487749, 1.5999999859036538],
+        [-1.1997943570112912, 1.1998766029296977, 1.5999999859036538, 1.599835494066841],
+    ]
+)
+BOX_ON_TWO_CORNERS_C = np.array(
+    [0.057486591124241725, -0.02959163070038146, -0.4744472321474947, -0.4744432528084121]
+)
+FRICTION_CASES = [(name, {}) for name in SOLVERS] + [
+    (name, {"friction": "alternate"}) for name in SOLVERS if issubclass(solver_class(name), QPSolver)
+]
+
+
+@pytest.mark.parametrize(
+    ("name", "options"),
+    FRICTION_CASES,
+    ids=[n + "".join(f"-{v}" for v in o.values()) for n, o in FRICTION_CASES],
+)
+def test_solved_impulses_satisfy_the_friction_cone(name, options):
+    """An answer reported solved is inside the cone of its own normal impulses.
+
+    The natural-map residual accepts a violation of the bound up to ``tol``;
+    the cone and the sign of the normal impulses are held to 1e-9 P_ref, as in
+    the stepping property tests.
+    """
+    problem = ContactProblem.from_arrays(
+        BOX_ON_TWO_CORNERS_G,
+        BOX_ON_TWO_CORNERS_C,
+        2,
+        mu=[0.3, 0.3],
+        normal_of=[0, 1],
+        names=["box_left", "box_right", "box_left", "box_right"],
+    )
+    assert get_solver("enum").solve_contact(problem).ok
+    sol = get_solver(name, **options).solve_contact(problem)
+    if not sol.ok:
+        assert sol.status is not Status.SOLVED
+        return
+    _, p_ref = problem.scales()
+    lam_n, lam_t = sol.impulse[:2], sol.impulse[2:]
+    assert np.all(lam_n >= -1e-9 * p_ref), lam_n
+    excess = np.abs(lam_t) - problem.friction_bound(sol.impulse)
+    assert np.all(excess <= 1e-9 * p_ref), f"|Lambda_T| - mu Lambda_N = {excess / p_ref} P_ref"
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+@pytest.mark.parametrize(("bound", "slip"), [(0.0, -0.01), (1e-8, 0.01)], ids=["zero-bound", "tiny-bound"])
+def test_degenerate_contact_with_a_tiny_given_bound(name, bound, slip):
+    """Resting (xi_N = 0 at Lambda_N = 0) and sliding against a given bound of 0 or 1e-8 N s.
+
+    Found by test_contact_problems_agree_with_enum with random seeds. The normal
+    row is degenerate (Lambda_N = xi_N = 0), where the interior-point backends
+    stop at Lambda_N ~ 2e-5 P_ref. Zero bound: in the standard form the sliding
+    row's xi_L has the block [0], and the support solve replaced the candidate's
+    xi_L by the minimum-norm 0 (qp:clarabel not solved). Bound 1e-8 (1.25e-9
+    P_ref): Clarabel stops "almost solved", which qpsolvers reports as no
+    solution, and the iterate was thrown away (qp:clarabel not solved).
+    """
+    problem = ContactProblem.from_arrays(
+        1e-3 * np.eye(2), np.array([0.0, slip]), 1, mu=[0.25], normal_of=[-1], bound=[bound]
+    )
+    reference = get_solver("enum").solve_contact(problem)
+    sol = get_solver(name).solve_contact(problem)
+    if _must_solve(name, "given-bound"):
+        assert sol.ok, sol.describe()
+    if sol.ok:
+        np.testing.assert_allclose(sol.impulse, reference.impulse, rtol=0, atol=1e-9 * problem.scales()[1])
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_standard_form_answers_are_checked_against_the_contact_laws(name):
+    """Three frictional contacts, two coupled: SOLVED means a contact residual within ``tol``.
+
+    ``newton-min`` solved the standard form to its LCP residual 1e-10 after 51
+    gradient steps, and the impulses had a contact residual of 1.1e-10: reported
+    solved beyond its tolerance, because the default ``solve_contact`` did not
+    check the contact residual.
+    """
+    G = 1e-3 * np.eye(6)
+    G[0, 0] = G[1, 1] = 1.05e-3
+    G[0, 1] = G[1, 0] = -5e-5
+    c = np.array([0.0, -0.01, 0.0, 0.0, 0.0, -0.01])
+    problem = ContactProblem.from_arrays(G, c, 3, mu=[0.25, 0.25, 0.25], normal_of=[0, 1, 2])
+    solver = get_solver(name)
+    sol = solver.solve_contact(problem)
+    assert sol.residual == problem.residual(sol.impulse)
+    if sol.ok:
+        assert sol.residual <= solver.options.tol
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_weakly_coupled_resting_contact(name):
+    """Two resting contacts (c = 0), one coupled to the loaded third by G_01 = -2e-7 / kg.
+
+    Found by test_contact_problems_agree_with_enum[qp:piqp] with a random seed.
+    Lambda_1 = 1.4e-4 N s is small; PIQP stopped with Lambda_1 and xi_1 both
+    about 1e-4 in residual units, one support solve dropped row 1 (residual
+    2e-5 > tol), and a second one, on the signs of the first, is exact.
+    """
+    G = np.array(
+        [[1.10000038e-03, -1.953125e-07, -1e-04], [-1.953125e-07, 1.2e-03, 0.0], [-1e-04, 0.0, 1.1e-03]]
+    )
+    problem = ContactProblem.from_arrays(G, np.array([0.0, 0.0, -0.01]), 3)
+    reference = get_solver("enum").solve_contact(problem)
+    sol = get_solver(name).solve_contact(problem)
+    if _must_solve(name, "frictionless"):
+        assert sol.ok, sol.describe()
+    if sol.ok:
+        np.testing.assert_allclose(sol.impulse, reference.impulse, rtol=0, atol=1e-5 * problem.scales()[1])

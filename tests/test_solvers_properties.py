@@ -14,28 +14,39 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from nsdyn.solvers import available, get_solver, solver_class
-from nsdyn.solvers.base import lcp_scale
+from nsdyn.solvers.base import lcp_residual, lcp_scale
 
 SOLVERS = available()
 
 
-def _matrix(draw, n, low=-1.0, high=1.0):
+def _flush(values, tiny):
+    """Entries below ``tiny`` in magnitude set to zero (no-op for ``tiny`` = 0)."""
+    values = np.array(values, dtype=float)
+    values[np.abs(values) < tiny] = 0.0
+    return values
+
+
+def _matrix(draw, n, low=-1.0, high=1.0, tiny=0.0):
     values = draw(st.lists(st.floats(low, high), min_size=n * n, max_size=n * n))
-    return np.array(values).reshape(n, n)
+    return _flush(values, tiny).reshape(n, n)
 
 
 @st.composite
-def p_matrix_lcps(draw):
-    """``A A^T + d I`` (symmetric PD) or that plus a skew part (nonsymmetric, PD symmetric part)."""
+def p_matrix_lcps(draw, tiny=0.0):
+    """``A A^T + d I`` (symmetric PD) or that plus a skew part (nonsymmetric, PD symmetric part).
+
+    ``tiny``: drawn entries below it in magnitude are zero (for problems that
+    must survive scaling by 1e-270 without underflow).
+    """
     n = draw(st.integers(1, 8))
-    A = _matrix(draw, n)
+    A = _matrix(draw, n, tiny=tiny)
     d = draw(st.floats(0.2, 2.0))
     M = A @ A.T + d * np.eye(n)
     symmetric = draw(st.booleans())
     if not symmetric:
-        B = _matrix(draw, n)
+        B = _matrix(draw, n, tiny=tiny)
         M = M + draw(st.floats(0.1, 2.0)) * (B - B.T)
-    q = np.array(draw(st.lists(st.floats(-10.0, 10.0), min_size=n, max_size=n)))
+    q = _flush(draw(st.lists(st.floats(-10.0, 10.0), min_size=n, max_size=n)), tiny)
     classes = {"P", "monotone", "copositive-plus", "any"}
     if symmetric:
         classes |= {"symmetric-pd", "symmetric-psd"}
@@ -43,19 +54,19 @@ def p_matrix_lcps(draw):
 
 
 @st.composite
-def psd_feasible_lcps(draw):
+def psd_feasible_lcps(draw, tiny=0.0):
     """Singular ``A A^T`` (rank < n), possibly plus a skew part, with q from a known solution."""
     n = draw(st.integers(2, 8))
     k = draw(st.integers(1, n - 1))
-    A = _matrix(draw, n)[:, :k]
+    A = _matrix(draw, n, tiny=tiny)[:, :k]
     M = A @ A.T
     symmetric = draw(st.booleans())
     if not symmetric:
-        B = _matrix(draw, n)
+        B = _matrix(draw, n, tiny=tiny)
         M = M + (B - B.T)
     support = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     z = np.where(support, np.array(draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))), 0.0)
-    w = np.where(support, 0.0, np.array(draw(st.lists(st.floats(0.0, 3.0), min_size=n, max_size=n))))
+    w = np.where(support, 0.0, _flush(draw(st.lists(st.floats(0.0, 3.0), min_size=n, max_size=n)), tiny))
     q = w - M @ z
     classes = {"monotone", "copositive-plus", "any"}
     if symmetric:
@@ -113,6 +124,116 @@ def test_every_solver_finds_the_same_w_on_p_matrices(problem):
     for name, (w, tol) in ws.items():
         # error bound of a P-matrix LCP: |w - w*| <= C(M) residual; C is moderate here
         assert np.max(np.abs(w - reference.w)) <= max(1e-7, 1e3 * tol) * scale, name
+
+
+def test_lemke_on_a_problem_below_its_pivot_tolerance():
+    """M = diag(eps, 0), q = (-eps, 0) with eps = 1.3e-313 (subnormal): solved by z = (1, t).
+
+    Found by test_psd_with_a_feasible_point[lemke]: every entry was below the
+    absolute pivot floor of the tableau, so Lemke ended on a false secondary
+    ray, and enum and newton "solved" it with z = 0, because a residual
+    absolute in q accepted w = (-eps, 0). Scaled to order one the problem is
+    M = diag(1, 0), q = (-1, 0).
+    """
+    eps = 1.32231767e-313
+    M, q = np.array([[eps, 0.0], [0.0, 0.0]]), np.array([-eps, 0.0])
+    classes = {"symmetric-psd", "monotone", "copositive-plus", "any"}
+    for name in SOLVERS:
+        result = _run(name, M, q, classes)
+        if result.ok:
+            assert result.z[0] == pytest.approx(1.0, rel=1e-12), name
+            assert lcp_residual(M, q, result.z) <= get_solver(name).options.tol, name
+    assert get_solver("lemke").solve(M, q).ok
+
+
+def test_lemke_ray_at_a_point_that_solves_the_problem():
+    """Row 0 is 1e-311 beside row 1 of order one: Lemke's path ends on a ray at z0 = 2e-311.
+
+    M = a a^T with a = (4.4e-156, 1) and q = (-1.9e-311, 1), solved by z = (1, 0)
+    (found by test_psd_with_a_feasible_point[lemke] with a random seed). The entry of
+    the entering column in row 0 is below the pivot tolerance, so the ray is false: its
+    last point z = 0 is within tol (w_0 = -1.9e-311), and polishing it gives (1, 0).
+    """
+    M = np.array([[1.94310739e-311, 4.40806918e-156], [4.40806918e-156, 1.0]])
+    q = np.array([-1.94310739e-311, 1.0])
+    result = _run("lemke", M, q, {"symmetric-psd", "monotone", "copositive-plus", "any"})
+    assert result.ok and "secondary ray" in result.message
+    np.testing.assert_allclose(result.z, [1.0, 0.0], rtol=1e-12, atol=0)
+    unpolished = get_solver("lemke", polish=False).solve(M, q)
+    assert unpolished.ok and np.array_equal(unpolished.z, [0.0, 0.0])  # the last point of the path
+
+
+@st.composite
+def magnitudes(draw):
+    """Factors ``a``, ``b`` > 0 from about 1e-270 to 1e290, with ``b / a`` within about 1e-250 .. 1e250.
+
+    Returns ``(a, b, exact)``; ``exact`` when both are powers of two. With the
+    entries of :func:`p_matrix_lcps` and :func:`psd_feasible_lcps` drawn at
+    ``tiny=1e-6`` (nonzero entries then exceed about 1e-28, cancellation
+    included) neither ``a M``, ``b q`` nor ``z b / a`` under- or overflows.
+    """
+    if draw(st.booleans()):
+        k_a = draw(st.integers(-890, 960))
+        k_b = draw(st.integers(max(-890, k_a - 830), min(960, k_a + 830)))
+        return 2.0**k_a, 2.0**k_b, True
+    log_a = draw(st.floats(-270.0, 290.0))
+    log_b = draw(st.floats(max(-270.0, log_a - 250.0), min(290.0, log_a + 250.0)))
+    return 10.0**log_a, 10.0**log_b, False
+
+
+def _check_scaled(name, problem, factors):
+    """LCP(a M, b q) is solved by ``z b / a`` whenever LCP(M, q) is solved by ``z``.
+
+    By powers of two the scaling is exact, so the solver sees the very same
+    scaled problem and must return the very same answer, scaled, whatever it is.
+    By other factors the data are rounded: a solver must then solve the problem
+    if it is exact for its class, and any answer it calls solved must, mapped
+    back, solve LCP(M, q) (the residual is relative to the data).
+    """
+    M, q, classes = problem
+    a, b, exact = factors
+    reference = get_solver(name).solve(M, q)
+    solver = get_solver(name)  # a fresh one: the -native QP members keep the last set-up
+    scaled = solver.solve(a * M, b * q)
+    where = f"a = {a:.3g}, b = {b:.3g}: {scaled.describe()} (unscaled: {reference.describe()})"
+    if exact:
+        assert scaled.status is reference.status, where
+        assert scaled.iterations == reference.iterations, where
+        expected = reference.z * (b / a)
+        if np.all(np.isfinite(scaled.z)) and np.all(np.isfinite(expected)):
+            # (a diverged iterate near the end of the double range overflows in one unit and not
+            # in the other; its status, a failure, is compared above)
+            assert np.array_equal(scaled.z, expected), where
+    if solver_class(name).exact_for & classes:
+        assert scaled.ok, where
+    if not scaled.ok:
+        assert scaled.status.name != "SOLVED"
+        return None
+    back = scaled.z * (a / b)
+    assert np.all(np.isfinite(back))
+    assert lcp_residual(M, q, back) <= solver.options.tol + 1e-12, where
+    return reference, back
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+@settings(max_examples=25)
+@given(problem=p_matrix_lcps(tiny=1e-6), factors=magnitudes())
+def test_scaled_p_matrix_lcps_have_the_scaled_solution(name, problem, factors):
+    """One solution: ``z`` of LCP(a M, b q) is ``z b / a`` of LCP(M, q)."""
+    checked = _check_scaled(name, problem, factors)
+    if checked is not None and checked[0].ok:
+        reference, back = checked
+        tol = get_solver(name).options.tol
+        scale = max(1.0, float(np.max(np.abs(reference.z))))
+        assert np.max(np.abs(back - reference.z)) <= max(1e-7, 1e3 * tol) * scale
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+@settings(max_examples=25)
+@given(problem=psd_feasible_lcps(tiny=1e-6), factors=magnitudes())
+def test_scaled_psd_lcps_are_solved(name, problem, factors):
+    """Many solutions: the one found for LCP(a M, b q), times a / b, solves LCP(M, q)."""
+    _check_scaled(name, problem, factors)
 
 
 @st.composite
