@@ -88,7 +88,12 @@ def test_count_distinct():
 
 def test_reproduce_fig5_reduced_writes_csv_and_png(tmp_path, capsys):
     out = tmp_path / "results"
-    assert main(["reproduce", "fig5", "--scale", "0.05", "--out", str(out), "--backend", "python"]) == 0
+    assert (
+        main(
+            ["reproduce", "fig5", "--scale", "0.05", "--out", str(out), "--backend", "python", "--jobs", "1"]
+        )
+        == 0
+    )
     assert "fig5:" in capsys.readouterr().out
     data = read_csv(out / "fig5.csv")
     assert list(data) == ["direction", "f_ratio", "period", "gap_min", "gap_max", "impacts", "v_hammer_max"]

@@ -31,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("ids", nargs="+", metavar="ID", help=f"study ids ({', '.join(STUDIES)}) or 'all'")
     p.add_argument("--out", default="results", metavar="DIR", help="output directory (default results/)")
     p.add_argument(
-        "--jobs", type=int, default=1, metavar="N", help="branches run in parallel (0: one per core)"
+        "--jobs", type=int, default=0, metavar="N", help="branches run in parallel (default 0: one per core)"
     )
     p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="NAME", help="contact solver")
     p.add_argument("--transient-periods", type=int, default=None, metavar="N", help="override (paper: 30)")
