@@ -211,7 +211,10 @@ def _check_scaled(name, problem, factors):
         return None
     back = scaled.z * (a / b)
     assert np.all(np.isfinite(back))
-    assert lcp_residual(M, q, back) <= solver.options.tol + 1e-12, where
+    # the residual is relative to the powers of two nearest to max|M| and max|q|: the same
+    # for factors that are powers of two, within a factor 4 for others (plus the rounding of
+    # a M, b q and of z a / b)
+    assert lcp_residual(M, q, back) <= (1.0 if exact else 4.0) * solver.options.tol + 1e-12, where
     return reference, back
 
 
