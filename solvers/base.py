@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 import time
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -144,13 +145,13 @@ def lcp_scale(M: np.ndarray, q: np.ndarray) -> float:
 def _pow2(x: float) -> float:
     """The power of two nearest to ``x`` > 0 (1 for zero), exact for every finite double.
 
-    :func:`numpy.frexp` splits ``x`` exactly, subnormals included, where
+    :func:`math.frexp` splits ``x`` exactly, subnormals included, where
     ``2 ** round(log2(x))`` could round the logarithm.
     """
-    if not (x > 0 and np.isfinite(x)):
+    if not (x > 0 and math.isfinite(x)):
         return 1.0
-    mantissa, e = np.frexp(x)  # x = mantissa 2^e, mantissa in [1/2, 1)
-    return float(np.ldexp(1.0, int(e) if mantissa >= 0.7071067811865476 else int(e) - 1))
+    mantissa, e = math.frexp(x)  # x = mantissa 2^e, mantissa in [1/2, 1)
+    return math.ldexp(1.0, e if mantissa >= 0.7071067811865476 else e - 1)
 
 
 def lcp_scales(M: np.ndarray, q: np.ndarray) -> tuple[float, float]:
@@ -178,10 +179,12 @@ def rescale(x: np.ndarray, num: float, den: float) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if num == den:
         return x
-    m_num, e_num = np.frexp(num)
-    m_den, e_den = np.frexp(den)
+    m_num, e_num = math.frexp(num)
+    m_den, e_den = math.frexp(den)
     with np.errstate(over="ignore", under="ignore"):
-        return np.ldexp(x * (m_num / m_den), int(e_num) - int(e_den))
+        if m_num == m_den:  # powers of two: an exact shift of the exponents
+            return np.ldexp(x, e_num - e_den)
+        return np.ldexp(x * (m_num / m_den), e_num - e_den)
 
 
 def scale_lcp(M: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
@@ -255,10 +258,12 @@ def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
 _REFINE_ROUNDS = 8
 
 
-def _support_solve(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray | None:
-    """One support solve (see :func:`refine_on_support`); ``None`` if it is not finite."""
-    zs, ws, _ = _scaled_natural_map(M, q, z)  # compare z with w in the same units
-    support = np.nonzero(zs > ws)[0]
+def _support_solve(M: np.ndarray, q: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+    """One support solve of LCP(M, q) at ``z`` (``w = M z + q``), for order-one data.
+
+    ``None`` if the solution is not finite (see :func:`refine_on_support`).
+    """
+    support = np.nonzero(z > w)[0]
     cand = np.zeros_like(z)
     if support.size:
         block = M[np.ix_(support, support)]
@@ -286,11 +291,11 @@ def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray
     the least-squares sense, by the solution nearest to ``z_S``). The refined
     point replaces the candidate if its :func:`lcp_residual` is not larger;
     then the support it suggests is solved again, up to 8 more times, while
-    the residual strictly decreases (the primal-dual active-set iteration: a
-    candidate far from converged on a degenerate row, as an interior-point
-    answer can be, has its support corrected by the signs of the first solve).
-    It removes the round-off of a long pivot sequence and the interior-point
-    blur of a QP backend.
+    it changes and the residual strictly decreases (the primal-dual
+    active-set iteration: a candidate far from converged on a degenerate row,
+    as an interior-point answer can be, has its support corrected by the
+    signs of the first solve). It removes the round-off of a long pivot
+    sequence and the interior-point blur of a QP backend.
 
     Parameters
     ----------
@@ -305,18 +310,36 @@ def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray
     """
     if z.size == 0 or not np.all(np.isfinite(z)):
         return z
-    best, best_r = z, lcp_residual(M, q, z)
+    # all in the units of scale_lcp (exact): one scaling for every solve and residual
+    Ms, qs, s_m, s_q = scale_lcp(M, q)
+    best = rescale(z, s_m, s_q)
+    with np.errstate(over="ignore", invalid="ignore"):
+        w = Ms @ best + qs
+    finite = np.all(np.isfinite(best)) and np.all(np.isfinite(w))
+    best_r = float(np.max(np.abs(np.minimum(best, w)))) if finite else math.inf
+    if best_r == 0.0:
+        return z  # nothing to refine
+    improved = False
+    support = None
     for rounds in range(1 + _REFINE_ROUNDS):
-        cand = _support_solve(M, q, best)
+        new_support = best > w
+        if support is not None and np.array_equal(new_support, support):
+            break  # the same support gives the same point
+        support = new_support
+        cand = _support_solve(Ms, qs, best, w)
         if cand is None:
             break
-        r = lcp_residual(M, q, cand)
+        with np.errstate(over="ignore", invalid="ignore"):
+            w_cand = Ms @ cand + qs
+        if not np.all(np.isfinite(w_cand)):
+            break
+        r = float(np.max(np.abs(np.minimum(cand, w_cand))))
         if not (r < best_r or (rounds == 0 and r <= best_r)):
             break
-        best, best_r = cand, r
+        best, w, best_r, improved = cand, w_cand, r, True
         if best_r == 0.0:
             break
-    return best
+    return rescale(best, s_q, s_m) if improved else z
 
 
 def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
@@ -431,6 +454,7 @@ def finalize_contact(
     iterations: int,
     tol: float,
     message: str = "",
+    residual: float | None = None,
 ) -> ContactSolution:
     """Build the :class:`~nsdyn.contact_problem.ContactSolution` after checking the answer.
 
@@ -453,11 +477,15 @@ def finalize_contact(
     tol : float
         Accepted residual (dimensionless).
     message : str
+    residual : float, optional
+        :meth:`ContactProblem.residual` of ``impulse`` if the caller has it
+        already (it is computed here otherwise).
     """
     from nsdyn.contact_problem import ContactSolution
 
     impulse = np.asarray(impulse, dtype=float)
-    residual = problem.residual(impulse)
+    if residual is None:
+        residual = problem.residual(impulse)
     if status is Status.SOLVED:
         if not np.isfinite(residual):
             status = Status.NUMERICAL_FAILURE
@@ -596,7 +624,14 @@ class LCPSolver:
         result = self.solve(lcp.M, lcp.q, lcp.warm_start())
         sol = lcp.solution(result)
         return finalize_contact(
-            self.name, problem, sol.impulse, sol.status, sol.iterations, self.options.tol, sol.message
+            self.name,
+            problem,
+            sol.impulse,
+            sol.status,
+            sol.iterations,
+            self.options.tol,
+            sol.message,
+            residual=sol.residual,
         )
 
     def __repr__(self) -> str:

@@ -21,7 +21,7 @@ import itertools
 
 import numpy as np
 
-from .base import LCPSolver, Status
+from .base import LCPSolver, Status, refine_on_support
 
 __all__ = ["Enumeration"]
 
@@ -45,10 +45,18 @@ class Enumeration(LCPSolver):
             to order one (:func:`~nsdyn.solvers.base.scale_lcp`).
         max_size : int
             Largest ``n`` accepted (``2^n`` supports).
+        polish : bool
+            Re-solve on the support the accepted point suggests
+            (:func:`~nsdyn.solvers.base.refine_on_support`) and keep it if its
+            residual is smaller. The first support within ``tol`` can leave a
+            row at ``-tol`` that a larger support solves exactly (a contact
+            with ``xi_N = -1e-12 m/s`` and no impulse), which matters when the
+            answer is checked in other units (the contact residual).
         """
 
         tol: float = 1e-10
         max_size: int = 16
+        polish: bool = True
 
     def _solve(self, M, q, z0):
         n = q.size
@@ -80,5 +88,7 @@ class Enumeration(LCPSolver):
             # the round-off of a huge z, and finalize would refuse what was accepted here
             if np.all(z >= -tol) and np.all(w >= -tol) and np.max(np.abs(np.minimum(z, w))) <= tol:
                 z = np.maximum(z, 0.0)
+                if self.options.polish:
+                    z = refine_on_support(M, q, z)
                 return z, Status.SOLVED, tried, ""
         return np.zeros(n), Status.INFEASIBLE, tried, "no support gives a solution"

@@ -249,3 +249,32 @@ def test_weakly_coupled_resting_contact(name):
         assert sol.ok, sol.describe()
     if sol.ok:
         np.testing.assert_allclose(sol.impulse, reference.impulse, rtol=0, atol=1e-5 * problem.scales()[1])
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_small_penetrating_velocity_is_not_left_behind(name):
+    """A tangent impulse at its tiny given bound (9e-8 N s) pushes a free contact at -9e-13 m/s.
+
+    Found by test_contact_problems_agree_with_enum with a random seed: the
+    first support ``enum`` accepted left that normal row at -tol in the units of
+    the standard form, which is 1.1e-10 > tol in the units of the contact
+    residual (the standard form is scaled by its largest entry, here the other,
+    9 N s, bound). Solvers exact for every LCP must solve it in contact units.
+    """
+    G = np.diag([1.01992188e-03, 1e-03, 1.09375e-03, 1e-03])
+    G[0, 2] = G[2, 0] = -9.375e-06
+    problem = ContactProblem.from_arrays(
+        G,
+        np.array([0.0, 0.0, -0.01, 0.0]),
+        2,
+        mu=[0.25, 0.25],
+        normal_of=[-1, -1],
+        bound=[9.14285714e-08, 9.14285714],
+    )
+    solver = get_solver(name)
+    sol = solver.solve_contact(problem)
+    if "any" in solver_class(name).exact_for:
+        assert sol.ok, sol.describe()
+    if sol.ok:
+        assert sol.residual <= solver.options.tol
+        assert sol.impulse[0] > 0.0  # xi_N = 0 needs a normal impulse
