@@ -346,8 +346,9 @@ def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
     """:func:`refine_on_support` for a contact problem, through its standard form.
 
     Maps the impulses [N s] to the unknowns of :meth:`ContactProblem.to_lcp`,
-    refines them there, maps them back, and returns the refined impulses if
-    their :meth:`ContactProblem.residual` is not larger (else ``impulse``).
+    refines them there, maps them back (which also recomputes the eliminated
+    bilateral impulses), and returns the refined impulses if their
+    :meth:`ContactProblem.residual` is not larger (else ``impulse``).
 
     Parameters
     ----------
@@ -367,10 +368,10 @@ def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
     except ModelError:  # a singular bilateral block: nothing to refine on
         return impulse
     z = lcp.unknowns(impulse)
-    refined = refine_on_support(lcp.M, lcp.q, z)
-    if refined is z:
-        return impulse
-    cand = lcp.impulses(refined)
+    # mapped back even when the support solve keeps z: the eliminated bilateral impulses
+    # are recomputed from z, exactly, and z = 0 can be an exact LCP solution whose
+    # impulses differ from the candidate's in those rows
+    cand = lcp.impulses(refine_on_support(lcp.M, lcp.q, z))
     return cand if problem.residual(cand) <= problem.residual(impulse) else impulse
 
 

@@ -314,6 +314,14 @@ class Lemke(LCPSolver):
             else:
                 z = np.zeros(n)
                 message = f"secondary ray after {pivots} pivots"
+                # a pivot below the tolerance (an entry of 1e-14 beside entries of 1) can end
+                # the path on a ray when q is negative only at the level of round-off; then
+                # z = 0 is the solution within tol, polished like any other
+                if lcp_residual(M, q, z) <= opts.tol:
+                    status = Status.SOLVED
+                    message += ", z = 0 solves the LCP within tol"
+                    if opts.polish:
+                        z = refine_on_support(M, q, z)
         elif status is Status.MAX_ITERATIONS:
             message = f"pivot cap {max_iter} reached"
         return z, status, pivots, message

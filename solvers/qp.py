@@ -488,6 +488,10 @@ def _stack(n: int, lb, ub, G, h):
     return A, low, up
 
 
+#: OSQP's status value for "maximum iterations reached": -2 before osqp 1.0, 7 since
+_OSQP_MAX_ITER = (-2, 7)
+
+
 class OSQPNative(QPSolver):
     """OSQP through its own API, keeping the factorization between calls (``update(q, l, u)``)."""
 
@@ -531,6 +535,11 @@ class OSQPNative(QPSolver):
         result = self._osqp.solve(raise_error=False)
         if result.info.status_val not in (1, 2):  # OSQP_SOLVED, OSQP_SOLVED_INACCURATE
             self._key = None  # do not warm-start from a failed solve
+            x = result.x
+            if result.info.status_val in _OSQP_MAX_ITER and x is not None and np.all(np.isfinite(x)):
+                # maximum iterations (ADMM crawls on a box of width 1e-8): as for the
+                # qpsolvers members, the last iterate is a candidate, polished and checked
+                return x, f"osqp: {result.info.status}; its last iterate was used"
             return None, f"osqp: {result.info.status}"
         return result.x, ""
 

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from nsdyn.solvers import Status, available, get_solver, solver_class
+from nsdyn.solvers.base import refine_contact
 from nsdyn.solvers.qp import QPSolver
 
 from nsdyn.contact_problem import ContactProblem
@@ -278,3 +279,21 @@ def test_small_penetrating_velocity_is_not_left_behind(name):
     if sol.ok:
         assert sol.residual <= solver.options.tol
         assert sol.impulse[0] > 0.0  # xi_N = 0 needs a normal impulse
+
+
+def test_polishing_recomputes_the_bilateral_impulses():
+    """A bilateral frictional contact (the rail model), answered 1e-9 off by a QP backend.
+
+    In the standard form the bilateral impulse is eliminated, and the LCP
+    unknowns of this answer, z = 0, solve the LCP exactly: the support solve
+    keeps z, and the polished impulses must still be mapped back from it
+    (qp:highs at tol 1e-12 stalled at residual 2.5e-10 when they were not).
+    """
+    problem = ContactProblem.from_arrays(
+        np.eye(2), [-0.00981, 3.001], 1, bilateral=[True], mu=[0.4], normal_of=[0]
+    )
+    inexact = np.array([0.0098099990190001, -0.00392399960760004])
+    assert problem.residual(inexact) > 1e-10
+    refined = refine_contact(problem, inexact)
+    assert problem.residual(refined) <= 1e-15
+    np.testing.assert_allclose(refined, [0.00981, -0.003924], rtol=1e-14)

@@ -163,6 +163,23 @@ def test_lemke_ray_at_a_point_that_solves_the_problem():
     assert unpolished.ok and np.array_equal(unpolished.z, [0.0, 0.0])  # the last point of the path
 
 
+def test_lemke_ray_where_zero_solves_the_problem():
+    """M = a a^T with a = (1, -2^-23) padded with zero rows, q = (1 + 2^-23, -2^-46, 0, 0, 0).
+
+    Found by test_psd_with_a_feasible_point[lemke] with a random seed: the entry
+    2^-46 of the entering column is below the pivot tolerance, the path ends on a
+    ray at a point with residual 1.2e-7, but z = 0 is within tol (w_1 = -2^-46),
+    and polishing it gives the exact solution z = (0, 1, 0, 0, 0).
+    """
+    M = np.zeros((5, 5))
+    M[0, 0], M[0, 1], M[1, 0], M[1, 1] = 1.0, -(2.0**-23), -(2.0**-23), 2.0**-46
+    q = np.array([1.0 + 2.0**-23, -(2.0**-46), 0.0, 0.0, 0.0])
+    result = _run("lemke", M, q, {"symmetric-psd", "monotone", "copositive-plus", "any"})
+    assert result.ok and "z = 0 solves" in result.message
+    np.testing.assert_allclose(result.z, [0.0, 1.0, 0.0, 0.0, 0.0], rtol=1e-12, atol=0)
+    assert lcp_residual(M, q, result.z) == 0.0
+
+
 @st.composite
 def magnitudes(draw):
     """Factors ``a``, ``b`` > 0 from about 1e-270 to 1e290, with ``b / a`` within about 1e-250 .. 1e250.

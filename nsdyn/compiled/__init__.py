@@ -90,7 +90,8 @@ def solver_spec(solver: str | LCPSolver) -> SolverSpec:
     o = obj.options
     cls = type(obj)
     if cls is Enumeration:
-        return SolverSpec("enum", rt.ENUM, (float(o.tol), float(o.max_size)), float(o.tol))
+        polish = 1.0 if getattr(o, "polish", False) else 0.0
+        return SolverSpec("enum", rt.ENUM, (float(o.tol), float(o.max_size), polish), float(o.tol))
     if cls is Lemke:
         max_iter = -1.0 if o.max_iter is None else float(o.max_iter)
         covering = 1.0 if o.covering == "row-scaled" else 0.0

@@ -666,8 +666,10 @@ def _enum_core(M, q, n, tola, comp, work):
 
 
 @njit(cache=True, error_model="numpy")
-def enum_lcp(M, q, n, tol, max_size, flags, work):
+def enum_lcp(M, q, n, tol, max_size, polish, flags, work):
     """``Enumeration.solve`` (with ``finalize``) on LCP(M[:n,:n], q[:n]); z in ``work[1][3]``.
+
+    ``polish``: the option of that name (``refine_on_support`` on the solution found).
 
     With :data:`F_SCALED` the solver sees the problem scaled to order one
     (``scale_lcp``) and ``tol`` is absolute there; else ``tol`` is relative to
@@ -689,6 +691,8 @@ def enum_lcp(M, q, n, tol, max_size, flags, work):
         found, tried = _enum_core(Ms, qs, n, tol, comp, work)
         if not found:
             return INFEASIBLE, tried
+        if polish:
+            _refine(Ms, qs, z, n, flags, work)
         rescale(z, n, sq, sm, z)
         return _finalize_scaled(M, q, z, n, SOLVED, tol, flags, work), tried
     scale = 1.0
@@ -837,7 +841,19 @@ def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, flags, work):
             else:
                 _refine(M, q, z, n, flags, work)
     elif code == 1:
+        # Lemke._solve: the last point of the ray, else z = 0, if it solves the LCP within tol
         status = RAY_TERMINATION
+        if scaled:
+            if lcp_residual_scaled(A, qa, z, n, flags, work) > tol:
+                for i in range(n):
+                    z[i] = 0.0
+            if lcp_residual_scaled(A, qa, z, n, flags, work) <= tol:
+                status = SOLVED
+                if polish:
+                    _refine(A, qa, z, n, flags, work)
+        else:
+            for i in range(n):
+                z[i] = 0.0
     elif code == 2:
         status = MAX_ITERATIONS
     else:
@@ -884,8 +900,8 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, flags, work, out
         return
     z = work[1][3]
     contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, z)
-    if not _refine(work[0][1], work[1][1], z, nl, flags, work):
-        return
+    # mapped back even when z is kept: the eliminated bilateral impulses are recomputed from z
+    _refine(work[0][1], work[1][1], z, nl, flags, work)
     cand = np.empty(m)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, cand)
     tmp = work[1][6]
@@ -1011,11 +1027,11 @@ def _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, tol, work,
 
 @njit(cache=True, error_model="numpy")
 def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, flags, work, imp):
-    """``Enumeration.solve_contact``; ``opt = (tol, max_size)``. Returns ``(status, iterations)``."""
+    """``Enumeration.solve_contact``; ``opt = (tol, max_size, polish)``. Returns ``(status, iterations)``."""
     status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
         return status, 0
-    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), flags, work)
+    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2] != 0.0, flags, work)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
     if flags & F_FINALIZE_CONTACT:
         status = _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, opt[0], work, imp)
