@@ -25,7 +25,7 @@ from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint
 
-__all__ = ["PeriodicResult", "run_periodic"]
+__all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_periodic"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -101,9 +101,96 @@ def run_periodic(
     """
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
-    steps_per_period = _check_count("steps_per_period", steps_per_period, 1)
-    transient_periods = _check_count("transient_periods", transient_periods, 0)
-    record_periods = _check_count("record_periods", record_periods, 0)
+    _check_count("steps_per_period", steps_per_period, 1)
+    _check_count("transient_periods", transient_periods, 0)
+    _check_count("record_periods", record_periods, 0)
+    return prepare(scene, solver, backend).run(
+        steps_per_period=steps_per_period,
+        transient_periods=transient_periods,
+        record_periods=record_periods,
+        q0=q0,
+        u0=u0,
+        active0=active0,
+    )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PreparedScene:
+    """A scene with its backend chosen (and its compiled kernel built), ready to run.
+
+    What :func:`prepare` returns: :func:`run_periodic` is ``prepare(scene,
+    solver, backend).run(...)``. Preparing once and running several times
+    (the two directions of a sweep walk the same values) builds the kernel's
+    parameter vector once.
+
+    Attributes
+    ----------
+    scene : Scene
+    solver : str or LCPSolver
+    kernel : nsdyn.compiled.Kernel or None
+        The compiled kernel, or None for the Python path.
+    """
+
+    scene: Scene
+    solver: str | LCPSolver
+    kernel: Any
+
+    @property
+    def backend(self) -> str:
+        """``"compiled"`` or ``"python"``: the path :meth:`run` takes."""
+        return "python" if self.kernel is None else "compiled"
+
+    def run(
+        self,
+        *,
+        steps_per_period: int = 1000,
+        transient_periods: int = 30,
+        record_periods: int = 20,
+        q0: Any = None,
+        u0: Any = None,
+        active0: np.ndarray | None = None,
+    ) -> PeriodicResult:
+        """:func:`run_periodic` of the prepared scene (same arguments and result)."""
+        steps_per_period = _check_count("steps_per_period", steps_per_period, 1)
+        transient_periods = _check_count("transient_periods", transient_periods, 0)
+        record_periods = _check_count("record_periods", record_periods, 0)
+        if self.kernel is not None:
+            return self.kernel.run_periodic(
+                steps_per_period=steps_per_period,
+                transient_periods=transient_periods,
+                record_periods=record_periods,
+                q0=q0,
+                u0=u0,
+                active0=active0,
+            )
+        return _run_python(
+            self.scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, self.solver
+        )
+
+
+def prepare(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, backend: str = "auto") -> PreparedScene:
+    """Choose the backend for ``scene`` and ``solver`` (and build its kernel) once.
+
+    Parameters
+    ----------
+    scene : Scene
+        Must declare a ``period`` [s].
+    solver : str or LCPSolver
+    backend : {"auto", "python", "compiled"}
+        As for :func:`run_periodic`.
+
+    Returns
+    -------
+    PreparedScene
+
+    Raises
+    ------
+    ParameterError
+        For a scene without a period, an unknown backend, or ``backend="compiled"``
+        with a scene or solver the kernels do not support (naming why).
+    """
+    if scene.period is None:
+        raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     if backend not in ("auto", "python", "compiled"):
         raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
     if backend != "python":
@@ -112,22 +199,14 @@ def run_periodic(
         except ImportError:
             compiled = None
         if compiled is not None and compiled.supports(scene, solver):
-            return compiled.run_periodic(
-                scene,
-                steps_per_period=steps_per_period,
-                transient_periods=transient_periods,
-                record_periods=record_periods,
-                q0=q0,
-                u0=u0,
-                active0=active0,
-                solver=solver,
-            )
+            # supports() made the checks: build (or find) the kernel without repeating them
+            return PreparedScene(scene, solver, compiled.periodic_kernel(scene, solver))
         if backend == "compiled":
             why = "; ".join(compiled.explain(scene, solver)) if compiled is not None else "numba is missing"
             raise ParameterError(
                 f"the compiled backend does not support scene {scene.name!r} with solver {solver!r}: {why}"
             )
-    return _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver)
+    return PreparedScene(scene, solver, None)
 
 
 def _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver):

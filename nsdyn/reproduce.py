@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import itertools
 import json
 import math
 import time
@@ -44,7 +45,7 @@ from nsdyn.sweep import (
     execute,
     make_branches,
     parse_values,
-    run_branch,
+    run_branch_group,
 )
 
 __all__ = [
@@ -410,8 +411,10 @@ def run_time_history(
 
 # -- drawing ----------------------------------------------------------------------------------------
 
-_UP = dict(marker="^", s=5, alpha=0.8)
-_DOWN = dict(marker="v", s=5, alpha=0.8)
+# markers of area 5 pt^2 (a scatter's s=5), drawn as a line's markers: the same dots, but
+# Agg stamps one rasterized marker instead of drawing a path per point
+_UP = dict(marker="^", markersize=math.sqrt(5), alpha=0.8)
+_DOWN = dict(marker="v", markersize=math.sqrt(5), alpha=0.8)
 _COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
 
 
@@ -445,13 +448,15 @@ def plot_sweep(study: Study, result: SweepResult, path: str | Path) -> Path:
                     colour = _COLOURS[si % len(_COLOURS)]
                     label = plot.series_label.format(value * plot.series_scale) + f", {direction}"
                 face = colour if direction == "up" else "none"
-                ax.scatter(
+                ax.plot(
                     rows[plot.x] * plot.x_scale,
                     rows[panel.column] * panel.scale,
+                    linestyle="none",
                     label=label,
                     color=colour,
-                    facecolors=face,
-                    linewidths=0.6,
+                    markerfacecolor=face,
+                    markeredgecolor=colour,
+                    markeredgewidth=0.6,
                     **style,
                 )
         ax.set_ylabel(panel.label)
@@ -588,50 +593,77 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     ckpt = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
     tasks: list[Task] = []
-    owners: list[tuple[int, int]] = []  # (study index, number of tasks)
+    owner: list[tuple[int, int]] = []  # per task: (study index, position among the study's tasks)
     for k, s in enumerate(studies):
         if s.sweep is not None:
-            branches = s.branches(solver, backend)
-            tasks += [Task(run_branch, (b, ckpt), weight=len(b.values), label=b.label) for b in branches]
-            owners.append((k, len(branches)))
+            # one task per grid combination: its up and down branches walk the same values,
+            # so each value's scene and kernel parameters are built once for both
+            groups = [tuple(g) for _, g in itertools.groupby(s.branches(solver, backend), lambda b: b.grid)]
+            for j, group in enumerate(groups):
+                n = sum(len(b.values) for b in group)
+                label = " + ".join(b.label for b in group)
+                cost = _branch_cost(n, s, len(group))
+                tasks.append(Task(run_branch_group, (group, ckpt), weight=n, label=label, cost=cost))
+                owner.append((k, j))
         else:
             settings = s.settings(solver, backend)
-            tasks.append(Task(run_time_history, (s.model, dict(s.params), settings), weight=1, label=s.id))
-            owners.append((k, 1))
+            task = Task(run_time_history, (s.model, dict(s.params), settings), weight=1, label=s.id,
+                        cost=_time_history_cost(s))  # fmt: skip
+            tasks.append(task)
+            owner.append((k, 0))
+    parts: list[list[Any]] = [[None] * sum(1 for o in owner if o[0] == k) for k in range(len(studies))]
+    missing = [len(p) for p in parts]
+    written: dict[int, tuple[Path, Path, dict[str, Any]]] = {}
+
+    def collect(i: int, result: Any) -> None:
+        # a study's CSV and PNG are written as soon as its last task is in, while the
+        # executor's workers run the other studies
+        k, j = owner[i]
+        parts[k][j] = result
+        missing[k] -= 1
+        if missing[k] == 0:
+            written[k] = _write_outputs(studies[k], parts[k], out)
+
     start = time.perf_counter()
-    results = execute(tasks, executor=executor, progress=progress, desc="reproduce")
+    execute(tasks, executor=executor, progress=progress, desc="reproduce", on_result=collect)
     wall = time.perf_counter() - start
     outcomes = []
-    pos = 0
-    for k, count in owners:
-        s = studies[k]
-        mine = results[pos : pos + count]
-        pos += count
-        outcomes.append(_write_study(s, mine, out, wall, scale, s.settings(solver, backend)))
+    for k, s in enumerate(studies):
+        if k not in written:  # a study without tasks (cannot happen for the ten studies)
+            written[k] = _write_outputs(s, parts[k], out)
+        outcomes.append(_write_meta(s, written[k], out, wall, scale, s.settings(solver, backend)))
     return outcomes
 
 
-def _write_study(
-    s: Study, results: list[Any], out: Path, wall: float, scale: float, settings: SweepSettings
-) -> StudyOutcome:
-    csv_path, png_path, json_path = (out / f"{s.id}{ext}" for ext in (".csv", ".png", ".json"))
-    meta: dict[str, Any] = {
-        "id": s.id,
-        "title": s.title,
-        "model": s.model,
-        "params": {k: v for k, v in s.params},
-        "scale": scale,
-        "settings": settings.to_dict(),
-        "wall_seconds_all_studies": wall,
-    }
+#: Rough costs for scheduling [s]: a compiled step, a Python step (untethered WRMMA), and
+#: the Python work of each sweep value (building the scene and its kernel parameters,
+#: shared by the branches of a group).
+_STEP_COMPILED = 2.5e-8
+_STEP_PYTHON = 3e-4
+_PER_VALUE = 4e-4
+
+
+def _branch_cost(n_values: int, s: Study, n_branches: int = 1) -> float:
+    steps = (s.transient_periods + s.record_periods) * s.steps_per_period
+    return n_values * (_PER_VALUE / n_branches + steps * _STEP_COMPILED)
+
+
+def _time_history_cost(s: Study) -> float:
+    return s.transient_periods * s.steps_per_period * _STEP_COMPILED + s.steps_per_period * _STEP_PYTHON
+
+
+def _write_outputs(s: Study, results: list[Any], out: Path) -> tuple[Path, Path, dict[str, Any]]:
+    """Write a study's CSV and PNG; returns their paths and the measured part of its JSON."""
+    csv_path, png_path = out / f"{s.id}.csv", out / f"{s.id}.png"
+    meta: dict[str, Any] = {}
     if s.sweep is not None:
+        results = [r for group in results for r in group]  # the study's branches, in order
         result = SweepResult.from_branches(results)
         result.to_csv(csv_path)
         plot_sweep(s, result, png_path)
-        compute = result.elapsed
-        steps = sum(r.stats.steps for r in results)
-        backend = "+".join(sorted({r.backend for r in results}))
-        meta["sweep"] = {"param": s.sweep.param, "values": len(s.sweep.values), "grid": dict(s.sweep.grid)}
+        meta["compute_seconds"] = result.elapsed
+        meta["steps"] = sum(r.stats.steps for r in results)
+        meta["backend"] = "+".join(sorted({r.backend for r in results}))
         meta["branches"] = [
             {
                 "label": r.branch.label,
@@ -648,7 +680,34 @@ def _write_study(
         (th,) = results
         _write_columns(csv_path, th["columns"])
         plot_time_history(s, th["columns"], png_path)
-        compute, steps, backend = th["elapsed"], th["steps"], th["backend"]
+        meta.update(compute_seconds=th["elapsed"], steps=th["steps"], backend=th["backend"])
+    return csv_path, png_path, meta
+
+
+def _write_meta(
+    s: Study,
+    written: tuple[Path, Path, dict[str, Any]],
+    out: Path,
+    wall: float,
+    scale: float,
+    settings: SweepSettings,
+) -> StudyOutcome:
+    """Write a study's JSON (settings, measured times) once the wall time of the run is known."""
+    csv_path, png_path, measured = written
+    json_path = out / f"{s.id}.json"
+    meta: dict[str, Any] = {
+        "id": s.id,
+        "title": s.title,
+        "model": s.model,
+        "params": {k: v for k, v in s.params},
+        "scale": scale,
+        "settings": settings.to_dict(),
+        "wall_seconds_all_studies": wall,
+    }
+    if s.sweep is not None:
+        meta["sweep"] = {"param": s.sweep.param, "values": len(s.sweep.values), "grid": dict(s.sweep.grid)}
+        meta["branches"] = measured["branches"]
+    compute, steps, backend = measured["compute_seconds"], measured["steps"], measured["backend"]
     meta.update(compute_seconds=compute, steps=steps, backend=backend)
     json_path.write_text(json.dumps(meta, indent=1, default=str))
     return StudyOutcome(s, csv_path, png_path, json_path, compute, steps, backend)

@@ -51,7 +51,7 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 from nsdyn.modelfile import Model, load_model
-from nsdyn.periodic import run_periodic
+from nsdyn.periodic import prepare
 from nsdyn.results import Stats
 from nsdyn.solvers import LCPSolver, get_solver
 from nsdyn.stepping import DEFAULT_SOLVER
@@ -66,6 +66,7 @@ __all__ = [
     "sweep",
     "make_branches",
     "run_branch",
+    "run_branch_group",
     "run_branches",
     "execute",
     "read_csv",
@@ -352,6 +353,50 @@ def run_branch(
     -------
     BranchResult
     """
+    return _run_branch(branch, checkpoint_dir, on_progress, None)
+
+
+def run_branch_group(
+    branches: Sequence[Branch],
+    checkpoint_dir: str | Path | None = None,
+    on_progress: Callable[[int], Any] | None = None,
+) -> list[BranchResult]:
+    """Run several branches one after the other in this process, preparing each value once.
+
+    The branches of one grid combination (its ``up`` and ``down`` directions)
+    walk the same values. Each value's scene is built, and its kernel (or its
+    parameter vector) generated, by the first branch that needs it; the
+    others reuse it. Each branch continues from its own states, exactly as
+    :func:`run_branch` would run it, and keeps its own checkpoint.
+
+    Parameters
+    ----------
+    branches : sequence of Branch
+    checkpoint_dir : path, optional
+        As for :func:`run_branch`.
+    on_progress : callable, optional
+        As for :func:`run_branch`.
+
+    Returns
+    -------
+    list of BranchResult
+        In the order of ``branches``.
+    """
+    prepared: dict[Any, Any] = {}
+    return [_run_branch(b, checkpoint_dir, on_progress, prepared) for b in branches]
+
+
+def _prepared_key(branch: Branch, value: float) -> tuple:
+    params = tuple(sorted(branch.parameters(value).items()))
+    return (branch.model, params, branch.settings.solver_label, branch.settings.backend)
+
+
+def _run_branch(
+    branch: Branch,
+    checkpoint_dir: str | Path | None,
+    on_progress: Callable[[int], Any] | None,
+    prepared: dict[Any, Any] | None,
+) -> BranchResult:
     model = load_model(branch.model)
     path = None if checkpoint_dir is None else branch.checkpoint_path(checkpoint_dir)
     state = _BranchState.load(path, branch) if path is not None else None
@@ -364,18 +409,20 @@ def run_branch(
     stats = Stats()
     backends: set[str] = set()
     for value in branch.values[state.done :]:
-        scene = model.build(**branch.parameters(value))
+        key = None if prepared is None else _prepared_key(branch, value)
+        ready = None if key is None else prepared.get(key)
+        if ready is None:
+            ready = prepare(model.build(**branch.parameters(value)), s.solver, s.backend)
+            if key is not None:
+                prepared[key] = ready  # for the other branches of the group
         start = time.perf_counter()
-        result = run_periodic(
-            scene,
+        result = ready.run(
             steps_per_period=s.steps_per_period,
             transient_periods=s.transient_periods,
             record_periods=s.record_periods,
             q0=state.q,
             u0=state.u,
             active0=state.active,
-            solver=s.solver,
-            backend=s.backend,
         )
         state.elapsed.append(time.perf_counter() - start)
         stats = stats.merge(result.stats)
@@ -415,12 +462,29 @@ class Task:
     ``fn`` must be a module-level function (so that it pickles) and accept the
     keyword ``on_progress`` (a callable taking a count), which it calls as it
     goes when it runs in this process.
+
+    Attributes
+    ----------
+    fn : callable
+    args : tuple
+    weight : int
+        Units of progress (values, for a branch).
+    label : str
+    cost : float, optional
+        Estimated run time [s] (any unit common to the tasks of one run), for
+        scheduling: executors get the costliest tasks first. Default: ``weight``.
     """
 
     fn: Callable[..., Any]
     args: tuple[Any, ...]
     weight: int = 1
     label: str = ""
+    cost: float | None = None
+
+    @property
+    def priority(self) -> float:
+        """What tasks are ordered by (``cost``, else ``weight``), larger first."""
+        return float(self.weight if self.cost is None else self.cost)
 
 
 def _progress_bar(total: int, enabled: bool, desc: str):
@@ -436,6 +500,7 @@ def execute(
     executor: Any = None,
     progress: bool = False,
     desc: str = "sweep",
+    on_result: Callable[[int, Any], Any] | None = None,
 ) -> list[Any]:
     """Run independent tasks, serially or through an executor; results in the order of ``tasks``.
 
@@ -444,15 +509,34 @@ def execute(
     tasks : sequence of Task
     executor : None, int, "processes", or an object with ``submit``
         See the module docstring. An executor created here is shut down here.
+        Tasks are submitted costliest first (:attr:`Task.priority`), so that a
+        long task does not start last.
     progress : bool
         Show a tqdm progress bar (by value when serial, by task otherwise).
+    desc : str
+        The progress bar's label.
+    on_result : callable, optional
+        Called in this process as ``on_result(index, result)`` as soon as
+        each task's result is here (in the order they finish, with
+        ``concurrent.futures`` executors), e.g. to write a study's outputs
+        while other tasks still run. An exception it raises stops the run.
+
+    Returns
+    -------
+    list
+        The tasks' results, in the order of ``tasks``.
     """
     tasks = list(tasks)
     bar = _progress_bar(sum(t.weight for t in tasks), progress, desc)
     try:
         if executor is None or executor == "serial":
             update = bar.update if bar is not None else None
-            return [t.fn(*t.args, on_progress=update) for t in tasks]
+            out = []
+            for i, t in enumerate(tasks):
+                out.append(t.fn(*t.args, on_progress=update))
+                if on_result is not None:
+                    on_result(i, out[-1])
+            return out
         own = None
         if executor == "processes" or (
             isinstance(executor, (int, np.integer)) and not isinstance(executor, bool)
@@ -470,21 +554,27 @@ def execute(
                 f"with submit() (a ProcessPoolExecutor, a dask Client), got {executor!r}"
             )
         try:
-            # longest first, so that a long branch does not start last
-            order = sorted(range(len(tasks)), key=lambda i: -tasks[i].weight)
+            # costliest first, so that a long branch does not start last (stable: equal
+            # costs keep their order)
+            order = sorted(range(len(tasks)), key=lambda i: -tasks[i].priority)
             futures = {i: executor.submit(tasks[i].fn, *tasks[i].args) for i in order}
             results: dict[int, Any] = {}
             if all(isinstance(f, concurrent.futures.Future) for f in futures.values()):
                 index = {f: i for i, f in futures.items()}
                 for f in concurrent.futures.as_completed(index):
-                    results[index[f]] = f.result()
+                    i = index[f]
+                    results[i] = f.result()
                     if bar is not None:
-                        bar.update(tasks[index[f]].weight)
+                        bar.update(tasks[i].weight)
+                    if on_result is not None:
+                        on_result(i, results[i])
             else:  # e.g. dask futures: wait in submission order
                 for i in order:
                     results[i] = futures[i].result()
                     if bar is not None:
                         bar.update(tasks[i].weight)
+                    if on_result is not None:
+                        on_result(i, results[i])
             return [results[i] for i in range(len(tasks))]
         except BaseException:
             if own is not None:
@@ -752,16 +842,29 @@ class SweepResult:
         return float(sum(r.elapsed.sum() for r in self.branches))
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the long-form table with a header row; returns the path."""
+        """Write the long-form table with a header row; returns the path.
+
+        Cells are ``repr`` of floats (the shortest text that reads back as the
+        same double) and ``str`` of the rest, as :mod:`csv` writes them.
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         # format column by column (a row-by-row csv.writer is several times slower on
         # the 10^5-row tables of the studies); cells are those of _cell
         cells = [_column_cells(v) for v in self.columns.values()]
+        # reprs of floats never need quotes; other cells might
+        quoted = any(
+            _needs_quotes(c) for c, v in zip(cells, self.columns.values(), strict=True) if v.dtype.kind != "f"
+        )
         with path.open("w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(self.header)
-            writer.writerows(zip(*cells, strict=True))
+            if quoted:
+                writer.writerows(zip(*cells, strict=True))
+            elif cells and cells[0]:
+                # no cell needs quoting: rows joined as csv.writer joins them ("," and "\r\n")
+                fh.write("\r\n".join(map(",".join, zip(*cells, strict=True))))
+                fh.write("\r\n")
         return path
 
 
@@ -774,9 +877,29 @@ def _same(a: Any, b: Any) -> bool:
 def _column_cells(values: Any) -> list[str]:
     """The CSV cells of one column: ``repr`` of floats, ``str`` of the rest."""
     arr = np.asarray(values)
-    if arr.dtype.kind == "f":
-        return [repr(v) for v in arr.tolist()]
+    kind = arr.dtype.kind
+    if kind == "f":
+        flat = np.ascontiguousarray(arr, dtype=np.float64).reshape(-1)
+        if flat.size >= 64:
+            # a column of few distinct values (the swept parameter, grid values, counts):
+            # format each distinct double once (distinct bit patterns: -0.0 stays "-0.0")
+            uniq, inverse = np.unique(flat.view(np.uint64), return_inverse=True)
+            if 2 * uniq.size <= flat.size:
+                texts = np.array([repr(v) for v in uniq.view(np.float64).tolist()], dtype=object)
+                return texts[inverse.reshape(-1)].tolist()
+        return [repr(v) for v in flat.tolist()]
+    if kind in "iub" or kind == "U":
+        # tolist() gives Python ints, bools and strs, whose str() is that of _cell
+        return [str(v) for v in arr.reshape(-1).tolist()]
     return [_cell(v) for v in values]
+
+
+def _needs_quotes(cells: list[str]) -> bool:
+    """True if csv.writer would quote some cell (a comma, a quote or a line break in it)."""
+    for text in set(cells):
+        if any(ch in text for ch in ',"\r\n') or text == "":
+            return True
+    return False
 
 
 def _cell(value: Any) -> str:

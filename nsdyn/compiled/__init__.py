@@ -64,6 +64,7 @@ __all__ = [
     "cache_dir",
     "counters",
     "explain",
+    "periodic_kernel",
     "run_periodic",
     "simulate",
     "solver_spec",
@@ -227,6 +228,94 @@ class Kernel:
         """The generated file."""
         return cache_dir() / f"nsdyn_k_{self.key}.py"
 
+    def run_periodic(
+        self,
+        *,
+        steps_per_period: int = 1000,
+        transient_periods: int = 30,
+        record_periods: int = 20,
+        q0: Any = None,
+        u0: Any = None,
+        active0: np.ndarray | None = None,
+    ):
+        """Run the scene this kernel was built for (see :func:`nsdyn.periodic.run_periodic`).
+
+        Parameters
+        ----------
+        steps_per_period : int
+            Time steps per forcing period; ``dt = period / steps_per_period`` [s].
+        transient_periods, record_periods : int
+            Periods run before recording, and periods recorded.
+        q0, u0 : array_like or dict, optional
+            Initial coordinates [m, rad] and velocities, shape (n,) (default: the scene's).
+        active0 : ndarray of bool, shape (n_contacts,), optional
+            Active set of the step before the run (default: none active).
+
+        Returns
+        -------
+        PeriodicResult
+            With ``settings["backend"] == "compiled"``.
+        """
+        from nsdyn.periodic import PeriodicResult
+
+        scene = self.scene
+        if scene.period is None:
+            raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
+        if not hasattr(self.module, "periodic"):
+            raise ParameterError("this kernel was built without the periodic function (kind='trajectory')")
+        spp = _count("steps_per_period", steps_per_period, 1)
+        transient = _count("transient_periods", transient_periods, 0)
+        record = _count("record_periods", record_periods, 0)
+        period = scene.period
+        dt = period / spp
+        q = scene._state(q0, scene.q0, "q0")
+        u = scene._state(u0, scene.u0, "u0")
+        nc = len(scene.contacts)
+        act = np.zeros(nc, dtype=np.bool_) if active0 is None else np.asarray(active0, dtype=np.bool_).copy()
+        if act.shape != (nc,):
+            raise ParameterError(f"`active0` has shape {act.shape}, expected ({nc},)")
+        sgn = np.ones(max(nc, 1))
+        observables = scene.observables
+        values = np.empty((record, len(observables)))
+        stats = np.zeros(6)
+        fail = np.zeros(8)
+        code = self.module.periodic(
+            self.params,
+            self.contact_params,
+            q,
+            u,
+            act,
+            sgn,
+            transient,
+            record,
+            spp,
+            float(period),
+            float(dt),
+            values,
+            stats,
+            fail,
+        )
+        if code:
+            self.raise_failure(int(code), fail, nc)
+        return PeriodicResult(
+            names=tuple(o.name for o in observables),
+            units=tuple(o.unit for o in observables),
+            values=values,
+            q=q,
+            u=u,
+            active=act,
+            stats=_stats(stats),
+            settings={
+                "dt": dt,
+                "steps_per_period": spp,
+                "transient_periods": transient,
+                "record_periods": record,
+                "solver": self.spec.name,
+                "backend": "compiled",
+                "kernel": self.key,
+            },
+        )
+
     def raise_failure(self, code: int, fail: np.ndarray, n_contacts: int) -> None:
         """Turn a kernel's failure report into the exception the Python path raises."""
         scene = self.scene
@@ -304,6 +393,30 @@ def build(
     reasons = explain(scene, solver, fallback)
     if reasons:
         raise Unsupported("; ".join(reasons))
+    return _build(scene, solver, fallback, kind)
+
+
+#: Kernel modules already imported in this process, by (cache directory setting, source):
+#: a sweep value whose scene has the structure of an earlier one finds its module here
+#: without hashing the source again (the values of a sweep differ in ``P`` only).
+_LOADED: dict[tuple[str | None, str | None, str], tuple[Any, str]] = {}
+
+
+def _load(source: str) -> tuple[Any, str]:
+    import os
+
+    slot = (os.environ.get("NSDYN_CACHE_DIR"), os.environ.get("HOME"), source)
+    hit = _LOADED.get(slot)
+    if hit is None:
+        hit = load_source(source)
+        if len(_LOADED) > 256:
+            _LOADED.clear()
+        _LOADED[slot] = hit
+    return hit
+
+
+def _build(scene, solver, fallback, kind) -> Kernel:
+    """:func:`build` after :func:`explain` found nothing against it."""
     spec = solver_spec(solver)
     fb = None if fallback is None else solver_spec(fallback)
     keys = _user_keys(scene)
@@ -314,7 +427,7 @@ def build(
     generated = generate(scene, spec, fb, dict(keys), kind=kind)
     source = f"# nsdyn library {library_hash()}\n" + generated.source
     generated.source = source
-    module, key = load_source(source)
+    module, key = _load(source)
     return Kernel(scene, spec, fb, module, key, generated)
 
 
@@ -353,62 +466,36 @@ def run_periodic(
     PeriodicResult
         With ``settings["backend"] == "compiled"``.
     """
-    from nsdyn.periodic import PeriodicResult
-
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
-    spp = _count("steps_per_period", steps_per_period, 1)
-    transient = _count("transient_periods", transient_periods, 0)
-    record = _count("record_periods", record_periods, 0)
+    _count("steps_per_period", steps_per_period, 1)
+    _count("transient_periods", transient_periods, 0)
+    _count("record_periods", record_periods, 0)
     kernel = build(scene, solver, kind="periodic")
-    period = scene.period
-    dt = period / spp
-    q = scene._state(q0, scene.q0, "q0")
-    u = scene._state(u0, scene.u0, "u0")
-    nc = len(scene.contacts)
-    act = np.zeros(nc, dtype=np.bool_) if active0 is None else np.asarray(active0, dtype=np.bool_).copy()
-    if act.shape != (nc,):
-        raise ParameterError(f"`active0` has shape {act.shape}, expected ({nc},)")
-    sgn = np.ones(max(nc, 1))
-    values = np.empty((record, len(scene.observables)))
-    stats = np.zeros(6)
-    fail = np.zeros(8)
-    code = kernel.module.periodic(
-        kernel.params,
-        kernel.contact_params,
-        q,
-        u,
-        act,
-        sgn,
-        transient,
-        record,
-        spp,
-        float(period),
-        float(dt),
-        values,
-        stats,
-        fail,
+    return kernel.run_periodic(
+        steps_per_period=steps_per_period,
+        transient_periods=transient_periods,
+        record_periods=record_periods,
+        q0=q0,
+        u0=u0,
+        active0=active0,
     )
-    if code:
-        kernel.raise_failure(int(code), fail, nc)
-    return PeriodicResult(
-        names=tuple(o.name for o in scene.observables),
-        units=tuple(o.unit for o in scene.observables),
-        values=values,
-        q=q,
-        u=u,
-        active=act,
-        stats=_stats(stats),
-        settings={
-            "dt": dt,
-            "steps_per_period": spp,
-            "transient_periods": transient,
-            "record_periods": record,
-            "solver": kernel.spec.name,
-            "backend": "compiled",
-            "kernel": kernel.key,
-        },
-    )
+
+
+def periodic_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> Kernel:
+    """The periodic kernel of a scene that :func:`supports` accepted (no second check).
+
+    This is what :func:`nsdyn.periodic.run_periodic` calls after
+    :func:`supports`: the checks are made once per value, not twice.
+
+    Raises
+    ------
+    ParameterError
+        If the scene declares no forcing period.
+    """
+    if scene.period is None:
+        raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
+    return _build(scene, solver, None, "periodic")
 
 
 def simulate(
