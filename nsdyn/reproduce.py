@@ -218,8 +218,14 @@ class Study:
             self.transient_periods, self.record_periods, self.steps_per_period, solver, backend
         )
 
-    def branches(self, solver: Any = DEFAULT_SOLVER, backend: str = "auto") -> list[Branch]:
-        """The sweep branches of the study (empty for a time history)."""
+    def branches(
+        self, solver: Any = DEFAULT_SOLVER, backend: str = "auto", check_values: bool = True
+    ) -> list[Branch]:
+        """The sweep branches of the study (empty for a time history).
+
+        ``check_values`` as for :func:`~nsdyn.sweep.make_branches`: build the
+        model at every value first (False: at the first value only).
+        """
         if self.sweep is None:
             return []
         return make_branches(
@@ -230,6 +236,7 @@ class Study:
             grid={k: list(v) for k, v in self.sweep.grid},
             fixed=dict(self.params),
             settings=self.settings(solver, backend),
+            check_values=check_values,
         )
 
 
@@ -598,7 +605,10 @@ def reproduce(
         if s.sweep is not None:
             # one task per grid combination: its up and down branches walk the same values,
             # so each value's scene and kernel parameters are built once for both
-            groups = [tuple(g) for _, g in itertools.groupby(s.branches(solver, backend), lambda b: b.grid)]
+            # the studies' values are fixed (tests/test_reproduce.py builds them all), so
+            # the model is built at the first value of each combination only, here
+            branches = s.branches(solver, backend, check_values=False)
+            groups = [tuple(g) for _, g in itertools.groupby(branches, lambda b: b.grid)]
             for j, group in enumerate(groups):
                 n = sum(len(b.values) for b in group)
                 label = " + ".join(b.label for b in group)

@@ -659,11 +659,34 @@ def make_branches(
     grid: Mapping[str, Sequence[Any]] | None = None,
     fixed: Mapping[str, Any] | None = None,
     settings: SweepSettings | None = None,
+    check_values: bool = True,
 ) -> list[Branch]:
     """The branches of a sweep, after checking every name and value.
 
     Branches come grid combination by grid combination (the last grid
     parameter varying fastest), each with its directions in the order asked.
+
+    Parameters
+    ----------
+    model : str, path or Model
+    param : str
+        The swept (numeric) parameter.
+    values : iterable of float
+        Its values.
+    direction : {"up", "down", "both"} or Direction
+    grid : dict of str to sequence, optional
+    fixed : dict, optional
+    settings : SweepSettings, optional
+    check_values : bool
+        Build the model at every value of the first grid combination (and at
+        the first value of the others), so that a bad value fails now, naming
+        itself, rather than mid-sweep. False builds it at the first value of
+        each combination only, for value sets known to be good (the paper's
+        studies, :mod:`nsdyn.reproduce`).
+
+    Returns
+    -------
+    list of Branch
     """
     ref, loaded = _model_ref(model)
     settings = settings or SweepSettings()
@@ -698,7 +721,8 @@ def make_branches(
     combos = list(itertools.product(*(grid[n] for n in names)))
     # build once at every value of the first combination and at the first value of every
     # combination, so that a bad value fails now, naming itself, rather than mid-sweep
-    checks = [(combos[0], v) for v in ordered] + [(c, ordered[0]) for c in combos[1:]]
+    first = ordered if check_values else ordered[:1]
+    checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
     for combo, value in checks:
         scene = loaded.build(**fixed, **dict(zip(names, combo, strict=True)), **{param: value})
         if scene.period is None:
