@@ -6,7 +6,12 @@ Each :class:`Study` says which model parameters are fixed, what is swept
 :func:`reproduce` runs a list of studies -- all their branches through one
 executor, so studies and branches run in parallel when it allows -- and writes
 ``DIR/ID.csv`` (the long-form table of :mod:`nsdyn.sweep`, or the time history),
-``DIR/ID.png`` and ``DIR/ID.json`` (settings and measured run times).
+``DIR/ID.png`` and ``DIR/ID.json`` (settings and measured run times). The up
+and down branches of a grid combination are one task
+(:func:`~nsdyn.sweep.run_branch_group`: each value's scene and kernel
+parameters are built once for both), tasks are submitted costliest first,
+and a study's CSV and PNG are written as soon as its tasks are done, while
+the others run; the JSON files follow at the end, with the wall time.
 
 Figures are drawn as the paper draws them: every recorded period of every
 parameter value is a dot, so period-k responses and chaotic bands show as
