@@ -136,6 +136,8 @@ class _Gen:
         self.signal_cache: dict[tuple, str] = {}
         self.tmp = 0
         self.uses_dynamic = False
+        #: Largest unrolled enumeration whose polishing may need the run-time refinement (0: none).
+        self.refine_rows = 0
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -414,15 +416,16 @@ class _Gen:
             finally:
                 self.sink = self.values
             new_notes = [x for x in self.notes if x not in notes]
-            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, new_notes, self.exact)
+            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.refine_rows, new_notes, self.exact)
             self.exact = exact
             if len(_CONTACT_CODE) > 256:
                 _CONTACT_CODE.clear()
             _CONTACT_CODE[key] = hit
-        lines, cvalues, dynamic, notes, exact = hit
+        lines, cvalues, dynamic, refine_rows, notes, exact = hit
         L.extend(lines)
         self.cvalues = list(cvalues)
         self.uses_dynamic = self.uses_dynamic or dynamic
+        self.refine_rows = max(self.refine_rows, refine_rows)
         for x in notes:
             if x not in self.notes:
                 self.notes.append(x)
@@ -625,11 +628,10 @@ class _Gen:
         L("    res = abs(min(imp0 * ipr, xi))")
         L("    if res > max_res:")
         L("        max_res = res")
-        if rt.SOLVER_FLAGS & rt.F_FINALIZE_CONTACT:
-            # finalize_contact (the impulse is exact: this never fails, but it is the contract)
-            L(f"    if not res <= {self.param(self.solver.tol)}:")
-            L(f"        fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
-            L("        return 2")
+        # finalize_contact (the impulse is exact: this never fails, but it is the contract)
+        L(f"    if not res <= {self.param(self.solver.tol)}:")
+        L(f"        fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
+        L("        return 2")
 
     def dynamic(self, prob: ContactProblem, given, f, L: _Lines) -> None:
         m, nn = prob.size, prob.n_normal
@@ -740,15 +742,12 @@ class _Gen:
             for j in range(mf):
                 L(f"qq{j} = bb{j}")
         qv = [f"qq{j}" for j in range(nl)]
-        flags = rt.SOLVER_FLAGS
-        if flags & rt.F_SCALED and flags & rt.F_POW2 and nl:
-            # scaling by powers of two changes no bit: solve with M and the v_ref-scaled q,
-            # test with the tolerances of the scaled problem
-            self._enum(Mst, qv, tol, L, mode="pow2")
-        elif flags & rt.F_SCALED and nl:
-            self._enum_scaled(Mst, qv, tol, L)
+        if nl:
+            # LCPSolver.solve scales the LCP by powers of two, which changes no bit: solve
+            # with M and the v_ref-scaled q, test with the tolerances of the scaled problem
+            self._enum(Mst, qv, tol, L)
         else:
-            self._enum(Mst, qv, tol, L, unit="vr")
+            L("it = 0")  # an empty LCP: solved without an iteration
         # x = X z + x0, impulses
         X = lcp.X
         zv = [f"z{j}" for j in range(nl)]
@@ -868,87 +867,23 @@ class _Gen:
                 cur[r] = nm2
         return cur
 
-    def _enum_scaled(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
-        """``Enumeration.solve`` when ``LCPSolver.solve`` scales the LCP to order one.
-
-        ``M / s_M`` is fixed; ``q / s_q`` is formed at run time (``qv`` is
-        ``v_ref`` times the LCP's ``q``, which leaves ``q / s_q`` unchanged), the
-        enumeration runs with the absolute tolerance, ``z`` is mapped back
-        with ``rescale`` and checked with the residual relative to the data.
-        """
-        nl = len(qv)
-        sm = float(np.max(np.abs(M)))
-        sm = sm if sm > 0 else 1.0
-        with np.errstate(under="ignore"):
-            Ms = M / sm if sm != 1.0 else M
-        mm, em = math.frexp(sm)
-        L("sq = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
-        L("if sq == 0.0:")
-        L("    sq = 1.0")
-        for j in range(nl):
-            L(f"qs{j} = {qv[j]} / sq")
-        qs = [f"qs{j}" for j in range(nl)]
-        self._enum(Ms, qs, tol, L, mode="absolute", finalize=False)
-        # z = rescale(z', s_q, s_M)
-        pmm = self.param(mm)
-        L("mq, eq = frexp_fast(sq)")
-        L(f"rz = mq / {pmm}")
-        for j in range(nl):
-            L(f"z{j} = scale2(z{j}, rz, eq - {em})")
-        # finalize: the residual relative to the data, at rescale(z, s_M, s_q)
-        L(f"rz2 = {pmm} / mq")
-        for j in range(nl):
-            L(f"zt{j} = scale2(z{j}, rz2, {em} - eq)")
-        zt = [f"zt{j}" for j in range(nl)]
-        parts = []
-        for i in range(nl):
-            d = self.dot("c", Ms[i], zt, r=nl, what="M z")
-            L(f"wt{i} = {d} + {qs[i]}" if d else f"wt{i} = {qs[i]}")
-            parts.append(f"abs(min(zt{i}, wt{i}))")
-        L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
-        L(f"if not lres <= {self.param(tol)}:")
-        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
-        L("    return 2")
-
-    def _enum(
-        self,
-        M: np.ndarray,
-        qv: list[str],
-        tol: float,
-        L: _Lines,
-        unit: str = "1.0",
-        mode: str = "relative",
-        finalize: bool = True,
-    ) -> None:
+    def _enum(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
         """``Enumeration._solve`` and ``finalize`` on a fixed matrix, written out.
 
-        ``mode``: ``"relative"``, the tolerance is relative to ``max(unit, |q|)``
-        (``unit`` the scale of ``qv``, 1 for the LCP itself); ``"absolute"``,
-        ``tol`` itself (``qv`` already scaled to order one); ``"pow2"``, the
-        LCP is scaled to order one by powers of two (``scale_lcp``): ``M`` and
-        ``qv`` are used as they are (the scaling changes no bit) and the
+        The LCP is scaled to order one by powers of two (``scale_lcp``): ``M``
+        and ``qv`` are used as they are (the scaling changes no bit) and the
         tolerances are those of the scaled problem, ``tol s_q`` on ``w`` and
         ``tol s_q / s_M`` on ``z``.
         """
         nl = len(qv)
         self.check(nl <= 5, "the LU factorization of the enumeration")
-        comp = bool(rt.SOLVER_FLAGS & rt.F_COMPLEMENTARITY)
         tp = self.param(tol)
-        zs = "1.0"  # the factor that puts z in the units of w
-        if mode == "absolute":
-            L(f"tola = {tp}")
-            L("tolz = tola")
-        elif mode == "pow2":
-            sm = _pow2_base(float(np.max(np.abs(M))))
-            L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
-            L("sq = pow2_nearest(sqm)")
-            L(f"tola = {tp} * sq")
-            L(f"tolz = tola * {self.param(1.0 / sm)}")
-            zs = self.param(sm)
-        else:
-            L("sc = " + (f"max({unit}, " + ", ".join(f"abs({q})" for q in qv) + ")" if nl else unit))
-            L(f"tola = {tp} * sc")
-            L("tolz = tola")
+        sm = _pow2_base(float(np.max(np.abs(M))))
+        L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
+        L("sq = pow2_nearest(sqm)")
+        L(f"tola = {tp} * sq")
+        L(f"tolz = tola * {self.param(1.0 / sm)}")
+        zs = self.param(sm)  # the factor that puts z in the units of w
 
         def zw(z: str) -> str:
             return z if zs == "1.0" else f"{z} * {zs}"
@@ -957,6 +892,7 @@ class _Gen:
             L(f"z{j} = 0.0")
         L("found = False")
         L("it = 0")
+        L("fs = -1")
         for size in range(nl + 1):
             for S in itertools.combinations(range(nl), size):
                 L("if not found:")
@@ -967,6 +903,7 @@ class _Gen:
                     cond = " and ".join(f"{q} >= -tola" for q in qv) or "True"
                     L(f"if {cond}:")
                     L("    found = True")
+                    L("    fs = 0")
                     L.dedent()
                     continue
                 block = M[np.ix_(S, S)]
@@ -991,12 +928,12 @@ class _Gen:
                     conds.append(f"{wn} >= -tola")
                     zi = zmap.get(i)
                     gaps.append(f"abs(min({zw(zi)}, {wn}))" if zi is not None else f"abs(min(0.0, {wn}))")
-                if comp:
-                    L("gp = " + (f"max({', '.join(gaps)})" if len(gaps) > 1 else gaps[0]))
-                    conds.append("gp <= tola")
+                L("gp = " + (f"max({', '.join(gaps)})" if len(gaps) > 1 else gaps[0]))
+                conds.append("gp <= tola")
                 L(f"if {' and '.join(conds)}:")
                 L.indent()
                 L("found = True")
+                L(f"fs = {sum(1 << j for j in S)}")
                 for j, y in zmap.items():
                     L(f"z{j} = max({y}, 0.0)")
                 L.dedent()
@@ -1005,23 +942,46 @@ class _Gen:
         L("if not found:")
         L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.INFEASIBLE}")
         L("    return 2")
+        # polish (Enumeration option `polish`: refine_on_support on the scaled LCP), then
         # finalize: the residual of the clipped z
         zv = [f"z{j}" for j in range(nl)]
-        if nl and finalize:
+
+        def residual() -> None:
             parts = []
             for i in range(nl):
                 d = self.dot("c", M[i], zv, r=nl, what="M z")
                 L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
                 parts.append(f"abs(min({zw(f'z{i}')}, w{i}))")
-            lres = f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]
-            if mode == "pow2":
-                L(f"lres = {lres}")
-                L("if not lres <= tola:")
-            else:
-                L(f"lres = {lres} / sc")
-                L(f"if not lres <= {tp}:")
-            L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
-            L("    return 2")
+            L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
+
+        residual()
+        if self.solver.options[2] != 0.0:
+            # In the units of scale_lcp, z' = z s_M / s_q and w' = w / s_q (exact). The first
+            # support solve of refine_on_support is on {z' > w'}; when that is the support
+            # found, it solves the same block with the same right-hand side and returns z
+            # itself, bit for bit, and the second round stops on the same support. Only
+            # otherwise (a degenerate row) the refinement runs, on the scaled LCP.
+            L("ps = 0")
+            for i in range(nl):
+                L(f"if {zw(f'z{i}')} > w{i}:")
+                L(f"    ps |= {1 << i}")
+            L("if lres != 0.0 and ps != fs:")
+            L.indent()
+            Ms = M / sm
+            for i in range(nl):
+                for j in range(nl):
+                    L(f"rM[{i}, {j}] = {_lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j])}")
+                L(f"rq[{i}] = {qv[i]} / sq")
+                L(f"rz[{i}] = {zw(f'z{i}')} / sq")
+            L(f"refine_lcp(rM, rq, rz, {nl}, rwork)")
+            for i in range(nl):
+                L(f"z{i} = rz[{i}] * sq * {self.param(1.0 / sm)}")
+            residual()
+            L.dedent()
+            self.refine_rows = max(self.refine_rows, nl)
+        L("if not lres <= tola:")
+        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
+        L("    return 2")
 
     def _residual(self, prob: ContactProblem, given, gr: str, L: _Lines) -> None:
         """``ContactProblem.residual`` of the impulses, for ``Stats.max_residual``.
@@ -1060,11 +1020,10 @@ class _Gen:
         L.dedent()
         L("if res > max_res:")
         L("    max_res = res")
-        if rt.SOLVER_FLAGS & rt.F_FINALIZE_CONTACT:
-            # finalize_contact: the answer must meet the tolerance in contact units too
-            L(f"if not res <= {self.param(self.solver.tol)}:")
-            L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
-            L("    return 2")
+        # finalize_contact: the answer must meet the tolerance in contact units too
+        L(f"if not res <= {self.param(self.solver.tol)}:")
+        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
+        L("    return 2")
 
     # -- the module -----------------------------------------------------------------------
     def module(self, kind: str = "both") -> str:
@@ -1150,6 +1109,8 @@ class _Gen:
             head.append(
                 f"from nsdyn.compiled.runtime import contact_residual, make_work, {', '.join(entries)}"
             )
+        if self.refine_rows:
+            head.append("from nsdyn.compiled.runtime import make_work as make_rwork, refine_lcp")
         head.append("")
         if self.user_keys:
             head.append("from nsdyn.compiled.user import lookup")
@@ -1173,6 +1134,12 @@ class _Gen:
                 L(f"wbd = np.zeros({mmax})")
                 L(f"wsg = np.ones({mmax})")
                 L(f"wimp = np.zeros({mmax})")
+            if self.refine_rows:
+                k = self.refine_rows
+                L(f"rwork = make_rwork({k})")
+                L(f"rM = np.zeros(({k}, {k}))")
+                L(f"rq = np.zeros({k})")
+                L(f"rz = np.zeros({k})")
             if self.user_keys:
                 L(f"qb = np.zeros({n})")
                 L(f"ub = np.zeros({n})")
@@ -1217,7 +1184,6 @@ class _Gen:
             second = rt.SOLVE_CONTACT[(self.fallback or self.solver).kind]
             text = rt.SOLVE_STEP_TEMPLATE.replace("NATTEMPTS", "1" if self.fallback is None else "2")
             text = text.replace("FIRST", first).replace("SECOND", second)
-            text = text.replace("FLAGS", str(rt.SOLVER_FLAGS))
             B.lines.extend(text.splitlines())
         self.mmax = mmax
         return "\n".join(B.lines)

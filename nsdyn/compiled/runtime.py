@@ -20,16 +20,15 @@ Status codes (:data:`STATUS_NAMES` maps them to :class:`~nsdyn.solvers.base.Stat
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import njit, objmode, types
 from numba.extending import intrinsic
 
-from nsdyn.solvers import base as _base_module
 from nsdyn.solvers import pgs as _pgs_module
+from nsdyn.solvers.base import _REFINE_ROUNDS
 from nsdyn.solvers.lemke import lemke_kernel
 from nsdyn.solvers.pgs import pgs_contact_kernel
 
@@ -77,50 +76,6 @@ STATUS_NAMES = {
     TOO_LARGE: "TOO_LARGE",
 }
 
-
-def _source_has(obj, text: str) -> bool:
-    try:
-        return text in inspect.getsource(obj)
-    except (OSError, TypeError):  # pragma: no cover - no source
-        return False
-
-
-# What the installed Python solvers do, which the compiled path reproduces. The
-# flags are passed to the compiled functions as an argument (numba's cache would
-# not notice a change of a global) and written into the generated kernels.
-#: ``LCPSolver.solve`` hands the solvers the LCP scaled to order one (``scale_lcp``).
-F_SCALED = 1
-#: ... by powers of two (``lcp_scales`` rounds with ``base._pow2``).
-F_POW2 = 2
-#: ``Enumeration._solve`` also requires ``max |min(z, w)| <= tol``.
-F_COMPLEMENTARITY = 4
-#: ``LCPSolver.solve_contact`` ends with ``finalize_contact`` (the contact residual).
-F_FINALIZE_CONTACT = 8
-#: ``refine_on_support`` takes the least-squares solution nearest to the candidate.
-F_LSTSQ_NEAREST = 16
-
-
-def _solver_flags() -> int:
-    from nsdyn.solvers.enumeration import Enumeration
-
-    flags = 0
-    if hasattr(_base_module, "scale_lcp"):
-        flags |= F_SCALED
-        if hasattr(_base_module, "_pow2") and _source_has(_base_module.lcp_scales, "_pow2"):
-            flags |= F_POW2
-    if _source_has(Enumeration._solve, "np.minimum(z, w)"):
-        flags |= F_COMPLEMENTARITY
-    if _source_has(_base_module.LCPSolver.solve_contact, "finalize_contact"):
-        flags |= F_FINALIZE_CONTACT
-    if _source_has(_base_module.refine_on_support, "block @ start"):
-        flags |= F_LSTSQ_NEAREST
-    return flags
-
-
-#: The flags of the installed solvers.
-SOLVER_FLAGS = _solver_flags()
-#: Kept for the code generator: the LCP is scaled to order one by ``LCPSolver.solve``.
-SCALED_LCP = bool(SOLVER_FLAGS & F_SCALED)
 
 _PI = math.pi
 _EPS = float(np.finfo(np.float64).eps)
@@ -241,11 +196,12 @@ def make_work(m):
     LCP matrix, 2 the back map, 3 LU scratch, 4 the scaled Delassus matrix /
     bilateral solves, 5 scaled matrix of a residual. Vectors: 0 b, 1 q, 2 x0,
     3 z, 4 w, 5 right-hand side, 6 scratch, 7 candidate, 8 beta0, 9 impulses
-    of a retry, 10 flipped signs, 11-13 scaled q, z, w of a residual. Indices:
-    0 support, 1 pivots, 2 free rows, 3 kept rows, 4 row order.
+    of a retry, 10 flipped signs, 11-13 scaled q, z, w of a residual (and of
+    the point refined by ``_refine``). Indices: 0 support, 1 pivots, 2 free
+    rows, 3 kept rows, 4 row order, 5 the support of the last refinement.
     """
     mf = 2 * m
-    return np.zeros((6, mf, mf)), np.zeros((14, mf)), np.zeros((5, mf), dtype=np.int64)
+    return np.zeros((6, mf, mf)), np.zeros((14, mf)), np.zeros((6, mf), dtype=np.int64)
 
 
 @njit(cache=True, error_model="numpy")
@@ -313,23 +269,6 @@ def contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, imp, tmp):
 
 
 @njit(cache=True, error_model="numpy")
-def lcp_residual(M, q, z, n, w):
-    """:func:`nsdyn.solvers.base.lcp_residual` (``w`` is scratch, left holding ``M z + q``)."""
-    if n == 0:
-        return 0.0
-    r = 0.0
-    s = 1.0
-    for i in range(n):
-        w[i] = dot_c(M, i, z, n, n) + q[i]
-        if not (math.isfinite(z[i]) and math.isfinite(w[i])):
-            return math.inf
-        s = max(s, abs(q[i]))
-    for i in range(n):
-        r = max(r, abs(min(z[i], w[i])))
-    return r / s
-
-
-@njit(cache=True, error_model="numpy")
 def pow2_frexp(x):
     """``nsdyn.solvers.base._pow2``: the power of two nearest to ``x`` > 0 (1 otherwise), by ``frexp``."""
     if not (x > 0.0 and math.isfinite(x)):
@@ -339,20 +278,15 @@ def pow2_frexp(x):
 
 
 @njit(cache=True, error_model="numpy")
-def lcp_scales(M, q, n, flags):
-    """``nsdyn.solvers.base.lcp_scales``: ``(max |M|, max |q|)``, each 1 where zero.
-
-    With :data:`F_POW2`, the powers of two nearest to them.
-    """
+def lcp_scales(M, q, n):
+    """``nsdyn.solvers.base.lcp_scales``: the powers of two nearest to ``max |M|``, ``max |q|`` (1 for 0)."""
     sm = 0.0
     sq = 0.0
     for i in range(n):
         sq = max(sq, abs(q[i]))
         for j in range(n):
             sm = max(sm, abs(M[i, j]))
-    if flags & F_POW2:
-        return pow2_frexp(sm), pow2_frexp(sq)
-    return (sm if sm > 0.0 else 1.0), (sq if sq > 0.0 else 1.0)
+    return pow2_frexp(sm), pow2_frexp(sq)
 
 
 @njit(cache=True, error_model="numpy")
@@ -380,13 +314,13 @@ def _scale_into(M, q, n, sm, sq, Ms, qs):
 
 
 @njit(cache=True, error_model="numpy")
-def _scaled_map(M, q, z, n, flags, work):
+def _scaled_map(M, q, z, n, work):
     # _scaled_natural_map: z' and w' = M' z' + q' in work[1][12], work[1][13]
     Ms = work[0][5]
     qs = work[1][11]
     zs = work[1][12]
     ws = work[1][13]
-    sm, sq = lcp_scales(M, q, n, flags)
+    sm, sq = lcp_scales(M, q, n)
     _scale_into(M, q, n, sm, sq, Ms, qs)
     rescale(z, n, sm, sq, zs)
     for i in range(n):
@@ -395,11 +329,11 @@ def _scaled_map(M, q, z, n, flags, work):
 
 
 @njit(cache=True, error_model="numpy")
-def lcp_residual_scaled(M, q, z, n, flags, work):
-    """``lcp_residual`` relative to the data (``scale_lcp``), the newer definition."""
+def lcp_residual_scaled(M, q, z, n, work):
+    """``nsdyn.solvers.base.lcp_residual``: the natural-map residual of the LCP scaled by ``scale_lcp``."""
     if n == 0:
         return 0.0
-    _scaled_map(M, q, z, n, flags, work)
+    _scaled_map(M, q, z, n, work)
     zs = work[1][12]
     ws = work[1][13]
     r = 0.0
@@ -412,11 +346,11 @@ def lcp_residual_scaled(M, q, z, n, flags, work):
 
 
 @njit(cache=True, error_model="numpy")
-def _finalize_scaled(M, q, z, n, status, tol, flags, work):
-    # finalize with the residual relative to the data
+def _finalize_scaled(M, q, z, n, status, tol, work):
+    # finalize: the residual relative to the data (lcp_residual)
     if status != SOLVED or n == 0:
         return status
-    _scaled_map(M, q, z, n, flags, work)
+    _scaled_map(M, q, z, n, work)
     zs = work[1][12]
     ws = work[1][13]
     r = 0.0
@@ -594,19 +528,7 @@ def impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp):
 
 
 @njit(cache=True, error_model="numpy")
-def _finalize(M, q, z, n, w, status, tol):
-    if status != SOLVED:
-        return status
-    r = lcp_residual(M, q, z, n, w)
-    if not math.isfinite(r):
-        return NUMERICAL_FAILURE
-    if r > tol:
-        return NOT_CONVERGED
-    return SOLVED
-
-
-@njit(cache=True, error_model="numpy")
-def _enum_core(M, q, n, tola, comp, work):
+def _enum_core(M, q, n, tola, work):
     # Enumeration._solve's loop on LCP(M, q) with the absolute tolerance tola:
     # (found, tried), z (clipped at 0 when found) in work[1][3]
     z = work[1][3]
@@ -645,7 +567,7 @@ def _enum_core(M, q, n, tola, comp, work):
                     if not (z[i] >= -tola and wi >= -tola):
                         good = False
                     gap = max(gap, abs(min(z[i], wi)))
-                if comp and not gap <= tola:
+                if not gap <= tola:
                     good = False
                 if good:
                     for i in range(n):
@@ -666,14 +588,12 @@ def _enum_core(M, q, n, tola, comp, work):
 
 
 @njit(cache=True, error_model="numpy")
-def enum_lcp(M, q, n, tol, max_size, polish, flags, work):
+def enum_lcp(M, q, n, tol, max_size, polish, work):
     """``Enumeration.solve`` (with ``finalize``) on LCP(M[:n,:n], q[:n]); z in ``work[1][3]``.
 
-    ``polish``: the option of that name (``refine_on_support`` on the solution found).
-
-    With :data:`F_SCALED` the solver sees the problem scaled to order one
-    (``scale_lcp``) and ``tol`` is absolute there; else ``tol`` is relative to
-    ``max(1, |q|)``.
+    The enumeration runs on the problem scaled to order one (``scale_lcp``)
+    with the absolute tolerance ``tol``; ``polish`` is the option of that name
+    (``refine_on_support`` on the solution found). Returns ``(status, supports tried)``.
     """
     z = work[1][3]
     if n == 0:
@@ -682,133 +602,166 @@ def enum_lcp(M, q, n, tol, max_size, polish, flags, work):
         for i in range(n):
             z[i] = 0.0
         return TOO_LARGE, 0
-    comp = (flags & F_COMPLEMENTARITY) != 0
-    if flags & F_SCALED:
-        sm, sq = lcp_scales(M, q, n, flags)
-        Ms = work[0][0]
-        qs = work[1][8]
-        _scale_into(M, q, n, sm, sq, Ms, qs)
-        found, tried = _enum_core(Ms, qs, n, tol, comp, work)
-        if not found:
-            return INFEASIBLE, tried
-        if polish:
-            _refine(Ms, qs, z, n, flags, work)
-        rescale(z, n, sq, sm, z)
-        return _finalize_scaled(M, q, z, n, SOLVED, tol, flags, work), tried
-    scale = 1.0
-    for i in range(n):
-        scale = max(scale, abs(q[i]))
-    found, tried = _enum_core(M, q, n, tol * scale, comp, work)
+    sm, sq = lcp_scales(M, q, n)
+    Ms = work[0][0]
+    qs = work[1][8]
+    _scale_into(M, q, n, sm, sq, Ms, qs)
+    found, tried = _enum_core(Ms, qs, n, tol, work)
     if not found:
         return INFEASIBLE, tried
-    return _finalize(M, q, z, n, work[1][4], SOLVED, tol), tried
+    if polish:
+        _refine(Ms, qs, z, n, work)
+    rescale(z, n, sq, sm, z)
+    return _finalize_scaled(M, q, z, n, SOLVED, tol, work), tried
 
 
 _lemke = njit(cache=True, error_model="numpy")(lemke_kernel)
 _pgs_contact = njit(cache=True, error_model="numpy")(pgs_contact_kernel)
 
 
-@njit(cache=True, error_model="numpy")
-def _refine(M, q, z, n, flags, work):
-    """``refine_on_support`` in place on ``z``; returns True if the refined point replaced it.
+#: ``nsdyn.solvers.base._REFINE_ROUNDS``: support solves after the first, while each improves.
+REFINE_ROUNDS = _REFINE_ROUNDS
 
-    With :data:`F_SCALED` the support is read off ``z`` and ``w`` in the units
-    of ``scale_lcp`` and residuals are relative to the data (the newer definition).
-    """
-    w = work[1][4]
-    cand = work[1][7]
+
+@njit(cache=True, error_model="numpy")
+def _natural(M, q, z, w, n):
+    # w = M z + q; max |min(z, w)|, inf if z or w has a NaN or an infinity
+    for i in range(n):
+        w[i] = dot_c(M, i, z, n, n) + q[i]
+    for i in range(n):
+        if not (math.isfinite(z[i]) and math.isfinite(w[i])):
+            return math.inf
+    r = 0.0
+    for i in range(n):
+        r = max(r, abs(min(z[i], w[i])))
+    return r
+
+
+def _lstsq(block: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.lstsq(block, b, rcond=None)[0]`` (called from the compiled code in object mode)."""
+    return np.ascontiguousarray(np.linalg.lstsq(block, b, rcond=None)[0], dtype=np.float64)
+
+
+@njit(cache=True, error_model="numpy")
+def _support_solve(M, q, z, w, n, cand, work):
+    """``nsdyn.solvers.base._support_solve`` into ``cand``; False where it returns None."""
     rhs = work[1][5]
     sol = work[1][6]
     idx = work[2][0]
+    ns = 0
+    for i in range(n):
+        cand[i] = 0.0
+        if z[i] > w[i]:
+            idx[ns] = i
+            ns += 1
+    if ns == 0:
+        return True
+    for i in range(ns):
+        rhs[i] = -q[idx[i]]
+    if not lu_solve(M, idx, ns, rhs, work[0][3], work[2][1], sol):
+        # a singular block: the least-squares solution nearest to the candidate,
+        # z_S + lstsq(B, -q_S - B z_S)
+        block = np.empty((ns, ns))
+        b = np.empty(ns)
+        start = np.empty(ns)
+        for i in range(ns):
+            start[i] = z[idx[i]]
+            for j in range(ns):
+                block[i, j] = M[idx[i], idx[j]]
+        for i in range(ns):
+            b[i] = rhs[i] - dot_c(block, i, start, ns, ns)
+        # numpy's own lstsq (its LAPACK build, not the one numba links): the same bits as the
+        # Python path; a singular block is rare, so the cost of object mode does not matter
+        with objmode(x="float64[:]"):
+            x = _lstsq(block, b)
+        for i in range(ns):
+            sol[i] = start[i] + x[i]
+    for i in range(ns):
+        if not math.isfinite(sol[i]):
+            return False
+    for i in range(ns):
+        cand[idx[i]] = max(sol[i], 0.0)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _refine(M, q, z, n, work):
+    """``nsdyn.solvers.base.refine_on_support`` in place on ``z``; True if the refined point replaced it.
+
+    In the units of ``scale_lcp``: the support ``z' > w'`` is solved, and
+    solved again while it changes and the residual strictly decreases (the
+    first solve may keep the residual), at most ``1 + REFINE_ROUNDS`` times.
+    """
     if n == 0:
         return False
     for i in range(n):
         if not math.isfinite(z[i]):
             return False
-    ns = 0
-    if flags & F_SCALED:
-        _scaled_map(M, q, z, n, flags, work)
-        zs = work[1][12]
-        ws = work[1][13]
+    Ms = work[0][5]
+    qs = work[1][11]
+    best = work[1][12]
+    w = work[1][13]
+    cand = work[1][7]
+    wc = work[1][4]
+    prev = work[2][5]
+    sm, sq = lcp_scales(M, q, n)
+    _scale_into(M, q, n, sm, sq, Ms, qs)
+    rescale(z, n, sm, sq, best)
+    best_r = _natural(Ms, qs, best, w, n)
+    if best_r == 0.0:
+        return False
+    improved = False
+    for rounds in range(1 + REFINE_ROUNDS):
+        if rounds > 0:
+            same = True
+            for i in range(n):
+                if (best[i] > w[i]) != (prev[i] != 0):
+                    same = False
+            if same:
+                break  # the same support gives the same point
         for i in range(n):
-            cand[i] = 0.0
-            if zs[i] > ws[i]:
-                idx[ns] = i
-                ns += 1
-    else:
+            prev[i] = 1 if best[i] > w[i] else 0
+        if not _support_solve(Ms, qs, best, w, n, cand, work):
+            break
+        r = _natural(Ms, qs, cand, wc, n)
+        if not math.isfinite(r):
+            break
+        if not (r < best_r or (rounds == 0 and r <= best_r)):
+            break
         for i in range(n):
-            w[i] = dot_c(M, i, z, n, n) + q[i]
-        for i in range(n):
-            cand[i] = 0.0
-            if z[i] > w[i]:
-                idx[ns] = i
-                ns += 1
-    if ns > 0:
-        for i in range(ns):
-            rhs[i] = -q[idx[i]]
-        if not lu_solve(M, idx, ns, rhs, work[0][3], work[2][1], sol):
-            # a singular block (redundant contacts): the least-squares solution
-            block = np.empty((ns, ns))
-            b = np.empty(ns)
-            for i in range(ns):
-                b[i] = rhs[i]
-                for j in range(ns):
-                    block[i, j] = M[idx[i], idx[j]]
-            if flags & F_LSTSQ_NEAREST:
-                # the least-squares solution nearest to the candidate: z_S + lstsq(B, -q_S - B z_S)
-                start = np.empty(ns)
-                for i in range(ns):
-                    start[i] = z[idx[i]]
-                for i in range(ns):
-                    b[i] = b[i] - dot_c(block, i, start, ns, ns)
-                x, _res, _rank, _sv = np.linalg.lstsq(block, b, _EPS * ns)
-                for i in range(ns):
-                    sol[i] = start[i] + x[i]
-            else:
-                x, _res, _rank, _sv = np.linalg.lstsq(block, b, _EPS * ns)
-                for i in range(ns):
-                    sol[i] = x[i]
-        for i in range(ns):
-            if not math.isfinite(sol[i]):
-                return False
-        for i in range(ns):
-            cand[idx[i]] = max(sol[i], 0.0)
-    if flags & F_SCALED:
-        rc = lcp_residual_scaled(M, q, cand, n, flags, work)
-        rz = lcp_residual_scaled(M, q, z, n, flags, work)
-    else:
-        rc = lcp_residual(M, q, cand, n, w)
-        rz = lcp_residual(M, q, z, n, w)
-    if rc <= rz:
-        for i in range(n):
-            z[i] = cand[i]
-        return True
-    return False
+            best[i] = cand[i]
+            w[i] = wc[i]
+        best_r = r
+        improved = True
+        if best_r == 0.0:
+            break
+    if improved:
+        rescale(best, n, sq, sm, z)
+    return improved
 
 
 @njit(cache=True, error_model="numpy")
-def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, flags, work):
-    """``Lemke.solve`` (with ``finalize``); z in ``work[1][3]``. ``flags`` as in :func:`enum_lcp`."""
+def refine_lcp(M, q, z, n, work):
+    """``refine_on_support(M, q, z)`` in place on ``z[:n]`` (``M``, ``q`` of order one); True if refined."""
+    return _refine(M, q, z, n, work)
+
+
+@njit(cache=True, error_model="numpy")
+def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, work):
+    """``Lemke.solve`` (with ``finalize``); z in ``work[1][3]``. Returns ``(status, pivots)``.
+
+    ``covering``: 1 for ``"row-scaled"``, 0 for ``"ones"``; ``max_iter`` < 0
+    for the default cap ``max(4096, 50 n)``.
+    """
     z = work[1][3]
     if n == 0:
         return SOLVED, 0
     if max_iter < 0:
         max_iter = max(4096, 50 * n)
-    scaled = (flags & F_SCALED) != 0
-    if scaled:
-        sm, sq = lcp_scales(M, q, n, flags)
-        A = work[0][0]
-        qa = np.empty(n)
-        _scale_into(M, q, n, sm, sq, A, qa)
-        s = 1.0
-    else:
-        A = M
-        s = 1.0
-        for i in range(n):
-            s = max(s, abs(q[i]))
-        qa = np.empty(n)
-        for i in range(n):
-            qa[i] = q[i] / s
+    sm, sq = lcp_scales(M, q, n)
+    A = work[0][0]
+    qa = np.empty(n)
+    _scale_into(M, q, n, sm, sq, A, qa)
     d = np.ones(n)
     if covering == 1:
         big = 0.0
@@ -827,41 +780,28 @@ def lemke_lcp(M, q, n, tol, max_iter, pivot_tol, covering, polish, flags, work):
     Mc = np.ascontiguousarray(A[:n, :n])
     zz = np.zeros(n)
     code, pivots = _lemke(Mc, qa.copy(), d, zz, max_iter, pivot_tol)
-    if scaled:
-        for i in range(n):
-            z[i] = zz[i]
-    else:
-        for i in range(n):
-            z[i] = zz[i] * s
+    for i in range(n):
+        z[i] = zz[i]
     if code == 0:
         status = SOLVED
         if polish:
-            if scaled:
-                _refine(A, qa, z, n, flags, work)
-            else:
-                _refine(M, q, z, n, flags, work)
+            _refine(A, qa, z, n, work)
     elif code == 1:
         # Lemke._solve: the last point of the ray, else z = 0, if it solves the LCP within tol
         status = RAY_TERMINATION
-        if scaled:
-            if lcp_residual_scaled(A, qa, z, n, flags, work) > tol:
-                for i in range(n):
-                    z[i] = 0.0
-            if lcp_residual_scaled(A, qa, z, n, flags, work) <= tol:
-                status = SOLVED
-                if polish:
-                    _refine(A, qa, z, n, flags, work)
-        else:
+        if lcp_residual_scaled(A, qa, z, n, work) > tol:
             for i in range(n):
                 z[i] = 0.0
+        if lcp_residual_scaled(A, qa, z, n, work) <= tol:
+            status = SOLVED
+            if polish:
+                _refine(A, qa, z, n, work)
     elif code == 2:
         status = MAX_ITERATIONS
     else:
         status = NUMERICAL_FAILURE
-    if scaled:
-        rescale(z, n, sq, sm, z)
-        return _finalize_scaled(M, q, z, n, status, tol, flags, work), pivots
-    return _finalize(M, q, z, n, work[1][4], status, tol), pivots
+    rescale(z, n, sq, sm, z)
+    return _finalize_scaled(M, q, z, n, status, tol, work), pivots
 
 
 @njit(cache=True, error_model="numpy")
@@ -888,7 +828,7 @@ def contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, 
 
 
 @njit(cache=True, error_model="numpy")
-def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, flags, work, out):
+def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, work, out):
     """``nsdyn.solvers.base.refine_contact``: refined impulses of ``imp`` into ``out``."""
     for i in range(m):
         out[i] = imp[i]
@@ -901,7 +841,7 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, flags, work, out
     z = work[1][3]
     contact_unknowns(m, nn, G, c, bil, mu, nof, bound, sign, v_ref, p_ref, imp, z)
     # mapped back even when z is kept: the eliminated bilateral impulses are recomputed from z
-    _refine(work[0][1], work[1][1], z, nl, flags, work)
+    _refine(work[0][1], work[1][1], z, nl, work)
     cand = np.empty(m)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, cand)
     tmp = work[1][6]
@@ -913,7 +853,7 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, flags, work, out
 
 
 @njit(cache=True, error_model="numpy")
-def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, flags, work, imp):
+def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, work, imp):
     """``PGS.solve_contact`` (contact form, polished) into ``imp``; returns ``(status, sweeps)``."""
     tmp = work[1][6]
     if m == 0:
@@ -969,7 +909,7 @@ def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, po
             for i in range(m):
                 cand[i] = P[i] * p_ref
             if contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, cand, tmp) <= _PGS_POLISH_BELOW:
-                refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, cand, flags, work, refined)
+                refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, cand, work, refined)
                 r = contact_residual(m, nn, G, c, bil, mu, nof, bound, sign, refined, tmp)
                 if r <= tol:
                     for i in range(m):
@@ -1026,38 +966,36 @@ def _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, tol, work,
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, flags, work, imp):
+def solve_contact_enum(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
     """``Enumeration.solve_contact``; ``opt = (tol, max_size, polish)``. Returns ``(status, iterations)``."""
     status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
         return status, 0
-    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2] != 0.0, flags, work)
+    status, it = enum_lcp(work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2] != 0.0, work)
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
-    if flags & F_FINALIZE_CONTACT:
-        status = _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, opt[0], work, imp)
+    status = _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, opt[0], work, imp)
     return status, it
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_lemke(opt, m, nn, G, c, bil, mu, nof, bound, sign, flags, work, imp):
+def solve_contact_lemke(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
     """``Lemke.solve_contact``; ``opt = (tol, max_iter, pivot_tol, covering, polish)``."""
     status, nl, v_ref, p_ref = _lcp_data(m, nn, G, c, bil, mu, nof, bound, sign, work)
     if status != SOLVED:
         return status, 0
     status, it = lemke_lcp(
-        work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, flags, work
+        work[0][1], work[1][1], nl, opt[0], int(opt[1]), opt[2], int(opt[3]), opt[4] != 0.0, work
     )
     impulses(m, nn, mu, nof, bound, sign, nl, v_ref, p_ref, work, imp)
-    if flags & F_FINALIZE_CONTACT:
-        status = _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, opt[0], work, imp)
+    status = _finalize_contact(status, m, nn, G, c, bil, mu, nof, bound, sign, opt[0], work, imp)
     return status, it
 
 
 @njit(cache=True, error_model="numpy")
-def solve_contact_pgs(opt, m, nn, G, c, bil, mu, nof, bound, sign, flags, work, imp):
+def solve_contact_pgs(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp):
     """``PGS.solve_contact``; ``opt = (tol, max_iter, relaxation, polish)``."""
     return pgs_contact(
-        m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], opt[3] != 0.0, flags, work, imp
+        m, nn, G, c, bil, mu, nof, bound, sign, opt[0], int(opt[1]), opt[2], opt[3] != 0.0, work, imp
     )
 
 
@@ -1085,17 +1023,17 @@ def solve_step(opt, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, sta
     flipped = False
     for attempt in range(NATTEMPTS):
         if attempt == 0:
-            status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, FLAGS, work, imp)
+            status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
         else:
-            status, it = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign, FLAGS, work, imp)
+            status, it = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
         stats[2] += it
         if status != 0 and bil_friction and status != 7 and status != 8:
             for t in range(nt):
                 sign2[t] = -sign[t]
             if attempt == 0:
-                status2, it2 = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign2, FLAGS, work, imp2)
+                status2, it2 = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
             else:
-                status2, it2 = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign2, FLAGS, work, imp2)
+                status2, it2 = SECOND(opt2, m, nn, G, c, bil, mu, nof, bound, sign2, work, imp2)
             stats[2] += it2
             if status2 == 0:
                 flipped = True
