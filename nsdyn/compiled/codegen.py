@@ -819,22 +819,7 @@ class _Gen:
                 lv = float(LU[r, i])
                 if lv == 0.0 or cur[i] is None:
                     continue
-                nm = new()
-                if cur[r] is None:
-                    # fma(-x, l, 0) = -(x l)
-                    if lv == 1.0:
-                        L(f"{nm} = -{cur[i]}")
-                    elif lv == -1.0:
-                        L(f"{nm} = {cur[i]}")
-                    else:
-                        L(f"{nm} = -({cur[i]} * {self.param(lv)})")
-                elif lv == 1.0:
-                    L(f"{nm} = {cur[r]} - {cur[i]}")
-                elif lv == -1.0:
-                    L(f"{nm} = {cur[r]} + {cur[i]}")
-                else:
-                    L(f"{nm} = fma(-{cur[i]}, {self.param(lv)}, {cur[r]})")
-                cur[r] = nm
+                cur[r] = self._eliminate(new(), cur[r], cur[i], lv, L)
         for i in range(k - 1, -1, -1):
             nm = new()
             d = float(LU[i, i])
@@ -850,22 +835,29 @@ class _Gen:
                 uv = float(LU[r, i])
                 if uv == 0.0:
                     continue
-                nm2 = new()
-                if cur[r] is None:
-                    if uv == 1.0:
-                        L(f"{nm2} = -{cur[i]}")
-                    elif uv == -1.0:
-                        L(f"{nm2} = {cur[i]}")
-                    else:
-                        L(f"{nm2} = -({cur[i]} * {self.param(uv)})")
-                elif uv == 1.0:
-                    L(f"{nm2} = {cur[r]} - {cur[i]}")
-                elif uv == -1.0:
-                    L(f"{nm2} = {cur[r]} + {cur[i]}")
-                else:
-                    L(f"{nm2} = fma(-{cur[i]}, {self.param(uv)}, {cur[r]})")
-                cur[r] = nm2
+                cur[r] = self._eliminate(new(), cur[r], cur[i], uv, L)
         return cur
+
+    def _eliminate(self, name: str, target: str | None, pivot: str, coeff: float, L: _Lines) -> str:
+        """``name = target - pivot * coeff`` as ``trsv`` computes it (one FMA); returns ``name``.
+
+        ``target`` None is a zero entry of the right-hand side: ``fma(-x, l, 0) = -(x l)``.
+        Unit coefficients are folded (exact).
+        """
+        if target is None:
+            if coeff == 1.0:
+                L(f"{name} = -{pivot}")
+            elif coeff == -1.0:
+                L(f"{name} = {pivot}")
+            else:
+                L(f"{name} = -({pivot} * {self.param(coeff)})")
+        elif coeff == 1.0:
+            L(f"{name} = {target} - {pivot}")
+        elif coeff == -1.0:
+            L(f"{name} = {target} + {pivot}")
+        else:
+            L(f"{name} = fma(-{pivot}, {self.param(coeff)}, {target})")
+        return name
 
     def _enum(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
         """``Enumeration._solve`` and ``finalize`` on a fixed matrix, written out.
