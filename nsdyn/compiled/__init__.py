@@ -412,6 +412,8 @@ def _load(source: str) -> tuple[Any, str]:
         if len(_LOADED) > 256:
             _LOADED.clear()
         _LOADED[slot] = hit
+    else:
+        counters["reused"] += 1  # as load_source counts a source imported before
     return hit
 
 
