@@ -20,6 +20,8 @@ succeeds.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import math
 from typing import Any
 
@@ -52,6 +54,19 @@ class StepInfo:
     active: np.ndarray
     impulse_normal: np.ndarray
     impulse_tangent: np.ndarray
+
+
+@functools.lru_cache(maxsize=64)
+def _takes_warm_start_type(cls: type) -> bool:
+    try:
+        return "impulse0" in inspect.signature(cls.solve_contact).parameters
+    except (TypeError, ValueError):  # pragma: no cover - no signature
+        return False
+
+
+def _takes_warm_start(solver: LCPSolver) -> bool:
+    """Whether ``solver.solve_contact`` accepts ``impulse0`` (every nsdyn solver does)."""
+    return _takes_warm_start_type(type(solver))
 
 
 class MoreauMidpoint:
@@ -109,6 +124,9 @@ class MoreauMidpoint:
             self._G_all = W.T @ self._MinvW
         self.stats = Stats()
         self.info = StepInfo(np.zeros(nc, dtype=bool), np.zeros(nc), np.zeros(nc))
+        # impulses of the last step [N s] (0 where a contact was not active): the warm start
+        self._last_normal = np.zeros(nc)
+        self._last_tangent = np.zeros(nc)
 
     # -- one step ---------------------------------------------------------------------
     def forces(self, q: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
@@ -132,6 +150,9 @@ class MoreauMidpoint:
         h = self.forces(qM, u, tM)
         u_free = u + self._Minv @ (h * dt)
         info = self.info
+        # the warm start of iterative solvers: this step's impulses start from the last step's
+        self._last_normal[:] = info.impulse_normal
+        self._last_tangent[:] = info.impulse_tangent
         info.impulse_normal[:] = 0.0
         info.impulse_tangent[:] = 0.0
         nc = len(self._names)
@@ -199,13 +220,16 @@ class MoreauMidpoint:
             sign=self._sign[f].copy(),
             names=tuple(self._names[i] for i in a) + tuple(self._names[i] for i in f),
         )
-        sol = self._solve(problem, t, a, f)
+        warm = np.concatenate([self._last_normal[a], self._last_tangent[f]])
+        sol = self._solve(problem, t, a, f, warm)
         impulse = sol.impulse
         self.info.impulse_normal[a] = impulse[: a.size]
         self.info.impulse_tangent[f] = impulse[a.size :]
         return MinvW @ impulse
 
-    def _solve(self, problem: ContactProblem, t: float, a: np.ndarray, f: np.ndarray) -> ContactSolution:
+    def _solve(
+        self, problem: ContactProblem, t: float, a: np.ndarray, f: np.ndarray, warm: np.ndarray
+    ) -> ContactSolution:
         stats = self.stats
         stats.contact_solves += 1
         attempts: list[ContactSolution] = []
@@ -214,7 +238,10 @@ class MoreauMidpoint:
                 continue
             for signs in self._sign_candidates(problem):
                 trial = problem if signs is None else dataclasses.replace(problem, sign=signs)
-                sol = solver.solve_contact(trial)
+                if _takes_warm_start(solver):
+                    sol = solver.solve_contact(trial, impulse0=warm)
+                else:  # a solver of another package written without the argument
+                    sol = solver.solve_contact(trial)
                 stats.solver_iterations += sol.iterations
                 if sol.ok:
                     if signs is not None:

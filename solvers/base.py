@@ -11,7 +11,7 @@ Every solver is a small object with
 - a class attribute ``name`` (the registry name) and ``Options`` (a frozen
   dataclass of its documented options, with their defaults);
 - ``solve(M, q, z0=None) -> LCPResult``, the standard-form entry point;
-- ``solve_contact(problem) -> ContactSolution``, the entry point of the
+- ``solve_contact(problem, impulse0=None) -> ContactSolution``, the entry point of the
   time-stepper. The default assembles the standard-form LCP of the contact
   problem (Glocker & Studer 2005) and maps its solution back; a solver that
   works in the contact form directly (projected Gauss-Seidel, the QP
@@ -610,8 +610,15 @@ class LCPSolver:
     ) -> tuple[np.ndarray, Status, int, str]:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def solve_contact(self, problem: ContactProblem) -> ContactSolution:
+    def solve_contact(self, problem: ContactProblem, impulse0: np.ndarray | None = None) -> ContactSolution:
         """Solve one step's contact problem.
+
+        ``impulse0`` (shape (m,), [N s]) is a warm start, such as the previous
+        step's impulses; the stepper passes it to every solver, and the methods
+        that iterate from a starting point use it (``pgs``). The standard-form
+        methods ignore it: a support guessed from it would change which of
+        several solutions enumeration returns, and Lemke's path starts from
+        the almost-complementary basis anyway.
 
         The default writes the problem as a standard-form LCP
         (:meth:`ContactProblem.to_lcp`), solves it with :meth:`solve` and maps

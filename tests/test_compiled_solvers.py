@@ -31,12 +31,15 @@ SOLVERS = compiled.SOLVERS
 ENTRY = {"enum": rt.solve_contact_enum, "lemke": rt.solve_contact_lemke, "pgs": rt.solve_contact_pgs}
 
 
-def run_compiled(name: str, problem: ContactProblem):
-    """``(status name, impulses, iterations)`` of the compiled ``name`` on ``problem``."""
+def run_compiled(name: str, problem: ContactProblem, warm=None):
+    """``(status code, impulses, iterations)`` of the compiled ``name`` on ``problem``.
+
+    ``warm``: the warm start (``impulse0``), zero if not given.
+    """
     spec = compiled.solver_spec(name)
     m, nn = problem.size, problem.n_normal
     work = rt.make_work(max(m, 1))
-    imp = np.zeros(m)
+    imp = np.zeros(m) if warm is None else np.array(warm, dtype=float)
     status, iterations = ENTRY[name](
         np.array(spec.options),
         m,
@@ -64,11 +67,11 @@ def rebuild(problem: ContactProblem) -> str:
     )
 
 
-def assert_same(name: str, problem: ContactProblem) -> None:
-    """The compiled and the Python solver give the same answer on ``problem``."""
-    status, imp, iterations = run_compiled(name, problem)
+def assert_same(name: str, problem: ContactProblem, warm=None) -> None:
+    """The compiled and the Python solver give the same answer on ``problem`` (from ``warm``)."""
+    status, imp, iterations = run_compiled(name, problem, warm)
     try:
-        sol = get_solver(name).solve_contact(problem)
+        sol = get_solver(name).solve_contact(problem, impulse0=warm)
     except ParameterError:
         assert status == rt.BAD_DATA, f"{name}: Python raised ParameterError, compiled status {status}"
         return
@@ -143,6 +146,18 @@ def contact_problems(draw):
 @given(problem=contact_problems())
 def test_compiled_solver_equals_python(name, problem):
     assert_same(name, problem)
+
+
+@settings(max_examples=60, deadline=None)
+@given(problem=contact_problems(), noise=st.floats(-0.5, 0.5))
+def test_compiled_pgs_with_a_warm_start_equals_python(problem, noise):
+    """PGS from a warm start near the solution (as the stepper hands it the last step's impulses)."""
+    try:
+        reference = get_solver("enum").solve_contact(problem)
+    except (ParameterError, ModelError):
+        return
+    warm = reference.impulse * (1.0 + noise) if reference.ok else np.ones(problem.size)
+    assert_same("pgs", problem, warm)
 
 
 @pytest.mark.parametrize("name", SOLVERS)

@@ -27,8 +27,10 @@ import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from nsdyn.solvers import available, solver_class
+from nsdyn.solvers.pgs import PGS
 
 import nsdyn
+from nsdyn.modelfile import load_model
 
 G = 9.81
 DT = 1e-3
@@ -141,3 +143,35 @@ def _check_steps(scene, total_mass, stepper, steps):
         assert e_gain == pytest.approx(balance, abs=1e-7 * scale)
         assert e_gain <= gain_bound + 1e-7 * scale
         q, u = q_new, u_new
+
+
+class _RecordingPGS(PGS):
+    """PGS that records the warm start the stepper hands it."""
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self.starts = []
+
+    def solve_contact(self, problem, impulse0=None):
+        self.starts.append(None if impulse0 is None else np.array(impulse0))
+        return super().solve_contact(problem, impulse0=impulse0)
+
+
+def test_the_last_steps_impulses_are_the_warm_start():
+    """Each contact solve starts from the previous step's impulses (0 where a contact was inactive)."""
+    scene = load_model("sliding_block").build()
+    solver = _RecordingPGS()
+    stepper = nsdyn.MoreauMidpoint(scene, 1e-3, solver=solver)
+    q, u = scene.q0.copy(), scene.u0.copy()
+    last_n, last_t = np.zeros(1), np.zeros(1)
+    for k in range(300):
+        n_before = len(solver.starts)
+        q, u = stepper.step(k * 1e-3, q, u)
+        info = stepper.info
+        if len(solver.starts) > n_before:
+            a = np.nonzero(info.active)[0]
+            np.testing.assert_array_equal(solver.starts[n_before], np.concatenate([last_n[a], last_t[a]]))
+        last_n, last_t = info.impulse_normal.copy(), info.impulse_tangent.copy()
+    assert len(solver.starts) == 300  # the block rests on the floor: a solve every step
+    # sliding at constant friction, then stuck: from the last step's answer one sweep suffices
+    assert stepper.stats.solver_iterations <= 1.05 * stepper.stats.contact_solves

@@ -592,7 +592,7 @@ class _Gen:
         elif static:
             self.static_enum(prob, lcp, given, L)
         else:
-            self.dynamic(prob, given, f, L)
+            self.dynamic(prob, given, a, f, L)
         # impulses -> velocity
         for i in range(n):
             du = self.dot("c", self.MinvW[i, rows], [f"imp{r}" for r in range(m)], r=n, what="M^-1 W Lambda")
@@ -633,7 +633,7 @@ class _Gen:
         L(f"        fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
         L("        return 2")
 
-    def dynamic(self, prob: ContactProblem, given, f, L: _Lines) -> None:
+    def dynamic(self, prob: ContactProblem, given, a, f, L: _Lines) -> None:
         m, nn = prob.size, prob.n_normal
         nt = m - nn
         for i in range(m):
@@ -649,6 +649,11 @@ class _Gen:
             L(f"wbd[{t}] = bd{t}")
             L(f"wsg[{t}] = sg{f[t]}")
         self.uses_dynamic = True
+        # the warm start: the last step's impulses (MoreauMidpoint keeps them; 0 where inactive)
+        for r, i in enumerate(a):
+            L(f"wimp[{r}] = pn{i}")
+        for t, i in enumerate(f):
+            L(f"wimp[{nn + t}] = pt{i}")
         L(f"st, fl = solve_step(opt, opt2, {m}, {nn}, wG, wc, wbil, wmu, wnof, wbd, wsg, work, wimp, stats)")
         L("if st != 0:")
         L("    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = st")

@@ -854,7 +854,10 @@ def refine_contact(m, nn, G, c, bil, mu, nof, bound, sign, imp, work, out):
 
 @njit(cache=True, error_model="numpy")
 def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, polish, work, imp):
-    """``PGS.solve_contact`` (contact form, polished) into ``imp``; returns ``(status, sweeps)``."""
+    """``PGS.solve_contact`` (contact form, polished) into ``imp``; returns ``(status, sweeps)``.
+
+    ``imp`` holds the warm start on entry (``impulse0``; ignored unless finite).
+    """
     tmp = work[1][6]
     if m == 0:
         return SOLVED, 0
@@ -893,6 +896,13 @@ def pgs_contact(m, nn, G, c, bil, mu, nof, bound, sign, tol, max_iter, omega, po
     nof_c = nof[:nt].copy()
     sign_c = sign[:nt].copy()
     P = np.zeros(m)
+    finite = True
+    for i in range(m):
+        if not math.isfinite(imp[i]):
+            finite = False
+    if finite:
+        for i in range(m):
+            P[i] = imp[i] / p_ref
     cand = np.empty(m)
     refined = np.empty(m)
     sweeps = 0
@@ -1008,6 +1018,7 @@ SOLVE_STEP_TEMPLATE = """
 @njit(cache=True, nogil=True, error_model="numpy")
 def solve_step(opt, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, stats):
     # MoreauMidpoint._solve: first solver, sign retry, fallback; counters in stats
+    # ([steps, ...]); imp holds the warm start on entry and the impulses on return
     # ([steps, contact_solves, iterations, failures, fallbacks, max_residual]).
     # Returns (status, flipped); flipped: negate the expected signs of the active
     # frictional contacts.
@@ -1019,9 +1030,13 @@ def solve_step(opt, opt2, m, nn, G, c, bil, mu, nof, bound, sign, work, imp, sta
             bil_friction = True
     sign2 = work[1][10]
     imp2 = work[1][9]
+    warm = imp.copy()  # the warm start (the last step's impulses), the same for every attempt
     last = 0
     flipped = False
     for attempt in range(NATTEMPTS):
+        for i in range(m):
+            imp[i] = warm[i]
+            imp2[i] = warm[i]
         if attempt == 0:
             status, it = FIRST(opt, m, nn, G, c, bil, mu, nof, bound, sign, work, imp)
         else:
