@@ -23,7 +23,7 @@ from nsdyn.observables import PeriodRecord
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
-from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint
+from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count
 
 __all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_periodic"]
 
@@ -58,10 +58,16 @@ class PeriodicResult:
     settings: dict[str, Any]
 
 
-def _check_count(name: str, value: Any, minimum: int) -> int:
-    if not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def check_periods(steps_per_period: Any, transient_periods: Any, record_periods: Any) -> tuple[int, int, int]:
+    """Validate ``(steps_per_period >= 1, transient_periods >= 0, record_periods >= 0)``.
+
+    Shared by :func:`run_periodic`, :meth:`PreparedScene.run` and the compiled path.
+    """
+    return (
+        check_count("steps_per_period", steps_per_period, 1),
+        check_count("transient_periods", transient_periods, 0),
+        check_count("record_periods", record_periods, 0),
+    )
 
 
 def run_periodic(
@@ -101,9 +107,7 @@ def run_periodic(
     """
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
-    _check_count("steps_per_period", steps_per_period, 1)
-    _check_count("transient_periods", transient_periods, 0)
-    _check_count("record_periods", record_periods, 0)
+    check_periods(steps_per_period, transient_periods, record_periods)
     return prepare(scene, solver, backend).run(
         steps_per_period=steps_per_period,
         transient_periods=transient_periods,
@@ -151,9 +155,9 @@ class PreparedScene:
         active0: np.ndarray | None = None,
     ) -> PeriodicResult:
         """:func:`run_periodic` of the prepared scene (same arguments and result)."""
-        steps_per_period = _check_count("steps_per_period", steps_per_period, 1)
-        transient_periods = _check_count("transient_periods", transient_periods, 0)
-        record_periods = _check_count("record_periods", record_periods, 0)
+        steps_per_period, transient_periods, record_periods = check_periods(
+            steps_per_period, transient_periods, record_periods
+        )
         if self.kernel is not None:
             return self.kernel.run_periodic(
                 steps_per_period=steps_per_period,

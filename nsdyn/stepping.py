@@ -47,6 +47,44 @@ def check_dt(dt: Any) -> float:
     return float(dt)
 
 
+def check_count(name: str, value: Any, minimum: int) -> int:
+    """Validate a count (an integer, not a bool, ``>= minimum``); the error names ``name`` and the value."""
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < minimum:
+        raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def check_recording(
+    n_steps: Any, t0: Any, record_every: Any, record_impulses: bool
+) -> tuple[int, float, int]:
+    """Validate what a run records: ``(n_steps, t0 [s], record_every)``.
+
+    Shared by :meth:`MoreauMidpoint.run`, :func:`simulate` and the compiled path.
+    """
+    n_steps = check_count("n_steps", n_steps, 0)
+    record_every = check_count("record_every", record_every, 1)
+    if record_impulses and record_every != 1:
+        raise ParameterError("`record_impulses` needs `record_every` = 1")
+    if not isinstance(t0, (int, float, np.floating)) or not math.isfinite(t0):
+        raise ParameterError(f"`t0` must be finite, got {t0!r}")
+    return n_steps, float(t0), record_every
+
+
+def check_duration(dt: Any, t_end: Any, steps: Any, t0: Any) -> tuple[float, int]:
+    """``(dt [s], number of steps)`` from ``dt`` and exactly one of ``t_end`` [s] and ``steps``.
+
+    The number of steps for ``t_end`` is ``round((t_end - t0) / dt)``.
+    """
+    dt = check_dt(dt)
+    if (t_end is None) == (steps is None):
+        raise ParameterError("give exactly one of `t_end` and `steps`")
+    if t_end is not None:
+        if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
+            raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
+        steps = int(round((t_end - t0) / dt))
+    return dt, steps
+
+
 @dataclasses.dataclass
 class StepInfo:
     """What one step did: the active contacts and their impulses (scratch, reused)."""
@@ -314,14 +352,7 @@ class MoreauMidpoint:
         record_impulses : bool
             Also keep per-step impulses and active sets (``record_every`` must be 1).
         """
-        if not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
-            raise ParameterError(f"`n_steps` must be an integer >= 0, got {n_steps!r}")
-        if not isinstance(record_every, (int, np.integer)) or record_every < 1:
-            raise ParameterError(f"`record_every` must be an integer >= 1, got {record_every!r}")
-        if record_impulses and record_every != 1:
-            raise ParameterError("`record_impulses` needs `record_every` = 1")
-        if not math.isfinite(t0):
-            raise ParameterError(f"`t0` must be finite, got {t0!r}")
+        n_steps, t0, record_every = check_recording(n_steps, t0, record_every, record_impulses)
         scene = self.scene
         q = scene._state(q0, scene.q0, "q0")
         u = scene._state(u0, scene.u0, "u0")
@@ -411,12 +442,6 @@ def simulate(
     -------
     Trajectory
     """
-    dt = check_dt(dt)
-    if (t_end is None) == (steps is None):
-        raise ParameterError("give exactly one of `t_end` and `steps`")
-    if t_end is not None:
-        if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
-            raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
-        steps = int(round((t_end - t0) / dt))
+    dt, steps = check_duration(dt, t_end, steps, t0)
     stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback)
     return stepper.run(steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses)

@@ -36,7 +36,6 @@ solvers (the ``qp:*`` family, third-party solvers) run on the Python path only.
 
 from __future__ import annotations
 
-import math
 import warnings
 from typing import Any
 
@@ -49,7 +48,7 @@ from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.signals import Constant, Signal, Sine, SquareWave
 from nsdyn.solvers import LCPSolver, get_solver
-from nsdyn.stepping import DEFAULT_SOLVER, check_dt
+from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
 
 from . import runtime as rt
 from .cache import cache_dir, counters, library_hash, load_source
@@ -256,16 +255,14 @@ class Kernel:
         PeriodicResult
             With ``settings["backend"] == "compiled"``.
         """
-        from nsdyn.periodic import PeriodicResult
+        from nsdyn.periodic import PeriodicResult, check_periods
 
         scene = self.scene
         if scene.period is None:
             raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
         if not hasattr(self.module, "periodic"):
             raise ParameterError("this kernel was built without the periodic function (kind='trajectory')")
-        spp = _count("steps_per_period", steps_per_period, 1)
-        transient = _count("transient_periods", transient_periods, 0)
-        record = _count("record_periods", record_periods, 0)
+        spp, transient, record = check_periods(steps_per_period, transient_periods, record_periods)
         period = scene.period
         dt = period / spp
         q = scene._state(q0, scene.q0, "q0")
@@ -433,12 +430,6 @@ def _build(scene, solver, fallback, kind) -> Kernel:
     return Kernel(scene, spec, fb, module, key, generated)
 
 
-def _count(name: str, value: Any, minimum: int) -> int:
-    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < minimum:
-        raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def _stats(arr: np.ndarray) -> Stats:
     return Stats(
         steps=int(arr[0]),
@@ -470,9 +461,9 @@ def run_periodic(
     """
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
-    _count("steps_per_period", steps_per_period, 1)
-    _count("transient_periods", transient_periods, 0)
-    _count("record_periods", record_periods, 0)
+    from nsdyn.periodic import check_periods
+
+    check_periods(steps_per_period, transient_periods, record_periods)  # before building the kernel
     kernel = build(scene, solver, kind="periodic")
     return kernel.run_periodic(
         steps_per_period=steps_per_period,
@@ -518,19 +509,8 @@ def simulate(
 
     ``settings["path"]`` is ``"compiled"``.
     """
-    dt = check_dt(dt)
-    if (t_end is None) == (steps is None):
-        raise ParameterError("give exactly one of `t_end` and `steps`")
-    if t_end is not None:
-        if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
-            raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
-        steps = int(round((t_end - t0) / dt))
-    n_steps = _count("n_steps", steps, 0)
-    record_every = _count("record_every", record_every, 1)
-    if record_impulses and record_every != 1:
-        raise ParameterError("`record_impulses` needs `record_every` = 1")
-    if not math.isfinite(t0):
-        raise ParameterError(f"`t0` must be finite, got {t0!r}")
+    dt, steps = check_duration(dt, t_end, steps, t0)
+    n_steps, t0, record_every = check_recording(steps, t0, record_every, record_impulses)
     kernel = build(scene, solver, fallback, kind="trajectory")
     q = scene._state(q0, scene.q0, "q0")
     u = scene._state(u0, scene.u0, "u0")
