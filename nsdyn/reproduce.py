@@ -606,6 +606,7 @@ def reproduce(
     ckpt = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
     tasks: list[Task] = []
     owner: list[tuple[int, int]] = []  # per task: (study index, position among the study's tasks)
+    shapes: list[tuple] = []  # per task: a guess at its kernel's structure (see _submission_order)
     for k, s in enumerate(studies):
         if s.sweep is not None:
             # one task per grid combination: its up and down branches walk the same values,
@@ -620,12 +621,15 @@ def reproduce(
                 cost = _branch_cost(n, s, len(group))
                 tasks.append(Task(run_branch_group, (group, ckpt), weight=n, label=label, cost=cost))
                 owner.append((k, j))
+                first = group[0]
+                shapes.append(_shape({**dict(first.fixed), first.param: first.values[0]}))
         else:
             settings = s.settings(solver, backend)
             task = Task(run_time_history, (s.model, dict(s.params), settings), weight=1, label=s.id,
                         cost=_time_history_cost(s))  # fmt: skip
             tasks.append(task)
             owner.append((k, 0))
+            shapes.append(_shape(dict(s.params)))
     parts: list[list[Any]] = [[None] * sum(1 for o in owner if o[0] == k) for k in range(len(studies))]
     missing = [len(p) for p in parts]
     written: dict[int, tuple[Path, Path, dict[str, Any]]] = {}
@@ -640,7 +644,8 @@ def reproduce(
             written[k] = _write_outputs(studies[k], parts[k], out)
 
     start = time.perf_counter()
-    execute(tasks, executor=executor, progress=progress, desc="reproduce", on_result=collect)
+    order = _submission_order(tasks, shapes)
+    execute(tasks, executor=executor, progress=progress, desc="reproduce", on_result=collect, order=order)
     wall = time.perf_counter() - start
     outcomes = []
     for k, s in enumerate(studies):
@@ -661,6 +666,44 @@ _PER_VALUE = 4e-4
 def _branch_cost(n_values: int, s: Study, n_branches: int = 1) -> float:
     steps = (s.transient_periods + s.record_periods) * s.steps_per_period
     return n_values * (_PER_VALUE / n_branches + steps * _STEP_COMPILED)
+
+
+def _shape(params: dict[str, Any]) -> tuple:
+    """A guess at the structure of the kernel the model gets for ``params``.
+
+    The generated code depends on which values are zero (and on the booleans),
+    not on the others: ``Fc = 0`` leaves out the clamping, ``phi = 0`` the phase
+    of its signal, ``tethered`` the body. Only the order of the tasks uses it.
+    """
+    return tuple(sorted((k, v if isinstance(v, bool) else v == 0) for k, v in params.items()))
+
+
+def _submission_order(tasks: list[Task], shapes: list[tuple]) -> list[int]:
+    """The order to submit the tasks in: what matters with empty caches, costliest first otherwise.
+
+    With empty caches, the first call of each kernel compiles it (1 s for the
+    tethered one, 4-5 s for an untethered one, 13 s for the first untethered
+    one, which compiles the runtime they all call), and a worker that needs a
+    kernel another one is compiling waits for it (:mod:`nsdyn.compiled`). So:
+    the costliest task first; the tethered tasks next, which the second worker
+    runs meanwhile; then the first task of each other structure (that of the
+    first task's structure first, so that both workers generate the same
+    sources), so that the workers compile different kernels at the same time;
+    then the rest, costliest first. With warm caches only the end of the order
+    matters, and it ends with the shortest tasks.
+    """
+    by_cost = sorted(range(len(tasks)), key=lambda i: -tasks[i].priority)
+    if not by_cost:
+        return by_cost
+    lead = by_cost[0]
+    tethered = dict(shapes[lead]).get("tethered", False)
+    early = [i for i in by_cost[1:] if dict(shapes[i]).get("tethered", False) and not tethered]
+    rest = [i for i in by_cost[1:] if i not in set(early)]
+    firsts: dict[tuple, int] = {}
+    for i in rest:
+        firsts.setdefault(shapes[i], i)
+    heads = sorted(firsts.values(), key=lambda i: (shapes[i] != shapes[lead], rest.index(i)))
+    return [lead, *early, *heads, *(i for i in rest if i not in set(heads))]
 
 
 def _time_history_cost(s: Study) -> float:

@@ -501,6 +501,7 @@ def execute(
     progress: bool = False,
     desc: str = "sweep",
     on_result: Callable[[int, Any], Any] | None = None,
+    order: Sequence[int] | None = None,
 ) -> list[Any]:
     """Run independent tasks, serially or through an executor; results in the order of ``tasks``.
 
@@ -520,6 +521,9 @@ def execute(
         each task's result is here (in the order they finish, with
         ``concurrent.futures`` executors), e.g. to write a study's outputs
         while other tasks still run. An exception it raises stops the run.
+    order : sequence of int, optional
+        The order in which to submit the tasks (a permutation of their
+        indices); default: costliest first.
 
     Returns
     -------
@@ -554,9 +558,14 @@ def execute(
                 f"with submit() (a ProcessPoolExecutor, a dask Client), got {executor!r}"
             )
         try:
-            # costliest first, so that a long branch does not start last (stable: equal
-            # costs keep their order)
-            order = sorted(range(len(tasks)), key=lambda i: -tasks[i].priority)
+            if order is None:
+                # costliest first, so that a long branch does not start last (stable: equal
+                # costs keep their order)
+                order = sorted(range(len(tasks)), key=lambda i: -tasks[i].priority)
+            elif sorted(order) != list(range(len(tasks))):
+                raise ParameterError(
+                    f"`order` must hold each task index 0..{len(tasks) - 1} once, got {list(order)}"
+                )
             futures = {i: executor.submit(tasks[i].fn, *tasks[i].args) for i in order}
             results: dict[int, Any] = {}
             if all(isinstance(f, concurrent.futures.Future) for f in futures.values()):

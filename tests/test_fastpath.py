@@ -181,3 +181,47 @@ def test_every_study_builds_at_every_value():
             for value in s.sweep.values:
                 params = {**dict(s.params), **dict(zip(names, combo, strict=True)), s.sweep.param: value}
                 assert model.build(**params).observables
+
+
+def test_execute_submits_in_the_order_given_and_refuses_a_bad_one():
+    tasks = [Task(_square, (i,)) for i in range(4)]
+    with concurrent.futures.ProcessPoolExecutor(max_workers=1) as pool:
+        assert execute(tasks, executor=pool, order=[3, 1, 0, 2]) == [0, 1, 4, 9]
+        with pytest.raises(ParameterError, match="`order` must hold each task index 0..3 once"):
+            execute(tasks, executor=pool, order=[0, 1, 1, 2])
+
+
+def test_the_studies_are_submitted_costliest_first_with_the_tethered_ones_early():
+    import nsdyn.reproduce as reproduce
+
+    tasks, shapes, ids = [], [], []
+    for s in STUDIES.values():
+        if s.sweep is None:
+            tasks.append(Task(_square, (0,), cost=reproduce._time_history_cost(s)))
+            shapes.append(reproduce._shape(dict(s.params)))
+            ids.append(s.id)
+            continue
+        for _, group in itertools.groupby(s.branches(check_values=False), lambda b: b.grid):
+            group = tuple(group)
+            n = sum(len(b.values) for b in group)
+            tasks.append(Task(_square, (0,), weight=n, cost=reproduce._branch_cost(n, s, len(group))))
+            first = group[0]
+            shapes.append(reproduce._shape({**dict(first.fixed), first.param: first.values[0]}))
+            ids.append(s.id)
+    order = reproduce._submission_order(tasks, shapes)
+    assert sorted(order) == list(range(len(tasks)))
+    assert tasks[order[0]].priority == max(t.priority for t in tasks)
+    named = [ids[i] for i in order]
+    assert named[1:7] == ["fig4b"] * 5 + ["fig5"]  # the tethered tasks, while the first compiles
+    assert named[7] == "fig6b"  # the first task's structure first
+    assert min(tasks[i].priority for i in order[-3:]) <= min(t.priority for t in tasks) + 1e-12
+
+
+def test_a_kernel_is_made_ready_once_per_process(tmp_path, monkeypatch):
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path))
+    scene = load_model("wrmma").build(tethered=True, f_ratio=1.02)
+    kernel = compiled.build(scene)
+    kernel.run_periodic(**RUN)
+    assert (tmp_path / "kernels" / f".{kernel.key}.lock").is_file()
+    assert (kernel.key, id(kernel.module.periodic)) in compiled._CALLED
+    assert len(kernel.module.periodic.signatures) == 1  # the signature compiled is the one called

@@ -40,6 +40,7 @@ import warnings
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from nsdyn.errors import ModelError, ParameterError, StepFailure
 from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
@@ -276,7 +277,7 @@ class Kernel:
         values = np.empty((record, len(observables)))
         stats = np.zeros(6)
         fail = np.zeros(8)
-        code = self.module.periodic(
+        args = (
             self.params,
             self.contact_params,
             q,
@@ -292,6 +293,8 @@ class Kernel:
             stats,
             fail,
         )
+        _first_call(self.key, self.module.periodic, args)
+        code = self.module.periodic(*args)
         if code:
             self.raise_failure(int(code), fail, nc)
         return PeriodicResult(
@@ -414,6 +417,57 @@ def _load(source: str) -> tuple[Any, str]:
     return hit
 
 
+#: Kernel functions made ready in this process (their machine code loaded or compiled),
+#: by (cache key, id of the dispatcher).
+_CALLED: set[tuple[str, int]] = set()
+
+
+@njit(cache=True)
+def _touch(x):  # pragma: no cover - compiled
+    return x + 1.0
+
+
+def _first_call(key: str, function, args: tuple) -> None:
+    """Compile (or load) kernel ``key`` for ``args`` under a lock shared by all processes.
+
+    The first call of a kernel in a process compiles it (1-12 s) or loads its
+    machine code from numba's cache (milliseconds). Workers of a sweep that
+    need the same kernel at the same time would each compile it; with the
+    lock (``fcntl.flock`` on a file ``.<key>.lock`` in :func:`cache_dir`) the
+    first compiles and the others wait for it, then load. Only the
+    compilation is locked, not the run; numba's own set-up is done before the
+    lock is taken. Later calls in the process do nothing; where ``fcntl`` is
+    missing, the function is compiled without a lock.
+
+    Parameters
+    ----------
+    key : str
+        The kernel's cache key (:attr:`Kernel.key`).
+    function : numba dispatcher
+        The kernel function (``periodic`` or ``trajectory`` of the module).
+    args : tuple
+        The arguments it is about to be called with (their numba types are its signature).
+    """
+    if (key, id(function)) in _CALLED:
+        return
+    import numba
+
+    _touch(0.0)  # numba's typing and target set-up, outside the lock
+    signature = tuple(numba.typeof(a) for a in args)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        function.compile(signature)
+    else:
+        with open(cache_dir() / f".{key}.lock", "a") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                function.compile(signature)
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+    _CALLED.add((key, id(function)))
+
+
 def _build(scene, solver, fallback, kind) -> Kernel:
     """:func:`build` after :func:`explain` found nothing against it."""
     spec = solver_spec(solver)
@@ -528,7 +582,7 @@ def simulate(
     sgn = np.ones(max(nc, 1))
     stats = np.zeros(6)
     fail = np.zeros(8)
-    code = kernel.module.trajectory(
+    args = (
         kernel.params,
         kernel.contact_params,
         q,
@@ -549,6 +603,8 @@ def simulate(
         stats,
         fail,
     )
+    _first_call(kernel.key, kernel.module.trajectory, args)
+    code = kernel.module.trajectory(*args)
     if code:
         kernel.raise_failure(int(code), fail, nc)
     return Trajectory(
