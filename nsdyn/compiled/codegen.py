@@ -958,11 +958,13 @@ class _Gen:
             # found, it solves the same block with the same right-hand side and returns z
             # itself, bit for bit, and the second round stops on the same support. Only
             # otherwise (a degenerate row) the refinement runs, on the scaled LCP.
+            L("if lres != 0.0:")
+            L.indent()
             L("ps = 0")
             for i in range(nl):
                 L(f"if {zw(f'z{i}')} > w{i}:")
                 L(f"    ps |= {1 << i}")
-            L("if lres != 0.0 and ps != fs:")
+            L("if ps != fs:")
             L.indent()
             Ms = M / sm
             for i in range(nl):
@@ -974,6 +976,7 @@ class _Gen:
             for i in range(nl):
                 L(f"z{i} = rz[{i}] * sq * {self.param(1.0 / sm)}")
             residual()
+            L.dedent()
             L.dedent()
             self.refine_rows = max(self.refine_rows, nl)
         L("if not lres <= tola:")
