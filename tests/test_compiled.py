@@ -253,3 +253,21 @@ def test_failures_raise_like_the_python_path():
         nsdyn.simulate(scene, dt=1.0, steps=5)
     with pytest.raises((nsdyn.StepFailure, ValueError)):
         compiled.simulate(scene, dt=1.0, steps=5)
+
+
+def test_kernel_source_does_not_depend_on_what_was_generated_before(wrmma):
+    """The contact code cached in a process gives the same source as a fresh generation.
+
+    Workers of a sweep generate scenes in different orders; a source that
+    depended on it would compile the same kernel more than once.
+    """
+    from nsdyn.compiled import codegen
+
+    unclamped = wrmma.build(Fc=0.0, beta=10.0, B=5e-3, f_ratio=1.1)
+    clamped = wrmma.build(beta=10.0, B=5e-3, f_ratio=1.1)
+    spec = compiled.solver_spec("enum")
+    codegen._CONTACT_CODE.clear()
+    first = [codegen.generate(s, spec).source for s in (unclamped, clamped)]
+    codegen._CONTACT_CODE.clear()
+    second = [codegen.generate(s, spec).source for s in (clamped, unclamped)][::-1]
+    assert first == second

@@ -454,17 +454,21 @@ def _first_call(key: str, function, args: tuple) -> None:
 
     _touch(0.0)  # numba's typing and target set-up, outside the lock
     signature = tuple(numba.typeof(a) for a in args)
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
-        function.compile(signature)
-    else:
-        with open(cache_dir() / f".{key}.lock", "a") as fh:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-            try:
-                function.compile(signature)
-            finally:
-                fcntl.flock(fh, fcntl.LOCK_UN)
+    with warnings.catch_warnings():
+        # the rare refinement step of an unrolled enumeration runs in object mode (and
+        # holds the GIL) inside a nogil kernel, which numba remarks on at compile time
+        warnings.filterwarnings("ignore", message=".*Code running in object mode won't allow parallel")
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            function.compile(signature)
+        else:
+            with open(cache_dir() / f".{key}.lock", "a") as fh:
+                fcntl.flock(fh, fcntl.LOCK_EX)
+                try:
+                    function.compile(signature)
+                finally:
+                    fcntl.flock(fh, fcntl.LOCK_UN)
     _CALLED.add((key, id(function)))
 
 

@@ -136,7 +136,7 @@ class _Gen:
         self.signal_cache: dict[tuple, str] = {}
         self.tmp = 0
         self.uses_dynamic = False
-        #: Largest unrolled enumeration whose polishing may need the run-time refinement (0: none).
+        #: Largest unrolled enumeration whose polishing may call refine_static (0: none).
         self.refine_rows = 0
 
     # -- parameters and terms -------------------------------------------------------------
@@ -154,8 +154,9 @@ class _Gen:
         return Term(value, self.param(value), var)
 
     def fresh(self, stem: str) -> str:
+        """A new temporary name: ``stem`` and a number (``stem_c`` and a number in contact code)."""
         self.tmp += 1
-        return f"{stem}{self.tmp}"
+        return f"{stem}{self.tmp}" if self.sink is self.values else f"{stem}_c{self.tmp}"
 
     def check(self, exact: bool, what: str) -> None:
         if not exact:
@@ -410,11 +411,15 @@ class _Gen:
         if hit is None:
             sub = _Lines()
             notes, exact = list(self.notes), self.exact
+            # numbered on their own, so that the cached code is the same whichever scene
+            # first generated it (a kernel's source must not depend on the process's history)
+            tmp, self.tmp = self.tmp, 0
             self.sink = self.cvalues
             try:
                 self._contacts(sub)
             finally:
                 self.sink = self.values
+                self.tmp = tmp
             new_notes = [x for x in self.notes if x not in notes]
             hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.refine_rows, new_notes, self.exact)
             self.exact = exact
@@ -966,15 +971,22 @@ class _Gen:
                 L(f"    ps |= {1 << i}")
             L("if ps != fs:")
             L.indent()
+            # nsdyn's own refine_on_support, in object mode (a rare step; nothing to compile)
             Ms = M / sm
+            entries = [
+                _lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j]) for i in range(nl) for j in range(nl)
+            ]
             for i in range(nl):
-                for j in range(nl):
-                    L(f"rM[{i}, {j}] = {_lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j])}")
-                L(f"rq[{i}] = {qv[i]} / sq")
-                L(f"rz[{i}] = {zw(f'z{i}')} / sq")
-            L(f"refine_lcp(rM, rq, rz, {nl}, rwork)")
+                L(f"rq{i} = {qv[i]} / sq")
+                L(f"rz{i} = {zw(f'z{i}')} / sq")
+            outs = [f"zr{i}" for i in range(nl)]
+            L("with objmode(" + ", ".join(f'{o}="float64"' for o in outs) + "):")
+            L(
+                f"    {', '.join(outs)}, = refine_static({nl}, ({', '.join(entries)},), "
+                f"({', '.join(f'rq{i}' for i in range(nl))},), ({', '.join(f'rz{i}' for i in range(nl))},))"
+            )
             for i in range(nl):
-                L(f"z{i} = rz[{i}] * sq * {self.param(1.0 / sm)}")
+                L(f"z{i} = zr{i} * sq * {self.param(1.0 / sm)}")
             residual()
             L.dedent()
             L.dedent()
@@ -1110,7 +1122,8 @@ class _Gen:
                 f"from nsdyn.compiled.runtime import contact_residual, make_work, {', '.join(entries)}"
             )
         if self.refine_rows:
-            head.append("from nsdyn.compiled.runtime import make_work as make_rwork, refine_lcp")
+            head.append("from numba import objmode")
+            head.append("from nsdyn.compiled.runtime import refine_static")
         head.append("")
         if self.user_keys:
             head.append("from nsdyn.compiled.user import lookup")
@@ -1134,12 +1147,6 @@ class _Gen:
                 L(f"wbd = np.zeros({mmax})")
                 L(f"wsg = np.ones({mmax})")
                 L(f"wimp = np.zeros({mmax})")
-            if self.refine_rows:
-                k = self.refine_rows
-                L(f"rwork = make_rwork({k})")
-                L(f"rM = np.zeros(({k}, {k}))")
-                L(f"rq = np.zeros({k})")
-                L(f"rz = np.zeros({k})")
             if self.user_keys:
                 L(f"qb = np.zeros({n})")
                 L(f"ub = np.zeros({n})")

@@ -740,10 +740,19 @@ def _refine(M, q, z, n, work):
     return improved
 
 
-@njit(cache=True, error_model="numpy")
-def refine_lcp(M, q, z, n, work):
-    """``refine_on_support(M, q, z)`` in place on ``z[:n]`` (``M``, ``q`` of order one); True if refined."""
-    return _refine(M, q, z, n, work)
+def refine_static(n: int, matrix: tuple, q: tuple, z: tuple) -> tuple:
+    """``nsdyn.solvers.base.refine_on_support`` on an LCP of order one given as tuples.
+
+    Called in object mode by the unrolled enumeration of a kernel, on the rare
+    step whose polishing changes the support: ``matrix`` holds the ``n x n``
+    scaled LCP matrix row by row, ``q`` and ``z`` the scaled vector and point.
+    Returns the refined point (``z`` itself where nothing improves on it).
+    """
+    from nsdyn.solvers.base import refine_on_support
+
+    M = np.array(matrix, dtype=np.float64).reshape(n, n)
+    out = refine_on_support(M, np.array(q, dtype=np.float64), np.array(z, dtype=np.float64))
+    return tuple(float(v) for v in out)
 
 
 @njit(cache=True, error_model="numpy")
