@@ -20,9 +20,10 @@ class TestBouncingBall:
     dt = 1e-4
 
     @pytest.fixture(scope="class")
-    def run(self):
-        scene = load_model("bouncing_ball").build(h0=self.h0, e=self.e, g=self.g)
-        return nsdyn.simulate(scene, dt=self.dt, t_end=2.0, record_impulses=True)
+    @classmethod
+    def run(cls):
+        scene = load_model("bouncing_ball").build(h0=cls.h0, e=cls.e, g=cls.g)
+        return nsdyn.simulate(scene, dt=cls.dt, t_end=2.0, record_impulses=True)
 
     def test_apex_heights(self, run):
         apexes = _apexes(run.t, run.coordinate("y"), run.velocity("y"))
@@ -73,9 +74,10 @@ class TestSlidingBlock:
     v0, mu, g, dt = 2.0, 0.5, 9.81, 1e-3
 
     @pytest.fixture(scope="class")
-    def run(self):
-        scene = load_model("sliding_block").build(v0=self.v0, mu=self.mu, g=self.g)
-        return nsdyn.simulate(scene, dt=self.dt, t_end=1.0, record_impulses=True)
+    @classmethod
+    def run(cls):
+        scene = load_model("sliding_block").build(v0=cls.v0, mu=cls.mu, g=cls.g)
+        return nsdyn.simulate(scene, dt=cls.dt, t_end=1.0, record_impulses=True)
 
     def test_stopping_distance_and_time(self, run):
         t_stop = self.v0 / (self.mu * self.g)
@@ -130,9 +132,10 @@ class TestStickSlip:
     vb, mu, k, m, g, dt = 0.1, 0.3, 100.0, 1.0, 9.81, 1e-4
 
     @pytest.fixture(scope="class")
-    def run(self):
-        scene = load_model("stick_slip").build(v_belt=self.vb, mu=self.mu, k=self.k, m=self.m, g=self.g)
-        return nsdyn.simulate(scene, dt=self.dt, t_end=1.0, record_impulses=True)
+    @classmethod
+    def run(cls):
+        scene = load_model("stick_slip").build(v_belt=cls.vb, mu=cls.mu, k=cls.k, m=cls.m, g=cls.g)
+        return nsdyn.simulate(scene, dt=cls.dt, t_end=1.0, record_impulses=True)
 
     def phases(self):
         w = np.sqrt(self.k / self.m)

@@ -55,6 +55,12 @@ from . import runtime as rt
 from .cache import cache_dir, counters, library_hash, load_source
 from .codegen import MAX_UNILATERAL, SolverSpec, Unsupported, generate
 
+# The rare refinement step of an unrolled enumeration runs in object mode, holding the GIL
+# inside a nogil kernel; numba remarks on it whenever it compiles that block (at compile time,
+# or at the block's first run when the kernel came from numba's cache). One filter for the
+# process: warnings.catch_warnings around each call would not be safe in threads.
+warnings.filterwarnings("ignore", message=".*Code running in object mode won't allow parallel")
+
 __all__ = [
     "SOLVERS",
     "CompiledFallbackWarning",
@@ -454,21 +460,17 @@ def _first_call(key: str, function, args: tuple) -> None:
 
     _touch(0.0)  # numba's typing and target set-up, outside the lock
     signature = tuple(numba.typeof(a) for a in args)
-    with warnings.catch_warnings():
-        # the rare refinement step of an unrolled enumeration runs in object mode (and
-        # holds the GIL) inside a nogil kernel, which numba remarks on at compile time
-        warnings.filterwarnings("ignore", message=".*Code running in object mode won't allow parallel")
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - not POSIX
-            function.compile(signature)
-        else:
-            with open(cache_dir() / f".{key}.lock", "a") as fh:
-                fcntl.flock(fh, fcntl.LOCK_EX)
-                try:
-                    function.compile(signature)
-                finally:
-                    fcntl.flock(fh, fcntl.LOCK_UN)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        function.compile(signature)
+    else:
+        with open(cache_dir() / f".{key}.lock", "a") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                function.compile(signature)
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
     _CALLED.add((key, id(function)))
 
 
