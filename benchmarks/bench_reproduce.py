@@ -60,11 +60,11 @@ def overhead() -> dict[str, float]:
         s = STUDIES[sid].with_numerics(transient_periods=0, record_periods=1, steps_per_period=10)
         up, down = s.branches()[:2]
         run_branch_group([up, down])  # load the kernels
-        for name, run in (("alone", lambda: run_branch(up)), ("grouped", lambda: run_branch_group([up, down]))):
+        for name, run, args in (("alone", run_branch, (up,)), ("grouped", run_branch_group, ([up, down],))):
             best = float("inf")
             for _ in range(5):
                 t = time.process_time()
-                run()
+                run(*args)
                 best = min(best, time.process_time() - t)
             values = len(up.values) * (1 if name == "alone" else 2)
             out[f"{sid}_{name}_ms"] = best / values * 1e3

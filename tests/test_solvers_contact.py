@@ -71,6 +71,14 @@ def _must_solve(name: str, kind: str) -> bool:
 @given(case=contact_problems())
 def test_contact_problems_agree_with_enum(name, case):
     kind, problem = case
+    _agrees_with_enum(name, kind, problem, 1e-5)
+
+
+def _agrees_with_enum(name: str, kind: str, problem: ContactProblem, atol: float) -> None:
+    """``name`` solves ``problem`` where it must, and what it solves agrees with enum.
+
+    ``atol`` is relative to the problem's impulse scale ``p_ref``.
+    """
     reference = get_solver("enum").solve_contact(problem)
     assert reference.ok, reference.describe()
     solver = get_solver(name)
@@ -80,7 +88,7 @@ def test_contact_problems_agree_with_enum(name, case):
     if sol.ok:
         _, p_ref = problem.scales()
         assert sol.residual <= solver.options.tol
-        np.testing.assert_allclose(sol.impulse, reference.impulse, atol=1e-5 * max(p_ref, 1e-300), rtol=0)
+        np.testing.assert_allclose(sol.impulse, reference.impulse, atol=atol * max(p_ref, 1e-300), rtol=0)
 
 
 def _one_contact_with_friction(mu=0.3, c=(-1.0, 2.0)):
@@ -202,12 +210,7 @@ def test_degenerate_contact_with_a_tiny_given_bound(name, bound, slip):
     problem = ContactProblem.from_arrays(
         1e-3 * np.eye(2), np.array([0.0, slip]), 1, mu=[0.25], normal_of=[-1], bound=[bound]
     )
-    reference = get_solver("enum").solve_contact(problem)
-    sol = get_solver(name).solve_contact(problem)
-    if _must_solve(name, "given-bound"):
-        assert sol.ok, sol.describe()
-    if sol.ok:
-        np.testing.assert_allclose(sol.impulse, reference.impulse, rtol=0, atol=1e-9 * problem.scales()[1])
+    _agrees_with_enum(name, "given-bound", problem, 1e-9)
 
 
 @pytest.mark.parametrize("name", SOLVERS)
@@ -244,12 +247,7 @@ def test_weakly_coupled_resting_contact(name):
         [[1.10000038e-03, -1.953125e-07, -1e-04], [-1.953125e-07, 1.2e-03, 0.0], [-1e-04, 0.0, 1.1e-03]]
     )
     problem = ContactProblem.from_arrays(G, np.array([0.0, 0.0, -0.01]), 3)
-    reference = get_solver("enum").solve_contact(problem)
-    sol = get_solver(name).solve_contact(problem)
-    if _must_solve(name, "frictionless"):
-        assert sol.ok, sol.describe()
-    if sol.ok:
-        np.testing.assert_allclose(sol.impulse, reference.impulse, rtol=0, atol=1e-5 * problem.scales()[1])
+    _agrees_with_enum(name, "frictionless", problem, 1e-5)
 
 
 @pytest.mark.parametrize("name", SOLVERS)
