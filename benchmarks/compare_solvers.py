@@ -23,8 +23,8 @@ Report
     ``tol``); the shifted geometric mean of the solve time (shift 10 ms, a failure
     counted as the time limit of 1 s, as qpbenchmark does), also relative to the
     best solver; a Dolan-More performance profile per setting. Times are the
-    minimum over ``--repeats`` runs; ``lemke`` and ``pgs`` run their numba-jitted
-    kernels (compiled before timing).
+    minimum over ``--repeats`` runs; ``enum``, ``lemke`` and ``pgs`` run their
+    compiled forms (compiled before timing).
 """
 
 from __future__ import annotations
@@ -52,7 +52,6 @@ from nsdyn.lcpfile import read_lcp  # noqa: E402
 SETTINGS = {"low": 1e-4, "medium": 1e-8, "high": 1e-12}
 SHIFT_S = 10e-3
 TIME_LIMIT_S = 1.0
-JIT = {"lemke", "pgs"}
 
 
 @dataclasses.dataclass
@@ -190,8 +189,6 @@ def make_solver(name: str, tol: float):
     options: dict = {"tol": tol}
     if issubclass(solver_class(name), QPSolver):
         options["backend_tol"] = max(tol / 100, 1e-12)
-    if name in JIT:
-        options["jit"] = True
     return get_solver(name, **options)
 
 
@@ -249,8 +246,8 @@ def main(argv: list[str] | None = None) -> int:
     problems = siconos_problems() + generated_problems(rng) + scene_problems()
     names = available()
     print(f"{len(problems)} problems, {len(names)} solvers: {', '.join(names)}", file=sys.stderr)
-    # compile the jitted kernels before timing
-    for name in JIT & set(names):
+    # compile (or load) the compiled forms before timing
+    for name in (n for n in names if get_solver(n).compiled_form() is not None):
         make_solver(name, 1e-8).solve(np.eye(2), -np.ones(2))
         make_solver(name, 1e-8).solve_contact(ContactProblem.from_arrays(np.eye(1), [-1.0], 1))
 
@@ -299,7 +296,8 @@ def write_report(args, problems, names, results) -> None:
         "Success: status `solved` and the residual, recomputed by the script, at most `tol`. "
         f"Time: shifted geometric mean (shift {SHIFT_S * 1e3:.0f} ms; a failure counts as "
         f"{TIME_LIMIT_S:.0f} s), and the same relative to the best solver of the setting (1.0 = best). "
-        f"Each time is the minimum of {args.repeats} runs; `lemke` and `pgs` use their jitted kernels.",
+        f"Each time is the minimum of {args.repeats} runs; "
+        "`enum`, `lemke` and `pgs` run their compiled forms.",
         "",
         "![Performance profiles](_static/solver_profile.png)",
         "",

@@ -8,7 +8,7 @@ Two problems, solved with ``solve_contact`` (the time-stepper's call):
 - 4x4: two frictional contacts of a box on a floor (2 normal and 2 tangent rows).
 
 For each solver the median wall time of ``--calls`` calls (after 20 warm-up
-calls; ``lemke`` and ``pgs`` also with their jitted kernels) is printed and
+calls; ``enum``, ``lemke`` and ``pgs`` run their compiled forms) is printed and
 written into the table between the ``overhead`` markers of ``--doc``.
 """
 
@@ -69,7 +69,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     cases = problems()
     variants = [(name, {}) for name in available()]
-    variants += [(name, {"jit": True}) for name in ("lemke", "pgs") if name in available()]
     rows = []
     for name, options in variants:
         solver = get_solver(name, **options)
@@ -78,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
             sol = solver.solve_contact(problem)
             t = median_call(solver, problem, args.calls)
             cells.append(f"{t * 1e6:.0f}" + ("" if sol.ok else " (not solved)"))
-        label = name + (" (jit)" if options else "")
+        label = name
         rows.append(f"| `{label}` | " + " | ".join(cells) + " |")
         print(rows[-1])
     table = "\n".join(

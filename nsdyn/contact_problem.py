@@ -48,17 +48,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nsdyn.solvers import kernels
+from nsdyn.solvers.kernels import Code
+
 if TYPE_CHECKING:  # pragma: no cover
     from nsdyn.solvers.base import LCPResult, Status
 
 __all__ = ["ContactProblem", "ContactLCP", "ContactSolution"]
-
-
-def _pow2(x: float) -> float:
-    """The power of two nearest to ``x`` > 0 (1 for ``x`` <= 0 or not finite)."""
-    if not (x > 0 and np.isfinite(x)):
-        return 1.0
-    return float(2.0 ** np.round(np.log2(x)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,6 +133,42 @@ class ContactProblem:
     sign: np.ndarray
     names: tuple[str, ...]
 
+    def __post_init__(self):
+        # the dtypes of the compiled functions, once (they are compiled for these types)
+        for field, dtype in (
+            ("G", np.float64),
+            ("c", np.float64),
+            ("bilateral", np.bool_),
+            ("mu", np.float64),
+            ("normal_of", np.int64),
+            ("bound", np.float64),
+            ("sign", np.float64),
+        ):
+            value = getattr(self, field)
+            if not (isinstance(value, np.ndarray) and value.dtype == dtype and value.flags.c_contiguous):
+                object.__setattr__(self, field, np.ascontiguousarray(value, dtype=dtype))
+        object.__setattr__(self, "n_normal", int(self.n_normal))
+
+    def arrays(self) -> tuple:
+        """``(G, c, n_normal, bilateral, mu, normal_of, bound, sign)``: the arguments of the
+        compiled functions of :mod:`nsdyn.solvers.kernels`."""
+        return self.G, self.c, self.n_normal, self.bilateral, self.mu, self.normal_of, self.bound, self.sign
+
+    def raise_for(self, code: int) -> None:
+        """Raise the error of a compiled function's ``BAD_DATA`` or ``SINGULAR_BILATERAL`` code."""
+        if code == Code.BAD_DATA:
+            from nsdyn.errors import ParameterError
+
+            raise ParameterError("`q` holds a NaN or an infinity")
+        if code == Code.SINGULAR_BILATERAL:
+            from nsdyn.errors import ModelError
+
+            names = [self.names[i] for i in range(self.n_normal) if self.bilateral[i]]
+            raise ModelError(
+                f"the bilateral constraints {names} are redundant or inconsistent "
+                "(their Delassus block is singular)"
+            )
+
     @classmethod
     def from_arrays(
         cls,
@@ -214,23 +246,17 @@ class ContactProblem:
         with ``G_ref`` the largest diagonal entry of ``G``, both rounded to
         powers of two so that scaling adds no rounding error. ``v_ref`` is 0
         only for a problem whose solution is zero.
+        (:func:`nsdyn.solvers.kernels.contact_scales`.)
         """
-        g_ref = _pow2(float(np.max(np.diag(self.G)))) if self.size else 1.0
-        v_ref = float(np.max(np.abs(self.c))) if self.size else 0.0
-        if self.n_tangent:
-            v_ref = max(v_ref, g_ref * float(np.max(np.abs(self.bound))))
-        if v_ref == 0:
-            return 0.0, 0.0
-        v_ref = _pow2(v_ref)
-        return v_ref, v_ref / g_ref
+        v_ref, p_ref, _ = kernels.contact_scales(self.G, self.c, self.n_normal, self.bound)
+        return v_ref, p_ref
 
     def friction_bound(self, impulse: np.ndarray) -> np.ndarray:
         """The friction bound :math:`\\beta` of each tangent row for given impulses [N s]."""
-        nn = self.n_normal
-        beta = self.bound.copy()
-        has = self.normal_of >= 0
-        beta[has] = self.mu[has] * self.sign[has] * impulse[:nn][self.normal_of[has]]
-        return beta
+        impulse = np.ascontiguousarray(impulse, dtype=float)
+        return kernels.friction_bound(
+            self.n_normal, self.mu, self.normal_of, self.bound, self.sign, impulse, np.empty(self.n_tangent)
+        )
 
     def velocities(self, impulse: np.ndarray) -> np.ndarray:
         """:math:`\\xi = G \\Lambda + c` [m/s]."""
@@ -243,27 +269,10 @@ class ContactProblem:
         rows, ``|xi_N|`` on bilateral rows, and
         ``|Lambda_T - proj_[-beta, beta](Lambda_T - xi_T)|`` on tangent rows
         (with a negative bound counted as a violation). ``inf`` if not finite.
+        (:func:`nsdyn.solvers.kernels.contact_residual`.)
         """
-        if self.size == 0:
-            return 0.0
-        if not np.all(np.isfinite(impulse)):
-            return float("inf")
-        v_ref, p_ref = self.scales()
-        if v_ref == 0:
-            return float(np.max(np.abs(impulse))) if impulse.size else 0.0
-        xi = self.velocities(impulse) / v_ref
-        lam = impulse / p_ref
-        nn = self.n_normal
-        r_n = np.where(self.bilateral, np.abs(xi[:nn]), np.abs(np.minimum(lam[:nn], xi[:nn])))
-        r = float(np.max(r_n)) if nn else 0.0
-        if self.n_tangent:
-            beta = self.friction_bound(impulse) / p_ref
-            lt = lam[nn:]
-            proj = np.clip(lt - xi[nn:], -np.abs(beta), np.abs(beta))
-            r_t = np.abs(lt - proj)
-            r_t = np.maximum(r_t, np.maximum(-beta, 0.0))
-            r = max(r, float(np.max(r_t)))
-        return r
+        impulse = np.ascontiguousarray(impulse, dtype=float)
+        return float(kernels.contact_residual(*self.arrays(), impulse))
 
     def to_lcp(self) -> ContactLCP:
         """The dimensionless standard-form LCP (see the module docstring)."""
@@ -290,61 +299,15 @@ class ContactLCP:
 
     @classmethod
     def from_problem(cls, p: ContactProblem) -> ContactLCP:
-        """Assemble the standard form of a contact problem."""
-        nn, nt = p.n_normal, p.n_tangent
-        v_ref, p_ref = p.scales()
-        if v_ref == 0:
-            v_ref, p_ref = 1.0, 1.0 / (_pow2(float(np.max(np.diag(p.G)))) if p.size else 1.0)
-        g_ref = v_ref / p_ref
-        G = p.G / g_ref  # dimensionless
-        c = p.c / v_ref
-        beta0 = p.bound / p_ref
-        E = np.zeros((nt, nn))
-        has = p.normal_of >= 0
-        rows = np.nonzero(has)[0]
-        E[rows, p.normal_of[has]] = p.mu[has] * p.sign[has]
-        beta0 = np.where(has, 0.0, beta0)
-        GNN, GNT = G[:nn, :nn], G[:nn, nn:]
-        GTN, GTT = G[nn:, :nn], G[nn:, nn:]
-        m = nn + 2 * nt
-        A = np.zeros((m, m))
-        b = np.zeros(m)
-        A[:nn, :nn] = GNN - GNT @ E
-        A[:nn, nn : nn + nt] = GNT
-        A[nn : nn + nt, :nn] = GTN - GTT @ E
-        A[nn : nn + nt, nn : nn + nt] = GTT
-        A[nn : nn + nt, nn + nt :] = np.eye(nt)
-        A[nn + nt :, :nn] = 2.0 * E
-        A[nn + nt :, nn : nn + nt] = -np.eye(nt)
-        b[:nn] = c[:nn] - GNT @ beta0
-        b[nn : nn + nt] = c[nn:] - GTT @ beta0
-        b[nn + nt :] = 2.0 * beta0
-        free = np.zeros(m, dtype=bool)
-        free[:nn] = p.bilateral
-        if not free.any():
-            return cls(A, b, p, v_ref, p_ref, np.eye(m), np.zeros(m))
-        f = np.nonzero(free)[0]
-        k = np.nonzero(~free)[0]
-        Aff = A[np.ix_(f, f)]
-        try:
-            # bilateral impulses: Lambda_B = -Aff^-1 (A_fk z + b_f)
-            S = np.linalg.solve(Aff, np.column_stack([A[np.ix_(f, k)], b[f]]))
-        except np.linalg.LinAlgError:
-            from nsdyn.errors import ModelError
+        """Assemble the standard form of a contact problem (:func:`nsdyn.solvers.kernels.to_lcp`).
 
-            names = [p.names[i] for i in f]
-            raise ModelError(
-                f"the bilateral constraints {names} are redundant or inconsistent "
-                "(their Delassus block is singular)"
-            ) from None
-        Sz, s0 = S[:, :-1], S[:, -1]
-        M = A[np.ix_(k, k)] - A[np.ix_(k, f)] @ Sz
-        q = b[k] - A[np.ix_(k, f)] @ s0
-        X = np.zeros((m, k.size))
-        x0 = np.zeros(m)
-        X[k, np.arange(k.size)] = 1.0
-        X[f] = -Sz
-        x0[f] = -s0
+        Raises
+        ------
+        ModelError
+            If the bilateral rows are redundant or inconsistent (a singular Delassus block).
+        """
+        code, M, q, X, x0, v_ref, p_ref = kernels.to_lcp(*p.arrays())
+        p.raise_for(code)
         return cls(M, q, p, v_ref, p_ref, X, x0)
 
     def warm_start(self) -> np.ndarray | None:
@@ -363,35 +326,20 @@ class ContactLCP:
         -------
         ndarray, shape (len(q),)
         """
-        p = self.problem
-        nn = p.n_normal
-        impulse = np.asarray(impulse, dtype=float)
-        xi_t = p.velocities(impulse)[nn:] / self.v_ref
-        beta = p.friction_bound(impulse)
-        x = np.concatenate(
-            [impulse[:nn] / self.p_ref, (beta + impulse[nn:]) / self.p_ref, np.maximum(0.0, -xi_t)]
-        )
-        keep = np.ones(x.size, dtype=bool)
-        keep[:nn] = ~np.asarray(p.bilateral, dtype=bool)
-        return x[keep]
+        impulse = np.ascontiguousarray(impulse, dtype=float)
+        return kernels.lcp_unknowns(*self.problem.arrays(), self.v_ref, self.p_ref, impulse)
 
     def impulses(self, z: np.ndarray) -> np.ndarray:
         """Physical impulses :math:`(\\Lambda_N, \\Lambda_T)` [N s] from LCP unknowns ``z``."""
         p = self.problem
-        nn, nt = p.n_normal, p.n_tangent
-        x = self.X @ z + self.x0
-        lam_n = x[:nn] * self.p_ref
-        lam_r = x[nn : nn + nt] * self.p_ref
-        impulse = np.concatenate([lam_n, np.zeros(nt)])
-        beta = p.friction_bound(impulse)
-        impulse[nn:] = lam_r - beta
-        return impulse
+        z = np.ascontiguousarray(z, dtype=float)
+        return kernels.impulses(
+            p.n_normal, p.mu, p.normal_of, p.bound, p.sign, self.X, self.x0, self.p_ref, z, np.empty(p.size)
+        )
 
     def solution(self, result: LCPResult) -> ContactSolution:
         """Map a solver's result on this LCP back to a :class:`ContactSolution`."""
-        impulse = (
-            self.impulses(result.z) if np.all(np.isfinite(result.z)) else np.full(self.problem.size, np.nan)
-        )
+        impulse = self.impulses(result.z)
         return ContactSolution(
             impulse=impulse,
             status=result.status,

@@ -28,11 +28,13 @@ from typing import Any
 import numpy as np
 
 from nsdyn.contact_problem import ContactProblem, ContactSolution
+from nsdyn.contact_step import Slot, n_sign_candidates, sign_candidate, solve_step
 from nsdyn.errors import ParameterError, StepFailure
 from nsdyn.forces import ConstantForce
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
-from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.solvers import LCPSolver, Status, get_solver
+from nsdyn.solvers.kernels import Code
 
 __all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER"]
 
@@ -94,6 +96,24 @@ class StepInfo:
     impulse_tangent: np.ndarray
 
 
+@dataclasses.dataclass
+class _ActiveSet:
+    """The rows of one active set: contacts ``a``, frictional ``f``, and their constant data."""
+
+    a: np.ndarray
+    f: np.ndarray
+    eps: np.ndarray
+    surface: np.ndarray | None
+    normal_of: np.ndarray
+    given: list
+    bilateral: np.ndarray
+    mu: np.ndarray
+    names: tuple
+    Wt: np.ndarray | None = None
+    MinvW: np.ndarray | None = None
+    G: np.ndarray | None = None
+
+
 @functools.lru_cache(maxsize=64)
 def _takes_warm_start_type(cls: type) -> bool:
     try:
@@ -132,6 +152,15 @@ class MoreauMidpoint:
         self.dt = check_dt(dt)
         self.solver = get_solver(solver)
         self.fallback = None if fallback is None else get_solver(fallback)
+        # the compiled contact step (nsdyn.contact_step.solve_step) where both solvers have one
+        form = self.solver.compiled_form()
+        form2 = None if self.fallback is None else self.fallback.compiled_form()
+        self._compiled = form is not None and (self.fallback is None or form2 is not None)
+        if self._compiled:
+            self._kind, self._opt = int(form[0]), form[1]
+            self._kind2, self._opt2 = (-1, form[1]) if form2 is None else (int(form2[0]), form2[1])
+        self._kstats = np.zeros(6)
+        self._sets: dict[bytes, _ActiveSet] = {}
         n, nc = scene.n, len(scene.contacts)
         self._Minv = scene.inverse_mass
         self._h_const = np.zeros(n)
@@ -210,60 +239,123 @@ class MoreauMidpoint:
             )
         return qM + 0.5 * dt * u_free, u_free
 
-    def _contact_velocity(self, t, tM, qM, u, u_free, active) -> np.ndarray:
+    def _active_set(self, active: np.ndarray) -> _ActiveSet:
+        """What a step with this active set needs, computed once per set (linear gaps: everything
+        but the free velocities; nonlinear gaps: the row bookkeeping)."""
+        key = active.tobytes()
+        s = self._sets.get(key)
+        if s is not None:
+            return s
         a = np.nonzero(active)[0]
         f = a[self._frictional[a]]
         nc = len(self._names)
+        pos = {int(i): k for k, i in enumerate(a)}
+        normal_of = np.array([-1 if self._normal_force[i] is not None else pos[int(i)] for i in f], np.int64)
+        vs = (1.0 + self._eps_t[f]) * self._surface_velocity[f]
+        s = _ActiveSet(
+            a=a,
+            f=f,
+            eps=np.concatenate([self._eps[a], self._eps_t[f]]),
+            surface=vs if np.any(vs) else None,
+            normal_of=normal_of,
+            given=[(j, int(i)) for j, i in enumerate(f) if self._normal_force[i] is not None],
+            bilateral=np.ascontiguousarray(self._bilateral[a]),
+            mu=np.ascontiguousarray(self._mu[f]),
+            names=tuple(self._names[i] for i in a) + tuple(self._names[i] for i in f),
+        )
         if self._linear:
             rows = np.concatenate([a, nc + f])
-            MinvW = self._MinvW[:, rows]
-            W = np.hstack([self._WN[:, a], self._WT[:, f]])
-            G = self._G_all[np.ix_(rows, rows)]
+            s.MinvW = np.ascontiguousarray(self._MinvW[:, rows])
+            s.Wt = np.ascontiguousarray(np.hstack([self._WN[:, a], self._WT[:, f]]).T)
+            s.G = np.ascontiguousarray(self._G_all[np.ix_(rows, rows)])
+        if len(self._sets) >= 4096:
+            self._sets.clear()
+        self._sets[key] = s
+        return s
+
+    def _contact_velocity(self, t, tM, qM, u, u_free, active) -> np.ndarray:
+        s = self._active_set(active)
+        a, f = s.a, s.f
+        if self._linear:
+            Wt, MinvW, G = s.Wt, s.MinvW, s.G
         else:
             contacts = self.scene.contacts
             W = np.column_stack(
                 [contacts[i].gap.jacobian(qM) for i in a] + [contacts[i].gap.tangent_jacobian(qM) for i in f]
             )
             MinvW = self._Minv @ W
-            G = W.T @ MinvW
-        eps = np.concatenate([self._eps[a], self._eps_t[f]])
-        c = W.T @ u_free + eps * (W.T @ u)
-        if f.size:
+            Wt = np.ascontiguousarray(W.T)
+            G = np.ascontiguousarray(Wt @ MinvW)
+        c = Wt @ u_free + s.eps * (Wt @ u)
+        if s.surface is not None:
             # moving counter-surface: gamma_T = w_T^T u - v_s, at both ends of the step
-            c[a.size :] -= (1.0 + self._eps_t[f]) * self._surface_velocity[f]
-        normal_of = np.full(f.size, -1, dtype=np.int64)
+            c[a.size :] -= s.surface
+        normal_of = s.normal_of
         bound = np.zeros(f.size)
-        pos = {int(i): k for k, i in enumerate(a)}
-        for j, i in enumerate(f):
-            nf = self._normal_force[i]
-            if nf is None:
-                normal_of[j] = pos[int(i)]
-            else:
-                bound[j] = self._mu[i] * nf.value(tM) * self.dt
-                if bound[j] < 0:
-                    raise StepFailure(
-                        f"the given normal force of contact {self._names[i]!r} is negative "
-                        f"({nf.value(tM):.6g} N) at t = {tM:.9g} s",
-                        t,
-                        tuple(self._names[k] for k in a),
-                    )
-        problem = ContactProblem(
-            G=G,
-            c=c,
-            n_normal=a.size,
-            bilateral=self._bilateral[a],
-            mu=self._mu[f],
-            normal_of=normal_of,
-            bound=bound,
-            sign=self._sign[f].copy(),
-            names=tuple(self._names[i] for i in a) + tuple(self._names[i] for i in f),
-        )
+        for j, i in s.given:
+            value = self._normal_force[i].value(tM)
+            bound[j] = self._mu[i] * value * self.dt
+            if bound[j] < 0:
+                raise StepFailure(
+                    f"the given normal force of contact {self._names[i]!r} is negative "
+                    f"({value:.6g} N) at t = {tM:.9g} s",
+                    t,
+                    s.names[: a.size],
+                )
         warm = np.concatenate([self._last_normal[a], self._last_tangent[f]])
-        sol = self._solve(problem, t, a, f, warm)
-        impulse = sol.impulse
+        if self._compiled:
+            impulse = self._solve_compiled(G, c, s, bound, t, warm)
+        else:
+            problem = ContactProblem(
+                G=G,
+                c=c,
+                n_normal=a.size,
+                bilateral=s.bilateral,
+                mu=s.mu,
+                normal_of=normal_of,
+                bound=bound,
+                sign=self._sign[f].copy(),
+                names=s.names,
+            )
+            impulse = self._solve(problem, t, a, f, warm).impulse
         self.info.impulse_normal[a] = impulse[: a.size]
         self.info.impulse_tangent[f] = impulse[a.size :]
         return MinvW @ impulse
+
+    def _solve_compiled(self, G, c, s: _ActiveSet, bound, t, warm) -> np.ndarray:
+        """The contact solve in the compiled step (:func:`nsdyn.contact_step.solve_step`)."""
+        a, f = s.a, s.f
+        sign = self._sign[f]
+        imp = np.zeros(c.size)
+        ks = self._kstats
+        ks[:] = 0.0
+        bilateral, normal_of = s.bilateral, s.normal_of
+        code, last, last_it, last_r = solve_step(
+            self._kind, self._opt, self._kind2, self._opt2,
+            G, c, a.size, bilateral, s.mu, normal_of, bound, sign, warm, imp, ks,
+        )  # fmt: skip
+        stats = self.stats
+        stats.contact_solves += int(ks[Slot.CONTACT_SOLVES])
+        stats.solver_iterations += int(ks[Slot.ITERATIONS])
+        stats.failures += int(ks[Slot.FAILURES])
+        stats.fallbacks += int(ks[Slot.FALLBACKS])
+        if code == Code.SOLVED:
+            self._sign[f] = sign
+            stats.max_residual = max(stats.max_residual, float(ks[Slot.MAX_RESIDUAL]))
+            return imp
+        names = s.names
+        problem = ContactProblem(G, c, a.size, bilateral, s.mu, normal_of, bound, sign, names)
+        problem.raise_for(code)
+        solver = self.solver if self._kind2 < 0 else self.fallback
+        status = Status.from_code(last)
+        last_sol = ContactSolution(imp, status, int(last_it), float(last_r), solver.name)
+        raise StepFailure(
+            f"the contact problem of the step at t = {t:.9g} s was not solved "
+            f"(active contacts: {', '.join(names[: a.size])}): {last_sol.describe()}",
+            t,
+            names[: a.size],
+            last_sol,
+        )
 
     def _solve(
         self, problem: ContactProblem, t: float, a: np.ndarray, f: np.ndarray, warm: np.ndarray
@@ -302,30 +394,12 @@ class MoreauMidpoint:
 
     @staticmethod
     def _sign_candidates(problem: ContactProblem):
-        """The problem as it is, then other sign guesses for bilateral frictional contacts.
-
-        The friction bound of a bilateral contact is mu |Lambda_N|, which the
-        standard form writes as mu s Lambda_N with the expected sign s; a wrong
-        guess makes the problem unsolvable. After the last step's signs fail,
-        all are flipped, then (up to four such contacts) every combination is tried.
-        """
+        """The problem's expected signs as they are, then the other guesses of
+        :func:`nsdyn.contact_step.sign_candidate` (None stands for the problem as it is)."""
         yield None
-        if not problem.n_tangent:
-            return
-        has = problem.normal_of >= 0
-        which = np.nonzero(has & problem.bilateral[np.where(has, problem.normal_of, 0)])[0]
-        if which.size == 0:
-            return
-        flipped = problem.sign.copy()
-        flipped[which] *= -1
-        yield flipped
-        if 1 < which.size <= 4:
-            for combo in range(1, 2**which.size - 1):
-                signs = problem.sign.copy()
-                for bit, j in enumerate(which):
-                    if combo >> bit & 1:
-                        signs[j] *= -1
-                yield signs
+        args = (problem.n_normal, problem.bilateral, problem.normal_of)
+        for index in range(1, n_sign_candidates(*args)):
+            yield sign_candidate(index, *args, problem.sign, np.empty(problem.n_tangent))
 
     # -- many steps -------------------------------------------------------------------
     def run(

@@ -25,13 +25,15 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import math
 import time
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from nsdyn.errors import ParameterError
+
+from . import kernels
+from .kernels import Code
 
 if TYPE_CHECKING:  # pragma: no cover
     from nsdyn.contact_problem import ContactProblem, ContactSolution
@@ -69,6 +71,16 @@ class Status(enum.Enum):
     def ok(self) -> bool:
         """True only for :attr:`SOLVED`."""
         return self is Status.SOLVED
+
+    @property
+    def code(self) -> int:
+        """The integer code of the compiled functions (:class:`~nsdyn.solvers.kernels.Code`)."""
+        return int(Code[self.name])
+
+    @classmethod
+    def from_code(cls, code: int) -> Status:
+        """The member of a compiled function's status code."""
+        return cls[Code(int(code)).name]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,18 +154,6 @@ def lcp_scale(M: np.ndarray, q: np.ndarray) -> float:
     return max(1.0, float(np.max(np.abs(q))) if q.size else 1.0)
 
 
-def _pow2(x: float) -> float:
-    """The power of two nearest to ``x`` > 0 (1 for zero), exact for every finite double.
-
-    :func:`math.frexp` splits ``x`` exactly, subnormals included, where
-    ``2 ** round(log2(x))`` could round the logarithm.
-    """
-    if not (x > 0 and math.isfinite(x)):
-        return 1.0
-    mantissa, e = math.frexp(x)  # x = mantissa 2^e, mantissa in [1/2, 1)
-    return math.ldexp(1.0, e if mantissa >= 0.7071067811865476 else e - 1)
-
-
 def lcp_scales(M: np.ndarray, q: np.ndarray) -> tuple[float, float]:
     """The scales of LCP(M, q): the powers of two nearest to :math:`\\max_{ij} |M_{ij}|` and
     :math:`\\|q\\|_\\infty` (1 where ``M`` or ``q`` is zero).
@@ -162,9 +162,8 @@ def lcp_scales(M: np.ndarray, q: np.ndarray) -> tuple[float, float]:
     adds no rounding error: the scaled problem is the problem in other units,
     and mapping an answer back and forth gives the same digits.
     """
-    s_m = _pow2(float(np.max(np.abs(M)))) if M.size else 1.0
-    s_q = _pow2(float(np.max(np.abs(q)))) if q.size else 1.0
-    return s_m, s_q
+    M, q = _arrays(M, q)
+    return kernels.lcp_scales(M, q)
 
 
 def rescale(x: np.ndarray, num: float, den: float) -> np.ndarray:
@@ -172,19 +171,12 @@ def rescale(x: np.ndarray, num: float, den: float) -> np.ndarray:
 
     The ratio of two scales can leave the double range (1e-300 / 1e300) while
     ``x * num / den`` does not: the mantissas are divided, the binary exponents
-    are applied last and exactly (:func:`numpy.ldexp`); for powers of two (the
-    scales of :func:`lcp_scales`) the result is exact. A result beyond the
-    double range is an infinity (or a zero, or a subnormal), not an error.
+    are applied last and exactly; for powers of two (the scales of
+    :func:`lcp_scales`) the result is exact. A result beyond the double range
+    is an infinity (or a zero, or a subnormal), not an error.
     """
-    x = np.asarray(x, dtype=float)
-    if num == den:
-        return x
-    m_num, e_num = math.frexp(num)
-    m_den, e_den = math.frexp(den)
-    with np.errstate(over="ignore", under="ignore"):
-        if m_num == m_den:  # powers of two: an exact shift of the exponents
-            return np.ldexp(x, e_num - e_den)
-        return np.ldexp(x * (m_num / m_den), e_num - e_den)
+    x = np.ascontiguousarray(x, dtype=float)
+    return kernels.rescale(x.ravel(), float(num), float(den), np.empty(x.size)).reshape(x.shape)
 
 
 def scale_lcp(M: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
@@ -198,20 +190,16 @@ def scale_lcp(M: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, flo
     and ``b`` are powers of two, and the same up to the rounding of ``a M``,
     ``b q`` and a factor in [1/2, 2] on each otherwise.
     """
-    s_m, s_q = lcp_scales(M, q)
-    with np.errstate(under="ignore"):
-        Ms = rescale(M, 1.0, s_m)
-        qs = rescale(q, 1.0, s_q)
-    return Ms, qs, s_m, s_q
+    M, q = _arrays(M, q)
+    return kernels.scale_lcp(M, q)
 
 
-def _scaled_natural_map(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """``(z', w', s_q)``: ``z`` and ``w = M z + q`` in the units of :func:`scale_lcp`."""
-    Ms, qs, s_m, s_q = scale_lcp(M, q)
-    zs = rescale(z, s_m, s_q)
-    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        ws = Ms @ zs + qs
-    return zs, ws, s_q
+def _arrays(M, q, z=None):
+    M = np.ascontiguousarray(M, dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)
+    if z is None:
+        return M, q
+    return M, q, np.ascontiguousarray(z, dtype=float)
 
 
 def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
@@ -246,40 +234,8 @@ def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
     float
         The residual; ``inf`` if ``z`` or ``w`` (scaled) has a NaN or an infinity.
     """
-    if z.size == 0:
-        return 0.0
-    zs, ws, _ = _scaled_natural_map(M, q, np.asarray(z, dtype=float))
-    if not (np.all(np.isfinite(zs)) and np.all(np.isfinite(ws))):
-        return float("inf")
-    return float(np.max(np.abs(np.minimum(zs, ws))))
-
-
-#: Support solves of :func:`refine_on_support` after the first, while each improves the residual.
-_REFINE_ROUNDS = 8
-
-
-def _support_solve(M: np.ndarray, q: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray | None:
-    """One support solve of LCP(M, q) at ``z`` (``w = M z + q``), for order-one data.
-
-    ``None`` if the solution is not finite (see :func:`refine_on_support`).
-    """
-    support = np.nonzero(z > w)[0]
-    cand = np.zeros_like(z)
-    if support.size:
-        block = M[np.ix_(support, support)]
-        try:
-            zs = np.linalg.solve(block, -q[support])
-        except np.linalg.LinAlgError:
-            # a singular block (redundant contacts, a degenerate friction row): the
-            # least-squares solution nearest to the candidate, checked by the caller. The
-            # minimum-norm one would throw away the candidate's component in the null space
-            # of the block, e.g. set a sliding row's xi_L to 0 where its block is [0]
-            start = z[support]
-            zs = start + np.linalg.lstsq(block, -q[support] - block @ start, rcond=None)[0]
-        if not np.all(np.isfinite(zs)):
-            return None
-        cand[support] = np.maximum(zs, 0.0)
-    return cand
+    M, q, z = _arrays(M, q, z)
+    return float(kernels.lcp_residual(M, q, z))
 
 
 def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -296,6 +252,7 @@ def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray
     as an interior-point answer can be, has its support corrected by the
     signs of the first solve). It removes the round-off of a long pivot
     sequence and the interior-point blur of a QP backend.
+    (:func:`nsdyn.solvers.kernels.refine`.)
 
     Parameters
     ----------
@@ -308,38 +265,9 @@ def refine_on_support(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> np.ndarray
     ndarray, shape (n,)
         The best point, ``z`` itself if no support solve improved on it.
     """
-    if z.size == 0 or not np.all(np.isfinite(z)):
-        return z
-    # all in the units of scale_lcp (exact): one scaling for every solve and residual
-    Ms, qs, s_m, s_q = scale_lcp(M, q)
-    best = rescale(z, s_m, s_q)
-    with np.errstate(over="ignore", invalid="ignore"):
-        w = Ms @ best + qs
-    finite = np.all(np.isfinite(best)) and np.all(np.isfinite(w))
-    best_r = float(np.max(np.abs(np.minimum(best, w)))) if finite else math.inf
-    if best_r == 0.0:
-        return z  # nothing to refine
-    improved = False
-    support = None
-    for rounds in range(1 + _REFINE_ROUNDS):
-        new_support = best > w
-        if support is not None and np.array_equal(new_support, support):
-            break  # the same support gives the same point
-        support = new_support
-        cand = _support_solve(Ms, qs, best, w)
-        if cand is None:
-            break
-        with np.errstate(over="ignore", invalid="ignore"):
-            w_cand = Ms @ cand + qs
-        if not np.all(np.isfinite(w_cand)):
-            break
-        r = float(np.max(np.abs(np.minimum(cand, w_cand))))
-        if not (r < best_r or (rounds == 0 and r <= best_r)):
-            break
-        best, w, best_r, improved = cand, w_cand, r, True
-        if best_r == 0.0:
-            break
-    return rescale(best, s_q, s_m) if improved else z
+    Ma, qa, za = _arrays(M, q, z)
+    out, improved = kernels.refine(Ma, qa, za)
+    return out if improved else z
 
 
 def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
@@ -349,6 +277,7 @@ def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
     refines them there, maps them back (which also recomputes the eliminated
     bilateral impulses), and returns the refined impulses if their
     :meth:`ContactProblem.residual` is not larger (else ``impulse``).
+    (:func:`nsdyn.solvers.kernels.refine_contact`.)
 
     Parameters
     ----------
@@ -359,20 +288,8 @@ def refine_contact(problem: ContactProblem, impulse: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (m,)
     """
-    if not np.all(np.isfinite(impulse)):
-        return impulse
-    from nsdyn.errors import ModelError
-
-    try:
-        lcp = problem.to_lcp()
-    except ModelError:  # a singular bilateral block: nothing to refine on
-        return impulse
-    z = lcp.unknowns(impulse)
-    # mapped back even when the support solve keeps z: the eliminated bilateral impulses
-    # are recomputed from z, exactly, and z = 0 can be an exact LCP solution whose
-    # impulses differ from the candidate's in those rows
-    cand = lcp.impulses(refine_on_support(lcp.M, lcp.q, z))
-    return cand if problem.residual(cand) <= problem.residual(impulse) else impulse
+    impulse = np.ascontiguousarray(impulse, dtype=float)
+    return kernels.refine_contact(*problem.arrays(), impulse)
 
 
 def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -414,33 +331,28 @@ def finalize(
     A solver hands in what it believes (``status``); this function computes the
     residual itself (:func:`lcp_residual`, relative to the data) and downgrades a
     claimed :attr:`Status.SOLVED` when the residual is not finite or exceeds
-    ``tol``. So no solver can report a NaN or an unchecked answer as solved, nor
-    an answer that overflows the double range.
+    ``tol`` (:func:`nsdyn.solvers.kernels.finalize_lcp`). So no solver can report
+    a NaN or an unchecked answer as solved, nor an answer that overflows the
+    double range.
     """
-    z = np.asarray(z, dtype=float)
-    if z.size:
-        zs, ws, s_q = _scaled_natural_map(M, q, z)
-        finite = bool(np.all(np.isfinite(zs)) and np.all(np.isfinite(ws)) and np.all(np.isfinite(z)))
-        residual = float(np.max(np.abs(np.minimum(zs, ws)))) if finite else float("inf")
-        w = rescale(ws, s_q, 1.0)
-    else:
-        zs, residual, w = z, 0.0, np.zeros(0)
-    if status is Status.SOLVED:
-        if not np.isfinite(residual):
-            status = Status.NUMERICAL_FAILURE
-            if np.all(np.isfinite(zs)) and not np.all(np.isfinite(z)):
-                message = (message + "; " if message else "") + "the solution overflows float64"
-        elif residual > tol:
-            status = Status.NOT_CONVERGED
-            message = (message + "; " if message else "") + (
-                f"claimed solution has residual {residual:.3g} > tol {tol:.3g}"
-            )
+    M, q, z = _arrays(M, q, z)
+    code, residual, w, flag = kernels.finalize_lcp(M, q, z, status.code, float(tol))
+    return _result(name, z, w, code, iterations, residual, flag, tol, t_start, message)
+
+
+def _result(name, z, w, code, iterations, residual, flag, tol, t_start, message) -> LCPResult:
+    if flag == kernels.FLAG_OVERFLOW:
+        message = (message + "; " if message else "") + "the solution overflows float64"
+    elif flag == kernels.FLAG_RESIDUAL:
+        message = (message + "; " if message else "") + (
+            f"claimed solution has residual {residual:.3g} > tol {tol:.3g}"
+        )
     return LCPResult(
         z=z,
         w=w,
-        status=status,
+        status=Status.from_code(code),
         iterations=int(iterations),
-        residual=residual,
+        residual=float(residual),
         time_s=time.perf_counter() - t_start,
         solver=name,
         message=message,
@@ -484,7 +396,7 @@ def finalize_contact(
     """
     from nsdyn.contact_problem import ContactSolution
 
-    impulse = np.asarray(impulse, dtype=float)
+    impulse = np.ascontiguousarray(impulse, dtype=float)
     if residual is None:
         residual = problem.residual(impulse)
     if status is Status.SOLVED:
@@ -591,6 +503,16 @@ class LCPSolver:
         """
         M, q = check_lcp(M, q)
         t0 = time.perf_counter()
+        form = self._form_unless("_solve")
+        if form is not None:
+            kind, opt = form
+            start = np.empty(0) if z0 is None else np.ascontiguousarray(z0, dtype=float)
+            z = np.zeros(q.size)
+            from nsdyn.contact_step import solve_lcp
+
+            code, it, aux, residual, w, flag = solve_lcp(int(kind), opt, np.ascontiguousarray(M), q, start, z)
+            message = self._message(Status.from_code(code), it, aux, M)
+            return _result(self.name, z, w, code, it, residual, flag, opt[0], t0, message)
         if q.size == 0:
             return finalize(self.name, M, q, np.zeros(0), Status.SOLVED, 0, t0, self.options.tol)
         # every method sees the problem scaled to order one, so its tolerances and pivot
@@ -604,6 +526,42 @@ class LCPSolver:
             zs, status, iterations, message = np.full(q.shape, np.nan), Status.NUMERICAL_FAILURE, 0, str(exc)
         z = rescale(zs, s_q, s_m)
         return finalize(self.name, M, q, z, status, iterations, t0, self.options.tol, message)
+
+    def kernel(self) -> tuple[int, np.ndarray] | None:
+        """The compiled form of the method: ``(Kind, option vector)``, or None (the default).
+
+        A solver with a compiled form runs its arithmetic in the compiled
+        functions of :mod:`nsdyn.contact_step`, from Python as in the
+        generated stepping kernels; the option vector's layout is the
+        solver's own (its kernel function's docstring says it), with the
+        tolerance first.
+        """
+        return None
+
+    def compiled_form(self) -> tuple[int, np.ndarray] | None:
+        """:meth:`kernel`, unless a subclass changed the method without declaring its own kernel.
+
+        A subclass that overrides ``solve``, ``_solve`` or ``solve_contact``
+        below the class that declared :meth:`kernel` runs on its own Python code.
+        """
+        return self._form_unless("solve", "_solve", "solve_contact")
+
+    def _form_unless(self, *methods: str) -> tuple[int, np.ndarray] | None:
+        """:meth:`kernel`, or None if a class below the one that declared it overrides ``methods``."""
+        form = self.kernel()
+        if form is None:
+            return None
+        mro = type(self).__mro__
+        owner = next(k for k in mro if "kernel" in vars(k))
+        for k in mro[: mro.index(owner)]:
+            if any(name in vars(k) for name in methods):
+                return None
+        return form
+
+    def _message(self, status: Status, iterations: int, aux: int, data) -> str:
+        """The message of a compiled solve: ``aux`` is the kernel's own report, ``data`` the LCP
+        matrix (standard form) or the :class:`ContactProblem` (contact form)."""
+        return ""
 
     def _solve(
         self, M: np.ndarray, q: np.ndarray, z0: np.ndarray | None
@@ -628,6 +586,9 @@ class LCPSolver:
         into two rows), and an answer within ``tol`` in one can be just beyond
         it in the other.
         """
+        form = self._form_unless("solve", "_solve")
+        if form is not None:
+            return self._solve_contact_compiled(form, problem, impulse0)
         lcp = problem.to_lcp()
         result = self.solve(lcp.M, lcp.q, lcp.warm_start())
         sol = lcp.solution(result)
@@ -640,6 +601,30 @@ class LCPSolver:
             self.options.tol,
             sol.message,
             residual=sol.residual,
+        )
+
+    def _solve_contact_compiled(self, form, problem: ContactProblem, impulse0) -> ContactSolution:
+        from nsdyn.contact_problem import ContactSolution
+        from nsdyn.contact_step import solve_contact
+
+        kind, opt = form
+        m = problem.size
+        warm = np.empty(0)
+        if impulse0 is not None:
+            warm = np.ascontiguousarray(impulse0, dtype=float)
+        imp = np.zeros(m)
+        arrays = problem.arrays()
+        code, it, aux, residual = solve_contact(int(kind), opt, *arrays, warm, imp)
+        problem.raise_for(code)
+        status = Status.from_code(code)
+        message = self._message(status, it, aux, problem)
+        if status is Status.NOT_CONVERGED and np.isfinite(residual) and residual > opt[0]:
+            message = (message + "; " if message else "") + (
+                f"contact residual {residual:.3g} > tol {opt[0]:.3g}"
+            )
+        return ContactSolution(
+            impulse=imp, status=status, iterations=int(it), residual=float(residual), solver=self.name,
+            message=message,
         )
 
     def __repr__(self) -> str:

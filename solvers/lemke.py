@@ -28,23 +28,39 @@ divided by :math:`a_i`, which makes the bases of the path distinct, so the
 method cannot cycle. Murty's example needs :math:`2^n` pivots, so the default
 cap is ``max(4096, 50 n)``.
 
-The pivoting core :func:`lemke_kernel` is a plain function on numpy arrays in
-the numba-compatible subset of Python (no Python objects inside, status code and
-pivot count returned, ``z`` written into an output array): the compiled
-time-stepping loop can ``numba.njit`` the same function. :class:`Lemke` calls
-the plain version by default and the jitted one with ``jit=True``.
+The pivoting core :func:`lemke_kernel` and the method around it
+(:func:`lemke_scaled`: covering vector, the handling of a secondary ray, the
+polish) are compiled functions that the Python solver and the generated
+stepping kernels call alike.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 
-from .base import LCPSolver, Status, lcp_residual, refine_on_support
+from .base import LCPSolver, Status
+from .kernels import (
+    MAX_ITERATIONS,
+    NUMERICAL_FAILURE,
+    RAY_TERMINATION,
+    SOLVED,
+    Kind,
+    jit,
+    lcp_residual,
+    refine_scaled,
+)
 
-__all__ = ["Lemke", "lemke_kernel", "LEMKE_SOLVED", "LEMKE_RAY", "LEMKE_MAX_ITER", "LEMKE_FAILURE"]
+__all__ = [
+    "Lemke",
+    "lemke_kernel",
+    "lemke_scaled",
+    "LEMKE_SOLVED",
+    "LEMKE_RAY",
+    "LEMKE_MAX_ITER",
+    "LEMKE_FAILURE",
+]
 
 #: Return codes of :func:`lemke_kernel`.
 LEMKE_SOLVED = 0
@@ -52,19 +68,15 @@ LEMKE_RAY = 1
 LEMKE_MAX_ITER = 2
 LEMKE_FAILURE = 3
 
-_STATUS = {
-    LEMKE_SOLVED: Status.SOLVED,
-    LEMKE_RAY: Status.RAY_TERMINATION,
-    LEMKE_MAX_ITER: Status.MAX_ITERATIONS,
-    LEMKE_FAILURE: Status.NUMERICAL_FAILURE,
-}
+#: What :func:`lemke_scaled` reports besides its code (``aux``).
+RAY_POINT_SOLVES = 1
+RAY_ZERO_SOLVES = 2
+RAY_NO_SOLUTION = 3
 
 
+@jit
 def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
     """Lemke's method with the lexicographic ratio test, on a dense tableau.
-
-    Written in the numba-compatible subset (``numba.njit(lemke_kernel)``
-    compiles it as it is).
 
     Parameters
     ----------
@@ -215,12 +227,64 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
     return LEMKE_SOLVED, pivots
 
 
-@functools.lru_cache(maxsize=1)
-def jitted_kernel():
-    """``numba.njit`` of :func:`lemke_kernel`, compiled on first use."""
-    import numba
+@jit
+def lemke_scaled(opt, M, q, z0, z):
+    """Lemke's method on LCP(M, q) of order one: ``(code, pivots, aux)``; the answer in ``z``.
 
-    return numba.njit(cache=True)(lemke_kernel)
+    ``opt = (tol, max_iter, pivot_tol, covering, polish)`` (:meth:`Lemke.kernel`;
+    ``max_iter`` < 0 for ``max(4096, 50 n)``, ``covering`` 1 for "row-scaled").
+    ``z0`` is not used (the path starts from the almost-complementary basis).
+
+    A ray proves infeasibility (copositive-plus ``M``) in exact arithmetic
+    only. Its last point solves the LCP perturbed by ``d z0``, so when ``z0``
+    is negligible (a row negligible against the others, whose entries in the
+    entering column are below the pivot tolerance) the point itself is a
+    solution within tol (``aux`` :data:`RAY_POINT_SOLVES`). Only then is it
+    polished: polishing any ray point could find a solution the path did not
+    reach, which would no longer be Lemke's method. A pivot below the
+    tolerance can also end the path on a ray when ``q`` is negative only at
+    the level of round-off; then ``z = 0`` is the solution within tol
+    (:data:`RAY_ZERO_SOLVES`).
+    """
+    tol = opt[0]
+    n = q.shape[0]
+    max_iter = int(opt[1]) if opt[1] >= 0 else max(4096, 50 * n)
+    d = np.ones(n)
+    if opt[3] != 0.0:
+        big = 0.0
+        for i in range(n):
+            di = 0.0
+            for j in range(n):
+                di = max(di, abs(M[i, j]))
+            d[i] = di if di != 0.0 else 1.0
+            big = max(big, d[i])
+        for i in range(n):
+            d[i] = d[i] / big
+    polish = opt[4] != 0.0
+    kcode, pivots = lemke_kernel(M, q, d, z, max_iter, opt[2])
+    aux = 0
+    if kcode == LEMKE_SOLVED:
+        code = SOLVED
+        if polish:
+            refine_scaled(M, q, z)
+    elif kcode == LEMKE_RAY:
+        code = RAY_TERMINATION
+        aux = RAY_NO_SOLUTION
+        if lcp_residual(M, q, z) <= tol:
+            code = SOLVED
+            aux = RAY_POINT_SOLVES
+        else:
+            z[:] = 0.0
+            if lcp_residual(M, q, z) <= tol:
+                code = SOLVED
+                aux = RAY_ZERO_SOLVES
+        if code == SOLVED and polish:
+            refine_scaled(M, q, z)
+    elif kcode == LEMKE_MAX_ITER:
+        code = MAX_ITERATIONS
+    else:
+        code = NUMERICAL_FAILURE
+    return code, pivots, aux
 
 
 class Lemke(LCPSolver):
@@ -253,8 +317,6 @@ class Lemke(LCPSolver):
             After termination, re-solve :math:`M_{SS} z_S = -q_S` on the final
             support and keep it if its residual is smaller (removes the
             round-off of many pivots).
-        jit : bool
-            Use the ``numba.njit`` version of the kernel (same arithmetic).
         """
 
         tol: float = 1e-10
@@ -262,7 +324,6 @@ class Lemke(LCPSolver):
         pivot_tol: float = 1e-12
         covering: str = "ones"
         polish: bool = True
-        jit: bool = False
 
     def _validate_options(self) -> None:
         super()._validate_options()
@@ -278,50 +339,28 @@ class Lemke(LCPSolver):
                 f"option `pivot_tol` of solver 'lemke' must be in (0, 1), got {self.options.pivot_tol}"
             )
 
-    def _solve(self, M, q, z0):
-        n = q.size
-        opts = self.options
-        max_iter = opts.max_iter if opts.max_iter is not None else max(4096, 50 * n)
-        # M and q arrive scaled to order one (LCPSolver.solve): the pivot and tie tolerances
-        # of the kernel, and its absolute floor, are relative to the data
-        if opts.covering == "ones":
-            d = np.ones(n)
-        else:
-            d = np.max(np.abs(M), axis=1)
-            d[d == 0] = 1.0
-            d = d / np.max(d)
-        z = np.zeros(n)
-        kernel = jitted_kernel() if opts.jit else lemke_kernel
-        code, pivots = kernel(
-            np.ascontiguousarray(M), np.ascontiguousarray(q), d, z, int(max_iter), float(opts.pivot_tol)
+    def kernel(self):
+        """The compiled form: :func:`lemke_scaled` with ``(tol, max_iter, pivot_tol, covering, polish)``."""
+        o = self.options
+        return Kind.LEMKE, np.array(
+            [
+                o.tol,
+                -1.0 if o.max_iter is None else float(o.max_iter),
+                o.pivot_tol,
+                1.0 if o.covering == "row-scaled" else 0.0,
+                1.0 if o.polish else 0.0,
+            ]
         )
-        status = _STATUS[int(code)]
-        message = ""
-        if status is Status.SOLVED and opts.polish:
-            z = refine_on_support(M, q, z)
-        elif status is Status.RAY_TERMINATION:
-            # A ray proves infeasibility (copositive-plus M) in exact arithmetic only. Its last
-            # point solves the LCP perturbed by d z0, so when z0 is negligible (a row negligible
-            # against the others, e.g. entries of 1e-311 beside entries of 1, whose entries in
-            # the entering column are below the pivot tolerance) the point itself is a solution
-            # within tol. Only then is it polished: polishing any ray point could find a
-            # solution the path did not reach, which would no longer be Lemke's method.
-            if lcp_residual(M, q, z) <= opts.tol:
-                status = Status.SOLVED
-                message = f"secondary ray after {pivots} pivots, at a point that solves the LCP within tol"
-                if opts.polish:
-                    z = refine_on_support(M, q, z)
-            else:
-                z = np.zeros(n)
-                message = f"secondary ray after {pivots} pivots"
-                # a pivot below the tolerance (an entry of 1e-14 beside entries of 1) can end
-                # the path on a ray when q is negative only at the level of round-off; then
-                # z = 0 is the solution within tol, polished like any other
-                if lcp_residual(M, q, z) <= opts.tol:
-                    status = Status.SOLVED
-                    message += ", z = 0 solves the LCP within tol"
-                    if opts.polish:
-                        z = refine_on_support(M, q, z)
-        elif status is Status.MAX_ITERATIONS:
-            message = f"pivot cap {max_iter} reached"
-        return z, status, pivots, message
+
+    def _message(self, status, iterations, aux, data):
+        if aux == RAY_POINT_SOLVES:
+            return f"secondary ray after {iterations} pivots, at a point that solves the LCP within tol"
+        if aux == RAY_ZERO_SOLVES:
+            return f"secondary ray after {iterations} pivots, z = 0 solves the LCP within tol"
+        if aux == RAY_NO_SOLUTION:
+            return f"secondary ray after {iterations} pivots"
+        if status is Status.MAX_ITERATIONS:
+            n = data.shape[0] if isinstance(data, np.ndarray) else data.to_lcp().q.size
+            cap = self.options.max_iter if self.options.max_iter is not None else max(4096, 50 * n)
+            return f"pivot cap {cap} reached"
+        return ""

@@ -39,27 +39,34 @@ map, or the contact-law residual) is at most ``tol`` too, else the sweeps go on.
 At ``max_iter`` sweeps the status is
 :attr:`~nsdyn.solvers.base.Status.MAX_ITERATIONS`, never "solved".
 
-The sweeps are plain functions on numpy arrays in the numba-compatible subset
-(:func:`pgs_kernel`, :func:`pgs_contact_kernel`), so the compiled
-time-stepping loop can ``numba.njit`` them; ``jit=True`` does so here.
+The sweeps (:func:`pgs_kernel`, :func:`pgs_contact_kernel`) and the methods
+around them (:func:`pgs_scaled`, :func:`pgs_contact`: the warm start, the
+polishing, the final check) are compiled functions that the Python solver and
+the generated stepping kernels call alike.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 
 from nsdyn.errors import ParameterError
 
-from .base import (
-    LCPSolver,
-    Status,
+from .base import LCPSolver, Status
+from .kernels import (
+    MAX_ITERATIONS,
+    NUMERICAL_FAILURE,
+    SOLVED,
+    Kind,
+    contact_residual,
+    contact_scales,
     finalize_contact,
+    jit,
     lcp_residual,
+    lcp_scales,
+    refine,
     refine_contact,
-    refine_on_support,
 )
 
 #: Sweeps between two polishing attempts, and the residual below which one is tried.
@@ -70,6 +77,8 @@ __all__ = [
     "PGS",
     "pgs_kernel",
     "pgs_contact_kernel",
+    "pgs_scaled",
+    "pgs_contact",
     "PGS_SOLVED",
     "PGS_MAX_ITER",
     "PGS_BAD_DIAGONAL",
@@ -82,7 +91,11 @@ PGS_MAX_ITER = 2
 PGS_BAD_DIAGONAL = 3
 PGS_NAN = 4
 
+#: ``aux`` of :func:`pgs_scaled` and :func:`pgs_contact` when the support solve finished the job.
+SOLVED_BY_SUPPORT = -2
 
+
+@jit
 def pgs_kernel(M, q, z, omega, tol, max_iter, scale):
     """Projected (S)SOR sweeps on LCP(M, q), in place on ``z``.
 
@@ -146,6 +159,7 @@ def pgs_kernel(M, q, z, omega, tol, max_iter, scale):
     return PGS_MAX_ITER, sweeps, -1
 
 
+@jit
 def pgs_contact_kernel(G, c, n_normal, bilateral, mu, normal_of, bound, sign, order, P, omega, tol, max_iter):
     """Prox/SOR sweeps on a dimensionless contact problem, in place on ``P``.
 
@@ -238,14 +252,8 @@ def pgs_contact_kernel(G, c, n_normal, bilateral, mu, normal_of, bound, sign, or
     return PGS_MAX_ITER, sweeps, -1
 
 
-@functools.cache
-def _jitted(which: str):
-    import numba
-
-    return numba.njit(cache=True)(pgs_kernel if which == "lcp" else pgs_contact_kernel)
-
-
-def contact_order(n_normal: int, normal_of: np.ndarray) -> np.ndarray:
+@jit
+def contact_order(n_normal, normal_of):
     """Row order of a contact sweep: each normal row followed by its tangent rows, then the
     tangent rows with a given bound.
 
@@ -253,12 +261,125 @@ def contact_order(n_normal: int, normal_of: np.ndarray) -> np.ndarray:
     -------
     ndarray of int64, shape (n_normal + len(normal_of),)
     """
-    order = []
+    nt = normal_of.shape[0]
+    order = np.empty(n_normal + nt, dtype=np.int64)
+    k = 0
     for i in range(n_normal):
-        order.append(i)
-        order.extend(n_normal + np.nonzero(normal_of == i)[0])
-    order.extend(n_normal + np.nonzero(normal_of < 0)[0])
-    return np.asarray(order, dtype=np.int64)
+        order[k] = i
+        k += 1
+        for t in range(nt):
+            if normal_of[t] == i:
+                order[k] = n_normal + t
+                k += 1
+    for t in range(nt):
+        if normal_of[t] < 0:
+            order[k] = n_normal + t
+            k += 1
+    return order
+
+
+@jit
+def _code(kcode):
+    if kcode == PGS_SOLVED:
+        return SOLVED
+    if kcode == PGS_MAX_ITER:
+        return MAX_ITERATIONS
+    return NUMERICAL_FAILURE
+
+
+@jit
+def pgs_scaled(opt, M, q, z0, z):
+    """PGS/SOR on LCP(M, q) of order one: ``(code, sweeps, index)``; the answer in ``z``.
+
+    ``opt = (tol, max_iter, relaxation, polish)`` (:meth:`PGS.kernel`); starts
+    from ``z0`` when it is finite and of length ``n`` (else from zero);
+    ``index`` is the offending row of a non-positive diagonal (-1 otherwise,
+    :data:`SOLVED_BY_SUPPORT` when the support solve finished the job).
+    """
+    tol = opt[0]
+    max_iter = int(opt[1])
+    polish = opt[3] != 0.0
+    n = q.shape[0]
+    z[:] = 0.0
+    if z0.shape[0] == n:
+        finite = True
+        for i in range(n):
+            finite = finite and np.isfinite(z0[i])
+        if finite:
+            z[:] = z0
+    sweeps = 0
+    while True:
+        chunk = min(_CHUNK, max_iter - sweeps)
+        kcode, done, index = pgs_kernel(M, q, z, opt[2], tol, chunk, 1.0)
+        sweeps += done
+        if kcode != PGS_MAX_ITER or sweeps >= max_iter:
+            break
+        if polish and lcp_residual(M, q, z) <= _POLISH_BELOW:
+            refined, improved = refine(M, q, z)
+            if improved and lcp_residual(M, q, refined) <= tol:
+                z[:] = refined
+                return SOLVED, sweeps, SOLVED_BY_SUPPORT
+    return _code(kcode), sweeps, index
+
+
+@jit
+def pgs_contact(opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
+    """Prox/SOR on a contact problem: ``(code, sweeps, index, residual)``; impulses [N s] in ``imp``.
+
+    ``opt`` as :func:`pgs_scaled`; ``warm`` the warm start [N s] (used when
+    finite and of length ``m``). The answer is checked as ``finalize_contact`` does.
+    """
+    tol = opt[0]
+    max_iter = int(opt[1])
+    polish = opt[3] != 0.0
+    m = c.shape[0]
+    imp[:] = 0.0
+    v_ref, p_ref, g_ref = contact_scales(G, c, nn, bound)
+    if m == 0 or v_ref == 0.0:
+        code, r = finalize_contact(SOLVED, G, c, nn, bil, mu, nof, bound, sign, imp, tol)
+        return code, 0, -1, r
+    nt = m - nn
+    f = p_ref / v_ref
+    Gs = np.empty((m, m))
+    cs = np.empty(m)
+    for i in range(m):
+        cs[i] = c[i] / v_ref
+        for j in range(m):
+            Gs[i, j] = G[i, j] * f
+    bs = np.empty(nt)
+    for t in range(nt):
+        bs[t] = bound[t] / p_ref
+    P = np.zeros(m)
+    if warm.shape[0] == m:
+        finite = True
+        for i in range(m):
+            finite = finite and np.isfinite(warm[i])
+        if finite:
+            for i in range(m):
+                P[i] = warm[i] / p_ref
+    order = contact_order(nn, nof)
+    sweeps = 0
+    while True:
+        chunk = min(_CHUNK, max_iter - sweeps)
+        kcode, done, index = pgs_contact_kernel(
+            Gs, cs, nn, bil, mu, nof, bs, sign, order, P, opt[2], tol, chunk
+        )
+        sweeps += done
+        if kcode != PGS_MAX_ITER or sweeps >= max_iter:
+            break
+        if polish:
+            for i in range(m):
+                imp[i] = P[i] * p_ref
+            if contact_residual(G, c, nn, bil, mu, nof, bound, sign, imp) <= _POLISH_BELOW:
+                refined = refine_contact(G, c, nn, bil, mu, nof, bound, sign, imp)
+                r = contact_residual(G, c, nn, bil, mu, nof, bound, sign, refined)
+                if r <= tol:
+                    imp[:] = refined
+                    return SOLVED, sweeps, SOLVED_BY_SUPPORT, r
+    for i in range(m):
+        imp[i] = P[i] * p_ref
+    code, r = finalize_contact(_code(kcode), G, c, nn, bil, mu, nof, bound, sign, imp, tol)
+    return code, sweeps, index, r
 
 
 class PGS(LCPSolver):
@@ -268,6 +389,8 @@ class PGS(LCPSolver):
     requires = "numpy"
     # Cryer (1971): convergence for symmetric positive definite M, 0 < omega < 2
     exact_for = frozenset({"symmetric-pd"})
+    #: works in contact form: :meth:`solve_contact` does not go through the standard form
+    contact_form = True
 
     @dataclasses.dataclass(frozen=True)
     class Options:
@@ -284,8 +407,6 @@ class PGS(LCPSolver):
         relaxation : float
             Over-relaxation factor :math:`\\omega \\in (0, 2)`; 1 is plain
             Gauss-Seidel.
-        jit : bool
-            Run the ``numba.njit`` versions of the sweeps (same arithmetic).
         polish : bool
             Every 50 sweeps, once the residual is below 1e-3, try the exact
             solve on the support the iterate suggests
@@ -299,7 +420,6 @@ class PGS(LCPSolver):
         tol: float = 1e-8
         max_iter: int = 10000
         relaxation: float = 1.0
-        jit: bool = False
         polish: bool = True
 
     def _validate_options(self) -> None:
@@ -309,101 +429,27 @@ class PGS(LCPSolver):
                 f"option `relaxation` of solver 'pgs' must be in (0, 2), got {self.options.relaxation}"
             )
 
-    def _solve(self, M, q, z0):
-        opts = self.options
-        z = np.zeros(q.size) if z0 is None else np.array(z0, dtype=float)
-        if z.shape != q.shape or not np.all(np.isfinite(z)):
-            z = np.zeros(q.size)
-        kernel = _jitted("lcp") if opts.jit else pgs_kernel
-        M = np.ascontiguousarray(M)
-        # M and q arrive scaled to order one (LCPSolver.solve): residual units are lcp_residual's
-        scale = 1.0
-        sweeps = 0
-        while True:
-            chunk = min(_CHUNK, opts.max_iter - sweeps)
-            with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported as PGS_NAN
-                code, done, index = kernel(M, q, z, float(opts.relaxation), float(opts.tol), chunk, scale)
-            sweeps += done
-            if code != PGS_MAX_ITER or sweeps >= opts.max_iter:
-                break
-            if opts.polish and lcp_residual(M, q, z) <= _POLISH_BELOW:
-                refined = refine_on_support(M, q, z)
-                if refined is not z and lcp_residual(M, q, refined) <= opts.tol:
-                    return refined, Status.SOLVED, sweeps, "solved by the support solve"
-        # M is scaled to order one here (by a power of two): the value is not the caller's
-        value = M[index, index] if index >= 0 else 0.0
-        shown = "0" if value == 0 else f"negative ({value:.3g} with M scaled to order one)"
-        status, message = _status(code, sweeps, f"M[{index}, {index}]", shown, opts.max_iter)
-        return z, status, sweeps, message
+    def kernel(self):
+        """The compiled form: :func:`pgs_scaled` / :func:`pgs_contact` with
+        ``(tol, max_iter, relaxation, polish)``."""
+        o = self.options
+        return Kind.PGS, np.array([o.tol, float(o.max_iter), o.relaxation, 1.0 if o.polish else 0.0])
 
-    def solve_contact(self, problem, impulse0: np.ndarray | None = None):
-        """Solve a contact problem in contact form (prox/SOR sweeps).
-
-        Parameters
-        ----------
-        problem : ContactProblem
-        impulse0 : ndarray, shape (m,), optional
-            Warm start [N s] (e.g. the previous step's impulses).
-
-        Returns
-        -------
-        ContactSolution
-        """
-        opts = self.options
-        m = problem.size
-        if m == 0:
-            return finalize_contact(self.name, problem, np.zeros(0), Status.SOLVED, 0, opts.tol)
-        v_ref, p_ref = problem.scales()
-        if v_ref == 0:
-            return finalize_contact(self.name, problem, np.zeros(m), Status.SOLVED, 0, opts.tol)
-        nn = problem.n_normal
-        G = np.ascontiguousarray(problem.G * (p_ref / v_ref))
-        c = problem.c / v_ref
-        P = np.zeros(m)
-        if impulse0 is not None:
-            start = np.asarray(impulse0, dtype=float)
-            if start.shape == (m,) and np.all(np.isfinite(start)):
-                P = start / p_ref
-        kernel = _jitted("contact") if opts.jit else pgs_contact_kernel
-        args = (
-            np.asarray(problem.bilateral, dtype=np.bool_),
-            np.asarray(problem.mu, dtype=float),
-            np.asarray(problem.normal_of, dtype=np.int64),
-            np.asarray(problem.bound, dtype=float) / p_ref,
-            np.asarray(problem.sign, dtype=float),
-            contact_order(nn, np.asarray(problem.normal_of)),
-        )
-        sweeps = 0
-        while True:
-            chunk = min(_CHUNK, opts.max_iter - sweeps)
-            with np.errstate(over="ignore", invalid="ignore"):
-                code, done, index = kernel(G, c, nn, *args, P, float(opts.relaxation), float(opts.tol), chunk)
-            sweeps += done
-            if code != PGS_MAX_ITER or sweeps >= opts.max_iter:
-                break
-            if opts.polish and problem.residual(P * p_ref) <= _POLISH_BELOW:
-                refined = refine_contact(problem, P * p_ref)
-                if problem.residual(refined) <= opts.tol:
-                    return finalize_contact(
-                        self.name,
-                        problem,
-                        refined,
-                        Status.SOLVED,
-                        sweeps,
-                        opts.tol,
-                        "solved by the support solve",
-                    )
-        what = f"the Delassus diagonal of row {index} ({problem.names[index]!r})" if index >= 0 else ""
-        value = problem.G[index, index] if index >= 0 else 0.0
-        status, message = _status(code, sweeps, what, f"{value:.3g}", opts.max_iter)
-        return finalize_contact(self.name, problem, P * p_ref, status, sweeps, opts.tol, message)
-
-
-def _status(code: int, sweeps: int, what: str, value: str, max_iter: int) -> tuple[Status, str]:
-    if code == PGS_SOLVED:
-        return Status.SOLVED, ""
-    if code == PGS_BAD_DIAGONAL:
-        return Status.NUMERICAL_FAILURE, f"PGS needs a positive diagonal: {what} is {value}"
-    if code == PGS_NAN:
-        return Status.NUMERICAL_FAILURE, f"the iterates became non-finite at sweep {sweeps}"
-    return Status.MAX_ITERATIONS, f"{max_iter} sweeps without meeting the tolerance"
+    def _message(self, status, iterations, aux, data):
+        if aux == SOLVED_BY_SUPPORT:
+            return "solved by the support solve"
+        if status is Status.MAX_ITERATIONS:
+            return f"{self.options.max_iter} sweeps without meeting the tolerance"
+        if status is Status.NUMERICAL_FAILURE:
+            if aux < 0:
+                return f"the iterates became non-finite at sweep {iterations}"
+            if isinstance(data, np.ndarray):
+                # the value as the method saw it, scaled to order one by a power of two
+                value = data[aux, aux] / lcp_scales(data, np.zeros(1))[0]
+                shown = "0" if value == 0 else f"negative ({value:.3g} with M scaled to order one)"
+                return f"PGS needs a positive diagonal: M[{aux}, {aux}] is {shown}"
+            return (
+                f"PGS needs a positive diagonal: the Delassus diagonal of row {aux} "
+                f"({data.names[aux]!r}) is {data.G[aux, aux]:.3g}"
+            )
+        return ""

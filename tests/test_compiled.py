@@ -1,9 +1,9 @@
 """The compiled kernels (nsdyn.compiled) against the Python path (MoreauMidpoint).
 
-The kernels reproduce the Python path's arithmetic, so on these short runs the
-two agree to the bit; the tests allow a relative difference of 1e-12 (the
-contract), on coordinates, velocities, impulses and observables, and require
-the same statistics.
+The contract (docs/performance.md): on non-chaotic runs the same active sets,
+impact counts, statuses and statistics, and states, impulses and observables
+equal to a relative 1e-9 over the tested horizon. Both paths call the same
+compiled contact step; what differs is the order of the scene's own sums.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from nsdyn.errors import ParameterError
 from nsdyn.modelfile import load_model
 from nsdyn.periodic import run_periodic
 
-RTOL = 1e-12
+RTOL = 1e-9
 L, H = 150e-6, 50e-6
 
 
@@ -71,7 +71,14 @@ def test_wrmma_periodic_equals_python(wrmma, case):
     assert max_rel(fast.q, ref.q) <= RTOL
     assert max_rel(fast.u, ref.u) <= RTOL
     assert np.array_equal(fast.active, ref.active)
-    assert fast.stats == ref.stats
+    assert_same_stats(fast.stats, ref.stats)
+
+
+def assert_same_stats(a, b) -> None:
+    """Equal counts; the largest residual (a rounding-level number) within the solver's scale."""
+    for field in ("steps", "contact_solves", "solver_iterations", "failures", "fallbacks"):
+        assert getattr(a, field) == getattr(b, field), field
+    assert abs(a.max_residual - b.max_residual) <= 1e-12
 
 
 def test_auto_backend_uses_the_kernel(wrmma):
@@ -88,7 +95,7 @@ def _compare_trajectories(scene, solver, dt, steps, **kw):
     for name in ("q", "u", "impulse_normal", "impulse_tangent"):
         assert max_rel(getattr(fast, name), getattr(ref, name)) <= RTOL, name
     assert np.array_equal(fast.active, ref.active)
-    assert fast.stats == ref.stats
+    assert_same_stats(fast.stats, ref.stats)
     return fast, ref
 
 
@@ -271,3 +278,42 @@ def test_kernel_source_does_not_depend_on_what_was_generated_before(wrmma):
     codegen._CONTACT_CODE.clear()
     second = [codegen.generate(s, spec).source for s in (clamped, unclamped)][::-1]
     assert first == second
+
+
+def two_rails(lift: float, mu: float = 0.4, m: float = 1.0, g: float = 9.81) -> nsdyn.Scene:
+    """Two point masses on frictional rails, pushed along them; mass ``a`` is lifted by ``lift`` [N].
+
+    With ``lift > m g`` the rail must pull ``a`` down: the normal impulse of
+    its bilateral contact changes sign, and so does the friction bound's
+    expected sign, while mass ``b``'s stays. Only ``a``'s row may be flipped.
+    """
+    b = nsdyn.SceneBuilder("two rails")
+    b.parameters = dict(lift=lift, mu=mu, m=m, g=g)
+    for name, up in (("a", lift), ("b", 0.0)):
+        mass = b.point_mass(name, mass=m, x=f"x_{name}", y=f"y_{name}")
+        rail = b.gap(f"rail {name}", b.fixed_point(), mass.point(), normal=(0.0, 1.0))
+        b.constant_force(f"loads {name}", {f"x_{name}": 1.0, f"y_{name}": up - m * g})
+        b.bilateral(f"rail {name}", rail, friction=mu)
+    b.initial(u={"x_a": 3.0, "x_b": 2.0})
+    return b.build()
+
+
+@pytest.mark.parametrize("lift", [0.0, 5.0, 9.81, 12.0, 20.0, 40.0])
+def test_two_rails_give_the_same_answer_on_every_path(lift):
+    """A bilateral normal impulse that changes sign beside one that does not, over the lift force."""
+    scene = two_rails(lift)
+    assert compiled.supports(scene, "enum") and compiled.explain(scene, "enum") == []
+    kw = dict(dt=1e-3, steps=400, record_impulses=True)
+    ref = nsdyn.simulate(scene, **kw)
+    fast = compiled.simulate(scene, **kw)
+    assert fast.settings["path"] == "compiled"
+    for name in ("q", "u", "impulse_normal", "impulse_tangent"):
+        assert max_rel(getattr(fast, name), getattr(ref, name)) <= RTOL, name
+    assert_same_stats(fast.stats, ref.stats)
+    normal = ref.impulse_normal[:, 0]
+    assert (normal < 0).all() if lift > 9.81 else (normal >= 0).all()
+    # exact: the normal force is m g - lift; sliding decelerates at mu |N| / m - push / m
+    mu, m, g = 0.4, 1.0, 9.81
+    decel = mu * abs(m * g - lift) / m - 1.0 / m
+    if decel > 0 and 3.0 / decel > 0.2:
+        np.testing.assert_allclose(ref.u[200, 0], 3.0 - decel * 0.2, rtol=1e-9)

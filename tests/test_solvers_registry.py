@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.metadata
+import inspect
 import json
 
 import numpy as np
@@ -112,12 +113,42 @@ def test_qp_family_lists_every_backend_installed_or_not():
         assert cls.name == name and cls.requires
 
 
+def numpydoc_attributes(doc: str) -> dict[str, str]:
+    """The entries of a numpydoc ``Attributes`` section: ``{name: description}``.
+
+    An entry is a line ``name : type`` (or ``name1, name2 : type``) at the
+    section's indentation, its description the more indented lines below it.
+    """
+    lines = inspect.cleandoc(doc or "").splitlines()
+    try:
+        start = next(i for i, line in enumerate(lines[:-1]) if line.strip() == "Attributes" and
+                     set(lines[i + 1].strip()) == {"-"})  # fmt: skip
+    except StopIteration:
+        return {}
+    entries: dict[str, list[str]] = {}
+    current: list[str] = []
+    for line in lines[start + 2 :]:
+        if line and not line[0].isspace():
+            if line.strip() and set(line.strip()) == {"-"}:  # the next section's underline
+                break
+            head = line.split(":", 1)[0]
+            current = []
+            for name in head.split(","):
+                entries[name.strip()] = current
+        elif line.strip():
+            current.append(line.strip())
+    return {name: " ".join(text) for name, text in entries.items()}
+
+
 @pytest.mark.parametrize("name", available())
 def test_every_solver_documents_its_options(name):
     cls = solver_class(name)
-    doc = cls.Options.__doc__ or ""
-    for field in dataclasses.fields(cls.Options):
-        assert field.name in doc, f"{name}: option {field.name} is not documented"
+    documented = numpydoc_attributes(cls.Options.__doc__)
+    fields = {field.name for field in dataclasses.fields(cls.Options)}
+    missing = sorted(f for f in fields if not documented.get(f))
+    assert not missing, f"{name}: options without a description in the Attributes section: {missing}"
+    extra = set(documented) - fields
+    assert not extra, f"{name}: documented options that do not exist: {extra}"
 
 
 def _parser():
@@ -180,21 +211,6 @@ def test_nsdyn_lcp_malformed_file(tmp_path):
     path.write_text("2\n0\n2\n2\n2 2\n2 1\n1 x\n")
     with pytest.raises(FileFormatError, match="line 7"):
         _run(["lcp", str(path)])
-
-
-def test_jitted_kernels_give_the_same_answers():
-    pytest.importorskip("numba")
-    rng = np.random.default_rng(7)
-    for n in (1, 3, 6):
-        A = rng.standard_normal((n, n))
-        M = A @ A.T + 0.5 * np.eye(n)
-        q = rng.standard_normal(n)
-        for name in ("lemke", "pgs"):
-            plain = get_solver(name).solve(M, q)
-            jitted = get_solver(name, jit=True).solve(M, q)
-            assert plain.ok and jitted.ok
-            assert plain.iterations == jitted.iterations
-            np.testing.assert_allclose(jitted.z, plain.z, rtol=0, atol=1e-14)
 
 
 def test_a_nan_answer_is_never_solved():

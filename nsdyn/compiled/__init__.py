@@ -1,11 +1,13 @@
 """Compiled stepping kernels, generated per scene (the fast path).
 
-The reference path (:class:`~nsdyn.stepping.MoreauMidpoint`) costs about 30 us
-per step in Python. This package generates, from a scene's parts, the source
-of a ``numba.njit`` kernel that takes the same steps with the same arithmetic
-(see :mod:`nsdyn.compiled.codegen` for what is generated and
-:mod:`nsdyn.compiled.blas` for why the results agree to the bit) and caches
-it on disk (:mod:`nsdyn.compiled.cache`).
+The reference path (:class:`~nsdyn.stepping.MoreauMidpoint`) takes a step in
+Python. This package generates, from a scene's parts, the source of a
+``numba.njit`` kernel that takes the same steps (see
+:mod:`nsdyn.compiled.codegen` for what is generated) and caches it on disk
+(:mod:`nsdyn.compiled.cache`). The contact step's arithmetic is not copied:
+the kernel calls the compiled functions that the Python stepper calls
+(:mod:`nsdyn.contact_step`, :mod:`nsdyn.solvers.kernels`), so the two paths
+agree to rounding (the scene's own sums are written out, in their own order).
 
 >>> import nsdyn.compiled as compiled
 >>> compiled.supports(scene, "enum")                                # doctest: +SKIP
@@ -18,20 +20,13 @@ True
 
 Solvers
 -------
-``--solver`` names map to the kernel as follows (:data:`SOLVERS`):
-
-- ``enum``: enumeration of supports on the same scaled standard-form LCP as
-  the Python path. One frictionless unilateral contact uses the closed form
-  ``Lambda = max(0, -c/G)``, which is exactly what the enumeration returns;
-  active sets with a fixed LCP matrix (LCP size <= 4) are unrolled with
-  precomputed LU factors; the others go through the array path.
-- ``lemke``: :func:`nsdyn.solvers.lemke.lemke_kernel` compiled with numba, with
-  the same covering vector, scaling and refinement on the support.
-- ``pgs``: :func:`nsdyn.solvers.pgs.pgs_contact_kernel` compiled with numba
-  (contact form, as ``PGS.solve_contact``).
-
-Solver objects of these classes are accepted with their options. Other
-solvers (the ``qp:*`` family, third-party solvers) run on the Python path only.
+A solver runs in the kernel when it declares a compiled form
+(``LCPSolver.kernel``): ``enum``, ``lemke`` and ``pgs``, with their options.
+``enum`` on one frictionless unilateral contact uses the closed form
+``Lambda = max(0, -c/G)``; active sets with a fixed LCP matrix (LCP size <= 4)
+are unrolled with precomputed LU factors; the others go through
+:func:`nsdyn.contact_step.solve_step`. Other solvers (the ``qp:*`` family,
+``newton-*``, third-party solvers) run on the Python path only.
 """
 
 from __future__ import annotations
@@ -42,6 +37,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from nsdyn.contact_step import Slot
 from nsdyn.errors import ModelError, ParameterError, StepFailure
 from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
 from nsdyn.observables import GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
@@ -49,11 +45,12 @@ from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.signals import Constant, Signal, Sine, SquareWave
 from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.solvers.kernels import Code
 from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
 
-from . import runtime as rt
 from .cache import cache_dir, counters, library_hash, load_source
 from .codegen import MAX_UNILATERAL, SolverSpec, Unsupported, generate
+from .protocol import FAIL_SIZE, Fail, FailSlot
 
 # The rare refinement step of an unrolled enumeration runs in object mode, holding the GIL
 # inside a nogil kernel; numba remarks on it whenever it compiles that block (at compile time,
@@ -62,7 +59,6 @@ from .codegen import MAX_UNILATERAL, SolverSpec, Unsupported, generate
 warnings.filterwarnings("ignore", message=".*Code running in object mode won't allow parallel")
 
 __all__ = [
-    "SOLVERS",
     "CompiledFallbackWarning",
     "Kernel",
     "Unsupported",
@@ -77,45 +73,23 @@ __all__ = [
     "supports",
 ]
 
-#: Registry names of the solvers the kernels run.
-SOLVERS = ("enum", "lemke", "pgs")
-
-
 def solver_spec(solver: str | LCPSolver) -> SolverSpec:
-    """The compiled counterpart of a solver name or object.
+    """The compiled counterpart of a solver name or object (its ``compiled_form``).
 
     Raises
     ------
     Unsupported
         For a solver that runs only on the Python path.
     """
-    from nsdyn.solvers.enumeration import Enumeration
-    from nsdyn.solvers.lemke import Lemke
-    from nsdyn.solvers.pgs import PGS
-
     obj = get_solver(solver)
-    o = obj.options
-    cls = type(obj)
-    if cls is Enumeration:
-        polish = 1.0 if getattr(o, "polish", False) else 0.0
-        return SolverSpec("enum", rt.ENUM, (float(o.tol), float(o.max_size), polish), float(o.tol))
-    if cls is Lemke:
-        max_iter = -1.0 if o.max_iter is None else float(o.max_iter)
-        covering = 1.0 if o.covering == "row-scaled" else 0.0
-        return SolverSpec(
-            "lemke",
-            rt.LEMKE,
-            (float(o.tol), max_iter, float(o.pivot_tol), covering, 1.0 if o.polish else 0.0),
-            float(o.tol),
+    form = obj.compiled_form()
+    if form is None:
+        raise Unsupported(
+            f"solver {obj.name!r} has no compiled form and runs on the Python path only "
+            "(the kernels run the solvers that declare one: enum, lemke, pgs)"
         )
-    if cls is PGS:
-        polish = 1.0 if getattr(o, "polish", False) else 0.0
-        return SolverSpec(
-            "pgs", rt.PGS, (float(o.tol), float(o.max_iter), float(o.relaxation), polish), float(o.tol)
-        )
-    raise Unsupported(
-        f"solver {obj.name!r} runs on the Python path only; the compiled kernels run {', '.join(SOLVERS)}"
-    )
+    kind, options = form
+    return SolverSpec(obj.name, int(kind), tuple(float(v) for v in options), float(options[0]))
 
 
 def _signal_reasons(sig: Signal, owner: str) -> list[str]:
@@ -212,9 +186,6 @@ class Kernel:
         The scene's values, in the order the kernel reads them.
     key : str
         Cache key (hash of the source).
-    exact : bool
-        False if some product's size is outside the range where numpy's
-        summation order is reproduced (``notes`` says which).
     """
 
     def __init__(self, scene, spec, fallback, module, key, generated):
@@ -225,8 +196,6 @@ class Kernel:
         self.key = key
         self.params = generated.params
         self.contact_params = generated.contact_params
-        self.exact = generated.exact
-        self.notes = list(generated.notes)
         self.source = generated.source
 
     @property
@@ -281,8 +250,8 @@ class Kernel:
         sgn = np.ones(max(nc, 1))
         observables = scene.observables
         values = np.empty((record, len(observables)))
-        stats = np.zeros(6)
-        fail = np.zeros(8)
+        stats = np.zeros(len(Slot))
+        fail = np.zeros(FAIL_SIZE)
         args = (
             self.params,
             self.contact_params,
@@ -323,52 +292,52 @@ class Kernel:
         )
 
     def raise_failure(self, code: int, fail: np.ndarray, n_contacts: int) -> None:
-        """Turn a kernel's failure report into the exception the Python path raises."""
+        """Turn a kernel's failure report (:mod:`nsdyn.compiled.protocol`) into the exception the
+        Python path raises."""
         scene = self.scene
-        t = float(fail[1])
-        aset = int(fail[2])
+        t = float(fail[FailSlot.TIME])
+        aset = int(fail[FailSlot.ACTIVE_SET])
+        status = int(fail[FailSlot.STATUS])
         uni = [i for i, c in enumerate(scene.contacts) if c.kind is ContactKind.UNILATERAL]
         active = tuple(
             c.name
             for i, c in enumerate(scene.contacts)
             if c.kind is ContactKind.BILATERAL or (i in uni and aset >> uni.index(i) & 1)
         )
-        if code == 1:
+        code = Fail(code)
+        if code is Fail.NONFINITE_VELOCITY:
             raise StepFailure(f"non-finite velocity after the step at t = {t:.9g} s", t, active)
-        if code == 2:
-            status = rt.STATUS_NAMES.get(int(fail[3]), "NUMERICAL_FAILURE")
-            from nsdyn.solvers.base import Status
-
-            st = Status[status]
-            name = self.spec.name
-            raise StepFailure(
-                f"the contact problem of the step at t = {t:.9g} s was not solved "
-                f"(active contacts: {', '.join(active)}): solver {name!r}: {st.value} (compiled kernel)",
-                t,
-                active,
-            )
-        if code == 3:
-            c = scene.contacts[int(fail[4])]
-            raise StepFailure(
-                f"the given normal force of contact {c.name!r} is negative ({fail[5]:.6g} N) "
-                f"at t = {fail[6]:.9g} s",
-                t,
-                active,
-            )
-        if code in (4, 5):
-            force = scene.forces[int(fail[4])]
-            if code == 4:
-                raise ValueError(
-                    f"user force {force.name!r} returned shape ({int(fail[5])},), expected ({scene.n},)"
-                )
-            raise ValueError(f"user force {force.name!r} returned a non-finite value at t={t}")
-        if code == 6 or int(fail[3]) == rt.BAD_DATA:
+        if code is Fail.BAD_DATA or (code is Fail.CONTACT and status == Code.BAD_DATA):
             raise ParameterError("`q` holds a NaN or an infinity")
-        if int(fail[3]) == rt.SINGULAR_BILATERAL:
+        if code is Fail.CONTACT and status == Code.SINGULAR_BILATERAL:
             raise ModelError(
                 "the bilateral constraints are redundant or inconsistent (their Delassus block is singular)"
             )
-        raise StepFailure(f"the compiled kernel failed (code {code}) at t = {t:.9g} s", t, active)
+        if code is Fail.CONTACT:
+            from nsdyn.solvers.base import Status
+
+            raise StepFailure(
+                f"the contact problem of the step at t = {t:.9g} s was not solved "
+                f"(active contacts: {', '.join(active)}): solver {self.spec.name!r}: "
+                f"{Status.from_code(status).value} (compiled kernel)",
+                t,
+                active,
+            )
+        if code is Fail.NEGATIVE_NORMAL_FORCE:
+            c = scene.contacts[int(fail[FailSlot.WHICH])]
+            raise StepFailure(
+                f"the given normal force of contact {c.name!r} is negative ({fail[FailSlot.VALUE]:.6g} N) "
+                f"at t = {fail[FailSlot.TIME_MID]:.9g} s",
+                t,
+                active,
+            )
+        force = scene.forces[int(fail[FailSlot.WHICH])]
+        if code is Fail.USER_SHAPE:
+            raise ValueError(
+                f"user force {force.name!r} returned shape ({int(fail[FailSlot.VALUE])},), "
+                f"expected ({scene.n},)"
+            )
+        raise ValueError(f"user force {force.name!r} returned a non-finite value at t={t}")
 
 
 def _user_keys(scene: Scene) -> dict[str, str]:
@@ -492,12 +461,12 @@ def _build(scene, solver, fallback, kind) -> Kernel:
 
 def _stats(arr: np.ndarray) -> Stats:
     return Stats(
-        steps=int(arr[0]),
-        contact_solves=int(arr[1]),
-        solver_iterations=int(arr[2]),
-        failures=int(arr[3]),
-        fallbacks=int(arr[4]),
-        max_residual=float(arr[5]),
+        steps=int(arr[Slot.STEPS]),
+        contact_solves=int(arr[Slot.CONTACT_SOLVES]),
+        solver_iterations=int(arr[Slot.ITERATIONS]),
+        failures=int(arr[Slot.FAILURES]),
+        fallbacks=int(arr[Slot.FALLBACKS]),
+        max_residual=float(arr[Slot.MAX_RESIDUAL]),
     )
 
 
@@ -586,8 +555,8 @@ def simulate(
     ACT = np.zeros((rows, nc), dtype=np.bool_)
     act = np.zeros(nc, dtype=np.bool_)
     sgn = np.ones(max(nc, 1))
-    stats = np.zeros(6)
-    fail = np.zeros(8)
+    stats = np.zeros(len(Slot))
+    fail = np.zeros(FAIL_SIZE)
     args = (
         kernel.params,
         kernel.contact_params,

@@ -5,7 +5,7 @@ A generated module is written to ``<cache>/kernels/nsdyn_k_<hash>.py``, where
 own cache (``cache=True``, in the ``__pycache__`` next to the file) finds the
 compiled machine code again in the next run and in every worker process of a
 sweep: the first process compiles, the others load. The source carries a hash
-of the compiled library it calls (:mod:`.blas`, :mod:`.runtime` and the solver
+of the compiled library it calls (:mod:`.runtime`, :mod:`nsdyn.contact_step` and the solver
 kernels), because numba does not notice when a function called by a cached
 function changes.
 
@@ -51,13 +51,15 @@ def _made(root: Path) -> Path:
 @functools.lru_cache(maxsize=1)
 def library_hash() -> str:
     """Hash of the compiled code that generated kernels call."""
-    from nsdyn.solvers import base, enumeration, lemke, pgs
+    from nsdyn import contact_step
+    from nsdyn.solvers import enumeration, kernels, lemke, pgs
 
-    from . import blas, codegen, runtime
+    from . import codegen, protocol, runtime
 
     h = hashlib.sha256()
-    # the solvers' code too: the kernels reproduce it (and call its numba kernels)
-    for module in (blas, runtime, codegen, base, enumeration, lemke, pgs):
+    # the shared compiled functions too: numba does not notice when a function called by a
+    # cached function changes
+    for module in (runtime, codegen, protocol, contact_step, kernels, enumeration, lemke, pgs):
         h.update(Path(module.__file__).read_bytes())
     try:
         import numba

@@ -3,8 +3,11 @@
 :func:`generate` walks a scene's parts and writes a module with two
 ``numba.njit`` functions, ``periodic`` (whole forcing periods, observables
 evaluated in the loop) and ``trajectory`` (a plain run, as ``simulate``), that
-take the step of :class:`~nsdyn.stepping.MoreauMidpoint` with the same
-arithmetic. The *structure* of the scene is written into the source: which
+take the step of :class:`~nsdyn.stepping.MoreauMidpoint`. What is specific to
+a scene is written out (its forces, gaps and signals, the effects it has, the
+unrolled small supports); the rest of the contact step calls the compiled
+functions that the Python stepper calls too (:mod:`nsdyn.contact_step`,
+:mod:`nsdyn.solvers.kernels`). The *structure* of the scene is written into the source: which
 coordinates each force and gap involves, which coefficients are zero or one,
 which signals exist (a zero clamping amplitude leaves no code), the active sets
 and, for each, how its contact problem is solved. The *values* (masses,
@@ -17,15 +20,18 @@ plus the bilateral ones):
 
 - no contact active: no contact code at all;
 - ``enum`` on one frictionless unilateral contact: the closed form
-  ``Lambda = -c / G`` for ``c < 0`` (else 0), which is what enumeration on
-  the power-of-two scaled LCP returns, to the bit;
+  ``Lambda = -c / G`` for ``c < 0`` (else 0), which is what enumeration
+  returns for a one-row LCP;
 - ``enum`` on an LCP whose matrix is fixed for the active set (no friction bound
   that depends on the sign of a bilateral impulse, LCP size <= 4): the
   standard form and the enumeration unrolled, with the LCP matrix, its
-  principal blocks' LU factors and the elimination of bilateral rows computed
-  once, when the kernel is built, with numpy's own arithmetic;
+  principal blocks' LU factors (:func:`nsdyn.solvers.kernels.lu_factor`) and
+  the elimination of bilateral rows computed once, when the kernel is built;
+  the rare polish that changes the support calls
+  :func:`nsdyn.solvers.kernels.refine_scaled`;
 - otherwise (``lemke``, ``pgs``, a fallback solver, sign-dependent bounds):
-  the problem is written to arrays and solved by :func:`nsdyn.compiled.runtime.solve_step`.
+  the problem is written to arrays and solved by :func:`nsdyn.contact_step.solve_step`,
+  the function the Python stepper calls.
 """
 
 from __future__ import annotations
@@ -36,16 +42,18 @@ import math
 
 import numpy as np
 
-from nsdyn.contact_problem import ContactLCP, ContactProblem, _pow2
+from nsdyn.contact_problem import ContactLCP, ContactProblem
+from nsdyn.contact_step import Slot
 from nsdyn.errors import ParameterError
 from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
 from nsdyn.observables import Extremum, GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.signals import Constant, Signal, SignalSum, Sine, SquareWave
+from nsdyn.solvers import kernels as K
+from nsdyn.solvers.kernels import Code, Kind
 
-from . import runtime as rt
-from .blas import getf2_numpy, tree_c, tree_dot, tree_f
-from .expr import Term, emit
+from .expr import Term, emit_linear
+from .protocol import Fail, fail_lines
 
 #: Contact code already generated in this process, by the contacts' data (see ``_Gen.contacts``).
 _CONTACT_CODE: dict = {}
@@ -56,14 +64,6 @@ __all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_UNILATERAL
 MAX_UNILATERAL = 5
 #: Largest LCP solved by the unrolled enumeration (2**n supports are written out).
 MAX_STATIC_LCP = 4
-
-
-def _pow2_base(x: float) -> float:
-    """``nsdyn.solvers.base._pow2`` (powers of two by ``frexp``), in Python."""
-    if not (x > 0 and math.isfinite(x)):
-        return 1.0
-    m, e = math.frexp(x)
-    return math.ldexp(1.0, e if m >= 0.7071067811865476 else e - 1)
 
 
 class Unsupported(ParameterError):
@@ -82,17 +82,23 @@ class SolverSpec:
 
 @dataclasses.dataclass
 class Generated:
-    """The generated module source with its parameter vector and notes."""
+    """The generated module source with its parameter vectors."""
 
     source: str
     params: np.ndarray
     contact_params: np.ndarray
-    user_functions: dict[str, object]
-    notes: list[str]
-    exact: bool
     n: int
     nc: int
-    work_rows: int
+
+
+def _lu(A: np.ndarray):
+    """``(LU, pivots)`` of :func:`nsdyn.solvers.kernels.lu_factor` for a fixed block, ``(None, None)``
+    if it is singular."""
+    LU = np.array(A, dtype=np.float64, order="C")
+    piv = np.zeros(LU.shape[0], dtype=np.int64)
+    if not K.lu_factor(LU, piv):
+        return None, None
+    return LU, piv
 
 
 class _Lines:
@@ -129,15 +135,14 @@ class _Gen:
         self.values: list[float] = []
         self.cvalues: list[float] = []
         self.sink = self.values
-        self.notes: list[str] = []
-        self.exact = True
         self.n = scene.n
         self.nc = len(scene.contacts)
         self.signal_cache: dict[tuple, str] = {}
         self.tmp = 0
         self.uses_dynamic = False
-        #: Largest unrolled enumeration whose polishing may call refine_static (0: none).
-        self.refine_rows = 0
+        self.uses_refine = False
+        #: the active sets solved by the shared step solver: (name, m, nn, G, bilateral, mu, normal_of)
+        self.dynamic_sets: list[tuple] = []
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -158,29 +163,10 @@ class _Gen:
         self.tmp += 1
         return f"{stem}{self.tmp}" if self.sink is self.values else f"{stem}_c{self.tmp}"
 
-    def check(self, exact: bool, what: str) -> None:
-        if not exact:
-            self.exact = False
-            note = f"{what}: numpy's summation order is not reproduced for this size (agrees to rounding)"
-            if note not in self.notes:
-                self.notes.append(note)
-
-    def dot(self, kind: str, coeffs, vars_, r: int = 1, row: int = 0, what: str = "") -> str | None:
-        """Source of a sum of products in numpy's order for the operation ``kind``."""
-        k = len(coeffs)
-        if kind == "dot":
-            tree, exact = tree_dot(k)
-        elif kind == "c":
-            tree, exact = tree_c(r, k)
-        else:
-            tree, exact = tree_f(r, k, row)
-        terms = [self.term(a, v) for a, v in zip(coeffs, vars_, strict=True)]
-        if any(not t.zero for t in terms):
-            nonunit = sum(1 for t in terms if not t.zero)
-            # one nonzero term (or all of unit size) is exact in any order
-            if nonunit > 1:
-                self.check(exact, what or f"a {kind} product of size {k}")
-        return emit(tree, terms)
+    def dot(self, coeffs, vars_) -> str | None:
+        """Source of the sum of products ``coeffs . vars_`` (left to right, zeros dropped, units
+        folded); ``None`` if it is exactly zero."""
+        return emit_linear([self.term(a, v) for a, v in zip(coeffs, vars_, strict=True)])
 
     # -- signals --------------------------------------------------------------------------
     def signal(self, sig: Signal, L: _Lines) -> str:
@@ -275,7 +261,7 @@ class _Gen:
                 L.dedent()
             elif isinstance(element, Spring):
                 gap = self._linear_gap(element.gap, element.name)
-                g = self._gap_value(gap, qm, L, f"spring {element.name!r}")
+                g = self._gap_value(gap, qm, L)
                 sp = self.fresh("sp")
                 rest = "" if element.rest == 0.0 else f" - {self.param(element.rest)}"
                 L(f"{sp} = {self.param(element.k)} * ({g}{rest})")
@@ -284,7 +270,7 @@ class _Gen:
                 if element.c == 0.0:
                     continue
                 gap = self._linear_gap(element.gap, element.name)
-                d = self.dot("dot", gap.w0, uu, what=f"damper {element.name!r}") or "0.0"
+                d = self.dot(gap.w0, uu) or "0.0"
                 dc = self.fresh("dc")
                 L(f"{dc} = {self.param(element.c)} * {d}")
                 self._add_along(gap.w0, dc, "-", L)
@@ -307,7 +293,7 @@ class _Gen:
                 L(f"{sv} = {s}")
                 L(f"if {sv} != 0.0:")
                 L.indent()
-                g = self._gap_value(gap, qm, L, f"gap force {element.name!r}")
+                g = self._gap_value(gap, qm, L)
                 xg = self.fresh("xg")
                 L(f"{xg} = {g} if {g} > 0.0 else 0.0")
                 law = element.law
@@ -327,12 +313,10 @@ class _Gen:
                 fu = self.fresh("fu")
                 L(f"{fu} = {key}(qb, ub, tM)")
                 L(f"if {fu}.shape[0] != {n}:")
-                L(f"    fail[0] = 4.0; fail[1] = t; fail[4] = {k}; fail[5] = {fu}.shape[0]")
-                L("    return 4")
+                L.extend(fail_lines(Fail.USER_SHAPE, time="t", which=str(k), value=f"{fu}.shape[0]"), 1)
                 for j in range(n):
                     L(f"if not math.isfinite({fu}[{j}]):")
-                    L(f"    fail[0] = 5.0; fail[1] = tM; fail[4] = {k}; fail[5] = {j}")
-                    L("    return 5")
+                    L.extend(fail_lines(Fail.USER_NONFINITE, time="tM", which=str(k), value=str(j)), 1)
                 for j in range(n):
                     L(f"h{j} = h{j} + {fu}[{j}]")
             else:
@@ -345,8 +329,8 @@ class _Gen:
             raise Unsupported(f"{owner!r} acts on the nonlinear gap {gap.name!r} (rotation terms)")
         return gap
 
-    def _gap_value(self, gap, qvars, L: _Lines, what: str) -> str:
-        d = self.dot("dot", gap.w0, qvars, what=what) or "0.0"
+    def _gap_value(self, gap, qvars, L: _Lines) -> str:
+        d = self.dot(gap.w0, qvars) or "0.0"
         g = self.fresh("g")
         if gap.b0 == 0.0:
             L(f"{g} = {d}")
@@ -383,7 +367,7 @@ class _Gen:
             L(f"xh{j} = h{j} * dt")
         Minv = scene.inverse_mass
         for i in range(n):
-            du = self.dot("c", Minv[i], [f"xh{j}" for j in range(n)], r=n, what="M^-1 h dt")
+            du = self.dot(Minv[i], [f"xh{j}" for j in range(n)])
             L(f"uf{i} = u{i} + {du}" if du else f"uf{i} = u{i}")
         contacts = scene.contacts
         if nc == 0:
@@ -396,8 +380,7 @@ class _Gen:
             L(f"if not math.isfinite(ue{j}):")
             L("    fin = False")
         L("if not fin:")
-        L("    fail[0] = 1.0; fail[1] = t; fail[2] = aset")
-        L("    return 1")
+        L.extend(fail_lines(Fail.NONFINITE_VELOCITY, time="t", active_set="aset"), 1)
         for j in range(n):
             L(f"q{j} = qm{j} + hdt * ue{j}")
             L(f"u{j} = ue{j}")
@@ -410,7 +393,6 @@ class _Gen:
         hit = _CONTACT_CODE.get(key)
         if hit is None:
             sub = _Lines()
-            notes, exact = list(self.notes), self.exact
             # numbered on their own, so that the cached code is the same whichever scene
             # first generated it (a kernel's source must not depend on the process's history)
             tmp, self.tmp = self.tmp, 0
@@ -420,21 +402,16 @@ class _Gen:
             finally:
                 self.sink = self.values
                 self.tmp = tmp
-            new_notes = [x for x in self.notes if x not in notes]
-            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.refine_rows, new_notes, self.exact)
-            self.exact = exact
+            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.uses_refine, self.dynamic_sets[:])
             if len(_CONTACT_CODE) > 256:
                 _CONTACT_CODE.clear()
             _CONTACT_CODE[key] = hit
-        lines, cvalues, dynamic, refine_rows, notes, exact = hit
+        lines, cvalues, dynamic, refines, sets = hit
         L.extend(lines)
         self.cvalues = list(cvalues)
         self.uses_dynamic = self.uses_dynamic or dynamic
-        self.refine_rows = max(self.refine_rows, refine_rows)
-        for x in notes:
-            if x not in self.notes:
-                self.notes.append(x)
-        self.exact = self.exact and exact
+        self.uses_refine = self.uses_refine or refines
+        self.dynamic_sets = list(sets)
 
     def _contact_key(self):
         scene = self.scene
@@ -458,7 +435,7 @@ class _Gen:
 
     def _contacts(self, L: _Lines) -> None:
         scene = self.scene
-        n, nc = self.n, self.nc
+        n = self.n
         contacts = scene.contacts
         WN = np.column_stack([c.gap.w0 for c in contacts])
         WT = np.column_stack([c.gap.tangent_w0 for c in contacts])
@@ -477,7 +454,7 @@ class _Gen:
         qm = [f"qm{j}" for j in range(n)]
         L("aset = 0")
         for bit, i in enumerate(uni):
-            g = self.dot("f", WN[:, i], qm, r=nc, row=i, what=f"gap of contact {contacts[i].name!r}")
+            g = self.dot(WN[:, i], qm)
             g = g or "0.0"
             if b[i] != 0.0:
                 g = f"{g} + {self.param(b[i])}"
@@ -529,9 +506,9 @@ class _Gen:
         ufv = [f"uf{j}" for j in range(n)]
         uv = [f"u{j}" for j in range(n)]
         for r in range(m):
-            wuf = self.dot("f", Wsub[:, r], ufv, r=m, row=r, what="W^T u") or "0.0"
+            wuf = self.dot(Wsub[:, r], ufv) or "0.0"
             if eps[r] != 0.0:
-                wu = self.dot("f", Wsub[:, r], uv, r=m, row=r, what="W^T u") or "0.0"
+                wu = self.dot(Wsub[:, r], uv) or "0.0"
                 L(f"c{r} = {wuf} + {self.param(eps[r])} * {wu}")
             else:
                 L(f"c{r} = {wuf}")
@@ -555,16 +532,18 @@ class _Gen:
                 L(f"nf{t} = nfs{i}")
                 L(f"bd{t} = {self.param(contacts[i].friction)} * nf{t} * dt")
                 L(f"if bd{t} < 0.0:")
-                L(
-                    f"    fail[0] = 3.0; fail[1] = t; fail[2] = aset; fail[4] = {i}; "
-                    f"fail[5] = nf{t}; fail[6] = tM"
-                )
-                L("    return 3")
+                L.extend(
+                    fail_lines(
+                        Fail.NEGATIVE_NORMAL_FORCE, time="t", active_set="aset", which=str(i),
+                        value=f"nf{t}", time_mid="tM",
+                    ),
+                    1,
+                )  # fmt: skip
         bilateral = [contacts[i].kind is ContactKind.BILATERAL for i in a]
         mu = [contacts[i].friction for i in f]
         spec = self.solver
         closed = (
-            spec.kind == rt.ENUM
+            spec.kind == Kind.ENUM
             and self.fallback is None
             and m == 1
             and not bilateral[0]
@@ -572,7 +551,7 @@ class _Gen:
             and spec.options[1] >= 1
         )
         sign_dep = self.sign_dependent and any(k >= 0 for k in normal_of)
-        static = spec.kind == rt.ENUM and self.fallback is None and not sign_dep
+        static = spec.kind == Kind.ENUM and self.fallback is None and not sign_dep
         prob = ContactProblem(
             G=G,
             c=np.ones(m),
@@ -600,7 +579,7 @@ class _Gen:
             self.dynamic(prob, given, a, f, L)
         # impulses -> velocity
         for i in range(n):
-            du = self.dot("c", self.MinvW[i, rows], [f"imp{r}" for r in range(m)], r=n, what="M^-1 W Lambda")
+            du = self.dot(self.MinvW[i, rows], [f"imp{r}" for r in range(m)])
             L(f"ue{i} = uf{i} + {du}" if du else f"ue{i} = uf{i}")
         for k, i in enumerate(a):
             L(f"pn{i} = imp{k}")
@@ -610,12 +589,15 @@ class _Gen:
         for t, i in enumerate(f):
             L(f"pt{i} = imp{nn + t}")
 
+    @staticmethod
+    def _contact_failure(code: Code) -> list[str]:
+        return fail_lines(Fail.CONTACT, time="t", active_set="aset", status=str(int(code)))
+
     # -- the three ways of solving --------------------------------------------------------
     def closed_form(self, G, a, L: _Lines) -> None:
         g00 = self.param(G[0, 0])
         L("if not math.isfinite(c0):")
-        L("    fail[0] = 6.0; fail[1] = t; fail[2] = aset")
-        L("    return 6")
+        L.extend(fail_lines(Fail.BAD_DATA, time="t", active_set="aset"), 1)
         L("if c0 < 0.0:")
         L(f"    imp0 = (-c0) / {g00}")
         L("    it = 2")
@@ -628,47 +610,69 @@ class _Gen:
         # dividing by them and multiplying by their reciprocals give the same bits)
         L("if c0 != 0.0:")
         L("    vr, ivr = pow2_pair(abs(c0))")
-        L(f"    ipr = ivr * {self.param(_pow2(float(G[0, 0])))}")
+        L(f"    ipr = ivr * {self.param(K.pow2(float(G[0, 0])))}")
         L(f"    xi = ({g00} * imp0 + c0) * ivr")
         L("    res = abs(min(imp0 * ipr, xi))")
         L("    if res > max_res:")
         L("        max_res = res")
         # finalize_contact (the impulse is exact: this never fails, but it is the contract)
         L(f"    if not res <= {self.param(self.solver.tol)}:")
-        L(f"        fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
-        L("        return 2")
+        L.extend(self._contact_failure(Code.NOT_CONVERGED), 2)
 
     def dynamic(self, prob: ContactProblem, given, a, f, L: _Lines) -> None:
+        """The contact problem in arrays, solved by :func:`nsdyn.contact_step.solve_step`.
+
+        The arrays of each such active set are made once, at the kernel's
+        start (the constant Delassus block, the row kinds, the friction
+        coefficients); a step fills in the free velocities, the bounds, the
+        expected signs and the warm start (the last step's impulses).
+        """
         m, nn = prob.size, prob.n_normal
         nt = m - nn
-        for i in range(m):
-            for j in range(m):
-                v = prob.G[i, j]
-                L(f"wG[{i}, {j}] = {_lit(0.0) if v == 0.0 else self.param(v)}")
-            L(f"wc[{i}] = c{i}")
-        for i in range(nn):
-            L(f"wbil[{i}] = {bool(prob.bilateral[i])}")
-        for t in range(nt):
-            L(f"wmu[{t}] = {self.param(prob.mu[t])}")
-            L(f"wnof[{t}] = {int(prob.normal_of[t])}")
-            L(f"wbd[{t}] = bd{t}")
-            L(f"wsg[{t}] = sg{f[t]}")
+        k = len(self.dynamic_sets)
+        name = f"ds{k}"
+        G = [self.param(v) if v != 0.0 else _lit(0.0) for v in prob.G.ravel()]
+        mu = [self.param(v) for v in prob.mu]
+        self.dynamic_sets.append((name, m, nn, G, [bool(b) for b in prob.bilateral], mu,
+                                  [int(v) for v in prob.normal_of]))  # fmt: skip
         self.uses_dynamic = True
+        for i in range(m):
+            L(f"{name}_c[{i}] = c{i}")
+        for t in range(nt):
+            L(f"{name}_bd[{t}] = bd{t}")
+            L(f"{name}_sg[{t}] = sg{f[t]}")
         # the warm start: the last step's impulses (MoreauMidpoint keeps them; 0 where inactive)
         for r, i in enumerate(a):
-            L(f"wimp[{r}] = pn{i}")
+            L(f"{name}_w[{r}] = pn{i}")
         for t, i in enumerate(f):
-            L(f"wimp[{nn + t}] = pt{i}")
-        L(f"st, fl = solve_step(opt, opt2, {m}, {nn}, wG, wc, wbil, wmu, wnof, wbd, wsg, work, wimp, stats)")
+            L(f"{name}_w[{nn + t}] = pt{i}")
+        L(
+            f"st, st_last, st_it, st_r = solve_step(kind1, opt, kind2, opt2, {name}_G, {name}_c, {nn}, "
+            f"{name}_bil, {name}_mu, {name}_nof, {name}_bd, {name}_sg, {name}_w, {name}_imp, stats)"
+        )
         L("if st != 0:")
-        L("    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = st")
-        L("    return 2")
-        if nt:
-            L("if fl:")
-            for i in f:
-                L(f"    sg{i} = -sg{i}")
+        L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
+        for t, i in enumerate(f):
+            L(f"sg{i} = {name}_sg[{t}]")
         for r in range(m):
-            L(f"imp{r} = wimp[{r}]")
+            L(f"imp{r} = {name}_imp[{r}]")
+
+    def _dynamic_setup(self, L: _Lines) -> None:
+        for name, m, nn, G, bil, mu, nof in self.dynamic_sets:
+            nt = m - nn
+            L(f"{name}_G = np.empty(({m}, {m}))")
+            for i in range(m):
+                L("; ".join(f"{name}_G[{i}, {j}] = {G[i * m + j]}" for j in range(m)))
+            L(f"{name}_bil = np.array([{', '.join(str(b) for b in bil)}], dtype=np.bool_)")
+            mu_list = ", ".join(mu)
+            L(f"{name}_mu = np.array([{mu_list}], dtype=np.float64)" if nt else f"{name}_mu = np.zeros(0)")
+            L(
+                f"{name}_nof = np.array([{', '.join(str(v) for v in nof)}], dtype=np.int64)"
+                if nt
+                else f"{name}_nof = np.zeros(0, dtype=np.int64)"
+            )
+            for part, size in (("c", m), ("bd", nt), ("sg", nt), ("w", m), ("imp", m)):
+                L(f"{name}_{part} = np.zeros({size})")
 
     def static_enum(self, prob: ContactProblem, lcp: ContactLCP, given, L: _Lines) -> None:
         """The standard form and the enumeration for a fixed LCP matrix, unrolled."""
@@ -676,7 +680,7 @@ class _Gen:
         nt = m - nn
         mf = nn + 2 * nt
         G = prob.G
-        g_ref = _pow2(float(np.max(np.diag(G))))
+        g_ref = float(K.pow2(float(np.max(np.diag(G)))))
         Gs = G / g_ref
         tol = self.solver.tol
         L("ok_c = True")
@@ -684,8 +688,7 @@ class _Gen:
             L(f"if not math.isfinite(c{r}):")
             L("    ok_c = False")
         L("if not ok_c:")
-        L("    fail[0] = 6.0; fail[1] = t; fail[2] = aset")
-        L("    return 6")
+        L.extend(fail_lines(Fail.BAD_DATA, time="t", active_set="aset"), 1)
         # scales (ContactProblem.scales, ContactLCP.from_problem)
         L("vr0 = " + ("max(" + ", ".join(f"abs(c{r})" for r in range(m)) + ")" if m > 1 else "abs(c0)"))
         gidx = [t for t in range(nt) if given[t]]
@@ -719,10 +722,10 @@ class _Gen:
         # b = (c_N - G_NT beta0, c_T - G_TT beta0, 2 beta0)
         bexpr = []
         for i in range(nn):
-            s = self.dot("c", Gs[i, nn:], beta_vars, r=nn, what="G_NT beta0") if nt else None
+            s = self.dot(Gs[i, nn:], beta_vars) if nt else None
             bexpr.append(f"c{i} - {s}" if s else f"c{i}")
         for t in range(nt):
-            s = self.dot("c", Gs[nn + t, nn:], beta_vars, r=nt, what="G_TT beta0")
+            s = self.dot(Gs[nn + t, nn:], beta_vars)
             bexpr.append(f"c{nn + t} - {s}" if s else f"c{nn + t}")
         for t in range(nt):
             bexpr.append(f"2.0 * b0{t}" if given[t] else None)
@@ -734,19 +737,15 @@ class _Gen:
         assert nl == (len(kept) if free else mf)
         Mst = lcp.M
         if free:
-            A = self._assemble_A(prob, Gs)
-            Aff = A[np.ix_(free, free)]
-            LU, ipiv, info = getf2_numpy(Aff)
-            assert info == 0  # from_problem succeeded
-            nf = len(free)
-            self.check(nf in (1, 2, 4) or len(kept) == 0, "the elimination of bilateral rows")
-            s = [f"bb{i}" for i in free]
-            s = self._perm(s, ipiv)
-            multi = len(kept) + 1 > 1
-            names = self._tri_solve(LU, s, multi, "sv", L)
+            A = K.standard_matrix(
+                prob.G, g_ref, nn, prob.mu, prob.normal_of, prob.sign
+            )  # the matrix of ContactLCP.from_problem
+            LU, ipiv = _lu(A[np.ix_(free, free)])
+            s = self._perm([f"bb{i}" for i in free], ipiv)
+            names = self._tri_solve(LU, s, "sv", L)
             Akf = A[np.ix_(kept, free)]
             for j, kk in enumerate(kept):
-                d = self.dot("c", Akf[j], names, r=len(kept), what="A_kf s0")
+                d = self.dot(Akf[j], names)
                 L(f"qq{j} = bb{kk} - {d}" if d else f"qq{j} = bb{kk}")
         else:
             for j in range(mf):
@@ -764,12 +763,12 @@ class _Gen:
         xv = []
         for i in range(mf):
             if free and i in free:
-                d = self.dot("c", X[i], zv, r=mf, what="X z")
+                d = self.dot(X[i], zv)
                 k = free.index(i)
                 x0 = f"(-{names[k]})"
                 L(f"xx{i} = {d} + {x0}" if d else f"xx{i} = {x0}")
             else:
-                d = self.dot("c", X[i], zv, r=mf, what="X z")
+                d = self.dot(X[i], zv)
                 L(f"xx{i} = {d if d else '0.0'}")
             xv.append(f"xx{i}")
         for i in range(nn):
@@ -784,26 +783,6 @@ class _Gen:
         L("n_iter += it")
         self._residual(prob, given, gr, L)
 
-    def _assemble_A(self, p: ContactProblem, G: np.ndarray) -> np.ndarray:
-        # the matrix of ContactLCP.from_problem, with the same numpy operations
-        nn, nt = p.n_normal, p.n_tangent
-        E = np.zeros((nt, nn))
-        has = p.normal_of >= 0
-        rows = np.nonzero(has)[0]
-        E[rows, p.normal_of[has]] = p.mu[has] * p.sign[has]
-        GNN, GNT = G[:nn, :nn], G[:nn, nn:]
-        GTN, GTT = G[nn:, :nn], G[nn:, nn:]
-        mm = nn + 2 * nt
-        A = np.zeros((mm, mm))
-        A[:nn, :nn] = GNN - GNT @ E
-        A[:nn, nn : nn + nt] = GNT
-        A[nn : nn + nt, :nn] = GTN - GTT @ E
-        A[nn : nn + nt, nn : nn + nt] = GTT
-        A[nn : nn + nt, nn + nt :] = np.eye(nt)
-        A[nn + nt :, :nn] = 2.0 * E
-        A[nn + nt :, nn : nn + nt] = -np.eye(nt)
-        return A
-
     @staticmethod
     def _perm(names: list[str], ipiv) -> list[str]:
         names = list(names)
@@ -812,8 +791,8 @@ class _Gen:
                 names[i], names[ip] = names[ip], names[i]
         return names
 
-    def _tri_solve(self, LU, rhs: list[str | None], multi: bool, stem: str, L: _Lines) -> list[str]:
-        """Forward and back substitution with fixed factors (``trsm`` if ``multi`` else ``trsv``).
+    def _tri_solve(self, LU, rhs: list[str | None], stem: str, L: _Lines) -> list[str]:
+        """Forward and back substitution with fixed factors (as :func:`nsdyn.solvers.kernels.lu_solve`).
 
         ``rhs`` holds the (already permuted) right-hand side names, ``None`` for
         an exact zero. Returns the names of the solution.
@@ -835,9 +814,6 @@ class _Gen:
             d = float(LU[i, i])
             if cur[i] is None:
                 L(f"{nm} = 0.0")
-            elif multi:
-                inv = 1.0 / d
-                L(f"{nm} = {cur[i]}" if inv == 1.0 else f"{nm} = {cur[i]} * {self.param(inv)}")
             else:
                 L(f"{nm} = {cur[i]}" if d == 1.0 else f"{nm} = {cur[i]} / {self.param(d)}")
             cur[i] = nm
@@ -849,10 +825,9 @@ class _Gen:
         return cur
 
     def _eliminate(self, name: str, target: str | None, pivot: str, coeff: float, L: _Lines) -> str:
-        """``name = target - pivot * coeff`` as ``trsv`` computes it (one FMA); returns ``name``.
+        """``name = target - pivot * coeff``; returns ``name``.
 
-        ``target`` None is a zero entry of the right-hand side: ``fma(-x, l, 0) = -(x l)``.
-        Unit coefficients are folded (exact).
+        ``target`` None is a zero entry of the right-hand side. Unit coefficients are folded (exact).
         """
         if target is None:
             if coeff == 1.0:
@@ -866,7 +841,7 @@ class _Gen:
         elif coeff == -1.0:
             L(f"{name} = {target} + {pivot}")
         else:
-            L(f"{name} = fma(-{pivot}, {self.param(coeff)}, {target})")
+            L(f"{name} = {target} - {pivot} * {self.param(coeff)}")
         return name
 
     def _enum(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
@@ -878,11 +853,10 @@ class _Gen:
         ``tol s_q / s_M`` on ``z``.
         """
         nl = len(qv)
-        self.check(nl <= 5, "the LU factorization of the enumeration")
         tp = self.param(tol)
-        sm = _pow2_base(float(np.max(np.abs(M))))
+        sm = float(K.pow2(float(np.max(np.abs(M)))))
         L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
-        L("sq = pow2_nearest(sqm)")
+        L("sq = pow2(sqm)")
         L(f"tola = {tp} * sq")
         L(f"tolz = tola * {self.param(1.0 / sm)}")
         zs = self.param(sm)  # the factor that puts z in the units of w
@@ -909,14 +883,14 @@ class _Gen:
                     L.dedent()
                     continue
                 block = M[np.ix_(S, S)]
-                LU, ipiv, info = getf2_numpy(block)
-                if info != 0:
+                LU, ipiv = _lu(block)
+                if LU is None:
                     L("pass  # singular block")
                     L.dedent()
                     continue
                 rhs = [f"(-{qv[j]})" for j in S]
                 rhs = self._perm(rhs, ipiv)
-                ys = self._tri_solve(LU, rhs, False, "y", L)
+                ys = self._tri_solve(LU, rhs, "y", L)
                 fin = " and ".join(f"math.isfinite({y})" for y in ys)
                 L(f"if {fin}:")
                 L.indent()
@@ -924,7 +898,7 @@ class _Gen:
                 conds = [f"{y} >= -tolz" for y in ys]
                 gaps = []
                 for i in range(nl):
-                    d = self.dot("c", M[i], [zmap.get(j) for j in range(nl)], r=nl, what="M z")
+                    d = self.dot(M[i], [zmap.get(j) for j in range(nl)])
                     wn = f"w{i}"
                     L(f"{wn} = {d} + {qv[i]}" if d else f"{wn} = {qv[i]}")
                     conds.append(f"{wn} >= -tola")
@@ -942,8 +916,7 @@ class _Gen:
                 L.dedent()
                 L.dedent()
         L("if not found:")
-        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.INFEASIBLE}")
-        L("    return 2")
+        L.extend(self._contact_failure(Code.INFEASIBLE), 1)
         # polish (Enumeration option `polish`: refine_on_support on the scaled LCP), then
         # finalize: the residual of the clipped z
         zv = [f"z{j}" for j in range(nl)]
@@ -951,7 +924,7 @@ class _Gen:
         def residual() -> None:
             parts = []
             for i in range(nl):
-                d = self.dot("c", M[i], zv, r=nl, what="M z")
+                d = self.dot(M[i], zv)
                 L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
                 parts.append(f"abs(min({zw(f'z{i}')}, w{i}))")
             L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
@@ -961,8 +934,8 @@ class _Gen:
             # In the units of scale_lcp, z' = z s_M / s_q and w' = w / s_q (exact). The first
             # support solve of refine_on_support is on {z' > w'}; when that is the support
             # found, it solves the same block with the same right-hand side and returns z
-            # itself, bit for bit, and the second round stops on the same support. Only
-            # otherwise (a degenerate row) the refinement runs, on the scaled LCP.
+            # itself (the same factorization and substitution), and the second round stops on
+            # the same support. Only otherwise (a degenerate row) the refinement runs.
             L("if lres != 0.0:")
             L.indent()
             L("ps = 0")
@@ -971,29 +944,26 @@ class _Gen:
                 L(f"    ps |= {1 << i}")
             L("if ps != fs:")
             L.indent()
-            # nsdyn's own refine_on_support, in object mode (a rare step; nothing to compile)
+            # the shared refinement (nsdyn.solvers.kernels.refine_scaled) on the scaled LCP
             Ms = M / sm
-            entries = [
-                _lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j]) for i in range(nl) for j in range(nl)
-            ]
+            L(f"rM = np.empty(({nl}, {nl}))")
             for i in range(nl):
-                L(f"rq{i} = {qv[i]} / sq")
-                L(f"rz{i} = {zw(f'z{i}')} / sq")
-            outs = [f"zr{i}" for i in range(nl)]
-            L("with objmode(" + ", ".join(f'{o}="float64"' for o in outs) + "):")
-            L(
-                f"    {', '.join(outs)}, = refine_static({nl}, ({', '.join(entries)},), "
-                f"({', '.join(f'rq{i}' for i in range(nl))},), ({', '.join(f'rz{i}' for i in range(nl))},))"
-            )
+                L("; ".join(f"rM[{i}, {j}] = {_lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j])}"
+                            for j in range(nl)))  # fmt: skip
+            L(f"rq = np.empty({nl})")
+            L(f"rz = np.empty({nl})")
             for i in range(nl):
-                L(f"z{i} = zr{i} * sq * {self.param(1.0 / sm)}")
+                L(f"rq[{i}] = {qv[i]} / sq")
+                L(f"rz[{i}] = {zw(f'z{i}')} / sq")
+            L("refine_scaled(rM, rq, rz)")
+            self.uses_refine = True
+            for i in range(nl):
+                L(f"z{i} = rz[{i}] * sq * {self.param(1.0 / sm)}")
             residual()
             L.dedent()
             L.dedent()
-            self.refine_rows = max(self.refine_rows, nl)
         L("if not lres <= tola:")
-        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
-        L("    return 2")
+        L.extend(self._contact_failure(Code.NOT_CONVERGED), 1)
 
     def _residual(self, prob: ContactProblem, given, gr: str, L: _Lines) -> None:
         """``ContactProblem.residual`` of the impulses, for ``Stats.max_residual``.
@@ -1012,7 +982,7 @@ class _Gen:
         iv = [f"imp{r}" for r in range(m)]
         parts = []
         for r in range(m):
-            d = self.dot("c", G[r], iv, r=m, what="G Lambda")
+            d = self.dot(G[r], iv)
             L(f"xi{r} = {d} + c{r}" if d else f"xi{r} = c{r}")
         for i in range(nn):
             if prob.bilateral[i]:
@@ -1034,8 +1004,7 @@ class _Gen:
         L("    max_res = res")
         # finalize_contact: the answer must meet the tolerance in contact units too
         L(f"if not res <= {self.param(self.solver.tol)}:")
-        L(f"    fail[0] = 2.0; fail[1] = t; fail[2] = aset; fail[3] = {rt.NOT_CONVERGED}")
-        L("    return 2")
+        L.extend(self._contact_failure(Code.NOT_CONVERGED), 1)
 
     # -- the module -----------------------------------------------------------------------
     def module(self, kind: str = "both") -> str:
@@ -1045,11 +1014,6 @@ class _Gen:
         step = self.step()
         # observables
         obs = scene.observables if kind != "trajectory" else ()
-        pre = _Lines()
-        pre.level = 1
-        P = len(self.values)  # parameters used by the step; loads are written below
-        del P
-        mmax = max(1, nc + sum(1 for c in scene.contacts if c.frictional))
         frictional = [i for i, c in enumerate(scene.contacts) if c.frictional]
         obs_init = _Lines()
         obs_step = _Lines()
@@ -1067,7 +1031,7 @@ class _Gen:
                     raise Unsupported(f"observable {o.name!r} is on the nonlinear gap {gap.name!r}")
                 mn = o.which is Extremum.MIN
                 obs_init(f"o{k} = {'math.inf' if mn else '-math.inf'}")
-                d = self.dot("c", gap.w0, [f"q{j}" for j in range(n)], r=2, what=f"observable {o.name!r}")
+                d = self.dot(gap.w0, [f"q{j}" for j in range(n)])
                 d = d or "0.0"
                 if gap.b0 != 0.0:
                     d = f"{d} + {self.param(gap.b0)}"
@@ -1111,19 +1075,11 @@ class _Gen:
             "import numpy as np",
             "from numba import njit",
             "",
-            "from nsdyn.compiled.blas import fma",
-            "from nsdyn.compiled.runtime import frexp_fast, pow2_nearest, pow2_pair, scale2, sin_positive",
+            "from nsdyn.compiled.runtime import pow2_pair, sin_positive",
+            "from nsdyn.solvers.kernels import pow2" + (", refine_scaled" if self.uses_refine else ""),
         ]
         if self.uses_dynamic:
-            entries = sorted(
-                {rt.SOLVE_CONTACT[s.kind] for s in (self.solver, self.fallback) if s is not None}
-            )
-            head.append(
-                f"from nsdyn.compiled.runtime import contact_residual, make_work, {', '.join(entries)}"
-            )
-        if self.refine_rows:
-            head.append("from numba import objmode")
-            head.append("from nsdyn.compiled.runtime import refine_static")
+            head.append("from nsdyn.contact_step import solve_step")
         head.append("")
         if self.user_keys:
             head.append("from nsdyn.compiled.user import lookup")
@@ -1138,15 +1094,7 @@ class _Gen:
             L.extend(loads)
             if self.uses_dynamic:
                 L.extend(opt_lines)
-                L(f"work = make_work({mmax})")
-                L(f"wG = np.zeros(({mmax}, {mmax}))")
-                L(f"wc = np.zeros({mmax})")
-                L(f"wbil = np.zeros({mmax}, dtype=np.bool_)")
-                L(f"wmu = np.zeros({mmax})")
-                L(f"wnof = np.zeros({mmax}, dtype=np.int64)")
-                L(f"wbd = np.zeros({mmax})")
-                L(f"wsg = np.ones({mmax})")
-                L(f"wimp = np.zeros({mmax})")
+                self._dynamic_setup(L)
             if self.user_keys:
                 L(f"qb = np.zeros({n})")
                 L(f"ub = np.zeros({n})")
@@ -1175,10 +1123,10 @@ class _Gen:
                 L(f"act[{i}] = pa{i}")
             for i in frictional:
                 L(f"sgn[{i}] = sg{i}")
-            L("stats[0] += n_steps")
-            L("stats[1] += n_solves")
-            L("stats[2] += n_iter")
-            L("stats[5] = max(stats[5], max_res)")
+            L(f"stats[{int(Slot.STEPS)}] += n_steps")
+            L(f"stats[{int(Slot.CONTACT_SOLVES)}] += n_solves")
+            L(f"stats[{int(Slot.ITERATIONS)}] += n_iter")
+            L(f"stats[{int(Slot.MAX_RESIDUAL)}] = max(stats[{int(Slot.MAX_RESIDUAL)}], max_res)")
 
         B = _Lines()
         B.lines = list(head)
@@ -1186,13 +1134,6 @@ class _Gen:
             self._periodic(B, setup, writeback, step, obs, obs_init, obs_step, obs_end)
         if kind in ("trajectory", "both"):
             self._trajectory(B, setup, writeback, step)
-        if self.uses_dynamic:
-            first = rt.SOLVE_CONTACT[self.solver.kind]
-            second = rt.SOLVE_CONTACT[(self.fallback or self.solver).kind]
-            text = rt.SOLVE_STEP_TEMPLATE.replace("NATTEMPTS", "1" if self.fallback is None else "2")
-            text = text.replace("FIRST", first).replace("SECOND", second)
-            B.lines.extend(text.splitlines())
-        self.mmax = mmax
         return "\n".join(B.lines)
 
     def _periodic(self, B, setup, writeback, step, obs, obs_init, obs_step, obs_end) -> None:
@@ -1280,7 +1221,8 @@ class _Gen:
         B("")
 
     def _opt_lines(self) -> list[str]:
-        out = []
+        kind2 = -1 if self.fallback is None else int(self.fallback.kind)
+        out = [f"kind1 = {int(self.solver.kind)}", f"kind2 = {kind2}"]
         for name, spec in (("opt", self.solver), ("opt2", self.fallback or self.solver)):
             out.append(f"{name} = np.empty({len(spec.options)})")
             for k, v in enumerate(spec.options):
@@ -1313,10 +1255,6 @@ def generate(
         source=source,
         params=np.array(gen.values, dtype=float),
         contact_params=np.array(gen.cvalues, dtype=float),
-        user_functions={},
-        notes=gen.notes,
-        exact=gen.exact,
         n=scene.n,
         nc=len(scene.contacts),
-        work_rows=gen.mmax,
     )

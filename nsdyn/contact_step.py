@@ -1,0 +1,220 @@
+"""One step's contact solve, compiled once for both paths.
+
+:func:`solve_lcp` is ``LCPSolver.solve`` for the solvers with a compiled form
+(scaling to order one, the solver's kernel, the way back, the check);
+:func:`solve_contact` is their ``solve_contact`` (standard form, solve,
+impulses, the check against the contact laws; ``pgs`` works in contact form);
+:func:`solve_step` is :meth:`MoreauMidpoint._solve
+<nsdyn.stepping.MoreauMidpoint>`: the solver, the retry with other sign
+guesses for bilateral frictional contacts (:func:`sign_candidate`), the
+fallback solver, and the statistics. The Python stepper and the generated
+kernels call these same functions; a solver is chosen by its
+:class:`~nsdyn.solvers.kernels.Kind` and its option vector
+(``LCPSolver.kernel``).
+
+The statistics vector ``stats`` has the slots :class:`Slot`.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+from nsdyn.solvers.enumeration import enum_scaled
+from nsdyn.solvers.kernels import (
+    BAD_DATA,
+    SINGULAR_BILATERAL,
+    SOLVED,
+    Kind,
+    finalize_contact,
+    finalize_lcp,
+    impulses,
+    jit,
+    rescale,
+    scale_lcp,
+    to_lcp,
+)
+from nsdyn.solvers.lemke import lemke_scaled
+from nsdyn.solvers.pgs import pgs_contact, pgs_scaled
+
+__all__ = ["Slot", "solve_lcp", "solve_contact", "solve_step", "sign_candidate", "n_sign_candidates"]
+
+ENUM = int(Kind.ENUM)
+LEMKE = int(Kind.LEMKE)
+PGS = int(Kind.PGS)
+
+#: Most bilateral frictional contacts whose sign combinations are all tried.
+MAX_SIGN_COMBINATIONS = 4
+
+
+class Slot(enum.IntEnum):
+    """Slots of the statistics vector (the fields of :class:`~nsdyn.results.Stats`)."""
+
+    STEPS = 0
+    CONTACT_SOLVES = 1
+    ITERATIONS = 2
+    FAILURES = 3
+    FALLBACKS = 4
+    MAX_RESIDUAL = 5
+
+
+_SOLVES = int(Slot.CONTACT_SOLVES)
+_ITER = int(Slot.ITERATIONS)
+_FAIL = int(Slot.FAILURES)
+_FALLBACKS = int(Slot.FALLBACKS)
+_MAXRES = int(Slot.MAX_RESIDUAL)
+
+
+@jit
+def _solve_scaled(kind, opt, Ms, qs, z0s, zs):
+    if kind == ENUM:
+        return enum_scaled(opt, Ms, qs, z0s, zs)
+    if kind == LEMKE:
+        return lemke_scaled(opt, Ms, qs, z0s, zs)
+    return pgs_scaled(opt, Ms, qs, z0s, zs)
+
+
+@jit
+def solve_lcp(kind, opt, M, q, z0, z):
+    """LCP(M, q) by the solver ``kind``: ``(code, iterations, aux, residual, w, flag)``, ``z`` the answer.
+
+    The problem is scaled to order one by powers of two, solved, mapped back
+    and checked (:func:`~nsdyn.solvers.kernels.finalize_lcp`, whose ``flag``
+    says why a claimed answer was refused); ``z0`` is a warm start (length 0
+    for none); ``aux`` is the solver's own report (see its ``_message``).
+    """
+    n = q.shape[0]
+    if n == 0:
+        code, residual, w, flag = finalize_lcp(M, q, z, SOLVED, opt[0])
+        return code, 0, 0, residual, w, flag
+    Ms, qs, sm, sq = scale_lcp(M, q)
+    z0s = np.empty(0)
+    if z0.shape[0] == n:
+        z0s = rescale(z0, sm, sq, np.empty(n))
+    zs = np.zeros(n)
+    code, it, aux = _solve_scaled(kind, opt, Ms, qs, z0s, zs)
+    rescale(zs, sq, sm, z)
+    code, residual, w, flag = finalize_lcp(M, q, z, code, opt[0])
+    return code, it, aux, residual, w, flag
+
+
+@jit
+def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
+    """One contact problem by the solver ``kind``: ``(code, iterations, aux, residual)``, impulses
+    [N s] in ``imp``.
+
+    ``pgs`` works in contact form from the warm start ``warm`` [N s]; the
+    others solve the standard form (:func:`~nsdyn.solvers.kernels.to_lcp`)
+    and map the answer back. Every answer is checked against the contact laws
+    (:func:`~nsdyn.solvers.kernels.finalize_contact`). ``code`` is
+    ``BAD_DATA`` for a NaN or an infinity in the data and ``SINGULAR_BILATERAL``
+    for a singular bilateral block.
+    """
+    m = c.shape[0]
+    for i in range(m):
+        if not np.isfinite(c[i]):
+            return BAD_DATA, 0, 0, np.inf
+    if kind == PGS:
+        return pgs_contact(opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp)
+    code, M, q, X, x0, v_ref, p_ref = to_lcp(G, c, nn, bil, mu, nof, bound, sign)
+    if code != SOLVED:
+        return code, 0, 0, np.inf
+    n = q.shape[0]
+    for i in range(n):
+        if not np.isfinite(q[i]):
+            return BAD_DATA, 0, 0, np.inf
+        for j in range(n):
+            if not np.isfinite(M[i, j]):
+                return BAD_DATA, 0, 0, np.inf
+    z = np.zeros(n)
+    code, it, aux, _, _, _ = solve_lcp(kind, opt, M, q, np.empty(0), z)
+    impulses(nn, mu, nof, bound, sign, X, x0, p_ref, z, imp)
+    code, r = finalize_contact(code, G, c, nn, bil, mu, nof, bound, sign, imp, opt[0])
+    return code, it, aux, r
+
+
+@jit
+def _sign_rows(nn, bil, nof):
+    """The tangent rows whose bound is ``mu s Lambda_N`` on a bilateral normal row."""
+    nt = nof.shape[0]
+    rows = np.empty(nt, dtype=np.int64)
+    k = 0
+    for t in range(nt):
+        if nof[t] >= 0 and bil[nof[t]]:
+            rows[k] = t
+            k += 1
+    return rows[:k]
+
+
+@jit
+def n_sign_candidates(nn, bil, nof):
+    """How many sign guesses :func:`sign_candidate` has for a problem (1: the problem as it is)."""
+    k = _sign_rows(nn, bil, nof).shape[0]
+    if k == 0:
+        return 1
+    if 1 < k <= MAX_SIGN_COMBINATIONS:
+        return 2 + (2**k - 2)
+    return 2
+
+
+@jit
+def sign_candidate(index, nn, bil, nof, sign, out):
+    """The ``index``-th guess of the expected signs into ``out``.
+
+    The friction bound of a bilateral contact is ``mu |Lambda_N|``, which the
+    standard form writes as ``mu s Lambda_N`` with the expected sign ``s``; a
+    wrong guess makes the problem unsolvable. Guess 0 is ``sign`` itself (the
+    last step's), guess 1 flips every sign-dependent row, and (for 2 to
+    :data:`MAX_SIGN_COMBINATIONS` such rows) the guesses after it flip every
+    other combination of them. Rows of given bounds keep their sign.
+    """
+    out[:] = sign
+    if index == 0:
+        return out
+    rows = _sign_rows(nn, bil, nof)
+    combo = 2**rows.shape[0] - 1 if index == 1 else index - 1
+    for bit in range(rows.shape[0]):
+        if combo >> bit & 1:
+            out[rows[bit]] = -out[rows[bit]]
+    return out
+
+
+@jit
+def solve_step(kind, opt, kind2, opt2, G, c, nn, bil, mu, nof, bound, sign, warm, imp, stats):
+    """The stepper's contact solve: ``(code, last code, last iterations, last residual)``.
+
+    The first solver ``(kind, opt)`` with each sign guess in turn, then the
+    fallback ``(kind2, opt2)`` (``kind2`` < 0 for none) likewise, until one is
+    solved; ``sign`` is updated to the guess that solved, ``imp`` holds the
+    impulses [N s], ``warm`` the warm start of every attempt (the last step's
+    impulses), ``stats`` (slots :class:`Slot`) counts solves, iterations,
+    failures, fallbacks and the largest residual. ``code`` is ``SOLVED``, the
+    last attempt's code, or ``BAD_DATA`` / ``SINGULAR_BILATERAL`` at once.
+    """
+    stats[_SOLVES] += 1.0
+    count = n_sign_candidates(nn, bil, nof)
+    trial = np.empty(sign.shape[0])
+    last = SOLVED
+    last_it = 0
+    last_r = np.inf
+    for attempt in range(2):
+        if attempt == 1 and kind2 < 0:
+            break
+        k = kind if attempt == 0 else kind2
+        o = opt if attempt == 0 else opt2
+        for index in range(count):
+            sign_candidate(index, nn, bil, nof, sign, trial)
+            code, it, aux, r = solve_contact(k, o, G, c, nn, bil, mu, nof, bound, trial, warm, imp)
+            stats[_ITER] += it
+            if code == BAD_DATA or code == SINGULAR_BILATERAL:
+                return code, code, it, r
+            if code == SOLVED:
+                sign[:] = trial
+                if attempt == 1:
+                    stats[_FALLBACKS] += 1.0
+                stats[_MAXRES] = max(stats[_MAXRES], r)
+                return SOLVED, SOLVED, it, r
+            stats[_FAIL] += 1.0
+            last, last_it, last_r = code, it, r
+    return last, last, last_it, last_r

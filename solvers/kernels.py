@@ -1,0 +1,702 @@
+"""The arithmetic of the contact step, written once.
+
+Every piece of the contact step that both the Python stepper and the compiled
+kernels need is a ``numba.njit`` function here, on plain arrays: the scales
+and the scaling by powers of two, the natural-map residual, the support solve
+and the refinement on a support, the check of a claimed answer (``finalize``),
+and the contact form (its scales, residual, friction bounds, standard form
+with the bilateral rows eliminated, the way back to impulses, the refinement
+in contact form). The solvers' own kernels live in their files
+(:mod:`~nsdyn.solvers.enumeration`, :mod:`~nsdyn.solvers.lemke`,
+:mod:`~nsdyn.solvers.pgs`) and build on these; :mod:`nsdyn.contact_step`
+dispatches between them and adds the stepper's sign retry.
+
+The Python classes (:class:`~nsdyn.solvers.base.LCPSolver`,
+:class:`~nsdyn.contact_problem.ContactProblem`) call these functions, and the
+generated kernels call the same compiled functions, so the two paths do the
+same arithmetic by construction. Nothing here depends on a BLAS library: the
+sums are plain loops, the factorizations are written out (partial pivoting),
+so a result does not change with the CPU's BLAS kernels; a least-squares solve
+on a singular block (rare) goes through LAPACK and agrees to rounding.
+
+Status codes are :class:`Code`; solver kinds are :class:`Kind`. Compiled code
+reads them as integer constants (``SOLVED`` ...), defined from the enums.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "Code",
+    "Kind",
+    "pow2",
+    "lcp_scales",
+    "scale_lcp",
+    "rescale",
+    "natural_map",
+    "lcp_residual",
+    "finalize_lcp",
+    "lu_factor",
+    "lu_solve",
+    "support_solve",
+    "refine_scaled",
+    "refine",
+    "contact_scales",
+    "friction_bound",
+    "contact_residual",
+    "standard_matrix",
+    "to_lcp",
+    "lcp_unknowns",
+    "impulses",
+    "finalize_contact",
+    "refine_contact",
+]
+
+
+class Code(enum.IntEnum):
+    """Status codes of the compiled functions (the members of :class:`~nsdyn.solvers.base.Status`
+    by name, and two outcomes that the Python layer raises as errors)."""
+
+    SOLVED = 0
+    MAX_ITERATIONS = 1
+    RAY_TERMINATION = 2
+    INFEASIBLE = 3
+    NUMERICAL_FAILURE = 4
+    NOT_CONVERGED = 5
+    TOO_LARGE = 6
+    BACKEND_ERROR = 7
+    UNSUPPORTED = 8
+    #: a NaN or an infinity in the problem's data (raised as ParameterError)
+    BAD_DATA = 9
+    #: redundant or inconsistent bilateral rows (raised as ModelError)
+    SINGULAR_BILATERAL = 10
+
+
+class Kind(enum.IntEnum):
+    """The solvers that have a compiled form (see ``LCPSolver.kernel``)."""
+
+    ENUM = 0
+    LEMKE = 1
+    PGS = 2
+
+
+# integer constants for the compiled code (numba freezes module globals)
+SOLVED = int(Code.SOLVED)
+MAX_ITERATIONS = int(Code.MAX_ITERATIONS)
+RAY_TERMINATION = int(Code.RAY_TERMINATION)
+INFEASIBLE = int(Code.INFEASIBLE)
+NUMERICAL_FAILURE = int(Code.NUMERICAL_FAILURE)
+NOT_CONVERGED = int(Code.NOT_CONVERGED)
+TOO_LARGE = int(Code.TOO_LARGE)
+BAD_DATA = int(Code.BAD_DATA)
+SINGULAR_BILATERAL = int(Code.SINGULAR_BILATERAL)
+
+#: finalize flags: why a claimed solution was not accepted
+FLAG_NONE = 0
+FLAG_OVERFLOW = 1
+FLAG_RESIDUAL = 2
+
+#: Support solves of :func:`refine_scaled` after the first, while each improves the residual.
+REFINE_ROUNDS = 8
+
+_SQRT_HALF = 0.7071067811865476
+_EPS = float(np.finfo(np.float64).eps)
+
+jit = njit(cache=True, error_model="numpy")
+
+
+# -- scales -----------------------------------------------------------------------------
+@jit
+def pow2(x):
+    """The power of two nearest to ``x`` > 0 (1 for zero, a negative or a non-finite ``x``).
+
+    :func:`math.frexp` splits ``x`` exactly, subnormals included, where
+    ``2 ** round(log2(x))`` could round the logarithm. The one rounding rule of nsdyn.
+    """
+    if not (x > 0.0 and math.isfinite(x)):
+        return 1.0
+    m, e = math.frexp(x)  # x = m 2^e, m in [1/2, 1)
+    return math.ldexp(1.0, e if m >= _SQRT_HALF else e - 1)
+
+
+@jit
+def lcp_scales(M, q):
+    """``(s_M, s_q)``: the powers of two nearest to ``max |M_ij|`` and ``max |q_i|`` (1 for zero)."""
+    n = q.shape[0]
+    sm = 0.0
+    sq = 0.0
+    for i in range(n):
+        sq = max(sq, abs(q[i]))
+        for j in range(n):
+            sm = max(sm, abs(M[i, j]))
+    return pow2(sm), pow2(sq)
+
+
+@jit
+def rescale(x, num, den, out):
+    """``out = x num / den`` without intermediate overflow (exact when both are powers of two).
+
+    The mantissas are divided and the binary exponents applied last
+    (:func:`math.ldexp`); a result beyond the double range is an infinity or a zero.
+    """
+    n = x.shape[0]
+    if num == den:
+        for i in range(n):
+            out[i] = x[i]
+        return out
+    mn, en = math.frexp(num)
+    md, ed = math.frexp(den)
+    r = mn / md
+    e = en - ed
+    for i in range(n):
+        out[i] = math.ldexp(x[i] * r, e)
+    return out
+
+
+@jit
+def scale_lcp(M, q):
+    """``(M / s_M, q / s_q, s_M, s_q)`` (:func:`lcp_scales`): the LCP scaled to order one, exactly."""
+    n = q.shape[0]
+    sm, sq = lcp_scales(M, q)
+    Ms = np.empty((n, n))
+    qs = np.empty(n)
+    for i in range(n):
+        qs[i] = q[i] / sq
+        for j in range(n):
+            Ms[i, j] = M[i, j] / sm
+    return Ms, qs, sm, sq
+
+
+@jit
+def natural_map(M, q, z, w):
+    """``w = M z + q`` into ``w``; returns ``max |min(z, w)|`` (``inf`` if anything is not finite)."""
+    n = q.shape[0]
+    for i in range(n):
+        s = q[i]
+        for j in range(n):
+            s += M[i, j] * z[j]
+        w[i] = s
+    r = 0.0
+    for i in range(n):
+        if not (math.isfinite(z[i]) and math.isfinite(w[i])):
+            return math.inf
+        r = max(r, abs(min(z[i], w[i])))
+    return r
+
+
+@jit
+def lcp_residual(M, q, z):
+    """The natural-map residual of ``z`` on LCP(M, q) scaled to order one (see ``base.lcp_residual``)."""
+    n = q.shape[0]
+    if n == 0:
+        return 0.0
+    Ms, qs, sm, sq = scale_lcp(M, q)
+    zs = rescale(z, sm, sq, np.empty(n))
+    return natural_map(Ms, qs, zs, np.empty(n))
+
+
+@jit
+def finalize_lcp(M, q, z, code, tol):
+    """Check a claimed answer of LCP(M, q): ``(code, residual, w, flag)``.
+
+    The residual is :func:`lcp_residual`'s; a claimed ``SOLVED`` becomes
+    ``NUMERICAL_FAILURE`` when it is not finite (``flag`` :data:`FLAG_OVERFLOW`
+    when only ``z`` itself overflows) and ``NOT_CONVERGED`` above ``tol``
+    (``flag`` :data:`FLAG_RESIDUAL`). ``w = M z + q`` in the caller's units.
+    """
+    n = q.shape[0]
+    w = np.zeros(n)
+    if n == 0:
+        return code, 0.0, w, FLAG_NONE
+    Ms, qs, sm, sq = scale_lcp(M, q)
+    zs = rescale(z, sm, sq, np.empty(n))
+    ws = np.empty(n)
+    residual = natural_map(Ms, qs, zs, ws)
+    z_finite = True
+    zs_finite = True
+    for i in range(n):
+        z_finite = z_finite and math.isfinite(z[i])
+        zs_finite = zs_finite and math.isfinite(zs[i])
+    if not z_finite:
+        residual = math.inf
+    rescale(ws, sq, 1.0, w)
+    flag = FLAG_NONE
+    if code == SOLVED:
+        if not math.isfinite(residual):
+            code = NUMERICAL_FAILURE
+            if zs_finite and not z_finite:
+                flag = FLAG_OVERFLOW
+        elif residual > tol:
+            code = NOT_CONVERGED
+            flag = FLAG_RESIDUAL
+    return code, residual, w, flag
+
+
+# -- dense solves -----------------------------------------------------------------------
+@jit
+def lu_factor(A, piv):
+    """LU factorization with partial pivoting of the square ``A``, in place; False if singular.
+
+    ``piv[k]`` is the row swapped with row ``k`` at step ``k``. A zero pivot
+    (an exactly singular matrix, as LAPACK's ``getrf`` reports it) returns False.
+    """
+    n = A.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        piv[k] = p
+        if big == 0.0 or not math.isfinite(big):
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        inv = A[k, k]
+        for i in range(k + 1, n):
+            f = A[i, k] / inv
+            A[i, k] = f
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+    return True
+
+
+@jit
+def lu_solve(LU, piv, b):
+    """Solve ``A x = b`` in place on ``b`` with the factors of :func:`lu_factor`."""
+    n = LU.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= LU[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(n - 1, i, -1):
+            s -= LU[i, j] * b[j]
+        b[i] = s / LU[i, i]
+    return b
+
+
+@jit
+def block_solve(M, idx, size, rhs):
+    """Solve ``M[idx, idx] x = rhs`` (the first ``size`` indices); ``(ok, x)``, ok False if singular."""
+    B = np.empty((size, size))
+    for a in range(size):
+        for b in range(size):
+            B[a, b] = M[idx[a], idx[b]]
+    piv = np.empty(size, dtype=np.int64)
+    x = rhs[:size].copy()
+    if not lu_factor(B, piv):
+        return False, x
+    lu_solve(B, piv, x)
+    return True, x
+
+
+@jit
+def support_solve(M, q, z, w, cand):
+    """One support solve of LCP(M, q) at ``z`` (``w = M z + q``), for order-one data.
+
+    With ``S = {i : z_i > w_i}``, solve ``M_SS z_S = -q_S`` into ``cand``
+    (clipped at 0, zero off ``S``). A singular block (redundant contacts, a
+    degenerate friction row) takes the least-squares solution nearest to the
+    candidate: the minimum-norm one would throw away the candidate's component
+    in the null space of the block. False if the solution is not finite.
+    """
+    n = q.shape[0]
+    idx = np.empty(n, dtype=np.int64)
+    ns = 0
+    for i in range(n):
+        cand[i] = 0.0
+        if z[i] > w[i]:
+            idx[ns] = i
+            ns += 1
+    if ns == 0:
+        return True
+    rhs = np.empty(ns)
+    for a in range(ns):
+        rhs[a] = -q[idx[a]]
+    ok, x = block_solve(M, idx, ns, rhs)
+    if not ok:
+        B = np.empty((ns, ns))
+        r = np.empty((ns, 1))
+        for a in range(ns):
+            s = rhs[a]
+            for b in range(ns):
+                B[a, b] = M[idx[a], idx[b]]
+                s -= M[idx[a], idx[b]] * z[idx[b]]
+            r[a, 0] = s
+        d = np.linalg.lstsq(B, r, ns * _EPS)[0]
+        for a in range(ns):
+            x[a] = z[idx[a]] + d[a, 0]
+    for a in range(ns):
+        if not math.isfinite(x[a]):
+            return False
+    for a in range(ns):
+        cand[idx[a]] = max(x[a], 0.0)
+    return True
+
+
+@jit
+def refine_scaled(M, q, z):
+    """Refine ``z`` on LCP(M, q) of order one, in place; True if a support solve replaced it.
+
+    Solve on the support ``{z > w}``; keep the point if its residual is not
+    larger; then solve on the support it suggests, up to :data:`REFINE_ROUNDS`
+    more times, while the support changes and the residual strictly decreases
+    (the primal-dual active-set iteration).
+    """
+    n = q.shape[0]
+    if n == 0:
+        return False
+    for i in range(n):
+        if not math.isfinite(z[i]):
+            return False
+    best = z.copy()
+    w = np.empty(n)
+    best_r = natural_map(M, q, best, w)
+    if best_r == 0.0:
+        return False
+    cand = np.empty(n)
+    wc = np.empty(n)
+    support = np.zeros(n, dtype=np.bool_)
+    improved = False
+    for rounds in range(1 + REFINE_ROUNDS):
+        if rounds > 0:
+            same = True
+            for i in range(n):
+                if (best[i] > w[i]) != support[i]:
+                    same = False
+            if same:
+                break  # the same support gives the same point
+        for i in range(n):
+            support[i] = best[i] > w[i]
+        if not support_solve(M, q, best, w, cand):
+            break
+        r = natural_map(M, q, cand, wc)
+        if not math.isfinite(r):
+            break
+        if not (r < best_r or (rounds == 0 and r <= best_r)):
+            break
+        best[:] = cand
+        w[:] = wc
+        best_r = r
+        improved = True
+        if best_r == 0.0:
+            break
+    if improved:
+        z[:] = best
+    return improved
+
+
+@jit
+def refine(M, q, z):
+    """:func:`refine_scaled` on LCP(M, q) in the caller's units: ``(point, improved)``."""
+    n = q.shape[0]
+    out = z.copy()
+    if n == 0:
+        return out, False
+    for i in range(n):
+        if not math.isfinite(z[i]):
+            return out, False
+    Ms, qs, sm, sq = scale_lcp(M, q)
+    zs = rescale(z, sm, sq, np.empty(n))
+    if not refine_scaled(Ms, qs, zs):
+        return out, False
+    rescale(zs, sq, sm, out)
+    return out, True
+
+
+# -- the contact form -------------------------------------------------------------------
+@jit
+def contact_scales(G, c, nn, bound):
+    """``(v_ref [m/s], p_ref [N s], g_ref [1/kg])`` of a contact problem (``ContactProblem.scales``).
+
+    ``g_ref`` is the power of two nearest to the largest diagonal entry of
+    ``G``, ``v_ref`` the one nearest to ``max(|c|_inf, g_ref |bound|_inf)``,
+    ``p_ref = v_ref / g_ref``; ``v_ref = p_ref = 0`` for a problem whose solution is zero.
+    """
+    m = c.shape[0]
+    if m == 0:
+        return 0.0, 0.0, 1.0
+    gmax = G[0, 0]
+    for i in range(1, m):
+        gmax = max(gmax, G[i, i])
+    g_ref = pow2(gmax)
+    v_ref = 0.0
+    for i in range(m):
+        v_ref = max(v_ref, abs(c[i]))
+    for t in range(m - nn):
+        v_ref = max(v_ref, g_ref * abs(bound[t]))
+    if v_ref == 0.0:
+        return 0.0, 0.0, g_ref
+    v_ref = pow2(v_ref)
+    return v_ref, v_ref / g_ref, g_ref
+
+
+@jit
+def friction_bound(nn, mu, nof, bound, sign, imp, beta):
+    """The bound of each tangent row into ``beta`` [N s]: ``mu s Lambda_N``, or the given ``bound``."""
+    for t in range(mu.shape[0]):
+        beta[t] = mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]
+    return beta
+
+
+@jit
+def contact_residual(G, c, nn, bil, mu, nof, bound, sign, imp):
+    """Natural-map residual of the contact laws at ``imp`` (dimensionless; ``ContactProblem.residual``).
+
+    In the units of :func:`contact_scales`: ``|min(Lambda_N, xi_N)|`` on
+    unilateral rows, ``|xi_N|`` on bilateral rows,
+    ``|Lambda_T - proj_[-beta, beta](Lambda_T - xi_T)|`` on tangent rows (a
+    negative bound counts as a violation); ``inf`` if not finite.
+    """
+    m = c.shape[0]
+    if m == 0:
+        return 0.0
+    for i in range(m):
+        if not math.isfinite(imp[i]):
+            return math.inf
+    v_ref, p_ref, g_ref = contact_scales(G, c, nn, bound)
+    r = 0.0
+    if v_ref == 0.0:
+        for i in range(m):
+            r = max(r, abs(imp[i]))
+        return r
+    xi = np.empty(m)
+    for i in range(m):
+        s = c[i]
+        for j in range(m):
+            s += G[i, j] * imp[j]
+        xi[i] = s / v_ref
+    for i in range(nn):
+        ri = abs(xi[i]) if bil[i] else abs(min(imp[i] / p_ref, xi[i]))
+        if not math.isfinite(ri):
+            return math.inf
+        r = max(r, ri)
+    for t in range(m - nn):
+        beta = (mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]) / p_ref
+        lt = imp[nn + t] / p_ref
+        b = abs(beta)
+        proj = min(max(lt - xi[nn + t], -b), b)
+        rt = max(abs(lt - proj), max(-beta, 0.0))
+        if not math.isfinite(rt):
+            return math.inf
+        r = max(r, rt)
+    return r
+
+
+@jit
+def standard_matrix(G, g2, nn, mu, nof, sign):
+    """The matrix of the standard form (module docstring of :mod:`nsdyn.contact_problem`) with
+    ``G / g2`` as the Delassus matrix: shape ``(nn + 2 nt, nn + 2 nt)``."""
+    m = G.shape[0]
+    nt = m - nn
+    mf = nn + 2 * nt
+    A = np.zeros((mf, mf))
+    # the blocks of G, dimensionless; E has one entry mu s per bounded tangent row
+    for i in range(m):
+        for j in range(m):
+            g = G[i, j] / g2
+            if j < nn:
+                A[i, j] += g
+            else:
+                A[i, j] = g
+                if nof[j - nn] >= 0:
+                    A[i, nof[j - nn]] -= g * (mu[j - nn] * sign[j - nn])
+    for t in range(nt):
+        A[nn + t, nn + nt + t] = 1.0
+        if nof[t] >= 0:
+            A[nn + nt + t, nof[t]] = 2.0 * (mu[t] * sign[t])
+        A[nn + nt + t, nn + t] = -1.0
+    return A
+
+
+@jit
+def to_lcp(G, c, nn, bil, mu, nof, bound, sign):
+    """The dimensionless standard form of a contact problem (``ContactLCP.from_problem``).
+
+    Returns ``(code, M, q, X, x0, v_ref, p_ref)``: LCP(M, q) in the unknowns
+    ``z`` (``Lambda_N`` of the unilateral rows, ``Lambda_R = beta + Lambda_T``,
+    ``xi_L``), the full unknowns ``x = X z + x0`` (the bilateral impulses from
+    the eliminated equalities), and the scales. ``code`` is
+    ``SINGULAR_BILATERAL`` when the bilateral block is singular.
+    """
+    m = c.shape[0]
+    nt = m - nn
+    v_ref, p_ref, g_ref = contact_scales(G, c, nn, bound)
+    if v_ref == 0.0:
+        v_ref = 1.0
+        p_ref = 1.0 / g_ref
+    g2 = v_ref / p_ref
+    mf = nn + 2 * nt
+    A = standard_matrix(G, g2, nn, mu, nof, sign)
+    b = np.zeros(mf)
+    beta0 = np.zeros(nt)
+    for t in range(nt):
+        if nof[t] < 0:
+            beta0[t] = bound[t] / p_ref
+    for i in range(m):
+        s = c[i] / v_ref
+        for t in range(nt):
+            s -= G[i, nn + t] / g2 * beta0[t]
+        b[i] = s
+    for t in range(nt):
+        b[nn + nt + t] = 2.0 * beta0[t]
+    nf = 0
+    for i in range(nn):
+        if bil[i]:
+            nf += 1
+    nk = mf - nf
+    free = np.empty(nf, dtype=np.int64)
+    kept = np.empty(nk, dtype=np.int64)
+    a = 0
+    k = 0
+    for i in range(mf):
+        if i < nn and bil[i]:
+            free[a] = i
+            a += 1
+        else:
+            kept[k] = i
+            k += 1
+    M = np.empty((nk, nk))
+    q = np.empty(nk)
+    X = np.zeros((mf, nk))
+    x0 = np.zeros(mf)
+    if nf == 0:
+        for i in range(mf):
+            q[i] = b[i]
+            X[i, i] = 1.0
+            for j in range(mf):
+                M[i, j] = A[i, j]
+        return SOLVED, M, q, X, x0, v_ref, p_ref
+    # Lambda_B = -Aff^-1 (A_fk z + b_f): S = Aff^-1 [A_fk, b_f]
+    LU = np.empty((nf, nf))
+    for i in range(nf):
+        for j in range(nf):
+            LU[i, j] = A[free[i], free[j]]
+    piv = np.empty(nf, dtype=np.int64)
+    if not lu_factor(LU, piv):
+        return SINGULAR_BILATERAL, M, q, X, x0, v_ref, p_ref
+    S = np.empty((nf, nk + 1))
+    col = np.empty(nf)
+    for j in range(nk + 1):
+        for i in range(nf):
+            col[i] = A[free[i], kept[j]] if j < nk else b[free[i]]
+        lu_solve(LU, piv, col)
+        for i in range(nf):
+            S[i, j] = col[i]
+    for i in range(nk):
+        for j in range(nk + 1):
+            s = A[kept[i], kept[j]] if j < nk else b[kept[i]]
+            for r in range(nf):
+                s -= A[kept[i], free[r]] * S[r, j]
+            if j < nk:
+                M[i, j] = s
+            else:
+                q[i] = s
+    for j in range(nk):
+        X[kept[j], j] = 1.0
+    for i in range(nf):
+        for j in range(nk):
+            X[free[i], j] = -S[i, j]
+        x0[free[i]] = -S[i, nk]
+    return SOLVED, M, q, X, x0, v_ref, p_ref
+
+
+@jit
+def lcp_unknowns(G, c, nn, bil, mu, nof, bound, sign, v_ref, p_ref, imp):
+    """The LCP unknowns ``z`` of impulses ``imp`` [N s] (the inverse of :func:`impulses`)."""
+    m = c.shape[0]
+    nt = m - nn
+    nu = 0
+    for i in range(nn):
+        if not bil[i]:
+            nu += 1
+    z = np.empty(nu + 2 * nt)
+    k = 0
+    for i in range(nn):
+        if not bil[i]:
+            z[k] = imp[i] / p_ref
+            k += 1
+    for t in range(nt):
+        beta = mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]
+        z[k] = (beta + imp[nn + t]) / p_ref
+        k += 1
+    for t in range(nt):
+        s = c[nn + t]
+        for j in range(m):
+            s += G[nn + t, j] * imp[j]
+        z[k] = max(0.0, -(s / v_ref))
+        k += 1
+    return z
+
+
+@jit
+def impulses(nn, mu, nof, bound, sign, X, x0, p_ref, z, imp):
+    """Physical impulses ``(Lambda_N, Lambda_T)`` [N s] of LCP unknowns ``z`` into ``imp`` (NaN if
+    ``z`` is not finite)."""
+    m = imp.shape[0]
+    nt = m - nn
+    for j in range(z.shape[0]):
+        if not math.isfinite(z[j]):
+            imp[:] = math.nan
+            return imp
+    for i in range(m):
+        s = x0[i]
+        for j in range(z.shape[0]):
+            s += X[i, j] * z[j]
+        imp[i] = s * p_ref
+    for t in range(nt):
+        beta = mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]
+        imp[nn + t] = imp[nn + t] - beta
+    return imp
+
+
+@jit
+def finalize_contact(code, G, c, nn, bil, mu, nof, bound, sign, imp, tol):
+    """Check a claimed contact answer: ``(code, residual)`` with :func:`contact_residual`;
+    ``SOLVED`` becomes ``NUMERICAL_FAILURE`` (not finite) or ``NOT_CONVERGED`` (above ``tol``)."""
+    r = contact_residual(G, c, nn, bil, mu, nof, bound, sign, imp)
+    if code == SOLVED:
+        if not math.isfinite(r):
+            code = NUMERICAL_FAILURE
+        elif r > tol:
+            code = NOT_CONVERGED
+    return code, r
+
+
+@jit
+def refine_contact(G, c, nn, bil, mu, nof, bound, sign, imp):
+    """:func:`refine` through the standard form: refined impulses, or a copy of ``imp`` when the
+    contact residual does not improve (``base.refine_contact``)."""
+    m = c.shape[0]
+    out = imp.copy()
+    for i in range(m):
+        if not math.isfinite(imp[i]):
+            return out
+    code, M, q, X, x0, v_ref, p_ref = to_lcp(G, c, nn, bil, mu, nof, bound, sign)
+    if code != SOLVED:
+        return out
+    z = lcp_unknowns(G, c, nn, bil, mu, nof, bound, sign, v_ref, p_ref, imp)
+    # mapped back even when z is kept: the eliminated bilateral impulses are recomputed from z,
+    # and z = 0 can be an exact LCP solution whose impulses differ from the candidate's there
+    zr, _ = refine(M, q, z)
+    cand = impulses(nn, mu, nof, bound, sign, X, x0, p_ref, zr, np.empty(m))
+    if contact_residual(G, c, nn, bil, mu, nof, bound, sign, cand) <= contact_residual(
+        G, c, nn, bil, mu, nof, bound, sign, imp
+    ):
+        return cand
+    return out
