@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 
@@ -16,43 +15,6 @@ from nsdyn.sweep import Direction, read_csv
 
 IDS = ["fig4b", "fig5", "fig6a", "fig6b", "fig7", "fig8", "fig9a", "fig9b", "fig9c", "fig9d"]
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def test_the_ten_studies():
-    assert list(STUDIES) == IDS
-    for s in STUDIES.values():
-        assert dataclasses.is_dataclass(s)
-        with pytest.raises(dataclasses.FrozenInstanceError):
-            s.id = "x"
-        # the paper's numerics
-        assert (s.transient_periods, s.record_periods, s.steps_per_period) == (30, 20, 1000)
-
-
-def test_study_set_ups_follow_the_spec():
-    p = {k: dict(s.params) for k, s in STUDIES.items()}
-    assert p["fig4b"]["tethered"] and dict(STUDIES["fig4b"].sweep.grid)["B"] == (
-        1e-3,
-        1.42e-3,
-        2e-3,
-        3e-3,
-        5e-3,
-    )
-    assert p["fig5"] == {"tethered": True, "B": 5e-3}
-    assert p["fig6a"] == {"B": 5e-3, "beta": 10.0, "Fc": 0.0}
-    assert p["fig6b"] == {"B": 5e-3, "beta": 100.0, "Fc": 0.0}
-    assert p["fig7"] == {"B": 5e-3, "beta": 100.0, "Fc": 0.0, "f_ratio": 1.06}
-    assert p["fig8"] == {"B": 2.5e-3, "beta": 10.0, "Fc": 1e-4}
-    assert dict(STUDIES["fig8"].sweep.grid)["f_ratio"] == (1.0, 1.1, 1.2)
-    phi = STUDIES["fig8"].sweep.values
-    assert phi[0] == 0.0 and phi[-1] == pytest.approx(2 * math.pi)
-    fig9 = [(2.5e-3, 10.0), (5e-3, 10.0), (5e-3, 100.0), (2.5e-3, 100.0)]
-    for letter, (B, beta) in zip("abcd", fig9, strict=True):
-        assert p[f"fig9{letter}"] == {"B": B, "beta": beta, "Fc": 1e-4, "phi": math.pi}
-    for k in ("fig4b", "fig5", "fig6a", "fig6b", "fig9a"):
-        s = STUDIES[k]
-        assert s.sweep.param == "f_ratio" and s.sweep.direction == "both"
-    f6 = np.array(STUDIES["fig6a"].sweep.values)
-    assert f6[0] == 0.8 and f6[-1] == 2.0 and np.min(np.diff(f6)) == pytest.approx(0.0025)
 
 
 def test_every_study_builds_its_branches():

@@ -39,15 +39,14 @@ from numba import njit
 
 from nsdyn.contact_step import Slot
 from nsdyn.errors import ModelError, ParameterError, StepFailure
-from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
-from nsdyn.observables import GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
+from nsdyn.forces import UserForce
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
-from nsdyn.signals import Constant, Signal, Sine, SquareWave
 from nsdyn.solvers import LCPSolver, get_solver
 from nsdyn.solvers.kernels import Code
 from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
 
+from . import emitters
 from .cache import cache_dir, counters, library_hash, load_source
 from .codegen import MAX_UNILATERAL, SolverSpec, Unsupported, generate
 from .protocol import FAIL_SIZE, Fail, FailSlot
@@ -92,14 +91,6 @@ def solver_spec(solver: str | LCPSolver) -> SolverSpec:
     return SolverSpec(obj.name, int(kind), tuple(float(v) for v in options), float(options[0]))
 
 
-def _signal_reasons(sig: Signal, owner: str) -> list[str]:
-    out = []
-    for p in sig.terms():
-        if not isinstance(p, (Constant, SquareWave, Sine)):
-            out.append(f"{owner}: signal {type(p).__name__} has no compiled form")
-    return out
-
-
 def explain(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback=None) -> list[str]:
     """Why the kernels cannot run ``scene`` with ``solver``: one line per reason (empty if they can)."""
     reasons = []
@@ -118,39 +109,7 @@ def explain(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback=Non
         reasons.append(
             f"{uni} unilateral contacts (the kernels enumerate active sets for at most {MAX_UNILATERAL})"
         )
-    for c in scene.contacts:
-        if c.normal_force is not None:
-            reasons += _signal_reasons(c.normal_force, f"normal force of contact {c.name!r}")
-    for element in scene.forces:
-        kind = type(element)
-        if kind in (ConstantForce, Spring, Damper):
-            pass
-        elif kind is SignalForce:
-            reasons += _signal_reasons(element.signal, f"force {element.name!r}")
-        elif kind is GapForce:
-            if type(element.law) is not RationalAttraction:
-                reasons.append(
-                    f"gap force {element.name!r}: law {type(element.law).__name__} has no compiled form"
-                )
-            reasons += _signal_reasons(element.signal, f"gap force {element.name!r}")
-        elif kind is UserForce:
-            from .user import prepare
-
-            try:
-                prepare(element)
-            except Unsupported as exc:
-                reasons.append(str(exc))
-        else:
-            reasons.append(f"force element {element.name!r} ({kind.__name__}) has no compiled form")
-        gap = getattr(element, "gap", None)
-        if gap is not None and not gap.is_linear:
-            reasons.append(f"force {element.name!r} acts on the nonlinear gap {gap.name!r}")
-    for o in scene.observables:
-        if type(o) not in (MeanVelocity, GapExtremum, VelocityExtremum, ImpactCount):
-            reasons.append(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
-        elif isinstance(o, GapExtremum) and not scene.gaps[o.gap].is_linear:
-            reasons.append(f"observable {o.name!r} is on a nonlinear gap")
-    return reasons
+    return reasons + emitters.reasons(scene)
 
 
 class CompiledFallbackWarning(UserWarning):

@@ -38,20 +38,20 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
 
 import numpy as np
 
 from nsdyn.contact_problem import ContactLCP, ContactProblem
 from nsdyn.contact_step import Slot
 from nsdyn.errors import ParameterError
-from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
-from nsdyn.observables import Extremum, GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
+from nsdyn.forces import ConstantForce
+from nsdyn.observables import GapExtremum
 from nsdyn.scene import ContactKind, Scene
-from nsdyn.signals import Constant, Signal, SignalSum, Sine, SquareWave
+from nsdyn.signals import Signal
 from nsdyn.solvers import kernels as K
 from nsdyn.solvers.kernels import Code, Kind
 
+from .emitters import FORCES, OBSERVABLES, SIGNALS
 from .expr import Term, emit_linear
 from .protocol import Fail, fail_lines
 
@@ -168,177 +168,54 @@ class _Gen:
         folded); ``None`` if it is exactly zero."""
         return emit_linear([self.term(a, v) for a, v in zip(coeffs, vars_, strict=True)])
 
-    # -- signals --------------------------------------------------------------------------
+    # -- signals and forces (the emitters of nsdyn.compiled.emitters) ----------------------
     def signal(self, sig: Signal, L: _Lines) -> str:
         """Emit lines computing ``sig.value(tM)``; returns an expression."""
-        parts = [p for p in sig.terms() if not self._zero_signal(p)]
-        if isinstance(sig, SignalSum) or len(sig.terms()) > 1:
-            exprs = [self._signal_term(p, L) for p in parts]
-            if not exprs:
-                return "0.0"
-            out = exprs[0]
-            for e in exprs[1:]:
-                out = f"({out} + {e})"
-            return out
-        if not parts:
+        exprs = []
+        for p in sig.terms():
+            emitter = SIGNALS.get(type(p))
+            if emitter is None:
+                raise Unsupported(f"signal {p!r} has no compiled form")
+            e = emitter.emit(self, p, L)
+            if e != "0.0":
+                exprs.append(e)
+        if not exprs:
             return "0.0"
-        return self._signal_term(parts[0], L)
+        out = exprs[0]
+        for e in exprs[1:]:
+            out = f"({out} + {e})"
+        return out
 
-    @staticmethod
-    def _zero_signal(p: Signal) -> bool:
-        if isinstance(p, Constant):
-            return p.level == 0.0
-        if isinstance(p, (SquareWave, Sine)):
-            return p.amplitude == 0.0
-        return False
-
-    def _phase_arg(self, p, L: _Lines) -> str:
-        w = 2.0 * math.pi * p.frequency
-        key = ("arg", w, p.phase)
-        if key in self.signal_cache:
-            return self.signal_cache[key]
-        name = self.fresh("x")
-        wn = self.param(w)
-        if p.phase == 0.0:
-            L(f"{name} = {wn} * tM")
-        else:
-            L(f"{name} = {wn} * tM + {self.param(p.phase)}")
-        self.signal_cache[key] = name
-        return name
-
-    def _signal_term(self, p: Signal, L: _Lines) -> str:
-        if isinstance(p, Constant):
-            return self.param(p.level)
-        if isinstance(p, SquareWave):
-            x = self._phase_arg(p, L)
-            key = ("on", x)
-            if key not in self.signal_cache:
-                on = self.fresh("on")
-                L(f"{on} = sin_positive({x})")
-                self.signal_cache[key] = on
-            on = self.signal_cache[key]
-            amp = _lit(1.0) if p.amplitude == 1.0 else self.param(p.amplitude)
-            return f"({amp} if {on} else 0.0)"
-        if isinstance(p, Sine):
-            x = self._phase_arg(p, L)
-            key = ("sin", x)
-            if key not in self.signal_cache:
-                s = self.fresh("sn")
-                L(f"{s} = math.sin({x})")
-                self.signal_cache[key] = s
-            return f"({self.param(p.amplitude)} * {self.signal_cache[key]})"
-        raise Unsupported(f"signal {p!r} has no compiled form")
-
-    # -- forces ---------------------------------------------------------------------------
     def forces(self, L: _Lines) -> None:
         n = self.n
         hc = np.zeros(n)
-        dynamic = []
         for element in self.scene.forces:
             if isinstance(element, ConstantForce):
                 hc += element.force
-            else:
-                dynamic.append(element)
         for j in range(n):
             L(f"h{j} = {_lit(0.0) if hc[j] == 0.0 else self.param(hc[j])}")
-        qm = [f"qm{j}" for j in range(n)]
-        uu = [f"u{j}" for j in range(n)]
-        for k, element in enumerate(dynamic):
-            L(f"# {type(element).__name__} {element.name!r}")
-            if isinstance(element, SignalForce):
-                if not np.any(element.force):
-                    continue
-                s = self.signal(element.signal, L)
-                if s == "0.0":
-                    continue
-                sv = self.fresh("s")
-                L(f"{sv} = {s}")
-                L(f"if {sv} != 0.0:")
-                L.indent()
-                for j in range(n):
-                    if element.force[j] != 0.0:
-                        L(f"h{j} = h{j} + {sv} * {self.param(element.force[j])}")
-                L.dedent()
-            elif isinstance(element, Spring):
-                gap = self._linear_gap(element.gap, element.name)
-                g = self._gap_value(gap, qm, L)
-                sp = self.fresh("sp")
-                rest = "" if element.rest == 0.0 else f" - {self.param(element.rest)}"
-                L(f"{sp} = {self.param(element.k)} * ({g}{rest})")
-                self._add_along(gap.w0, sp, "-", L)
-            elif isinstance(element, Damper):
-                if element.c == 0.0:
-                    continue
-                gap = self._linear_gap(element.gap, element.name)
-                d = self.dot(gap.w0, uu) or "0.0"
-                dc = self.fresh("dc")
-                L(f"{dc} = {self.param(element.c)} * {d}")
-                self._add_along(gap.w0, dc, "-", L)
-            elif isinstance(element, GapForce):
-                if (
-                    not isinstance(element.law, RationalAttraction)
-                    or type(element.law) is not RationalAttraction
-                ):
-                    raise Unsupported(
-                        f"gap force {element.name!r}: its law {type(element.law).__name__} "
-                        "has no compiled form"
-                    )
-                if element.law.a == 0.0:
-                    continue
-                s = self.signal(element.signal, L)
-                if s == "0.0":
-                    continue
-                gap = self._linear_gap(element.gap, element.name)
-                sv = self.fresh("s")
-                L(f"{sv} = {s}")
-                L(f"if {sv} != 0.0:")
-                L.indent()
-                g = self._gap_value(gap, qm, L)
-                xg = self.fresh("xg")
-                L(f"{xg} = {g} if {g} > 0.0 else 0.0")
-                law = element.law
-                fv = self.fresh("fm")
-                L(
-                    f"{fv} = {self.param(-law.a)} / ({xg} * {xg} + {self.param(law.q1)} * {xg}"
-                    f" + {self.param(law.q2)}) * {sv}"
-                )
-                self._add_along(gap.w0, fv, "+", L)
-                L.dedent()
-            elif isinstance(element, UserForce):
-                key = self.user_keys[element.name]
-                k = self.scene.forces.index(element)
-                for j in range(n):
-                    L(f"qb[{j}] = qm{j}")
-                    L(f"ub[{j}] = u{j}")
-                fu = self.fresh("fu")
-                L(f"{fu} = {key}(qb, ub, tM)")
-                L(f"if {fu}.shape[0] != {n}:")
-                L.extend(fail_lines(Fail.USER_SHAPE, time="t", which=str(k), value=f"{fu}.shape[0]"), 1)
-                for j in range(n):
-                    L(f"if not math.isfinite({fu}[{j}]):")
-                    L.extend(fail_lines(Fail.USER_NONFINITE, time="tM", which=str(k), value=str(j)), 1)
-                for j in range(n):
-                    L(f"h{j} = h{j} + {fu}[{j}]")
-            else:
+        for element in self.scene.forces:
+            if isinstance(element, ConstantForce):
+                continue
+            emitter = FORCES.get(type(element))
+            if emitter is None:
                 raise Unsupported(
                     f"force element {element.name!r} ({type(element).__name__}) has no compiled form"
                 )
+            L(f"# {type(element).__name__} {element.name!r}")
+            emitter.emit(self, element, L)
 
-    def _linear_gap(self, gap, owner):
+    def gap_value(self, gap, owner: str, L: _Lines) -> str:
+        """Emit the value of a linear gap at the midpoint ``qm``; returns its name."""
         if not gap.is_linear:
             raise Unsupported(f"{owner!r} acts on the nonlinear gap {gap.name!r} (rotation terms)")
-        return gap
-
-    def _gap_value(self, gap, qvars, L: _Lines) -> str:
-        d = self.dot(gap.w0, qvars) or "0.0"
+        d = self.dot(gap.w0, [f"qm{j}" for j in range(self.n)]) or "0.0"
         g = self.fresh("g")
-        if gap.b0 == 0.0:
-            L(f"{g} = {d}")
-        else:
-            L(f"{g} = {d} + {self.param(gap.b0)}")
+        L(f"{g} = {d}" if gap.b0 == 0.0 else f"{g} = {d} + {self.param(gap.b0)}")
         return g
 
-    def _add_along(self, w, s: str, op: str, L: _Lines) -> None:
+    def add_along(self, w, s: str, op: str, L: _Lines) -> None:
+        """Emit ``h = h op s w`` (``op`` "+" or "-") for the nonzero entries of ``w``."""
         for j in range(self.n):
             if w[j] == 0.0:
                 continue
@@ -1018,56 +895,20 @@ class _Gen:
         obs_init = _Lines()
         obs_step = _Lines()
         obs_end = _Lines()
-        index = {c: i for i, c in enumerate(scene.coordinates)}
-        cnames = [c.name for c in scene.contacts]
         for k, o in enumerate(obs):
-            if isinstance(o, MeanVelocity):
-                j = index[o.coordinate]
-                obs_init(f"o{k} = q{j}")
-                obs_end(f"values[row, {k}] = (q{j} - o{k}) / period")
-            elif isinstance(o, GapExtremum):
-                gap = scene.gaps[o.gap]
-                if not gap.is_linear:
-                    raise Unsupported(f"observable {o.name!r} is on the nonlinear gap {gap.name!r}")
-                mn = o.which is Extremum.MIN
-                obs_init(f"o{k} = {'math.inf' if mn else '-math.inf'}")
-                d = self.dot(gap.w0, [f"q{j}" for j in range(n)])
-                d = d or "0.0"
-                if gap.b0 != 0.0:
-                    d = f"{d} + {self.param(gap.b0)}"
-                obs_step(f"ov = {d}")
-                obs_step(f"if ov {'<' if mn else '>'} o{k}:")
-                obs_step(f"    o{k} = ov")
-                obs_end(f"values[row, {k}] = o{k}")
-            elif isinstance(o, VelocityExtremum):
-                j = index[o.coordinate]
-                if o.which is Extremum.MAX_ABS:
-                    obs_init(f"o{k} = -math.inf")
-                    obs_step(f"if abs(u{j}) > o{k}:")
-                    obs_step(f"    o{k} = abs(u{j})")
-                elif o.which is Extremum.MAX:
-                    obs_init(f"o{k} = -math.inf")
-                    obs_step(f"if u{j} > o{k}:")
-                    obs_step(f"    o{k} = u{j}")
-                else:
-                    obs_init(f"o{k} = math.inf")
-                    obs_step(f"if u{j} < o{k}:")
-                    obs_step(f"    o{k} = u{j}")
-                obs_end(f"values[row, {k}] = o{k}")
-            elif isinstance(o, ImpactCount):
-                j = cnames.index(o.contact)
-                obs_init(f"o{k} = 0")
-                obs_step(f"if act{j} and not pa{j} and pn{j} > 0.0:")
-                obs_step(f"    o{k} += 1")
-                obs_end(f"values[row, {k}] = float(o{k})")
-            else:
+            emitter = OBSERVABLES.get(type(o))
+            if emitter is None:
                 raise Unsupported(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
+            if isinstance(o, GapExtremum) and not scene.gaps[o.gap].is_linear:
+                raise Unsupported(f"observable {o.name!r} is on the nonlinear gap {o.gap!r}")
+            emitter.emit(self, o, k, obs_init, obs_step, obs_end)
         opt_lines = self._opt_lines()
         loads = [f"p{k} = P[{k}]" for k in range(len(self.values))]
         loads += [f"pc{k} = PC[{k}]" for k in range(len(self.cvalues))]
         head = [
             '"""nsdyn kernel (generated by nsdyn.compiled.codegen; do not edit)."""',
-            f"# scene {scene.name!r}: {n} coordinates {list(scene.coordinates)}, {nc} contacts {cnames}",
+            f"# scene {scene.name!r}: {n} coordinates {list(scene.coordinates)}, "
+            f"{nc} contacts {[c.name for c in scene.contacts]}",
             f"# solver {self.solver.name!r}"
             + (f", fallback {self.fallback.name!r}" if self.fallback else ""),
             "import math",
