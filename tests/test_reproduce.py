@@ -13,7 +13,6 @@ from nsdyn.errors import ParameterError
 from nsdyn.reproduce import STUDIES, count_distinct, reproduce, study
 from nsdyn.sweep import Direction, read_csv
 
-IDS = ["fig4b", "fig5", "fig6a", "fig6b", "fig7", "fig8", "fig9a", "fig9b", "fig9c", "fig9d"]
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
