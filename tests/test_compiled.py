@@ -8,6 +8,7 @@ compiled contact step; what differs is the order of the scene's own sums.
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -15,6 +16,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import nsdyn
 import nsdyn.compiled as compiled
@@ -317,3 +320,21 @@ def test_two_rails_give_the_same_answer_on_every_path(lift):
     decel = mu * abs(m * g - lift) / m - 1.0 / m
     if decel > 0 and 3.0 / decel > 0.2:
         np.testing.assert_allclose(ref.u[200, 0], 3.0 - decel * 0.2, rtol=1e-9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(x=st.floats(min_value=0.0, allow_nan=False, allow_infinity=True))
+def test_the_kernels_scalar_helpers_follow_the_shared_rules(x):
+    """pow2_bits/pow2_pair read the rule of nsdyn.solvers.kernels.pow2 off the bits; sin_positive is
+    the sign of sin."""
+    from nsdyn.solvers.kernels import pow2
+
+    from nsdyn.compiled.runtime import pow2_bits, pow2_pair, sin_positive
+
+    assert pow2_bits(x) == pow2(x)
+    if 0.0 < x < math.inf:
+        p, ip = pow2_pair(x)
+        assert p == pow2(x) and ip == 1.0 / pow2(x)
+    if x < 1e15:
+        assert sin_positive(x) == (math.sin(x) > 0.0)
+        assert sin_positive(-x) == (math.sin(-x) > 0.0)

@@ -733,7 +733,7 @@ class _Gen:
         tp = self.param(tol)
         sm = float(K.pow2(float(np.max(np.abs(M)))))
         L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
-        L("sq = pow2(sqm)")
+        L("sq = pow2_bits(sqm)")
         L(f"tola = {tp} * sq")
         L(f"tolz = tola * {self.param(1.0 / sm)}")
         zs = self.param(sm)  # the factor that puts z in the units of w
@@ -916,9 +916,10 @@ class _Gen:
             "import numpy as np",
             "from numba import njit",
             "",
-            "from nsdyn.compiled.runtime import pow2_pair, sin_positive",
-            "from nsdyn.solvers.kernels import pow2" + (", refine_scaled" if self.uses_refine else ""),
+            "from nsdyn.compiled.runtime import pow2_bits, pow2_pair, sin_positive",
         ]
+        if self.uses_refine:
+            head.append("from nsdyn.solvers.kernels import refine_scaled")
         if self.uses_dynamic:
             head.append("from nsdyn.contact_step import solve_step")
         head.append("")

@@ -1,7 +1,8 @@
 """Scalar helpers of the generated kernels that no Python path needs.
 
-- :func:`pow2_pair`: a power of two and its reciprocal from the bits of a
-  float (the closed-form contact and the unrolled enumeration scale by it);
+- :func:`pow2_bits`, :func:`pow2_pair`: the nearest power of two (and its
+  reciprocal) from the bits of a float (the closed-form contact and the
+  unrolled enumeration scale by them every step);
 - :func:`sin_positive`: the sign of a square wave without calling ``sin``
   where it is certain.
 
@@ -19,7 +20,7 @@ from numba.extending import intrinsic
 
 from nsdyn.solvers.kernels import pow2
 
-__all__ = ["pow2_pair", "sin_positive"]
+__all__ = ["pow2_bits", "pow2_pair", "sin_positive"]
 
 _PI = math.pi
 _INV_PI = 1.0 / math.pi
@@ -50,6 +51,16 @@ def _from_bits(typingctx, b):
 _MANT = (1 << 52) - 1
 # mantissa bits of 0.7071067811865476 (1/sqrt(2)), the threshold of nsdyn.solvers.kernels.pow2
 _F_SQRT2 = 0x6A09E667F3BCD
+
+
+@njit(cache=True, error_model="numpy")
+def pow2_bits(x):
+    """:func:`nsdyn.solvers.kernels.pow2` read off the bits where ``x`` > 0 is normal (no library call)."""
+    b = _bits(x)
+    E = ((b >> 52) & 0x7FF) - 1023
+    if not (x > 0.0) or E <= -1000 or E >= 1000:
+        return pow2(x)
+    return _from_bits((E + ((b & _MANT) >= _F_SQRT2) + 1023) << 52)
 
 
 @njit(cache=True, error_model="numpy")
