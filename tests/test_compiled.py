@@ -30,11 +30,18 @@ L, H = 150e-6, 50e-6
 
 
 def max_rel(a, b) -> float:
-    """Largest relative difference between two arrays (0 where both are 0)."""
+    """Largest difference between two arrays relative to their magnitude (0 where both are 0).
+
+    The magnitude of a vector is its largest entry; of an array of records (rows) the largest
+    entry of each column. A quantity at rest, whose value is the round-off of its neighbours
+    (a velocity of 1e-19 m/s beside one of 0.05 m/s), is measured against its neighbours.
+    """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     assert a.shape == b.shape
-    scale = np.maximum(np.abs(a), np.abs(b))
+    mag = np.maximum(np.abs(a), np.abs(b))
+    scale = mag.max() if mag.ndim <= 1 else mag.max(axis=tuple(range(mag.ndim - 1)), keepdims=True)
+    scale = np.broadcast_to(scale, a.shape)
     diff = np.abs(a - b)
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = np.where(scale > 0, diff / scale, 0.0)

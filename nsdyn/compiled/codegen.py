@@ -62,6 +62,12 @@ __all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_UNILATERAL
 
 #: Most unilateral contacts a kernel enumerates active sets for (2**k sets).
 MAX_UNILATERAL = 5
+#: The decorator of the generated kernel functions. ``fastmath={"contract"}`` lets LLVM fuse a
+#: product and a sum into one multiply-add where the CPU has it (and nothing else: no
+#: reassociation, no assumptions about NaN or infinities), which shortens the step's chains of
+#: sums; the result agrees with the unfused sums to rounding, the contract between the paths.
+KERNEL_DECORATOR = '@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})'
+
 #: Largest LCP solved by the unrolled enumeration (2**n supports are written out).
 MAX_STATIC_LCP = 4
 
@@ -619,7 +625,7 @@ class _Gen:
             )  # the matrix of ContactLCP.from_problem
             LU, ipiv = _lu(A[np.ix_(free, free)])
             s = self._perm([f"bb{i}" for i in free], ipiv)
-            names = self._tri_solve(LU, s, "sv", L)
+            names = self._tri_solve(LU, s, "sv", L, reciprocal=True)
             Akf = A[np.ix_(kept, free)]
             for j, kk in enumerate(kept):
                 d = self.dot(Akf[j], names)
@@ -668,8 +674,13 @@ class _Gen:
                 names[i], names[ip] = names[ip], names[i]
         return names
 
-    def _tri_solve(self, LU, rhs: list[str | None], stem: str, L: _Lines) -> list[str]:
+    def _tri_solve(
+        self, LU, rhs: list[str | None], stem: str, L: _Lines, reciprocal: bool = False
+    ) -> list[str]:
         """Forward and back substitution with fixed factors (as :func:`nsdyn.solvers.kernels.lu_solve`).
+
+        ``reciprocal``: multiply by the pivots' reciprocals, computed when the kernel is built, instead
+        of dividing (a division costs several multiplications; the result agrees to rounding).
 
         ``rhs`` holds the (already permuted) right-hand side names, ``None`` for
         an exact zero. Returns the names of the solution.
@@ -691,6 +702,9 @@ class _Gen:
             d = float(LU[i, i])
             if cur[i] is None:
                 L(f"{nm} = 0.0")
+            elif reciprocal:
+                inv = 1.0 / d
+                L(f"{nm} = {cur[i]}" if inv == 1.0 else f"{nm} = {cur[i]} * {self.param(inv)}")
             else:
                 L(f"{nm} = {cur[i]}" if d == 1.0 else f"{nm} = {cur[i]} / {self.param(d)}")
             cur[i] = nm
@@ -980,7 +994,7 @@ class _Gen:
 
     def _periodic(self, B, setup, writeback, step, obs, obs_init, obs_step, obs_end) -> None:
         nc = self.nc
-        B('@njit(cache=True, nogil=True, error_model="numpy")')
+        B(KERNEL_DECORATOR)
         B("def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, fail):")
         B.indent()
         B('"""Whole forcing periods; observables of the recorded ones in ``values``."""')
@@ -1022,7 +1036,7 @@ class _Gen:
 
     def _trajectory(self, B, setup, writeback, step) -> None:
         n, nc = self.n, self.nc
-        B('@njit(cache=True, nogil=True, error_model="numpy")')
+        B(KERNEL_DECORATOR)
         B(
             "def trajectory(P, PC, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
             "rec_imp, stats, fail):"
