@@ -34,21 +34,29 @@ object with ``submit(fn, *args)`` returning a future with ``result()`` -- a
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import csv
 import dataclasses
 import enum
+import functools
 import hashlib
 import itertools
 import json
 import math
 import os
+import signal
+import sys
+import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from nsdyn import checkpoints
+from nsdyn.checkpoints import BranchState, CheckpointWarning
 from nsdyn.errors import ParameterError
 from nsdyn.modelfile import Model, load_model
 from nsdyn.periodic import prepare
@@ -63,6 +71,8 @@ __all__ = [
     "BranchResult",
     "SweepResult",
     "Task",
+    "Deferred",
+    "CheckpointWarning",
     "sweep",
     "make_branches",
     "run_branch",
@@ -276,68 +286,51 @@ class BranchResult:
         return self.values[:, :, self.names.index(name)]
 
 
-# -- checkpoints ---------------------------------------------------------------------------
+# -- running branches ---------------------------------------------------------------------------
 
 
-@dataclasses.dataclass
-class _BranchState:
-    """The continuation state of a branch after ``done`` values."""
+#: What a branch does when another process holds its claim (see :mod:`nsdyn.checkpoints`):
+#: ``"wait"`` for it (then load its checkpoint, or take the branch over if that process died),
+#: or ``"defer"`` (return a :class:`Deferred` and let the caller come back later).
+CLAIMED = ("wait", "defer")
 
-    done: int
-    names: tuple[str, ...]
-    units: tuple[str, ...]
-    values: list[np.ndarray]
-    elapsed: list[float]
-    q: np.ndarray | None
-    u: np.ndarray | None
-    active: np.ndarray | None
 
-    def save(self, path: Path, branch: Branch) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        with tmp.open("wb") as fh:
-            np.savez(
-                fh,
-                spec=np.array(json.dumps(branch.identity(), sort_keys=True)),
-                done=np.array(self.done),
-                names=np.array(self.names, dtype=str),
-                units=np.array(self.units, dtype=str),
-                values=np.array(self.values, dtype=float),
-                elapsed=np.array(self.elapsed, dtype=float),
-                q=self.q,
-                u=self.u,
-                active=self.active,
-            )
-        os.replace(tmp, path)  # atomic: a crash leaves the old checkpoint or the new one
+@dataclasses.dataclass(frozen=True)
+class Deferred:
+    """A task's answer when some of its branches are being computed by another process.
 
-    @classmethod
-    def load(cls, path: Path, branch: Branch) -> _BranchState | None:
-        if not path.is_file():
-            return None
-        with np.load(path, allow_pickle=False) as data:
-            spec = json.loads(str(data["spec"]))
-            if spec != json.loads(json.dumps(branch.identity(), sort_keys=True)):
-                raise ParameterError(
-                    f"checkpoint {str(path)!r} belongs to another branch definition; remove it to start again"
-                )
-            done = int(data["done"])
-            return cls(
-                done=done,
-                names=tuple(str(s) for s in data["names"]),
-                units=tuple(str(s) for s in data["units"]),
-                values=list(data["values"]),
-                elapsed=[float(e) for e in data["elapsed"]],
-                q=data["q"].copy(),
-                u=data["u"].copy(),
-                active=data["active"].astype(bool),
-            )
+    :func:`execute` runs ``retry`` (which waits for those branches) after
+    the other tasks, and :meth:`complete` joins its result to ``done``.
+
+    Attributes
+    ----------
+    done : tuple of BranchResult or None
+        The task's results so far, None where a branch was deferred.
+    retry : Task
+        Runs the deferred branches, waiting for their claims.
+    single : bool
+        The task returns one result (:func:`run_branch`), not a list.
+    """
+
+    done: tuple[Any, ...]
+    retry: Task
+    single: bool = False
+
+    def complete(self, retried: Any) -> Any:
+        """The task's full result, given what ``retry`` returned."""
+        if self.single:
+            return retried
+        rest = iter(retried)
+        return [next(rest) if r is None else r for r in self.done]
 
 
 def run_branch(
     branch: Branch,
     checkpoint_dir: str | Path | None = None,
     on_progress: Callable[[int], Any] | None = None,
-) -> BranchResult:
+    *,
+    claimed: str = "wait",
+) -> BranchResult | Deferred:
     """Walk the values of a branch (continuation), resuming from a checkpoint if there is one.
 
     Parameters
@@ -345,29 +338,42 @@ def run_branch(
     branch : Branch
     checkpoint_dir : path, optional
         Keep the continuation state after every value in
-        :meth:`Branch.checkpoint_path` of this directory.
+        :meth:`Branch.checkpoint_path` of this directory, and compute the
+        branch only while holding its claim (:mod:`nsdyn.checkpoints`), so
+        that processes sharing the directory never compute a branch twice.
     on_progress : callable, optional
         Called with 1 after each value (and with the number restored).
+    claimed : {"wait", "defer"}
+        If another process holds the branch's claim: wait for it, then load
+        its checkpoint (or continue from it, if that process died); or return
+        a :class:`Deferred` at once.
 
     Returns
     -------
-    BranchResult
+    BranchResult, or Deferred (only with ``claimed="defer"``)
     """
-    return _run_branch(branch, checkpoint_dir, on_progress, None)
+    out = run_branch_group([branch], checkpoint_dir, on_progress, claimed=claimed)
+    if isinstance(out, Deferred):
+        return Deferred((None,), Task(run_branch, (branch, out.retry.args[1]), len(branch.values)), True)
+    return out[0]
 
 
 def run_branch_group(
     branches: Sequence[Branch],
     checkpoint_dir: str | Path | None = None,
     on_progress: Callable[[int], Any] | None = None,
-) -> list[BranchResult]:
+    *,
+    claimed: str = "wait",
+) -> list[BranchResult] | Deferred:
     """Run several branches one after the other in this process, preparing each value once.
 
     The branches of one grid combination (its ``up`` and ``down`` directions)
     walk the same values. Each value's scene is built, and its kernel (or its
     parameter vector) generated, by the first branch that needs it; the
     others reuse it. Each branch continues from its own states, exactly as
-    :func:`run_branch` would run it, and keeps its own checkpoint.
+    :func:`run_branch` would run it, and keeps its own checkpoint. Branches
+    claimed by another process come last (``claimed="wait"``) or are left
+    to a :class:`Deferred` (``"defer"``).
 
     Parameters
     ----------
@@ -376,14 +382,38 @@ def run_branch_group(
         As for :func:`run_branch`.
     on_progress : callable, optional
         As for :func:`run_branch`.
+    claimed : {"wait", "defer"}
+        As for :func:`run_branch`.
 
     Returns
     -------
     list of BranchResult
-        In the order of ``branches``.
+        In the order of ``branches`` (or a Deferred, only with ``claimed="defer"``).
     """
+    if claimed not in CLAIMED:
+        raise ParameterError(f"`claimed` must be one of {CLAIMED}, got {claimed!r}")
     prepared: dict[Any, Any] = {}
-    return [_run_branch(b, checkpoint_dir, on_progress, prepared) for b in branches]
+    results: list[BranchResult | None] = [None] * len(branches)
+    if checkpoint_dir is None:
+        return [_run_branch(b, None, on_progress, prepared) for b in branches]
+    directory = Path(checkpoint_dir)
+    directory.mkdir(parents=True, exist_ok=True)
+    busy = []
+    for i, b in enumerate(branches):
+        with checkpoints.claimed(b.checkpoint_path(directory), block=False) as claim:
+            if claim is None:
+                busy.append(i)
+            else:
+                results[i] = _run_branch(b, directory, on_progress, prepared)
+    if busy and claimed == "defer":
+        rest = tuple(branches[i] for i in busy)
+        retry = Task(run_branch_group, (rest, str(checkpoint_dir)), sum(len(b.values) for b in rest))
+        return Deferred(tuple(results), retry)
+    for i in busy:
+        # another process computes it: wait for its claim, then resume from (or load) its checkpoint
+        with checkpoints.claimed(branches[i].checkpoint_path(directory), block=True):
+            results[i] = _run_branch(branches[i], directory, on_progress, prepared)
+    return results
 
 
 def _prepared_key(branch: Branch, value: float) -> tuple:
@@ -393,21 +423,25 @@ def _prepared_key(branch: Branch, value: float) -> tuple:
 
 def _run_branch(
     branch: Branch,
-    checkpoint_dir: str | Path | None,
+    checkpoint_dir: Path | None,
     on_progress: Callable[[int], Any] | None,
     prepared: dict[Any, Any] | None,
 ) -> BranchResult:
+    """Run one branch (its claim already held, with a checkpoint directory)."""
     model = load_model(branch.model)
+    s = branch.settings
     path = None if checkpoint_dir is None else branch.checkpoint_path(checkpoint_dir)
-    state = _BranchState.load(path, branch) if path is not None else None
+    state = None
+    if path is not None:
+        state = BranchState.load(path, branch.identity(), s.record_periods, len(branch.values))
     resumed = 0 if state is None else state.done
     if state is None:
-        state = _BranchState(0, (), (), [], [], None, None, None)
+        state = BranchState.empty()
     elif on_progress is not None and resumed:
         on_progress(resumed)
-    s = branch.settings
     stats = Stats()
     backends: set[str] = set()
+    unsaved = False
     for value in branch.values[state.done :]:
         key = None if prepared is None else _prepared_key(branch, value)
         ready = None if key is None else prepared.get(key)
@@ -432,7 +466,19 @@ def _run_branch(
         state.q, state.u, state.active = result.q, result.u, result.active
         state.done += 1
         if path is not None:
-            state.save(path, branch)
+            try:
+                state.save(path, branch.identity())
+                unsaved = False
+            except OSError as exc:
+                # the values are still here, and reach the result; only a resume loses them
+                if not unsaved:
+                    warnings.warn(
+                        f"checkpoint {str(path)!r} could not be saved ({exc.strerror or exc}); "
+                        "the branch goes on without it",
+                        CheckpointWarning,
+                        stacklevel=2,
+                    )
+                unsaved = True
         if on_progress is not None:
             on_progress(1)
     n_obs = len(state.names)
@@ -509,9 +555,12 @@ def execute(
     ----------
     tasks : sequence of Task
     executor : None, int, "processes", or an object with ``submit``
-        See the module docstring. An executor created here is shut down here.
-        Tasks are submitted costliest first (:attr:`Task.priority`), so that a
-        long task does not start last.
+        See the module docstring. An executor created here is shut down here,
+        and its workers end with this process: they exit when it dies
+        (killed, even with SIGKILL), and are stopped when the run stops (an
+        error, or Ctrl-C, which they leave to this process). Tasks are
+        submitted costliest first (:attr:`Task.priority`), so that a long task
+        does not start last.
     progress : bool
         Show a tqdm progress bar (by value when serial, by task otherwise).
     desc : str
@@ -519,8 +568,9 @@ def execute(
     on_result : callable, optional
         Called in this process as ``on_result(index, result)`` as soon as
         each task's result is here (in the order they finish, with
-        ``concurrent.futures`` executors), e.g. to write a study's outputs
-        while other tasks still run. An exception it raises stops the run.
+        ``concurrent.futures`` executors and dask clients), e.g. to write a
+        study's outputs while other tasks still run. An exception it raises
+        stops the run.
     order : sequence of int, optional
         The order in which to submit the tasks (a permutation of their
         indices); default: costliest first.
@@ -528,74 +578,199 @@ def execute(
     Returns
     -------
     list
-        The tasks' results, in the order of ``tasks``.
+        The tasks' results, in the order of ``tasks``. A task that returns a
+        :class:`Deferred` (its branches are computed by another process) is
+        completed by running its ``retry`` after it.
     """
     tasks = list(tasks)
+    if order is None:
+        # costliest first, so that a long branch does not start last (stable: equal costs keep
+        # their order)
+        order = sorted(range(len(tasks)), key=lambda i: -tasks[i].priority)
+    elif sorted(order) != list(range(len(tasks))):
+        raise ParameterError(f"`order` must hold each task index 0..{len(tasks) - 1} once, got {list(order)}")
+    own = None
+    if executor is None or executor == "serial":
+        pass
+    elif executor == "processes" or (
+        isinstance(executor, (int, np.integer)) and not isinstance(executor, bool)
+    ):
+        workers = (os.cpu_count() or 1) if executor in ("processes", 0) else int(executor)
+        if workers < 1:
+            raise ParameterError(f"`executor` as a number of workers must be >= 0, got {executor!r}")
+        own = executor = concurrent.futures.ProcessPoolExecutor(
+            max_workers=min(workers, len(tasks) or 1), initializer=_worker_init, initargs=(os.getpid(),)
+        )
+    elif not callable(getattr(executor, "submit", None)):
+        raise ParameterError(
+            "`executor` must be None, 'serial', 'processes', a number of workers, or an object "
+            f"with submit() (a ProcessPoolExecutor, a dask Client), got {executor!r}"
+        )
     bar = _progress_bar(sum(t.weight for t in tasks), progress, desc)
     try:
         if executor is None or executor == "serial":
-            update = bar.update if bar is not None else None
-            out = []
-            for i, t in enumerate(tasks):
-                out.append(t.fn(*t.args, on_progress=update))
-                if on_result is not None:
-                    on_result(i, out[-1])
-            return out
-        own = None
-        if executor == "processes" or (
-            isinstance(executor, (int, np.integer)) and not isinstance(executor, bool)
-        ):
-            if executor in ("processes", 0):
-                workers = os.cpu_count() or 1
-            else:
-                workers = int(executor)
-            if workers < 1:
-                raise ParameterError(f"`executor` as a number of workers must be >= 0, got {executor!r}")
-            own = executor = concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(tasks) or 1))
-        elif not callable(getattr(executor, "submit", None)):
-            raise ParameterError(
-                "`executor` must be None, 'serial', 'processes', a number of workers, or an object "
-                f"with submit() (a ProcessPoolExecutor, a dask Client), got {executor!r}"
-            )
-        try:
-            if order is None:
-                # costliest first, so that a long branch does not start last (stable: equal
-                # costs keep their order)
-                order = sorted(range(len(tasks)), key=lambda i: -tasks[i].priority)
-            elif sorted(order) != list(range(len(tasks))):
-                raise ParameterError(
-                    f"`order` must hold each task index 0..{len(tasks) - 1} once, got {list(order)}"
-                )
-            futures = {i: executor.submit(tasks[i].fn, *tasks[i].args) for i in order}
-            results: dict[int, Any] = {}
-            if all(isinstance(f, concurrent.futures.Future) for f in futures.values()):
-                index = {f: i for i, f in futures.items()}
-                for f in concurrent.futures.as_completed(index):
-                    i = index[f]
-                    results[i] = f.result()
-                    if bar is not None:
-                        bar.update(tasks[i].weight)
-                    if on_result is not None:
-                        on_result(i, results[i])
-            else:  # e.g. dask futures: wait in submission order
-                for i in order:
-                    results[i] = futures[i].result()
-                    if bar is not None:
-                        bar.update(tasks[i].weight)
-                    if on_result is not None:
-                        on_result(i, results[i])
-            return [results[i] for i in range(len(tasks))]
-        except BaseException:
-            if own is not None:
-                own.shutdown(wait=False, cancel_futures=True)
-                own = None
-            raise
-        finally:
-            if own is not None:
-                own.shutdown(wait=True)
+            return _execute_serial(tasks, bar, on_result)
+        return _execute_submitted(tasks, order, executor, bar, on_result)
+    except BaseException:
+        if own is not None:
+            _stop_pool(own)
+            own = None
+        raise
     finally:
+        if own is not None:
+            own.shutdown(wait=True)
         if bar is not None:
             bar.close()
+
+
+def _execute_serial(tasks, bar, on_result) -> list[Any]:
+    update = bar.update if bar is not None else None
+    out: list[Any] = [None] * len(tasks)
+    deferred: dict[int, Deferred] = {}
+    for i in range(len(tasks)):
+        out[i] = tasks[i].fn(*tasks[i].args, on_progress=update)
+        if isinstance(out[i], Deferred):
+            deferred[i] = out[i]
+        elif on_result is not None:
+            on_result(i, out[i])
+    for i, d in deferred.items():  # branches other processes compute: wait for them now
+        out[i] = d.complete(d.retry.fn(*d.retry.args, on_progress=update))
+        if on_result is not None:
+            on_result(i, out[i])
+    return out
+
+
+def _is_dask(executor: Any) -> bool:
+    return type(executor).__module__.split(".")[0] == "distributed"
+
+
+def _execute_submitted(tasks, order, executor, bar, on_result) -> list[Any]:
+    dask = _is_dask(executor)
+
+    def submit(task: Task):
+        if dask:  # pure=False: equal arguments are not one task (a retry is run again)
+            return executor.submit(task.fn, *task.args, pure=False)
+        return executor.submit(task.fn, *task.args)
+
+    futures = {}
+    for i in order:
+        futures[submit(tasks[i])] = i
+    waiting = _Waiting(list(futures), dask)
+    results: dict[int, Any] = {}
+    deferred: dict[int, Deferred] = {}
+    try:
+        for f in waiting:
+            i = futures.pop(f)
+            r = f.result()
+            if isinstance(r, Deferred):
+                # its branches are claimed by another process: come back to them after the rest
+                # (submitted now, the retry queues behind every task already submitted)
+                deferred[i] = r
+                g = submit(r.retry)
+                futures[g] = i
+                waiting.add(g)
+                continue
+            if i in deferred:
+                r = deferred.pop(i).complete(r)
+            results[i] = r
+            if bar is not None:
+                bar.update(tasks[i].weight)
+            if on_result is not None:
+                on_result(i, r)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
+    return [results[i] for i in range(len(tasks))]
+
+
+class _Waiting:
+    """Futures in the order they finish (``concurrent.futures`` and dask), else in submission order;
+    more can be added while iterating."""
+
+    def __init__(self, futures: list[Any], dask: bool):
+        self.pending = list(futures)
+        self.dask = dask
+        self._dask_iter = None
+        if dask:
+            from distributed import as_completed
+
+            self._dask_iter = as_completed(self.pending)
+        self.ordered = all(isinstance(f, concurrent.futures.Future) for f in futures)
+
+    def add(self, future: Any) -> None:
+        if self._dask_iter is not None:
+            self._dask_iter.add(future)
+        else:
+            self.pending.append(future)
+            self.ordered = self.ordered and isinstance(future, concurrent.futures.Future)
+
+    def __iter__(self):
+        if self._dask_iter is not None:
+            yield from self._dask_iter
+            return
+        while self.pending:
+            if self.ordered:
+                done, _ = concurrent.futures.wait(
+                    self.pending, return_when=concurrent.futures.FIRST_COMPLETED
+                )
+                # the earliest submitted of those done, so that the order is reproducible
+                f = next(f for f in self.pending if f in done)
+            else:
+                f = self.pending[0]  # e.g. an executor of your own: wait in submission order
+            self.pending.remove(f)
+            yield f
+
+
+def _stop_pool(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what is queued and end its workers (their checkpoints stay)."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.join(5)
+
+
+def _worker_init(parent: int) -> None:
+    """Set up a worker process of a pool made by :func:`execute`.
+
+    Ctrl-C goes to the whole process group; the parent stops the workers, so
+    they ignore it (one message, from the parent, instead of a traceback per
+    worker). A worker ends when its parent dies, however it dies: on Linux the
+    kernel kills it (``PR_SET_PDEATHSIG``), and everywhere a thread checks the
+    parent twice a second.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    ppid = os.getppid()
+    if not _alive(parent):
+        os._exit(1)
+    watch = threading.Thread(target=_watch_parent, args=(parent, ppid), name="nsdyn-parent", daemon=True)
+    watch.start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _watch_parent(parent: int, ppid: int) -> None:
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != ppid or not _alive(parent):
+            os._exit(1)  # the parent is gone: nobody waits for this result, and its claims drop
 
 
 def run_branches(
@@ -605,9 +780,17 @@ def run_branches(
     checkpoint_dir: str | Path | None = None,
     progress: bool = False,
 ) -> list[BranchResult]:
-    """Run branches (in parallel if the executor allows); results in the order given."""
-    ckpt = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
-    tasks = [Task(run_branch, (b, ckpt), weight=len(b.values), label=b.label) for b in branches]
+    """Run branches (in parallel if the executor allows); results in the order given.
+
+    With ``checkpoint_dir``, branches that another process is computing (it
+    holds their claims) are left to the end and then loaded from its
+    checkpoints, so that several processes on one directory split the work.
+    """
+    ckpt = None
+    if checkpoint_dir is not None:
+        ckpt = str(checkpoints.check_writable_dir(checkpoint_dir, "`checkpoint_dir`").resolve())
+    run = functools.partial(run_branch, claimed="defer")
+    tasks = [Task(run, (b, ckpt), weight=len(b.values), label=b.label) for b in branches]
     return execute(tasks, executor=executor, progress=progress)
 
 
