@@ -46,6 +46,15 @@ from nsdyn.errors import ParameterError
 __all__ = ["CheckpointWarning", "BranchState", "Claim", "atomic_write", "check_writable_dir"]
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _umask()
+
+
 class CheckpointWarning(UserWarning):
     """A checkpoint was set aside (corrupt or inconsistent) or could not be saved."""
 
@@ -76,6 +85,12 @@ def atomic_write(path: str | Path, fill: Callable[[IO[Any]], Any], *, binary: bo
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        # mkstemp makes the file private; the target gets the mode a plain open() would give it
+        try:
+            mode = path.stat().st_mode & 0o7777
+        except OSError:
+            mode = 0o666 & ~_UMASK
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
             fill(fh)
             fh.flush()
@@ -105,9 +120,7 @@ def check_writable_dir(directory: str | Path, what: str) -> Path:
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ParameterError(
-            f"{what} {str(directory)!r} cannot be written: {exc.strerror or exc}"
-        ) from None
+        raise ParameterError(f"{what} {str(directory)!r} cannot be written: {exc.strerror or exc}") from None
     return directory
 
 

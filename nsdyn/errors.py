@@ -5,6 +5,8 @@ can catch them all at once, or one kind at a time:
 
 - :class:`ParameterError`: a value handed to nsdyn is out of its domain (it names
   the parameter and the value received).
+- :class:`OutputError`: a result could not be written; it says why, and where
+  the results were kept instead.
 - :class:`FileFormatError`: a data file (an LCP ``.dat`` file) is malformed; it
   names the file, the line and what was expected there.
 - :class:`ModelError`: a scene or model file is inconsistent; all problems found
@@ -22,6 +24,7 @@ __all__ = [
     "NsdynError",
     "ParameterError",
     "FileFormatError",
+    "OutputError",
     "ModelError",
     "SolverNotFound",
     "SolverFailure",
@@ -39,6 +42,23 @@ class ParameterError(NsdynError, ValueError):
 
 class FileFormatError(ParameterError):
     """A data file is malformed (the message names the file, the line and what was expected)."""
+
+
+class OutputError(NsdynError, OSError):
+    """A result could not be written where asked.
+
+    Attributes
+    ----------
+    rescued : pathlib.Path or None
+        Where the results were written instead (None if nowhere).
+    """
+
+    def __init__(self, message: str, rescued: object = None):
+        super().__init__(message)
+        self.rescued = rescued
+
+    def __str__(self) -> str:  # OSError would format its arguments as (errno, strerror)
+        return str(self.args[0]) if self.args else ""
 
 
 class ModelError(NsdynError, ValueError):

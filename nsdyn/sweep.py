@@ -46,6 +46,7 @@ import math
 import os
 import signal
 import sys
+import tempfile
 import threading
 import time
 import warnings
@@ -57,7 +58,7 @@ import numpy as np
 
 from nsdyn import checkpoints
 from nsdyn.checkpoints import BranchState, CheckpointWarning
-from nsdyn.errors import ParameterError
+from nsdyn.errors import OutputError, ParameterError
 from nsdyn.modelfile import Model, load_model
 from nsdyn.periodic import prepare
 from nsdyn.results import Stats
@@ -80,6 +81,8 @@ __all__ = [
     "run_branches",
     "execute",
     "read_csv",
+    "check_output",
+    "save_result",
     "parse_values",
 ]
 
@@ -1061,7 +1064,9 @@ class SweepResult:
         """Write the long-form table with a header row; returns the path.
 
         Cells are ``repr`` of floats (the shortest text that reads back as the
-        same double) and ``str`` of the rest, as :mod:`csv` writes them.
+        same double) and ``str`` of the rest, as :mod:`csv` writes them. The
+        file is written under a temporary name and renamed (a failure leaves
+        the old file, if any, as it was).
         """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -1072,7 +1077,8 @@ class SweepResult:
         quoted = any(
             _needs_quotes(c) for c, v in zip(cells, self.columns.values(), strict=True) if v.dtype.kind != "f"
         )
-        with path.open("w", newline="") as fh:
+
+        def fill(fh) -> None:
             writer = csv.writer(fh)
             writer.writerow(self.header)
             if quoted:
@@ -1081,7 +1087,182 @@ class SweepResult:
                 # no cell needs quoting: rows joined as csv.writer joins them ("," and "\r\n")
                 fh.write("\r\n".join(map(",".join, zip(*cells, strict=True))))
                 fh.write("\r\n")
-        return path
+
+        return checkpoints.atomic_write(path, fill)
+
+    def to_xarray(self):
+        """The result as an :class:`xarray.Dataset` (needs the ``xarray`` extra).
+
+        One data variable per observable, with dimensions ``direction``, each
+        grid parameter, the swept parameter and ``period`` (shape
+        ``(n_directions, *grid_sizes, n_values, record_periods)``), and
+        ``elapsed`` (run time of each value [s], without ``period``). Each
+        variable's ``units`` attribute gives its SI unit; the dataset's
+        attributes give the model, the swept parameter, the fixed parameters
+        and the settings (as JSON). Cells a branch did not reach (only for
+        results assembled from unfinished branches) are NaN.
+
+        Returns
+        -------
+        xarray.Dataset
+        """
+        xr = _xarray("SweepResult.to_xarray")
+        first = self.branches[0].branch
+        dims = ("direction", *self.grid_names, self.param, "period")
+        clash = sorted(set(dims[1:-1]) & {"direction", "period", "elapsed", *self.names})
+        clash += [n for n in self.names if n in ("direction", "period", "elapsed")]
+        if clash:
+            raise ParameterError(f"names {sorted(set(clash))} are both a dimension and a variable")
+        directions = [d.value for d in Direction if any(r.branch.direction is d for r in self.branches)]
+        grid_values: dict[str, list[Any]] = {g: [] for g in self.grid_names}
+        for r in self.branches:
+            for g, v in r.branch.grid:
+                if not any(_same(v, w) for w in grid_values[g]):
+                    grid_values[g].append(v)
+        values = sorted({float(v) for r in self.branches for v in r.branch.values})
+        periods = int(self.branches[0].values.shape[1])
+        shape = (len(directions), *(len(grid_values[g]) for g in self.grid_names), len(values), periods)
+        data = np.full((len(self.names), *shape), np.nan)
+        elapsed = np.full(shape[:-1], np.nan)
+        position = {v: k for k, v in enumerate(values)}
+        for r in self.branches:
+            where = [directions.index(r.branch.direction.value)]
+            for g, v in r.branch.grid:
+                where.append(next(k for k, w in enumerate(grid_values[g]) if _same(v, w)))
+            for j, v in enumerate(r.branch.values[: r.values.shape[0]]):
+                cell = (*where, position[float(v)])
+                data[(slice(None), *cell)] = np.moveaxis(r.values[j], -1, 0)
+                elapsed[cell] = r.elapsed[j]
+        coords = {
+            "direction": directions,
+            **{g: np.asarray(grid_values[g]) for g in self.grid_names},
+            self.param: np.asarray(values, dtype=float),
+            "period": np.arange(periods),
+        }
+        variables = {n: (dims, data[k], {"units": self.units[n]}) for k, n in enumerate(self.names)}
+        variables["elapsed"] = (dims[:-1], elapsed, {"units": "s", "long_name": "run time of each value"})
+        fixed = {k: _plain(v) for k, v in first.fixed if k not in self.grid_names}
+        attrs = {
+            "title": f"nsdyn continuation sweep of {first.model}: {self.param}",
+            "model": first.model,
+            "swept_parameter": self.param,
+            "fixed_parameters": json.dumps(fixed, sort_keys=True),
+            "settings": json.dumps(first.settings.to_dict(), sort_keys=True),
+        }
+        return xr.Dataset(variables, coords=coords, attrs=attrs)
+
+    def to_netcdf(self, path: str | Path) -> Path:
+        """Write :meth:`to_xarray` as a NetCDF (version 3) file; returns the path.
+
+        Written with xarray's ``scipy`` engine (no NetCDF C library needed),
+        under a temporary name and renamed. Read it back with
+        ``xarray.open_dataset(path)``.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        content = self.to_xarray().to_netcdf(engine="scipy")
+        return checkpoints.atomic_write(path, lambda fh: fh.write(bytes(content)), binary=True)
+
+    def write(self, path: str | Path) -> Path:
+        """Write the result as NetCDF if ``path`` ends with ``.nc``, else as CSV; returns the path."""
+        if Path(path).suffix.lower() == ".nc":
+            return self.to_netcdf(path)
+        return self.to_csv(path)
+
+
+def _xarray(what: str):
+    try:
+        import xarray
+    except ImportError:
+        raise ParameterError(
+            f"{what} needs xarray, which is not installed: pip install 'nsdyn[xarray]'"
+        ) from None
+    return xarray
+
+
+#: Suffixes of files an output must never replace (model files and their sources).
+_INPUT_SUFFIXES = (".py", ".pyc", ".npz", ".lock")
+
+
+def check_output(path: str | Path, inputs: Iterable[str | Path] = (), what: str = "--out") -> Path:
+    """Check, before a run, that its results can be written to ``path``.
+
+    The path must not be a directory or a special file (a device, a pipe),
+    must not be one of ``inputs`` (a model file) or look like one (``.py``),
+    its directory must be writable (it is created if missing), and a ``.nc``
+    output needs xarray.
+
+    Parameters
+    ----------
+    path : path
+        The output file.
+    inputs : iterable of path
+        Files the run reads.
+    what : str
+        What to call the path in messages.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ParameterError
+        Naming ``what``, the path and what is wrong with it.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ParameterError(f"{what} {str(path)!r} is a directory; give a file name")
+    if path.exists() and not path.is_file():
+        raise ParameterError(f"{what} {str(path)!r} is not a regular file")
+    for source in inputs:
+        source = Path(source)
+        if source.exists() and path.exists() and os.path.samefile(source, path):
+            raise ParameterError(f"{what} {str(path)!r} is an input of the run; it would be overwritten")
+    if path.suffix.lower() in _INPUT_SUFFIXES:
+        raise ParameterError(
+            f"{what} {str(path)!r} looks like a model or checkpoint file ({path.suffix}); "
+            "write the results to .csv or .nc"
+        )
+    if path.suffix.lower() == ".nc":
+        _xarray(f"{what} {str(path)!r} (NetCDF)")
+    checkpoints.check_writable_dir(path.parent, f"the directory of {what}")
+    return path
+
+
+def save_result(result: SweepResult, path: str | Path) -> Path:
+    """Write ``result`` to ``path`` (:meth:`SweepResult.write`); if that fails, somewhere else.
+
+    Returns
+    -------
+    Path
+        Where it was written.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` could not be written; the message says why and where the
+        results were written instead (the temporary directory, else the
+        current one), or that no place could take them.
+    """
+    path = Path(path)
+    try:
+        return result.write(path)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+    tried = []
+    for place in (Path(tempfile.gettempdir()), Path.cwd()):
+        rescue = place / f"nsdyn-rescued-{path.stem}-{os.getpid()}{path.suffix}"
+        try:
+            result.write(rescue)
+        except OSError as exc:
+            tried.append(f"{rescue}: {exc.strerror or exc}")
+            continue
+        raise OutputError(
+            f"cannot write {str(path)!r} ({reason}); the results were written to {str(rescue)!r} instead",
+            rescue,
+        )
+    raise OutputError(f"cannot write {str(path)!r} ({reason}), nor {'; nor '.join(tried)}", None)
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -3,13 +3,20 @@
     nsdyn sweep MODEL --sweep NAME=START:STOP:STEP [--direction up|down|both]
                 [--grid NAME=V1,V2,...]... [--set NAME=VALUE ...]
                 [--transient-periods 30] [--record-periods 20] [--steps-per-period 1000]
-                [--solver NAME] [--jobs N] [--checkpoint-dir DIR] --out FILE.csv
+                [--solver NAME] [--jobs N | --scheduler ADDRESS] [--checkpoint-dir DIR]
+                --out FILE.csv|FILE.nc
 
 STOP is inclusive; several ranges and single values can be joined with commas
 (``--sweep f_ratio=0.8:2:0.01,1.0:1.2:0.0025`` refines 1.0-1.2). The CSV has one
 row per direction, swept value, grid combination and recorded period, with the
 columns ``direction``, the swept parameter, each grid parameter, ``period``
-(0 .. record-periods - 1), then the model's observables (SI units).
+(0 .. record-periods - 1), then the model's observables (SI units). An output
+ending in ``.nc`` is written as NetCDF instead (:meth:`~nsdyn.sweep.SweepResult.to_xarray`).
+
+The output is checked before anything runs and written atomically; if it
+cannot be written after all, the results go to the temporary directory and the
+message says where. Ctrl-C stops the run with one line and exit status 130,
+keeping the checkpoints.
 """
 
 from __future__ import annotations
@@ -17,11 +24,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
+from nsdyn.checkpoints import check_writable_dir
+from nsdyn.commands import running
 from nsdyn.errors import ParameterError
 from nsdyn.modelfile import load_model, parse_assignments
 from nsdyn.stepping import DEFAULT_SOLVER
-from nsdyn.sweep import parse_values, sweep
+from nsdyn.sweep import check_output, parse_values, save_result, sweep
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -55,16 +65,16 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--backend", choices=("auto", "python", "compiled"), default="auto", help=argparse.SUPPRESS
     )
-    p.add_argument(
-        "--jobs", type=int, default=1, metavar="N", help="branches run in parallel (0: one per core)"
-    )
+    running.add_executor_options(p, default_jobs=1)
     p.add_argument(
         "--checkpoint-dir",
         default=None,
         metavar="DIR",
         help="keep each branch's state here and resume from it",
     )
-    p.add_argument("--out", required=True, metavar="FILE.csv", help="output CSV file")
+    p.add_argument(
+        "--out", required=True, metavar="FILE.csv", help="output file: CSV, or NetCDF if it ends in .nc"
+    )
     return p
 
 
@@ -77,6 +87,14 @@ def _split(option: str, item: str) -> tuple[str, str]:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``nsdyn sweep``."""
+    with running.one_line_warnings("sweep"):
+        try:
+            return _run(args)
+        except KeyboardInterrupt:
+            return running.interrupted("sweep", args.checkpoint_dir)
+
+
+def _run(args: argparse.Namespace) -> int:
     model = load_model(args.model)
     param, text = _split("--sweep", args.sweep)
     if param not in model.defaults:
@@ -92,31 +110,38 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--grid {name} is given twice")
         grid[name] = [model.convert(name, v.strip()) for v in vtext.split(",")]
     fixed = parse_assignments(model, args.set)
-    if args.jobs < 0:
-        raise ParameterError(f"--jobs must be >= 0, got {args.jobs}")
+    inputs = [Path(args.model)] if Path(args.model).is_file() else []
+    check_output(args.out, inputs=inputs)
+    if args.checkpoint_dir is not None:
+        check_writable_dir(args.checkpoint_dir, "--checkpoint-dir")
     start = time.perf_counter()
-    result = sweep(
-        model,
-        param,
-        values,
-        direction=args.direction,
-        grid=grid,
-        fixed=fixed,
-        transient_periods=args.transient_periods,
-        record_periods=args.record_periods,
-        steps_per_period=args.steps_per_period,
-        solver=args.solver,
-        backend=args.backend,
-        executor=None if args.jobs == 1 else args.jobs,
-        checkpoint_dir=args.checkpoint_dir,
-        progress=sys.stderr.isatty(),
-    )
+    with running.executor(args) as executor:
+        result = sweep(
+            model,
+            param,
+            values,
+            direction=args.direction,
+            grid=grid,
+            fixed=fixed,
+            transient_periods=args.transient_periods,
+            record_periods=args.record_periods,
+            steps_per_period=args.steps_per_period,
+            solver=args.solver,
+            backend=args.backend,
+            executor=executor,
+            checkpoint_dir=args.checkpoint_dir,
+            progress=sys.stderr.isatty(),
+        )
     wall = time.perf_counter() - start
-    result.to_csv(args.out)
+    written = save_result(result, args.out)
     steps = sum(r.stats.steps for r in result.branches)
     backends = sorted({r.backend for r in result.branches})
+    restored = sum(r.resumed for r in result.branches)
+    total = sum(len(r.branch.values) for r in result.branches)
+    resumed = f", {restored} of {total} values restored from checkpoints" if args.checkpoint_dir else ""
     print(
         f"{model.name}: {len(result.branches)} branch(es) x {len(values)} values of {param}, "
-        f"{steps} steps ({', '.join(backends)}), {wall:.1f} s; {len(result)} rows written to {args.out}"
+        f"{steps} steps ({', '.join(backends)}){resumed}, {wall:.1f} s; "
+        f"{len(result)} rows written to {written}"
     )
     return 0

@@ -1,0 +1,82 @@
+"""What the long-running commands (``sweep``, ``reproduce``) share: where branches run
+(``--jobs``, ``--scheduler``), one-line warnings, and a clean stop on Ctrl-C."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import warnings
+from collections.abc import Iterator
+from typing import Any
+
+from nsdyn.errors import ParameterError
+
+#: The exit status of a run stopped by Ctrl-C (128 + SIGINT, as shells report it).
+INTERRUPTED = 130
+
+
+def add_executor_options(p: argparse.ArgumentParser, default_jobs: int) -> None:
+    """``--jobs N`` and ``--scheduler ADDRESS``."""
+    meaning = "0: one per core" if default_jobs != 0 else "default 0: one per core"
+    p.add_argument(
+        "--jobs", type=int, default=None, metavar="N", help=f"branches run in parallel ({meaning})"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the branches on a running Dask cluster, e.g. tcp://host:8786 (needs nsdyn[dask])",
+    )
+    p.set_defaults(_default_jobs=default_jobs)
+
+
+@contextlib.contextmanager
+def executor(args: argparse.Namespace) -> Iterator[Any]:
+    """The executor that ``--jobs`` and ``--scheduler`` ask for (a dask Client is closed after)."""
+    jobs = args.jobs
+    if jobs is not None and jobs < 0:
+        raise ParameterError(f"--jobs must be >= 0, got {jobs}")
+    if args.scheduler is None:
+        jobs = args._default_jobs if jobs is None else jobs
+        yield None if jobs == 1 else jobs
+        return
+    if jobs is not None:
+        raise ParameterError(f"give --jobs or --scheduler, not both (got --jobs {jobs})")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ParameterError(
+            "--scheduler needs dask.distributed, which is not installed: pip install 'nsdyn[dask]'"
+        ) from None
+    try:
+        client = Client(args.scheduler, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ParameterError(f"--scheduler {args.scheduler!r}: cannot connect ({reason})") from None
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+@contextlib.contextmanager
+def one_line_warnings(command: str) -> Iterator[None]:
+    """Show warnings as ``nsdyn COMMAND: warning: message``, one line each."""
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        print(f"nsdyn {command}: warning: {message}", file=file or sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
+def interrupted(command: str, checkpoint_dir: str | None) -> int:
+    """Report a Ctrl-C in one line; returns the exit status."""
+    if checkpoint_dir is not None:
+        kept = f"the checkpoints in {checkpoint_dir!r} keep the values done (the same command resumes)"
+    else:
+        kept = "nothing was kept (with --checkpoint-dir the values done are kept)"
+    print(f"nsdyn {command}: interrupted; {kept}", file=sys.stderr)
+    return INTERRUPTED
