@@ -1,6 +1,6 @@
 """``nsdyn reproduce``: run the studies of Nagy et al. (ICRA 2010) and draw them.
 
-    nsdyn reproduce ID... | all [--out DIR] [--jobs N] [--solver NAME]
+    nsdyn reproduce ID... | all [--out DIR] [--jobs N | --scheduler ADDRESS] [--solver NAME]
                     [--transient-periods N] [--record-periods N] [--steps-per-period N]
                     [--checkpoint-dir DIR]
 
@@ -8,7 +8,9 @@ Study ids: fig4b, fig5, fig6a, fig6b, fig7, fig8, fig9a, fig9b, fig9c, fig9d
 (see :mod:`nsdyn.reproduce`). Each writes ``DIR/ID.csv``, ``DIR/ID.png`` and
 ``DIR/ID.json`` (settings and measured times); ``DIR`` defaults to ``results``.
 Without overrides the numerics are the paper's (30 transient periods, 20
-recorded, 1000 steps per period).
+recorded, 1000 steps per period). ``--scheduler`` runs the branches on a Dask
+cluster (see :doc:`/sweeps`). The output directory is checked before anything
+runs; Ctrl-C stops with one line and exit status 130, keeping the checkpoints.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from nsdyn.errors import ParameterError
+from nsdyn.checkpoints import check_writable_dir
+from nsdyn.commands import running
+from nsdyn.errors import OutputError, ParameterError
 from nsdyn.reproduce import STUDIES, reproduce
 from nsdyn.stepping import DEFAULT_SOLVER
 
@@ -30,9 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument("ids", nargs="+", metavar="ID", help=f"study ids ({', '.join(STUDIES)}) or 'all'")
     p.add_argument("--out", default="results", metavar="DIR", help="output directory (default results/)")
-    p.add_argument(
-        "--jobs", type=int, default=0, metavar="N", help="branches run in parallel (default 0: one per core)"
-    )
+    running.add_executor_options(p, default_jobs=0)
     p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="NAME", help="contact solver")
     p.add_argument("--transient-periods", type=int, default=None, metavar="N", help="override (paper: 30)")
     p.add_argument("--record-periods", type=int, default=None, metavar="N", help="override (paper: 20)")
@@ -48,24 +50,44 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``nsdyn reproduce``."""
+    with running.one_line_warnings("reproduce"):
+        try:
+            return _run(args)
+        except KeyboardInterrupt:
+            return running.interrupted("reproduce", args.checkpoint_dir)
+
+
+def _run(args: argparse.Namespace) -> int:
     ids = args.ids
     if "all" in ids and len(ids) > 1:
         raise ParameterError(f"give study ids or 'all', not both: {ids}")
-    if args.jobs < 0:
-        raise ParameterError(f"--jobs must be >= 0, got {args.jobs}")
-    outcomes = reproduce(
-        ids,
-        args.out,
-        scale=args.scale,
-        transient_periods=args.transient_periods,
-        record_periods=args.record_periods,
-        steps_per_period=args.steps_per_period,
-        solver=args.solver,
-        backend=args.backend,
-        executor=None if args.jobs == 1 else args.jobs,
-        checkpoint_dir=args.checkpoint_dir,
-        progress=sys.stdout.isatty(),
-    )
+    check_writable_dir(args.out, "--out")
+    if args.checkpoint_dir is not None:
+        check_writable_dir(args.checkpoint_dir, "--checkpoint-dir")
+    with running.executor(args) as executor:
+        try:
+            outcomes = reproduce(
+                ids,
+                args.out,
+                scale=args.scale,
+                transient_periods=args.transient_periods,
+                record_periods=args.record_periods,
+                steps_per_period=args.steps_per_period,
+                solver=args.solver,
+                backend=args.backend,
+                executor=executor,
+                checkpoint_dir=args.checkpoint_dir,
+                progress=sys.stdout.isatty(),
+            )
+        except OSError as exc:
+            kept = (
+                f"the checkpoints in {args.checkpoint_dir!r} keep the branches done "
+                "(the same command resumes)"
+                if args.checkpoint_dir is not None
+                else "with --checkpoint-dir the branches done would be kept"
+            )
+            where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+            raise OutputError(f"cannot write{where} ({exc.strerror or exc}); {kept}") from None
     for o in outcomes:
         s = o.study
         recorded = 1 if s.sweep is None else s.record_periods

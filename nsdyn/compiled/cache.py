@@ -11,21 +11,48 @@ function changes.
 
 The cache directory is ``$NSDYN_CACHE_DIR`` if set, else ``~/.cache/nsdyn``.
 Deleting it is always safe.
+
+The cache never stops a run. A directory that cannot be written (read-only,
+on a full disk, not a directory) is replaced, for the process and the workers
+it starts, by a private temporary cache removed at exit; a kernel file that
+is damaged is written again; and numba's own cache files (``*.nbi``,
+``*.nbc``) that cannot be read are treated as missing (the function is
+compiled again and the entry rewritten) or, where they cannot be written,
+skipped (the machine code stays in memory). Each of these gives one
+:class:`KernelCacheWarning` per process.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import functools
 import hashlib
 import importlib.util
 import os
+import shutil
 import sys
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 from types import ModuleType
 
-__all__ = ["cache_dir", "load_source", "library_hash", "counters"]
+__all__ = ["KernelCacheWarning", "cache_dir", "load_source", "library_hash", "counters"]
+
+
+class KernelCacheWarning(UserWarning):
+    """The kernel cache (or numba's) could not be used as it is; the run goes on without it."""
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_once(kind: str, message: str) -> None:
+    if kind not in _WARNED:
+        _WARNED.add(kind)
+        warnings.warn(message, KernelCacheWarning, stacklevel=3)
+
 
 _LOCK = threading.Lock()
 _MODULES: dict[tuple[str, str], ModuleType] = {}
@@ -36,7 +63,13 @@ counters = {"written": 0, "imported": 0, "reused": 0}
 
 
 def cache_dir() -> Path:
-    """The directory holding generated kernels (created on first use)."""
+    """The directory holding generated kernels (created on first use).
+
+    ``$NSDYN_CACHE_DIR/kernels`` (default ``~/.cache/nsdyn/kernels``), or, if
+    that cannot be written, a private temporary cache (one warning); the
+    private cache is also set as ``NSDYN_CACHE_DIR`` so that the worker
+    processes started afterwards use it too.
+    """
     base = os.environ.get("NSDYN_CACHE_DIR")
     return _made(Path(base) if base else Path.home() / ".cache" / "nsdyn")
 
@@ -44,8 +77,25 @@ def cache_dir() -> Path:
 @functools.lru_cache(maxsize=16)
 def _made(root: Path) -> Path:
     path = root / "kernels"
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return _private(f"the kernel cache {str(path)!r} cannot be written ({exc.strerror or exc})")
     return path
+
+
+def _private(reason: str) -> Path:
+    """A private temporary kernel cache for this process and its workers (removed at exit)."""
+    root = Path(tempfile.mkdtemp(prefix="nsdyn-cache-"))
+    atexit.register(shutil.rmtree, root, ignore_errors=True)
+    (root / "kernels").mkdir()
+    os.environ["NSDYN_CACHE_DIR"] = str(root)
+    _warn_once("dir", f"{reason}; kernels are compiled into a private temporary cache for this run")
+    _made.cache_clear()
+    return root / "kernels"
 
 
 @functools.lru_cache(maxsize=1)
@@ -82,19 +132,105 @@ def load_source(source: str) -> tuple[ModuleType, str]:
         if module is not None:
             counters["reused"] += 1
             return module, key
-        path = directory / f"nsdyn_k_{key}.py"
-        if not path.exists() or path.read_text() != source:
-            # write atomically: parallel workers may race for the same kernel
-            fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{key}.", suffix=".py")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(source)
-            os.replace(tmp, path)
-            counters["written"] += 1
-        name = f"nsdyn_kernel_{key}"
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
+        try:
+            path = _written(directory, key, source)
+        except OSError as exc:
+            # the cache went bad since it was checked (a full disk, a kernel path that is a
+            # directory): this process goes on in a private one
+            directory = _private(f"the kernel cache {str(directory)!r} failed ({exc.strerror or exc})")
+            path = _written(directory, key, source)
+        module = _imported(f"nsdyn_kernel_{key}", path, source)
         counters["imported"] += 1
         _MODULES[(str(directory), key)] = module
         return module, key
+
+
+def _written(directory: Path, key: str, source: str) -> Path:
+    """The kernel file of ``source`` in ``directory``, written (again) unless it holds ``source``."""
+    path = directory / f"nsdyn_k_{key}.py"
+    try:
+        current = path.read_bytes()
+    except FileNotFoundError:
+        current = None
+    if current != source.encode():  # missing, or damaged
+        # write atomically: parallel workers may race for the same kernel
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{key}.", suffix=".py")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(source)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+        counters["written"] += 1
+    return path
+
+
+def _imported(name: str, path: Path, source: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:
+        # a damaged byte-code file in __pycache__: run the source itself (numba finds its own
+        # cache through the file name, which stays the same)
+        _warn_once("pyc", f"the compiled module of {str(path)!r} is unreadable ({exc}); it is ignored")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        exec(compile(source, str(path), "exec"), module.__dict__)
+    return module
+
+
+# -- numba's cache -------------------------------------------------------------------------
+
+
+def _guard_numba_cache() -> None:
+    """Make numba's on-disk cache a cache: an unreadable entry is a miss, an unwritable one is skipped.
+
+    Numba raises when an index (``.nbi``) or data file (``.nbc``) of its
+    cache cannot be unpickled, and when it cannot write one; either would end
+    a run over a cache file. Both operations are wrapped (once per process):
+    a failed load compiles the function again and empties the damaged index
+    (so that the fresh machine code is saved over it), a failed save keeps the
+    machine code in memory only.
+    """
+    try:
+        from numba.core import caching
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return
+    cls = caching.Cache
+    if getattr(cls, "_nsdyn_guarded", False):
+        return
+    load, save = cls.load_overload, cls.save_overload
+
+    def load_overload(self, sig, target_context):
+        try:
+            return load(self, sig, target_context)
+        except Exception as exc:
+            _warn_once(
+                "numba-load",
+                f"numba's cache in {self.cache_path!r} is unreadable ({type(exc).__name__}: {exc}); "
+                "the functions are compiled again",
+            )
+            with contextlib.suppress(Exception):
+                self._cache_file.flush()  # an empty index: the damaged entries are forgotten
+            return None
+
+    def save_overload(self, sig, data):
+        try:
+            save(self, sig, data)
+        except Exception as exc:
+            _warn_once(
+                "numba-save",
+                f"numba's cache in {self.cache_path!r} cannot be written ({type(exc).__name__}: {exc}); "
+                "compiled code is kept in memory only",
+            )
+
+    cls.load_overload = load_overload
+    cls.save_overload = save_overload
+    cls._nsdyn_guarded = True
+
+
+_guard_numba_cache()
