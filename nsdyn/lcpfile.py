@@ -13,10 +13,13 @@ A file holds one LCP(M, q) as whitespace-separated numbers, read in order:
 4. ``q``: ``n`` values.
 
 Anything after ``q`` (a book reference, ``#`` comment lines) is free text and is
-kept as :attr:`LCPFile.comment`. The reader stops at the first token that is not
-a number after ``q``; before that, a missing or malformed number is a
-:class:`~nsdyn.errors.FileFormatError` that names the line and what was
-expected.
+kept as :attr:`LCPFile.comment`; it must not start with a number (numbers left
+over after ``q`` mean that the declared sizes and the data disagree). Before
+that, a missing or malformed number is a :class:`~nsdyn.errors.FileFormatError`
+that names the line and what was expected. The declared sizes are checked
+against the numbers the file holds before any array is allocated, so a file
+that declares ``n = 100000`` and holds three numbers is an error, not an
+attempt to allocate 80 GB.
 
 >>> from nsdyn.lcpfile import read_lcp
 >>> lcp = read_lcp("lcp_deudeu.dat")        # doctest: +SKIP
@@ -38,6 +41,28 @@ from nsdyn.errors import FileFormatError
 __all__ = ["LCPFile", "read_lcp", "parse_lcp"]
 
 _TOKEN = re.compile(r"\S+")
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _check_dense_size(tk: _Tokens, n: int) -> None:
+    """Refuse an ``n`` whose dense ``M`` would take more than half of this machine's memory."""
+    need = 8 * n * n
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        memory = 0
+    if memory and need > memory // 2:
+        raise FileFormatError(
+            f"{tk.source}: n = {n} needs a dense {n} x {n} matrix of {need / 2**30:.1f} GiB, "
+            f"more than half of this machine's {memory / 2**30:.1f} GiB"
+        )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -79,6 +104,10 @@ class _Tokens:
                 self.items.append((m.group(), lineno))
         self.pos = 0
         self.text = text
+        # run[i]: how many tokens from i on are numbers, without a break (the numbers ahead)
+        self.run = [0] * (len(self.items) + 1)
+        for i in range(len(self.items) - 1, -1, -1):
+            self.run[i] = self.run[i + 1] + 1 if _is_number(self.items[i][0]) else 0
 
     def _where(self) -> str:
         if self.pos < len(self.items):
@@ -120,6 +149,17 @@ class _Tokens:
         for k in range(count):
             out[k] = self.number(f"{expected} (value {k + 1} of {count})")
         return out
+
+    def expect(self, count: int, describe) -> None:
+        """Check that ``count`` numbers follow before reading or allocating anything for them.
+
+        ``describe(k)`` names the ``k``-th of them (from 0); a shortfall is
+        reported at the first token that is not one of them.
+        """
+        have = self.run[self.pos]
+        if have < count:
+            self.pos += have
+            raise self.error(describe(have))
 
     def rest(self) -> str:
         if self.pos >= len(self.items):
@@ -164,6 +204,13 @@ def parse_lcp(text: str, name: str = "<string>", source: str | None = None) -> L
     else:
         M = _sparse_block(tk, n)
     q = tk.values(n, "an entry of q")
+    left = tk.run[tk.pos]
+    if left:
+        raise tk.error(
+            f"the end of the numbers after the {n} entries of q",
+            got=f"{left} more number(s), from {tk.items[tk.pos][0]!r} (the declared sizes and the data "
+            "disagree)",
+        )
     return LCPFile(M=M, q=q, name=name, storage=storage, comment=tk.rest())
 
 
@@ -174,8 +221,21 @@ def _dense(tk: _Tokens, n: int) -> np.ndarray:
     if rows != n or cols != n:
         tk.pos = start
         raise tk.error(f"{n} {n} (the dense block size)", got=f"{rows} {cols}")
+    tk.expect(n * n + n, lambda k: _dense_item(k, n))
     values = tk.values(n * n, "an entry of M in column-major order")
     return values.reshape((n, n), order="F")
+
+
+def _dense_item(k: int, n: int) -> str:
+    if k < n * n:
+        return f"an entry of M in column-major order (value {k + 1} of {n * n})"
+    return f"an entry of q (value {k - n * n + 1} of {n})"
+
+
+def _sparse_item(k: int, count: int, n: int) -> str:
+    if k < count:
+        return f"a block number or an entry of a block of M (number {k + 1} of {count})"
+    return f"an entry of q (value {k - count + 1} of {n})"
 
 
 def _sparse_block(tk: _Tokens, n: int) -> np.ndarray:
@@ -201,6 +261,13 @@ def _sparse_block(tk: _Tokens, n: int) -> np.ndarray:
     col_idx = [tk.integer("a block-column index", low=0, high=nbc - 1) for _ in range(filled2)]
     row_start = [0] + row_end[:-1]
     col_start = [0] + col_end[:-1]
+    count = 0
+    for bi in range(nbr):
+        for k in range(row_ptr[bi], row_ptr[bi + 1]):
+            bj = col_idx[k]
+            count += 1 + (row_end[bi] - row_start[bi]) * (col_end[bj] - col_start[bj])
+    tk.expect(count + n, lambda k: _sparse_item(k, count, n))
+    _check_dense_size(tk, n)
     M = np.zeros((n, n))
     for bi in range(nbr):
         for k in range(row_ptr[bi], row_ptr[bi + 1]):

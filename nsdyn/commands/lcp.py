@@ -5,7 +5,8 @@
 Prints the status, the solution ``z``, ``w = M z + q``, the residual, the
 iteration count and the wall time; ``--json`` prints one JSON object with the
 keys ``solver``, ``status``, ``z``, ``w``, ``residual``, ``iterations``,
-``time_s`` (and ``file``, ``n``, ``message``). The exit status is 0 when the
+``time_s`` (and ``file``, ``n``, ``message``), strict JSON (a value that is
+not finite, as the residual of a failed solve may be, is ``null``). The exit status is 0 when the
 problem was solved, 1 when it was not, 2 on a usage or file error.
 """
 
@@ -13,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +24,21 @@ from nsdyn.solvers import get_solver
 
 #: The solver used when ``--solver`` is not given.
 DEFAULT_LCP_SOLVER = "lemke"
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def strict_json(value: Any) -> str:
+    """``value`` as JSON that strict readers accept: NaN and infinities become ``null``."""
+    return json.dumps(_finite(value), allow_nan=False)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -49,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         out = result.to_dict()
         out.update(file=str(args.file), n=lcp.size, message=result.message)
-        print(json.dumps(out))
+        print(strict_json(out))
     else:
         with np.printoptions(precision=10, suppress=False, linewidth=100):
             print(f"{lcp.name} (n = {lcp.size}): {result.describe()}")
