@@ -289,7 +289,8 @@ class BranchState:
     @classmethod
     def _read(cls, path: Path, record_periods: int, n_values: int) -> tuple[BranchState, Any]:
         try:
-            with np.load(path, allow_pickle=False) as data:
+            # opened here, so that it is closed even when np.load fails on it
+            with path.open("rb") as fh, np.load(fh, allow_pickle=False) as data:
                 missing = [k for k in (*_ARRAYS, "checksum") if k not in data.files]
                 if missing:
                     raise _Corrupt(f"no {', '.join(missing)} in it")

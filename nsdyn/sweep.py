@@ -1226,7 +1226,7 @@ def check_output(path: str | Path, inputs: Iterable[str | Path] = (), what: str 
         )
     if path.suffix.lower() == ".nc":
         _xarray(f"{what} {str(path)!r} (NetCDF)")
-    checkpoints.check_writable_dir(path.parent, f"the directory of {what}")
+    checkpoints.check_writable_dir(path.parent, f"{what} {str(path)!r}: its directory")
     return path
 
 
