@@ -1,0 +1,200 @@
+"""Bad surroundings outside sweeps: kernel caches that cannot be used, malformed LCP files,
+non-finite numbers in JSON output."""
+
+from __future__ import annotations
+
+import errno
+import importlib.util
+import json
+import os
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import pytest
+
+from nsdyn.cli import main
+from nsdyn.compiled import cache
+from nsdyn.compiled.cache import KernelCacheWarning
+from nsdyn.errors import FileFormatError
+from nsdyn.lcpfile import parse_lcp
+
+ROOT = os.geteuid() == 0 if hasattr(os, "geteuid") else False
+
+
+@pytest.fixture()
+def fresh_cache_state(monkeypatch):
+    """Forget which cache directories this process has checked and which warnings it gave."""
+    cache._made.cache_clear()
+    monkeypatch.setattr(cache, "_WARNED", set())
+    yield
+    cache._made.cache_clear()
+
+
+def _read_only(monkeypatch, directory: Path) -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    directory.chmod(0o555)
+    if ROOT:  # permissions do not stop root: refuse the directory's new files as a read-only mount would
+        real = tempfile.mkstemp
+
+        def mkstemp(*args, dir=None, **kwargs):
+            if dir is not None and Path(dir).resolve().is_relative_to(directory.resolve()):
+                raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(dir))
+            return real(*args, dir=dir, **kwargs)
+
+        monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+
+
+@pytest.mark.parametrize("case", ["read-only", "empty read-only", "not a directory"])
+def test_an_unusable_kernel_cache_is_bypassed_with_one_warning(
+    tmp_path, monkeypatch, fresh_cache_state, case
+):
+    root = tmp_path / "cache"
+    if case == "read-only":
+        (root / "kernels").mkdir(parents=True)
+        _read_only(monkeypatch, root / "kernels")
+    elif case == "empty read-only":
+        _read_only(monkeypatch, root)
+    else:
+        root.write_text("a file where the cache should be")
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(root))
+    try:
+        with warnings.catch_warnings(record=True) as record:
+            warnings.simplefilter("always")
+            directory = cache.cache_dir()
+            module, _ = cache.load_source("ANSWER = 42\n")
+            again = cache.cache_dir()
+    finally:
+        for path in (root, root / "kernels"):
+            if path.is_dir():
+                path.chmod(0o755)
+    assert module.ANSWER == 42
+    assert directory == again and not directory.is_relative_to(root)
+    assert os.environ["NSDYN_CACHE_DIR"] == str(directory.parent)  # worker processes inherit it
+    kinds = [w for w in record if issubclass(w.category, KernelCacheWarning)]
+    assert len(kinds) == 1 and str(root) in str(kinds[0].message), [str(w.message) for w in record]
+
+
+def test_a_damaged_kernel_file_is_written_again(tmp_path, monkeypatch, fresh_cache_state):
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path))
+    source = "ANSWER = 43\n"
+    path = cache.cache_dir() / f"nsdyn_k_{cache.source_key(source)}.py"
+    path.write_bytes(b"\xff\xfe not python \x00")
+    module, _ = cache.load_source(source)
+    assert module.ANSWER == 43 and path.read_text() == source
+
+
+KERNEL = "from numba import njit\n\n\n@njit(cache=True)\ndef add_one(x):\n    return x + 1.0\n"
+
+
+def _fresh_import(path: Path):
+    """The kernel file imported once more: a new numba dispatcher, which looks in numba's cache."""
+    spec = importlib.util.spec_from_file_location(f"again_{len(sys.modules)}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_damaged_numba_cache_files_are_compiled_again(tmp_path, monkeypatch, fresh_cache_state):
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path))
+    module, key = cache.load_source(KERNEL)
+    assert module.add_one(1.0) == 2.0  # compiled, and saved in numba's cache
+    path = cache.cache_dir() / f"nsdyn_k_{key}.py"
+    damaged = sorted((path.parent / "__pycache__").glob("*.nb[ic]"))
+    assert {p.suffix for p in damaged} == {".nbi", ".nbc"}
+    for p in damaged:
+        p.write_bytes(b"garbage, not a pickle")
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        assert _fresh_import(path).add_one(2.0) == 3.0
+    kinds = [w for w in record if issubclass(w.category, KernelCacheWarning)]
+    assert len(kinds) == 1 and "unreadable" in str(kinds[0].message)
+    # the entry was rewritten: the next dispatcher loads it from the cache, silently
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        again = _fresh_import(path)
+        assert again.add_one(3.0) == 4.0
+    assert not [w for w in record if issubclass(w.category, KernelCacheWarning)]
+    assert sum(again.add_one.stats.cache_hits.values()) == 1
+
+
+def test_an_unwritable_numba_cache_keeps_the_code_in_memory(tmp_path, monkeypatch, fresh_cache_state):
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path))
+    module, key = cache.load_source(KERNEL.replace("1.0", "2.0"))
+    from numba.core import caching
+
+    def full(self, overloads):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(caching.IndexDataCacheFile, "_save_index", full)
+    with pytest.warns(KernelCacheWarning, match="cannot be written"):
+        assert module.add_one(1.0) == 3.0
+
+
+# -- LCP files ------------------------------------------------------------------------------------
+
+
+def test_a_huge_declared_size_is_refused_before_allocating():
+    with pytest.raises(FileFormatError, match=r"line 5 \(end of file\).*value 4 of 10000000000"):
+        parse_lcp("100000\n0\n100000 100000\n100000 100000\n1 2 3\n", "huge")
+
+
+def test_a_huge_sparse_declared_size_is_refused_before_allocating():
+    # one 100000 x 100000 block announced, one number of it given
+    text = "100000\n1\n100000 100000\n1\n1 1\n100000\n100000\n2 1\n0 1\n0\n0\n1\n"
+    with pytest.raises(FileFormatError, match=r"number 3 of 10000000001"):
+        parse_lcp(text, "huge")
+
+
+def test_a_sparse_size_that_fits_the_data_but_not_memory_is_refused(monkeypatch):
+    memory = {"SC_PAGE_SIZE": 4096, "SC_PHYS_PAGES": 2**18}  # a machine of 1 GiB
+    monkeypatch.setattr("nsdyn.lcpfile.os.sysconf", memory.__getitem__)
+    n = 20_000  # no stored block, all of q: consistent, but M would take 3 GiB
+    text = f"{n}\n1\n{n} {n}\n0\n1 1\n{n}\n{n}\n2 0\n0 0\n" + " 1" * n + "\n"
+    with pytest.raises(FileFormatError, match=r"3.0 GiB, more than half of this machine's 1.0 GiB"):
+        parse_lcp(text, "wide")
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "2\n0\n2 2\n2 2\n1 0 7\n0 1\n-1 -1\n",  # one number too many in M: read as q before
+        "1\n0\n1 1\n1 1\n2\n-1\n3\n",  # one number after q
+    ],
+)
+def test_left_over_numbers_are_an_error(text):
+    with pytest.raises(FileFormatError, match="more number.*declared sizes and the data disagree"):
+        parse_lcp(text, "extra")
+
+
+def test_text_after_q_is_still_a_comment():
+    lcp = parse_lcp("1\n0\n1 1\n1 1\n2\n-1\n# a note 3\n", "note")
+    assert lcp.comment == "# a note 3"
+
+
+def _strict(text: str):
+    def refuse(name):
+        raise AssertionError(f"{name} in JSON output")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_lcp_json_is_strict(tmp_path, capsys):
+    path = tmp_path / "overflow.dat"
+    path.write_text("1\n0\n1 1\n1 1\n1e-300\n-1e300\n")  # z = 1e600 overflows
+    assert main(["lcp", str(path), "--solver", "enum", "--json"]) == 1
+    out = _strict(capsys.readouterr().out)
+    assert out["residual"] is None and out["z"] == [None] and out["status"] == "numerical_failure"
+    ok = tmp_path / "ok.dat"
+    ok.write_text("1\n0\n1 1\n1 1\n2\n-1\n")
+    assert main(["lcp", str(ok), "--json"]) == 0
+    assert _strict(capsys.readouterr().out)["z"] == [0.5]
+
+
+def test_lcp_file_errors_are_one_line(tmp_path, capsys):
+    path = tmp_path / "huge.dat"
+    path.write_text("100000\n0\n100000 100000\n100000 100000\n1 2 3\n")
+    assert main(["lcp", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "huge.dat" in err
