@@ -29,6 +29,14 @@ an integer ``n`` (a :class:`concurrent.futures.ProcessPoolExecutor` with ``n``
 workers, 0 for one per core), ``"processes"`` (one worker per core), or any
 object with ``submit(fn, *args)`` returning a future with ``result()`` -- a
 ``ProcessPoolExecutor`` of your own or a ``dask.distributed.Client``.
+Workers of a pool made here end with this process, and leave Ctrl-C to it.
+
+Several processes may share a checkpoint directory: each branch is computed by
+the process holding its claim, the others load its checkpoint
+(:mod:`nsdyn.checkpoints`). Results are written with :meth:`SweepResult.write`
+(CSV, or NetCDF for ``.nc``), atomically; :func:`check_output` checks an output
+path before a run, and :func:`save_result` keeps the results elsewhere when the
+path cannot be written after all.
 """
 
 from __future__ import annotations
@@ -83,6 +91,7 @@ __all__ = [
     "read_csv",
     "check_output",
     "save_result",
+    "check_kernel_cache",
     "parse_values",
 ]
 
@@ -776,6 +785,18 @@ def _watch_parent(parent: int, ppid: int) -> None:
             os._exit(1)  # the parent is gone: nobody waits for this result, and its claims drop
 
 
+def check_kernel_cache() -> None:
+    """Settle the kernel cache directory in this process, before it starts workers.
+
+    If the cache cannot be used, the one warning comes from here, and the
+    private cache that replaces it is inherited by the workers
+    (:mod:`nsdyn.compiled.cache`).
+    """
+    from nsdyn.compiled.cache import cache_dir
+
+    cache_dir()
+
+
 def run_branches(
     branches: Sequence[Branch],
     *,
@@ -792,6 +813,8 @@ def run_branches(
     ckpt = None
     if checkpoint_dir is not None:
         ckpt = str(checkpoints.check_writable_dir(checkpoint_dir, "`checkpoint_dir`").resolve())
+    if any(b.settings.backend != "python" for b in branches):
+        check_kernel_cache()
     run = functools.partial(run_branch, claimed="defer")
     tasks = [Task(run, (b, ckpt), weight=len(b.values), label=b.label) for b in branches]
     return execute(tasks, executor=executor, progress=progress)
