@@ -103,6 +103,14 @@ def atomic_write(path: str | Path, fill: Callable[[IO[Any]], Any], *, binary: bo
     return path
 
 
+def probe_writable(directory: Path) -> None:
+    """Create ``directory`` if needed, then a file in it (removed); raises the OSError if that fails."""
+    directory.mkdir(parents=True, exist_ok=True)
+    fd, probe = tempfile.mkstemp(dir=directory, prefix=".nsdyn-probe-")
+    os.close(fd)
+    os.unlink(probe)
+
+
 def check_writable_dir(directory: str | Path, what: str) -> Path:
     """Create ``directory`` if needed and check that a file can be created in it.
 
@@ -115,10 +123,7 @@ def check_writable_dir(directory: str | Path, what: str) -> Path:
     if directory.exists() and not directory.is_dir():
         raise ParameterError(f"{what} {str(directory)!r} is not a directory")
     try:
-        directory.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=directory, prefix=".nsdyn-probe-")
-        os.close(fd)
-        os.unlink(probe)
+        probe_writable(directory)
     except OSError as exc:
         raise ParameterError(f"{what} {str(directory)!r} cannot be written: {exc.strerror or exc}") from None
     return directory

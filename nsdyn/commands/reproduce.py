@@ -51,11 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``nsdyn reproduce``."""
-    with running.one_line_warnings("reproduce"):
-        try:
-            return _run(args)
-        except KeyboardInterrupt:
-            return running.interrupted("reproduce", args.checkpoint_dir)
+    return running.guarded("reproduce", _run, args)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -73,14 +69,9 @@ def _run(args: argparse.Namespace) -> int:
                 ids,
                 args.out,
                 scale=args.scale,
-                transient_periods=args.transient_periods,
-                record_periods=args.record_periods,
-                steps_per_period=args.steps_per_period,
-                solver=args.solver,
-                backend=args.backend,
                 executor=executor,
-                checkpoint_dir=args.checkpoint_dir,
                 progress=sys.stdout.isatty(),
+                **running.run_options(args),
             )
         except OSError as exc:
             kept = (

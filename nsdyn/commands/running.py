@@ -7,7 +7,7 @@ import argparse
 import contextlib
 import sys
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from nsdyn.errors import ParameterError
@@ -29,6 +29,12 @@ def add_executor_options(p: argparse.ArgumentParser, default_jobs: int) -> None:
         help="run the branches on a running Dask cluster, e.g. tcp://host:8786 (needs nsdyn[dask])",
     )
     p.set_defaults(_default_jobs=default_jobs)
+
+
+def run_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The numerics, solver, backend and checkpoint directory given on the command line."""
+    names = ("transient_periods", "record_periods", "steps_per_period", "solver", "backend", "checkpoint_dir")
+    return {name: getattr(args, name) for name in names}
 
 
 @contextlib.contextmanager
@@ -70,6 +76,15 @@ def one_line_warnings(command: str) -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.showwarning = show
         yield
+
+
+def guarded(command: str, body: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Run ``body(args)`` with one-line warnings; Ctrl-C gives one line and :data:`INTERRUPTED`."""
+    with one_line_warnings(command):
+        try:
+            return body(args)
+        except KeyboardInterrupt:
+            return interrupted(command, args.checkpoint_dir)
 
 
 def interrupted(command: str, checkpoint_dir: str | None) -> int:

@@ -87,11 +87,7 @@ def _split(option: str, item: str) -> tuple[str, str]:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``nsdyn sweep``."""
-    with running.one_line_warnings("sweep"):
-        try:
-            return _run(args)
-        except KeyboardInterrupt:
-            return running.interrupted("sweep", args.checkpoint_dir)
+    return running.guarded("sweep", _run, args)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -123,14 +119,9 @@ def _run(args: argparse.Namespace) -> int:
             direction=args.direction,
             grid=grid,
             fixed=fixed,
-            transient_periods=args.transient_periods,
-            record_periods=args.record_periods,
-            steps_per_period=args.steps_per_period,
-            solver=args.solver,
-            backend=args.backend,
             executor=executor,
-            checkpoint_dir=args.checkpoint_dir,
             progress=sys.stderr.isatty(),
+            **running.run_options(args),
         )
     wall = time.perf_counter() - start
     written = save_result(result, args.out)

@@ -38,6 +38,8 @@ import warnings
 from pathlib import Path
 from types import ModuleType
 
+from nsdyn.checkpoints import probe_writable
+
 __all__ = ["KernelCacheWarning", "cache_dir", "load_source", "library_hash", "counters"]
 
 
@@ -78,10 +80,7 @@ def cache_dir() -> Path:
 def _made(root: Path) -> Path:
     path = root / "kernels"
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=path, prefix=".probe-")
-        os.close(fd)
-        os.unlink(probe)
+        probe_writable(path)
     except OSError as exc:
         return _private(f"the kernel cache {str(path)!r} cannot be written ({exc.strerror or exc})")
     return path
