@@ -59,7 +59,9 @@ class CheckpointWarning(UserWarning):
     """A checkpoint was set aside (corrupt or inconsistent) or could not be saved."""
 
 
-def atomic_write(path: str | Path, fill: Callable[[IO[Any]], Any], *, binary: bool = False) -> Path:
+def atomic_write(
+    path: str | Path, fill: Callable[[IO[Any]], Any], *, binary: bool = False, sync: bool = True
+) -> Path:
     """Write ``path`` through a unique temporary file in its directory, then rename it over ``path``.
 
     Parameters
@@ -70,6 +72,11 @@ def atomic_write(path: str | Path, fill: Callable[[IO[Any]], Any], *, binary: bo
         ``fill(fh)`` writes the content to the open temporary file.
     binary : bool
         Open the temporary file in binary mode (text mode with ``newline=""`` otherwise).
+    sync : bool
+        Flush the file to the disk (``fsync``) before the rename, so that the
+        new content survives a power cut and a full disk shows here. A
+        checkpoint skips it: a torn one fails its checksum and is recomputed,
+        and a save costs half as much.
 
     Returns
     -------
@@ -94,7 +101,8 @@ def atomic_write(path: str | Path, fill: Callable[[IO[Any]], Any], *, binary: bo
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
             fill(fh)
             fh.flush()
-            os.fsync(fh.fileno())  # a full disk may only say so here
+            if sync:
+                os.fsync(fh.fileno())  # a full disk may only say so here
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -132,6 +140,9 @@ def check_writable_dir(directory: str | Path, what: str) -> Path:
 # -- claims -----------------------------------------------------------------------------------------
 
 
+_UNLOCKED: set[str] = set()
+
+
 class Claim:
     """The exclusive right to compute one branch: a ``flock`` on ``<checkpoint>.lock``.
 
@@ -156,6 +167,17 @@ class Claim:
         except BlockingIOError:
             fh.close()
             return False
+        except OSError as exc:  # a file system without locks (ENOLCK, EOPNOTSUPP)
+            if str(self.path.parent) not in _UNLOCKED:
+                _UNLOCKED.add(str(self.path.parent))
+                warnings.warn(
+                    f"{str(self.path.parent)!r} does not support file locks ({exc.strerror or exc}); "
+                    "processes sharing it do not coordinate their branches",
+                    CheckpointWarning,
+                    stacklevel=2,
+                )
+            self._fh = fh
+            return True
         except BaseException:
             fh.close()
             raise
@@ -252,7 +274,7 @@ class BranchState:
             "active": np.asarray(self.active, dtype=bool),
         }
         arrays["checksum"] = np.array(_digest(arrays))
-        atomic_write(path, lambda fh: np.savez(fh, **arrays), binary=True)
+        atomic_write(path, lambda fh: np.savez(fh, **arrays), binary=True, sync=False)
 
     @classmethod
     def load(cls, path: Path, spec: dict[str, Any], record_periods: int, n_values: int) -> BranchState | None:

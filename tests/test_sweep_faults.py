@@ -324,16 +324,36 @@ def test_a_checkpoint_that_cannot_be_saved_does_not_stop_the_branch(tmp_path, mo
 # -- outputs ------------------------------------------------------------------------------------------
 
 
+class _FullDisk:
+    """A file whose writes fail as on a full disk."""
+
+    def __init__(self, fh):
+        self._fh = fh
+
+    def write(self, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    def __getattr__(self, name):
+        return getattr(self._fh, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._fh.close()
+
+
 def full_disk(monkeypatch, directory: Path) -> None:
-    """Files in ``directory`` fail as on a full disk: ENOSPC when their data is flushed to it."""
-    real = os.fsync
+    """Writes to new files in ``directory`` fail with ENOSPC, as on a full disk."""
+    real = os.fdopen
 
-    def fsync(fd):
+    def fdopen(fd, *args, **kwargs):
+        fh = real(fd, *args, **kwargs)
         if Path(os.readlink(f"/proc/self/fd/{fd}")).parent == Path(directory).resolve():
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        return real(fd)
+            return _FullDisk(fh)
+        return fh
 
-    monkeypatch.setattr(checkpoints.os, "fsync", fsync)
+    monkeypatch.setattr(checkpoints.os, "fdopen", fdopen)
 
 
 def read_only(monkeypatch, directory: Path) -> None:
