@@ -299,9 +299,13 @@ class BranchState:
             state, saved_spec = cls._read(path, record_periods, n_values)
         except _Corrupt as exc:
             aside = path.with_name(f"{path.name}.bad-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}")
-            os.replace(path, aside)
+            try:
+                os.replace(path, aside)
+                where = f"set aside as {aside.name!r}"
+            except OSError as err:
+                where = f"left in place ({err.strerror or err})"
             warnings.warn(
-                f"checkpoint {str(path)!r} is unusable ({exc}); set aside as {aside.name!r}, "
+                f"checkpoint {str(path)!r} is unusable ({exc}); {where}, "
                 "the branch is computed again from its start",
                 CheckpointWarning,
                 stacklevel=2,
