@@ -54,8 +54,9 @@ class Model:
                 f"its parameters are {sorted(self.defaults)}"
             )
         for key, value in parameters.items():
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ParameterError(f"parameter `{key}` of model {self.name!r} is {value}")
+            items = value if isinstance(value, (tuple, list)) else (value,)
+            if any(isinstance(v, float) and not math.isfinite(v) for v in items):
+                raise ParameterError(f"parameter `{key}` of model {self.name!r} is {value!r}")
         scene = self.module.build(**parameters)
         if not isinstance(scene, Scene):
             raise ModelError(f"build() of model {self.name!r} returned {type(scene).__name__}, not a Scene")
@@ -67,33 +68,80 @@ class Model:
         return inspect.getdoc(self.module) or ""
 
     def convert(self, name: str, text: str) -> Any:
-        """Convert the text of ``--set NAME=VALUE`` to the type of the parameter's default."""
+        """Convert the text of ``--set NAME=VALUE`` to the type of the parameter's default.
+
+        A comma-separated list (``--set k=1.5,2``) becomes a tuple, each item
+        converted to that type: the value of a parameter given per part (per
+        hammer, per contact); whether the model takes a sequence there is the
+        model's to check. A tuple or list default takes a list (or one item)
+        of the type of its first element. A ``None`` default takes ``none``,
+        a number or a list of numbers (as floats); any other text is passed
+        as text, as for a string default, which is never split.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown parameter or an item that is not of the expected type,
+            naming the parameter and the text.
+        """
         if name not in self.defaults:
             raise ParameterError(
                 f"unknown parameter {name!r} for model {self.name!r}; "
                 f"its parameters are {sorted(self.defaults)}"
             )
         default = self.defaults[name]
+        if isinstance(default, str):
+            return text
+        if isinstance(default, (tuple, list)):
+            kind = type(default[0]) if default else float
+            return tuple(self._item(name, item, kind) for item in _items(name, text))
+        if default is None:
+            if text.strip().lower() == "none":
+                return None
+            try:
+                return self._sequence_or_item(name, text, float)
+            except ParameterError:
+                return text
+        if isinstance(default, (bool, int, float)):
+            return self._sequence_or_item(name, text, type(default))
+        return text
+
+    def _sequence_or_item(self, name: str, text: str, kind: type) -> Any:
+        if "," in text:
+            return tuple(self._item(name, item, kind) for item in _items(name, text))
+        return self._item(name, text, kind)
+
+    def _item(self, name: str, text: str, kind: type) -> Any:
+        """One value of type ``kind`` (bool, int, float or str) from its text."""
+        text = text.strip()
         try:
-            if isinstance(default, bool):
-                lowered = text.strip().lower()
+            if kind is bool:
+                lowered = text.lower()
                 if lowered in ("1", "true", "yes", "on"):
                     return True
                 if lowered in ("0", "false", "no", "off"):
                     return False
                 raise ValueError(text)
-            if isinstance(default, int):
+            if kind is int:
                 return int(text)
-            if isinstance(default, float):
+            if kind is float:
                 value = float(text)
                 if not math.isfinite(value):
                     raise ValueError(text)
                 return value
         except ValueError:
             raise ParameterError(
-                f"parameter `{name}` of model {self.name!r} expects a {type(default).__name__}, got {text!r}"
+                f"parameter `{name}` of model {self.name!r} expects a {kind.__name__}, got {text!r}"
             ) from None
         return text
+
+
+def _items(name: str, text: str) -> list[str]:
+    """The comma-separated items of ``text``; an empty item is an error naming ``name``."""
+    items = [item.strip() for item in text.split(",")]
+    if not all(items):
+        raise ParameterError(f"parameter `{name}`: empty item in the list {text!r}")
+    return items
 
 
 def bundled_models() -> list[str]:

@@ -13,6 +13,13 @@ Definitions, over one period of ``S`` steps with states :math:`(q_k, u_k)`,
 - :class:`VelocityExtremum`: max of :math:`|u_{k,i}|` (or of :math:`u_{k,i}`), ``k = 1..S``.
 - :class:`ImpactCount`: the number of steps in which the contact becomes active
   (it was not active in the step before) and takes a positive normal impulse.
+
+An :class:`Aggregate` combines observables of one unit declared before it
+(the smallest gap over several hammers, the total of their impacts, the
+largest of their speeds). Per period it is the min, max or sum of its parts'
+values of that period, so it is computed from them after the run, on either
+path (:meth:`nsdyn.periodic.PreparedScene.run`); a compiled kernel never
+sees it. A scene keeps its aggregates apart (``Scene.aggregates``).
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ __all__ = [
     "GapExtremum",
     "VelocityExtremum",
     "ImpactCount",
+    "Aggregation",
+    "Aggregate",
     "PeriodRecord",
 ]
 
@@ -140,3 +149,58 @@ class ImpactCount(Observable):
         act = record.active[:, j]
         before = np.concatenate([[record.active_before[j]], act[:-1]])
         return float(np.count_nonzero(act & ~before & (record.impulse_normal[:, j] > 0)))
+
+
+class Aggregation(enum.Enum):
+    """How an :class:`Aggregate` combines its parts."""
+
+    MIN = "min"
+    MAX = "max"
+    SUM = "sum"
+
+
+@dataclasses.dataclass(frozen=True)
+class Aggregate(Observable):
+    """The min, max or sum, per period, of other observables of the scene (of one unit).
+
+    Attributes
+    ----------
+    name : str
+    parts : tuple of str
+        Names of the observables combined, declared before this one.
+    how : Aggregation
+    unit : str
+        The parts' unit (the scene builder checks that they agree).
+    description : str
+    """
+
+    name: str
+    parts: tuple[str, ...]
+    how: Aggregation = Aggregation.MIN
+    unit: str = ""
+    description: str = ""
+
+    def combine(self, names: tuple[str, ...], values: np.ndarray) -> np.ndarray:
+        """This aggregate of the columns ``values[:, names.index(part)]``.
+
+        Parameters
+        ----------
+        names : tuple of str
+            The columns of ``values``.
+        values : ndarray, shape (rows, len(names))
+
+        Returns
+        -------
+        ndarray, shape (rows,)
+        """
+        cols = values[:, [names.index(p) for p in self.parts]]
+        if self.how is Aggregation.MIN:
+            return cols.min(axis=1)
+        if self.how is Aggregation.MAX:
+            return cols.max(axis=1)
+        return cols.sum(axis=1)
+
+    def evaluate(self, scene, record):
+        parts = [next(o for o in scene.observables if o.name == p) for p in self.parts]
+        row = np.array([[o.evaluate(scene, record) for o in parts]])
+        return float(self.combine(self.parts, row)[0])

@@ -3,7 +3,8 @@
 :func:`run_periodic` integrates a scene that declares a forcing ``period``
 for ``transient_periods`` periods (to let transients die), then records each
 declared observable (:mod:`nsdyn.observables`) over each of the next
-``record_periods`` periods. The run starts at ``t = 0`` (phase 0 of the
+``record_periods`` periods; the scene's aggregates (``Scene.aggregates``)
+follow as further columns, combined from those values on either path. The run starts at ``t = 0`` (phase 0 of the
 forcing) from the given state, and lasts a whole number of periods, so a
 continuation that feeds the end state of one run into the next keeps the
 forcing phase continuous.
@@ -25,7 +26,7 @@ from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count
 
-__all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_periodic"]
+__all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_periodic", "with_aggregates"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -159,7 +160,7 @@ class PreparedScene:
             steps_per_period, transient_periods, record_periods
         )
         if self.kernel is not None:
-            return self.kernel.run_periodic(
+            result = self.kernel.run_periodic(
                 steps_per_period=steps_per_period,
                 transient_periods=transient_periods,
                 record_periods=record_periods,
@@ -167,9 +168,25 @@ class PreparedScene:
                 u0=u0,
                 active0=active0,
             )
-        return _run_python(
-            self.scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, self.solver
-        )
+        else:
+            result = _run_python(
+                self.scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, self.solver
+            )
+        return with_aggregates(self.scene, result)
+
+
+def with_aggregates(scene: Scene, result: PeriodicResult) -> PeriodicResult:
+    """``result`` with a column appended for each of ``scene.aggregates`` (unchanged if none)."""
+    if not scene.aggregates:
+        return result
+    values = result.values
+    extra = [a.combine(result.names, values) for a in scene.aggregates]  # shape (record_periods,) each
+    return dataclasses.replace(
+        result,
+        names=result.names + tuple(a.name for a in scene.aggregates),
+        units=result.units + tuple(a.unit for a in scene.aggregates),
+        values=np.column_stack([values, *extra]),
+    )
 
 
 def prepare(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, backend: str = "auto") -> PreparedScene:

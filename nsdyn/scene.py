@@ -40,7 +40,14 @@ from nsdyn.forces import (
     UserForce,
 )
 from nsdyn.geometry import Body, Gap, Ground, Point, PointMass, RigidBody, linear_gap, point_gap
-from nsdyn.observables import GapExtremum, ImpactCount, MeanVelocity, Observable, VelocityExtremum
+from nsdyn.observables import (
+    Aggregate,
+    GapExtremum,
+    ImpactCount,
+    MeanVelocity,
+    Observable,
+    VelocityExtremum,
+)
 from nsdyn.signals import Signal, as_signal
 
 __all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder"]
@@ -116,7 +123,11 @@ class Scene:
     period : float or None
         The forcing period [s], if the model declares one.
     observables : tuple of Observable
-        Per-period observables, if the model declares any.
+        Per-period observables, if the model declares any (those a stepper or
+        kernel evaluates on the states of a period).
+    aggregates : tuple of Aggregate
+        Per-period combinations of ``observables`` (computed from their values
+        after a run, see :mod:`nsdyn.observables`).
     """
 
     name: str
@@ -132,6 +143,7 @@ class Scene:
     parameters: dict[str, Any]
     period: float | None = None
     observables: tuple[Observable, ...] = ()
+    aggregates: tuple[Aggregate, ...] = ()
 
     @property
     def n(self) -> int:
@@ -507,7 +519,11 @@ class SceneBuilder:
         self._u0.update(u or {})
 
     def observable(self, observable: Observable) -> None:
-        """Declare a per-period observable (see :mod:`nsdyn.observables`)."""
+        """Declare a per-period observable (see :mod:`nsdyn.observables`).
+
+        An :class:`~nsdyn.observables.Aggregate` goes to the scene's
+        ``aggregates``; its parts must be declared before it.
+        """
         self._observables.append(observable)
 
     # -- build ----------------------------------------------------------------------
@@ -623,6 +639,7 @@ class SceneBuilder:
         if self.period is not None and (not _finite_number(self.period) or self.period <= 0):
             problems.append(f"`period` must be a finite number > 0, got {self.period!r}")
         names = set()
+        units: dict[str, str] = {}
         for obs in self._observables:
             if not isinstance(obs, Observable):
                 problems.append(f"observable {obs!r} is not an nsdyn.observables.Observable")
@@ -630,6 +647,20 @@ class SceneBuilder:
             if obs.name in names:
                 problems.append(f"observable {obs.name!r} is declared twice")
             names.add(obs.name)
+            if isinstance(obs, Aggregate):
+                unknown = [p for p in obs.parts if p not in units]
+                if not obs.parts or unknown:
+                    problems.append(
+                        f"aggregate {obs.name!r} combines {list(obs.parts)}: give observables declared "
+                        f"before it (not aggregates), got unknown {unknown}"
+                    )
+                elif {units[p] for p in obs.parts} != {obs.unit}:
+                    problems.append(
+                        f"aggregate {obs.name!r} has unit {obs.unit!r} but its parts have units "
+                        f"{sorted({units[p] for p in obs.parts})}"
+                    )
+                continue
+            units[obs.name] = obs.unit
             if isinstance(obs, (MeanVelocity, VelocityExtremum)) and obs.coordinate not in index:
                 problems.append(f"observable {obs.name!r} names an unknown coordinate {obs.coordinate!r}")
             if isinstance(obs, GapExtremum) and obs.gap not in gaps:
@@ -653,5 +684,6 @@ class SceneBuilder:
             bodies=dict(self._bodies),
             parameters=dict(self.parameters),
             period=None if self.period is None else float(self.period),
-            observables=tuple(self._observables),
+            observables=tuple(o for o in self._observables if not isinstance(o, Aggregate)),
+            aggregates=tuple(o for o in self._observables if isinstance(o, Aggregate)),
         )
