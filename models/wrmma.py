@@ -333,11 +333,15 @@ def build(
     for suffix, x in names:
         which = "" if n == 1 else f" of hammer {suffix[1:]}"
         gap = "hammer" + suffix
-        b.observable(GapExtremum("gap_min" + suffix, gap, Extremum.MIN, description="smallest hammer gap" + which))
-        b.observable(GapExtremum("gap_max" + suffix, gap, Extremum.MAX, description="largest hammer gap" + which))
-        b.observable(ImpactCount("impacts" + suffix, gap, description="hammer-body impacts" + which))
-        b.observable(VelocityExtremum("v_hammer_max" + suffix, x, Extremum.MAX_ABS,
-                                      description="largest hammer speed" + which))  # fmt: skip
+        for observable in (
+            GapExtremum("gap_min" + suffix, gap, Extremum.MIN, description="smallest hammer gap" + which),
+            GapExtremum("gap_max" + suffix, gap, Extremum.MAX, description="largest hammer gap" + which),
+            ImpactCount("impacts" + suffix, gap, description="hammer-body impacts" + which),
+            VelocityExtremum(
+                "v_hammer_max" + suffix, x, Extremum.MAX_ABS, description="largest hammer speed" + which
+            ),
+        ):
+            b.observable(observable)
     if n > 1:
         for name, how, unit, what in (
             ("gap_min", Aggregation.MIN, "m", "smallest gap of all hammers"),

@@ -4,10 +4,10 @@
 for ``transient_periods`` periods (to let transients die), then records each
 declared observable (:mod:`nsdyn.observables`) over each of the next
 ``record_periods`` periods; the scene's aggregates (``Scene.aggregates``)
-follow as further columns, combined from those values on either path. The run starts at ``t = 0`` (phase 0 of the
-forcing) from the given state, and lasts a whole number of periods, so a
-continuation that feeds the end state of one run into the next keeps the
-forcing phase continuous.
+follow as further columns, combined from those values on either path. The
+run starts at ``t = 0`` (phase 0 of the forcing) from the given state, and
+lasts a whole number of periods, so a continuation that feeds the end state
+of one run into the next keeps the forcing phase continuous.
 
 This is the unit of work of a parameter sweep (:mod:`nsdyn.sweep`).
 """

@@ -61,6 +61,8 @@ __all__ = [
     "Study",
     "StudyOutcome",
     "STUDIES",
+    "BEYOND",
+    "IN_ALL",
     "study",
     "reproduce",
     "run_time_history",
@@ -355,11 +357,68 @@ STUDIES: dict[str, Study] = {
 }
 
 
+_HAMMER_LOAD = (("B", 5e-3), ("beta", 10.0), *_UNCLAMPED)  # the paper's field and load (fig6a)
+
+#: Studies beyond the paper: actuators with several hammers (``n_hammers`` of the model).
+BEYOND: dict[str, Study] = {
+    s.id: s
+    for s in (
+        Study(
+            id="hammers",
+            title="Robot velocity with 1, 2 and 4 hammers, B = 5 mT, beta = 10 (unclamped)",
+            paper="Beyond the paper: the set-up of Fig. 6a with n identical hammers on the paper's "
+            "side, driven in phase.",
+            params=_HAMMER_LOAD,
+            sweep=SweepSpec(
+                "f_ratio", tuple(parse_values("f_ratio", "0.8:2.5:0.02")), grid=(("n_hammers", (1, 2, 4)),)
+            ),
+            plot=PlotSpec(
+                "f_ratio",
+                _f_axis(),
+                (_V_ROBOT, Panel("impacts", "impacts per period (all hammers)")),
+                series="n_hammers",
+                series_label="n = {:g}",
+                legend="outside",
+            ),
+        ),
+        Study(
+            id="hammers_phase",
+            title="Two hammers on opposite sides against the phase between their drives, "
+            "B = 5 mT, beta = 10 (unclamped)",
+            paper="Beyond the paper: hammer 1 on the paper's side, hammer 2 on the other end of the "
+            "body, hammer 2's magnet leading by the swept phase.",
+            params=(*_HAMMER_LOAD, ("n_hammers", 2), ("side", (1, -1))),
+            sweep=SweepSpec(
+                "phase_step",
+                tuple(i * math.pi / 18 for i in range(37)),
+                grid=(("f_ratio", (1.0, 1.41, 1.73)),),
+            ),
+            plot=PlotSpec(
+                "phase_step",
+                r"phase of hammer 2's drive over hammer 1's $/ \pi$",
+                (_V_ROBOT,),
+                x_scale=1 / math.pi,
+                series="f_ratio",
+                series_label="f~ = {:g}",
+                legend="outside",
+            ),
+        ),
+    )
+}
+
+#: What ``nsdyn reproduce all`` runs: the paper's ten studies and the cheap ones beyond it.
+#: ``hammers`` is left out: the first run of its four-hammer kernel compiles for minutes
+#: (see docs/wrmma.md); ``nsdyn reproduce hammers`` runs it.
+IN_ALL = (*STUDIES, "hammers_phase")
+
+
 def study(study_id: str) -> Study:
-    """The study called ``study_id``."""
-    if study_id not in STUDIES:
-        raise ParameterError(f"unknown study {study_id!r}; studies are {', '.join(STUDIES)} (or 'all')")
-    return STUDIES[study_id]
+    """The study called ``study_id`` (one of the paper's :data:`STUDIES` or of :data:`BEYOND`)."""
+    found = STUDIES.get(study_id) or BEYOND.get(study_id)
+    if found is None:
+        known = ", ".join([*STUDIES, *BEYOND])
+        raise ParameterError(f"unknown study {study_id!r}; studies are {known} (or 'all')")
+    return found
 
 
 # -- the time history (fig7) ---------------------------------------------------------------------
@@ -577,7 +636,7 @@ def reproduce(
     Parameters
     ----------
     ids : sequence of str
-        Study ids, or ``["all"]``.
+        Study ids, or ``["all"]`` (:data:`IN_ALL`).
     out_dir : path
     scale : float in (0, 1]
         Reduced runs (see :meth:`Study.scaled`); 1 is the paper's numerics.
@@ -594,7 +653,7 @@ def reproduce(
     """
     ids = list(ids)
     if ids == ["all"]:
-        ids = list(STUDIES)
+        ids = list(IN_ALL)
     if not ids:
         raise ParameterError("give at least one study id, or 'all'")
     numerics = dict(
