@@ -383,8 +383,7 @@ BEYOND: dict[str, Study] = {
         ),
         Study(
             id="hammers_phase",
-            title="Two hammers on opposite sides against the phase between their drives, "
-            "B = 5 mT, beta = 10 (unclamped)",
+            title="Two opposite hammers against their drive phase, B = 5 mT, beta = 10 (unclamped)",
             paper="Beyond the paper: hammer 1 on the paper's side, hammer 2 on the other end of the "
             "body, hammer 2's magnet leading by the swept phase.",
             params=(*_HAMMER_LOAD, ("n_hammers", 2), ("side", (1, -1))),
