@@ -108,6 +108,10 @@ g : float
     Gravitational acceleration [m/s^2], >= 0.
 tethered : bool
     Fix the body (only the hammers move).
+per_hammer_observables : bool
+    Record each hammer's observables (``gap_min_i``, ...) next to the totals;
+    False: the totals only, the columns of the one-hammer device (so that a
+    sweep over ``n_hammers`` gives one table).
 f_ratio : float
     Excitation frequency over the tethered natural frequency of hammer 1,
     ``f~ = f / f_n``, ``f_n = sqrt(k_1 / m_1) / (2 pi)`` [-], > 0.
@@ -124,7 +128,8 @@ impacts : 1
 v_hammer_max : m/s
     Largest hammer speed ``|v2|``; with several hammers, the largest of all.
 gap_min_i, gap_max_i, impacts_i, v_hammer_max_i : m, m, 1, m/s
-    The same for hammer ``i`` alone (``n_hammers > 1`` only).
+    The same for hammer ``i`` alone (``n_hammers > 1`` and
+    ``per_hammer_observables`` only).
 """
 
 from __future__ import annotations
@@ -246,6 +251,7 @@ def build(
     side: int | Sequence[int] = 1,
     phase: float | Sequence[float] = 0.0,
     phase_step: float = 0.0,
+    per_hammer_observables: bool = True,
 ) -> nsdyn.Scene:
     """The WRMMA scene at rest (every gap at its ``g0``), forced at ``f = f_ratio * f_n``.
 
@@ -260,8 +266,9 @@ def build(
     """
     if isinstance(n_hammers, bool) or not isinstance(n_hammers, (int, np.integer)) or n_hammers < 1:
         raise ParameterError(f"wrmma: `n_hammers` must be an integer >= 1, got {n_hammers!r}")
-    if not isinstance(tethered, bool):
-        raise ParameterError(f"wrmma: `tethered` must be True or False, got {tethered!r}")
+    for name, flag in (("tethered", tethered), ("per_hammer_observables", per_hammer_observables)):
+        if not isinstance(flag, bool):
+            raise ParameterError(f"wrmma: `{name}` must be True or False, got {flag!r}")
     n = int(n_hammers)
     shared = dict(B=B, beta=beta, Fc=Fc, phi=phi, mu=mu, m=m, L=L, H=H, g=g, f_ratio=f_ratio)
     shared["phase_step"] = phase_step
@@ -281,6 +288,7 @@ def build(
     b.parameters = dict(shared, **{k_: per[k_] for k_ in ("eps", "p", "k", "c", "g0", "q1", "q2")})
     b.parameters.update(tethered=tethered, f_n=f_n, f=f)
     b.parameters.update(n_hammers=n, m_hammer=per["m_hammer"], side=per["side"], phase=per["phase"])
+    b.parameters.update(per_hammer_observables=per_hammer_observables)
     b.period = 1.0 / f
 
     # -- the parts ----------------------------------------------------------------
@@ -350,5 +358,7 @@ def build(
             ("v_hammer_max", Aggregation.MAX, "m/s", "largest speed of all hammers"),
         ):
             parts = tuple(name + suffix for suffix, _ in names)
-            b.observable(Aggregate(name, parts, how, unit=unit, description=what))
+            b.observable(
+                Aggregate(name, parts, how, unit=unit, description=what, keep_parts=per_hammer_observables)
+            )
     return b.build()

@@ -172,6 +172,10 @@ class Aggregate(Observable):
     unit : str
         The parts' unit (the scene builder checks that they agree).
     description : str
+    keep_parts : bool
+        False: the parts are evaluated only to be combined, and the results
+        of a run leave their columns out (so that scenes with different
+        numbers of parts give tables with the same columns).
     """
 
     name: str
@@ -179,6 +183,7 @@ class Aggregate(Observable):
     how: Aggregation = Aggregation.MIN
     unit: str = ""
     description: str = ""
+    keep_parts: bool = True
 
     def combine(self, names: tuple[str, ...], values: np.ndarray) -> np.ndarray:
         """This aggregate of the columns ``values[:, names.index(part)]``.

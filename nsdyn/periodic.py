@@ -176,16 +176,24 @@ class PreparedScene:
 
 
 def with_aggregates(scene: Scene, result: PeriodicResult) -> PeriodicResult:
-    """``result`` with a column appended for each of ``scene.aggregates`` (unchanged if none)."""
+    """``result`` with a column appended for each of ``scene.aggregates`` (unchanged if none).
+
+    The columns of the parts of an aggregate with ``keep_parts=False`` are left out.
+    """
     if not scene.aggregates:
         return result
     values = result.values
     extra = [a.combine(result.names, values) for a in scene.aggregates]  # shape (record_periods,) each
+    names = result.names + tuple(a.name for a in scene.aggregates)
+    units = result.units + tuple(a.unit for a in scene.aggregates)
+    values = np.column_stack([values, *extra])
+    hidden = {p for a in scene.aggregates if not a.keep_parts for p in a.parts}
+    keep = [j for j, name in enumerate(names) if name not in hidden]
     return dataclasses.replace(
         result,
-        names=result.names + tuple(a.name for a in scene.aggregates),
-        units=result.units + tuple(a.unit for a in scene.aggregates),
-        values=np.column_stack([values, *extra]),
+        names=tuple(names[j] for j in keep),
+        units=tuple(units[j] for j in keep),
+        values=values[:, keep],
     )
 
 

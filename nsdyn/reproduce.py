@@ -368,7 +368,7 @@ BEYOND: dict[str, Study] = {
             title="Robot velocity with 1, 2 and 4 hammers, B = 5 mT, beta = 10 (unclamped)",
             paper="Beyond the paper: the set-up of Fig. 6a with n identical hammers on the paper's "
             "side, driven in phase.",
-            params=_HAMMER_LOAD,
+            params=(*_HAMMER_LOAD, ("per_hammer_observables", False)),  # one table for every n
             sweep=SweepSpec(
                 "f_ratio", tuple(parse_values("f_ratio", "0.8:2.5:0.02")), grid=(("n_hammers", (1, 2, 4)),)
             ),

@@ -28,7 +28,7 @@ from nsdyn.periodic import run_periodic
 from nsdyn.reproduce import BEYOND, IN_ALL, STUDIES, reproduce, study
 from nsdyn.signals import Constant, SquareWave
 from nsdyn.stepping import simulate
-from nsdyn.sweep import read_csv
+from nsdyn.sweep import read_csv, sweep
 
 RUN = dict(steps_per_period=200, transient_periods=2, record_periods=3)
 
@@ -210,6 +210,23 @@ def test_aggregates_combine_the_hammers_on_either_path(wrmma):
     assert scene.aggregates[2].how is Aggregation.SUM
 
 
+def test_a_sweep_over_the_number_of_hammers_gives_one_table():
+    # with the totals only, every n records the columns of the one-hammer device
+    result = sweep("wrmma", "f_ratio", [1.0, 1.2], grid={"n_hammers": [1, 3]}, backend="python",
+                   fixed={"per_hammer_observables": False, "tethered": True}, steps_per_period=50,
+                   transient_periods=0, record_periods=2)  # fmt: skip
+    assert result.names == ("gap_min", "gap_max", "impacts", "v_hammer_max")
+    three = result.branch("up", n_hammers=3)
+    scene = load_model("wrmma").build(n_hammers=3, tethered=True, f_ratio=1.0)
+    each = run_periodic(scene, steps_per_period=50, transient_periods=0, record_periods=2, backend="python")
+    np.testing.assert_array_equal(
+        three.values[0], each.values[:, [each.names.index(n) for n in result.names]]
+    )
+    with pytest.raises(ParameterError, match="branches record different observables"):
+        sweep("wrmma", "f_ratio", [1.0], grid={"n_hammers": [1, 2]}, fixed={"tethered": True},
+              backend="python", steps_per_period=20, transient_periods=0, record_periods=1)  # fmt: skip
+
+
 def test_aggregate_parts_are_checked():
     b = nsdyn.SceneBuilder("x")
     b.point_mass("p", mass=1.0, x="x")
@@ -305,7 +322,7 @@ def test_studies_beyond_the_paper_are_defined_and_build(wrmma):
     assert set(BEYOND) == {"hammers", "hammers_phase"}
     assert IN_ALL == (*STUDIES, "hammers_phase")
     h = study("hammers")
-    assert dict(h.params) == {"B": 5e-3, "beta": 10.0, "Fc": 0.0}
+    assert dict(h.params) == {"B": 5e-3, "beta": 10.0, "Fc": 0.0, "per_hammer_observables": False}
     assert dict(h.sweep.grid)["n_hammers"] == (1, 2, 4)
     ph = study("hammers_phase")
     assert dict(ph.params)["side"] == (1, -1) and dict(ph.params)["n_hammers"] == 2
