@@ -185,20 +185,20 @@ class Aggregate(Observable):
     description: str = ""
     keep_parts: bool = True
 
-    def combine(self, names: tuple[str, ...], values: np.ndarray) -> np.ndarray:
-        """This aggregate of the columns ``values[:, names.index(part)]``.
+    def combine(self, columns: tuple[str, ...], values: np.ndarray) -> np.ndarray:
+        """This aggregate of the columns ``values[:, columns.index(part)]``.
 
         Parameters
         ----------
-        names : tuple of str
-            The columns of ``values``.
-        values : ndarray, shape (rows, len(names))
+        columns : tuple of str
+            The observable in each column of ``values``.
+        values : ndarray, shape (rows, len(columns))
 
         Returns
         -------
         ndarray, shape (rows,)
         """
-        cols = values[:, [names.index(p) for p in self.parts]]
+        cols = values[:, [columns.index(p) for p in self.parts]]
         if self.how is Aggregation.MIN:
             return cols.min(axis=1)
         if self.how is Aggregation.MAX:
