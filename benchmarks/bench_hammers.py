@@ -1,7 +1,8 @@
 """Cost per time step of the WRMMA with n hammers, for every registered solver, on each path.
 
     python benchmarks/bench_hammers.py [--hammers 1,2,4,8,16,32,64] [--steps 200]
-                                       [--seconds 2] [--compiled-max 2] [--doc docs/performance.md]
+                                       [--compiled-steps 20000] [--seconds 2] [--compiled-max 2]
+                                       [--doc docs/performance.md]
 
 The scene: ``models/wrmma.py`` with ``n_hammers = n``, the hammers on alternate sides of the
 body (+1, -1, +1, ...), driven in an n-phase sequence (``phase_step = 2 pi / n``), at
@@ -14,7 +15,8 @@ For each solver of ``nsdyn.solvers.available()``:
   longer than ``--seconds`` (then in chunks of 20, at least 20);
 - compiled path (:func:`nsdyn.compiled.simulate`) where the kernels run the scene and the
   solver and ``n <= --compiled-max``: the first call (which generates and compiles the
-  kernel unless it is cached) is timed apart, then ``--steps`` steps.
+  kernel unless it is cached) is timed apart, then ``--compiled-steps`` steps in one call
+  (a call's own cost, about 2 ms, would dominate a few hundred steps of 100 ns).
 
 A solver that refuses the problem (``enum`` above its ``max_size``) or fails a step is
 recorded with the reason. Per (n, solver, path): ns per step, the largest number of
@@ -81,6 +83,7 @@ def timed(run, steps: int, seconds: float, chunk: int) -> tuple[float, int, int]
 
 
 def measure(n: int, solver: str, path: str, steps: int, seconds: float) -> dict:
+    """One cell of the table: ``steps`` steps of the ``n``-hammer scene with ``solver`` on ``path``."""
     scene, _ = scene_for(n)
     dt = scene.period / 1000
     row = dict(n=n, contacts=len(scene.contacts), solver=solver, path=path)
@@ -95,7 +98,6 @@ def measure(n: int, solver: str, path: str, steps: int, seconds: float) -> dict:
         run(1, None, None, 0.0)
         if path == "compiled":
             row["first_call"] = time.perf_counter() - start
-        # the compiled path in one call (a call's overhead would swamp 20 steps of ~100 ns)
         per_step, taken, most = timed(run, steps, seconds, CHUNK if path == "python" else steps)
     except NsdynError as exc:
         row["note"] = str(exc).splitlines()[0][:140]
@@ -133,7 +135,8 @@ def table(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--hammers", default="1,2,4,8,16,32,64", help="comma-separated numbers of hammers")
-    p.add_argument("--steps", type=int, default=200, help="steps timed per cell (at most)")
+    p.add_argument("--steps", type=int, default=200, help="steps timed per Python cell (at most)")
+    p.add_argument("--compiled-steps", type=int, default=20000, help="steps timed per compiled cell")
     p.add_argument("--seconds", type=float, default=2.0, help="time budget per cell [s]")
     p.add_argument("--compiled-max", type=int, default=2, help="largest n run on the compiled path")
     p.add_argument("--solvers", default=None, help="comma-separated solvers (default: every registered)")
@@ -148,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(measure(n, solver, "python", args.steps, args.seconds))
             print(rows[-1], flush=True)
             if n <= args.compiled_max and not compiled.explain(scene, solver):
-                rows.append(measure(n, solver, "compiled", args.steps, args.seconds))
+                rows.append(measure(n, solver, "compiled", args.compiled_steps, math.inf))
                 print(rows[-1], flush=True)
     text = table(rows)
     print(text)
