@@ -100,7 +100,10 @@ def measure(n: int, solver: str, path: str, steps: int, seconds: float) -> dict:
             row["first_call"] = time.perf_counter() - start
         per_step, taken, most = timed(run, steps, seconds, CHUNK if path == "python" else steps)
     except NsdynError as exc:
-        row["note"] = str(exc).splitlines()[0][:140]
+        # a failed step names the time and every active contact; the solver's reason is what counts
+        message = str(exc).splitlines()[0]
+        at = message.find(": solver ")
+        row["note"] = ("step failed: " + message[at + 2 :]) if at >= 0 else message[:200]
         return row
     row.update(ns=per_step * 1e9, steps=taken, active=most)
     return row
