@@ -8,10 +8,12 @@ With the body fixed, the hammer is a single impact oscillator in the gap
     m \\ddot g = -k (g - g_0) - c \\dot g - F_m(g)\\, s(t), \\qquad
     g \\ge 0, \\quad \\dot g^+ = -\\varepsilon \\dot g^- \\text{ when } g = 0,
 
-with :math:`s(t) = [\\sin 2\\pi f t > 0]`. The reference integrates the smooth
-pieces with :func:`scipy.integrate.solve_ivp` (tight tolerances), breaks the
-integration at every switching time ``t = n T / 2`` of the square wave, stops
-at each impact (an event on ``g = 0``, falling) and applies Newton's impact map.
+with :math:`s(t) = [\\sin 2\\pi f t > 0]`. The reference
+(:func:`nsdyn.reference.tethered_wrmma`, shared with the work-precision benchmark)
+integrates the smooth pieces with
+:func:`scipy.integrate.solve_ivp` (tight tolerances), breaks the integration at
+every switching time ``t = n T / 2`` of the square wave, stops at each impact
+(an event on ``g = 0``, falling) and applies Newton's impact map.
 At ``g = 0`` the spring (``k g0 = 30 uN``) beats the magnet
 (``p B^2 / q2 = 6.2 uN`` at 5 mT), so impacts do not accumulate: no sticking
 phase is needed in the reference.
@@ -28,10 +30,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from nsdyn.modelfile import load_model
 from nsdyn.periodic import run_periodic
+from nsdyn.reference import tethered_wrmma
 from nsdyn.stepping import MoreauMidpoint
 
 B = 5e-3
@@ -42,51 +44,6 @@ PERIODS = 20
 @pytest.fixture(scope="module")
 def model():
     return load_model("wrmma")
-
-
-def reference(params: dict, periods: int, samples: int = 400):
-    """Event-driven integration; per period: gap at its end, gap max, speed max, impact count."""
-    m, k, c, g0 = params["m"], params["k"], params["c"], params["g0"]
-    p, q1, q2, eps = params["p"], params["q1"], params["q2"], params["eps"]
-    a = p * params["B"] ** 2
-    T = 1.0 / params["f"]
-
-    def rhs(magnet_on):
-        def f(t, y):
-            g, v = y
-            x = max(g, 0.0)
-            fm = a / (x * x + q1 * x + q2) if magnet_on else 0.0
-            return [v, (-k * (g - g0) - c * v - fm) / m]
-
-        return f
-
-    def impact(t, y):
-        return y[0]
-
-    impact.terminal = True
-    impact.direction = -1
-
-    y = np.array([g0, 0.0])
-    out = []
-    for n in range(periods):
-        gmax, vmax, impacts = -np.inf, 0.0, 0
-        for half in (0, 1):
-            t, t_end = n * T + half * T / 2, n * T + (half + 1) * T / 2
-            while t < t_end:
-                sol = solve_ivp(rhs(half == 0), (t, t_end), y, rtol=1e-11, atol=[1e-16, 1e-12],
-                                events=impact, dense_output=True)  # fmt: skip
-                ts = np.linspace(t, sol.t[-1], samples)
-                ys = sol.sol(ts)
-                gmax = max(gmax, ys[0].max())
-                vmax = max(vmax, np.abs(ys[1]).max())
-                y = sol.y[:, -1].copy()
-                t = sol.t[-1]
-                if sol.status == 1:  # impact: Newton's law
-                    y[0] = 0.0
-                    y[1] = -eps * y[1]
-                    impacts += 1
-        out.append((y[0], gmax, vmax, impacts))
-    return np.array(out)
 
 
 def moreau(model, steps_per_period: int, periods: int):
@@ -105,7 +62,8 @@ def moreau(model, steps_per_period: int, periods: int):
 @pytest.fixture(scope="module")
 def runs(model):
     scene = model.build(tethered=True, B=B, f_ratio=F_RATIO)
-    ref = reference(scene.parameters, PERIODS)
+    r = tethered_wrmma(scene.parameters, PERIODS)
+    ref = np.column_stack([r.gap_end, r.gap_max, r.v_max, r.impacts])
     return scene, ref, {n: moreau(model, n, PERIODS)[1] for n in (1000, 4000)}
 
 
