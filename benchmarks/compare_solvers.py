@@ -30,7 +30,6 @@ Report
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import platform
 import sys
@@ -42,157 +41,25 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from nsdyn.solvers import available, get_solver, solver_class  # noqa: E402
+from nsdyn.solvers import available  # noqa: E402
 from nsdyn.solvers.base import lcp_residual  # noqa: E402
-from nsdyn.solvers.qp import QPSolver  # noqa: E402
 
 from nsdyn.contact_problem import ContactProblem  # noqa: E402
-from nsdyn.lcpfile import read_lcp  # noqa: E402
+from nsdyn.lcp_suite import JIT, Problem, generated_problems, scene_problems, solver_at_tolerance  # noqa: E402
+from nsdyn.lcp_suite import siconos_problems as _siconos  # noqa: E402
 
 SETTINGS = {"low": 1e-4, "medium": 1e-8, "high": 1e-12}
 SHIFT_S = 10e-3
 TIME_LIMIT_S = 1.0
-JIT = {"lemke", "pgs"}
 
 
-@dataclasses.dataclass
-class Problem:
-    """One benchmark problem: an LCP (M, q) or a contact problem."""
-
-    name: str
-    family: str
-    M: np.ndarray | None = None
-    q: np.ndarray | None = None
-    contact: ContactProblem | None = None
-
-    @property
-    def n(self) -> int:
-        return self.contact.size if self.contact is not None else self.q.size
-
-
-# -- problems ----------------------------------------------------------------------------
 def siconos_problems() -> list[Problem]:
-    folder = REPO.parent / "shared" / "data" / "siconos-lcp"
-    if not folder.is_dir():
-        print(f"note: {folder} is absent, the Siconos collection is skipped", file=sys.stderr)
-        return []
-    out = []
-    for path in sorted(folder.glob("*.dat")):
-        lcp = read_lcp(path)
-        out.append(Problem(lcp.name, "siconos", lcp.M, lcp.q))
-    return out
-
-
-def murty(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Murty's example (1988, ch. 6): Lemke needs 2^n pivots."""
-    M = np.eye(n) + 2.0 * np.triu(np.ones((n, n)), 1)
-    q = -np.array([sum(2.0**k for k in range(i + 1, n + 1)) for i in range(n)])
-    return M, q
-
-
-def generated_problems(rng: np.random.Generator) -> list[Problem]:
-    out = []
-    for n in range(4, 11):
-        out.append(Problem(f"murty_{n}", "murty", *murty(n)))
-    for n in (5, 10, 20):
-        M = np.eye(n) + np.ones((n, n))
-        z = np.zeros(n)
-        z[: n // 2] = 1.0  # w = 0 everywhere: z_i = w_i = 0 on the second half
-        out.append(Problem(f"degenerate_{n}", "degenerate", M, -M @ z))
-    for n in (5, 20, 50):
-        A = rng.standard_normal((n, n))
-        M = A @ A.T / n + 0.1 * np.eye(n)
-        out.append(Problem(f"p_sym_{n}", "P-matrix", M, rng.standard_normal(n)))
-        B = rng.standard_normal((n, n))
-        out.append(Problem(f"p_nonsym_{n}", "P-matrix", M + (B - B.T) / n, rng.standard_normal(n)))
-        k = max(1, n // 2)
-        A = rng.standard_normal((n, k))
-        M = A @ A.T / n
-        support = rng.random(n) < 0.5
-        z = np.where(support, rng.uniform(0.1, 2.0, n), 0.0)
-        w = np.where(support, 0.0, rng.uniform(0.0, 2.0, n))
-        out.append(Problem(f"psd_{n}", "PSD feasible", M, w - M @ z))
-    M = np.array([[1.0, -1.0], [-1.0, 1.0]])
-    out.append(Problem("infeasible_copositive_plus", "infeasible", M, np.array([-1.0, -1.0])))
-    n = 200
-    M = 4.0 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1) + 0.5 * (np.eye(n, k=2) + np.eye(n, k=-2))
-    out.append(Problem("banded_spd_200", "banded SPD", M, rng.standard_normal(n)))
-    return out
-
-
-def box_on_floor():
-    """A sliding, rocking box on a floor: two frictional corner contacts (4 x 4 problems)."""
-    import nsdyn
-
-    b = nsdyn.SceneBuilder("box_on_floor")
-    m, w, h, g = 1.0, 0.2, 0.1, 9.81
-    box = b.rigid_body("box", mass=m, inertia=m * (w**2 + h**2) / 12, x="bx", y="by", angle="th")
-    floor = b.fixed_point()
-    for side, dx in (("left", -w / 2), ("right", w / 2)):
-        gap = b.gap(f"box_{side}", floor, box.point(dx, -h / 2))
-        b.unilateral(f"box_{side}", gap, restitution=0.0, friction=0.5)
-    b.constant_force("gravity", {"by": -m * g})
-    b.initial(q={"by": h / 2 + 0.01, "th": 0.2}, u={"bx": 1.5, "th": -2.0})
-    return b.build()
-
-
-def scene_problems(per_scene: int = 4) -> list[Problem]:
-    """Contact problems met by the time-stepper on the model scenes (distinct ones)."""
-    import importlib
-
-    from nsdyn.solvers.enumeration import Enumeration
-
-    import nsdyn
-
-    recorded: list[ContactProblem] = []
-
-    class Recorder(Enumeration):
-        name = "recorder"
-
-        def solve_contact(self, problem):
-            recorded.append(problem)
-            return super().solve_contact(problem)
-
-    out = []
-    runs = [
-        ("bouncing_ball", 1e-3, 2.0),
-        ("sliding_block", 1e-3, 0.6),
-        ("rail", 1e-3, 1.0),
-        ("stick_slip", 1e-3, 1.0),
-        ("box_on_floor", 1e-3, 0.5),
-    ]
-    for model, dt, t_end in runs:
-        try:
-            if model == "box_on_floor":
-                scene = box_on_floor()
-            else:
-                scene = importlib.import_module(f"models.{model}").build()
-        except (ImportError, TypeError) as exc:
-            print(f"note: model {model} skipped ({exc})", file=sys.stderr)
-            continue
-        recorded.clear()
-        try:
-            nsdyn.simulate(scene, dt=dt, t_end=t_end, solver=Recorder())
-        except nsdyn.NsdynError as exc:
-            print(f"note: model {model} stopped early ({exc})", file=sys.stderr)
-        distinct = []
-        for p in recorded:
-            if all(p.size != d.size or not np.allclose(p.c, d.c, rtol=1e-3) for d in distinct):
-                distinct.append(p)
-        picks = np.linspace(0, len(distinct) - 1, min(per_scene, len(distinct))).astype(int)
-        for j, i in enumerate(sorted(set(picks))):
-            out.append(Problem(f"{model}_{j}", "contact (scene)", contact=distinct[i]))
-    return out
+    return _siconos(REPO.parent / "shared" / "data" / "siconos-lcp")
 
 
 # -- running -----------------------------------------------------------------------------
 def make_solver(name: str, tol: float):
-    options: dict = {"tol": tol}
-    if issubclass(solver_class(name), QPSolver):
-        options["backend_tol"] = max(tol / 100, 1e-12)
-    if name in JIT:
-        options["jit"] = True
-    return get_solver(name, **options)
+    return solver_at_tolerance(name, tol)
 
 
 def run_one(solver, problem: Problem, tol: float, repeats: int) -> tuple[bool, float, float]:

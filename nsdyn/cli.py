@@ -19,6 +19,7 @@ COMMANDS = [
     "nsdyn.commands.lcp",
     "nsdyn.commands.sweep",
     "nsdyn.commands.reproduce",
+    "nsdyn.commands.bench",
 ]
 
 
