@@ -901,8 +901,8 @@ def write_csv(rows: Iterable[Row], path: str | Path) -> Path:
 def _cell(v: Any) -> str:
     if v is None:
         return ""
-    if isinstance(v, float):
-        return repr(v)
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
     return str(v)
 
 
