@@ -1056,11 +1056,12 @@ def observed_order(dt: Sequence[float], error: Sequence[float]) -> float:
 
 
 def folds(x: Sequence[float], mean: Sequence[float]) -> list[tuple[float, float]]:
-    """The jumps of a branch: intervals ``(x_i, x_{i+1})`` where the mean response jumps.
+    """The jumps of a branch: intervals ``(x_lo, x_hi)`` over which the mean response jumps.
 
     A jump is a change between neighbouring values larger than ten times the
     median change and than a quarter of the branch's range (the criterion of
-    ``docs/figures/summarize.py``).
+    ``docs/figures/summarize.py``); jumps in neighbouring intervals are one
+    fold, spread over several grid steps.
 
     Parameters
     ----------
@@ -1073,8 +1074,16 @@ def folds(x: Sequence[float], mean: Sequence[float]) -> list[tuple[float, float]
     steps = np.abs(np.diff(mean))
     if steps.size == 0:
         return []
-    big = steps > max(10 * float(np.median(steps)), 0.25 * float(np.ptp(mean)))
-    return [(float(x[i]), float(x[i + 1])) for i in np.nonzero(big)[0]]
+    big = np.nonzero(steps > max(10 * float(np.median(steps)), 0.25 * float(np.ptp(mean))))[0]
+    out: list[tuple[float, float]] = []
+    last = None
+    for i in big:
+        if last is not None and i == last + 1:
+            out[-1] = (out[-1][0], float(x[i + 1]))
+        else:
+            out.append((float(x[i]), float(x[i + 1])))
+        last = i
+    return out
 
 
 def fold_shift(
