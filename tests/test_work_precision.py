@@ -15,11 +15,11 @@ import math
 
 import numpy as np
 import pytest
+from nsdyn.solvers import available, get_solver
 
 import nsdyn
 from nsdyn import reference, workprecision
 from nsdyn.cli import main
-from nsdyn.solvers import available, get_solver
 
 
 def test_bouncing_ball_impact_times_converge_at_first_order():
@@ -96,13 +96,38 @@ def test_unknown_names_fail_before_anything_runs(tmp_path, capsys):
 def test_cli_quick_run_of_one_case(tmp_path, capsys):
     solvers = [s for s in ("enum", "pgs") if s in available()]
     out = tmp_path / "wp"
-    argv = ["bench", "work-precision", "--quick", "--cases", "bouncing_ball", "--solvers", ",".join(solvers),
-            "--steps", "100,400,1600", "--tols", "1e-3,1e-8", "--repeats", "1", "--out", str(out)]  # fmt: skip
+    argv = [
+        "bench",
+        "work-precision",
+        "--quick",
+        "--cases",
+        "bouncing_ball",
+        "--solvers",
+        ",".join(solvers),
+        "--steps",
+        "100,400,1600",
+        "--tols",
+        "1e-3,1e-8",
+        "--repeats",
+        "1",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     with (out / "work_precision.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    for column in ("case", "solver", "dt", "tol", "error", "time_s", "path", "compile_s",
-                   "impact_time_error_s", "zeno_time_error_s"):  # fmt: skip
+    for column in (
+        "case",
+        "solver",
+        "dt",
+        "tol",
+        "error",
+        "time_s",
+        "path",
+        "compile_s",
+        "impact_time_error_s",
+        "zeno_time_error_s",
+    ):
         assert column in rows[0]
     step = [r for r in rows if r["case"] == "bouncing_ball" and r["axis"] == "step"]
     assert {r["solver"] for r in step} == set(solvers)
