@@ -1039,6 +1039,143 @@ def write_lcp_csv(rows: Sequence[LCPRow], path: str | Path) -> Path:
     return path
 
 
+def read_csv(path: str | Path) -> list[Row]:
+    """The rows of a ``work_precision.csv`` written by :func:`write_csv`."""
+    fixed = {f.name for f in dataclasses.fields(Row)} - {"measures"}
+
+    def num(text: str, kind=float):
+        return None if text == "" else kind(text)
+
+    rows = []
+    with Path(path).open(newline="") as fh:
+        for rec in csv.DictReader(fh):
+            measures = {k: float(v) for k, v in rec.items() if k not in fixed and v != ""}
+            rows.append(
+                Row(
+                    case=rec["case"],
+                    axis=rec["axis"],
+                    solver=rec["solver"],
+                    setting=rec["setting"],
+                    path=rec["path"],
+                    N=num(rec["N"], int),
+                    dt=num(rec["dt"]),
+                    tol=num(rec["tol"]),
+                    backend_tol=num(rec["backend_tol"]),
+                    error=float(rec["error"]),
+                    time_s=float(rec["time_s"]),
+                    time_median_s=float(rec["time_median_s"]),
+                    repeats=int(rec["repeats"]),
+                    compile_s=num(rec["compile_s"]),
+                    steps=num(rec["steps"], int),
+                    status=rec["status"],
+                    reason=rec["reason"],
+                    measures=measures,
+                )
+            )
+    return rows
+
+
+def summarize(rows: Sequence[Row], target: float = 0.01) -> dict[str, Any]:
+    """The numbers of the diagrams.
+
+    Per case: the observed order of each solver's step-axis line (the slope of
+    :func:`observed_order` over its four finest finite points, and over all of
+    them), the cheapest run reaching the error ``target`` (step or tolerance
+    axis), and per tolerance-axis line the errors and times at its loosest and
+    tightest tolerance; for the LCP level, each solver's median residual and
+    time per tolerance.
+
+    Returns
+    -------
+    dict
+        Plain data (JSON-ready).
+    """
+    out: dict[str, Any] = {"target_error": target, "cases": {}}
+    for case in dict.fromkeys(r.case for r in rows):
+        sel = [r for r in rows if r.case == case and r.status == "ok"]
+        if case == "lcp_suite":
+            out["lcp_suite"] = {
+                r.solver + f" tol={r.tol:g}": {
+                    "median_residual": r.error,
+                    "sgm_time_s": r.time_s,
+                    "solved_fraction": r.measures.get("solved_fraction"),
+                }
+                for r in sel
+            }
+            continue
+        info: dict[str, Any] = {"orders": {}, "tol_axis": {}, "cheapest_within_target": None}
+        lines: dict[tuple[str, str, str], list[Row]] = {}
+        for r in sel:
+            lines.setdefault((r.axis, r.solver, r.setting), []).append(r)
+        for (axis, solver, setting), rs in lines.items():
+            if axis == "step":
+                rs = sorted(rs, key=lambda r: r.dt)
+                usable = [r for r in rs if math.isfinite(r.error) and r.error > 0]
+                if len(usable) >= 2:
+                    fine = usable[:4]
+                    info["orders"][solver] = {
+                        "finest_4": observed_order([r.dt for r in fine], [r.error for r in fine]),
+                        "all": observed_order([r.dt for r in usable], [r.error for r in usable]),
+                        "N": [r.N for r in usable],
+                        "path": rs[0].path,
+                    }
+            else:
+                rs = sorted(rs, key=lambda r: -(r.tol or 0))
+                info["tol_axis"][f"{solver} ({setting})"] = {
+                    "tol": [r.tol for r in rs],
+                    "error": [r.error for r in rs],
+                    "time_s": [r.time_s for r in rs],
+                    "backend_tol": [r.backend_tol for r in rs],
+                    "path": rs[0].path,
+                }
+        within = [r for r in sel if r.error <= target]
+        if within:
+            best = min(within, key=lambda r: r.time_s)
+            info["cheapest_within_target"] = {
+                "solver": best.solver,
+                "setting": best.setting,
+                "axis": best.axis,
+                "N": best.N,
+                "tol": best.tol,
+                "error": best.error,
+                "time_s": best.time_s,
+                "path": best.path,
+                "measures": best.measures,
+            }
+            coarsest = {}
+            for r in within:
+                if r.axis == "step" and (r.solver not in coarsest or r.N < coarsest[r.solver]["N"]):
+                    coarsest[r.solver] = {"N": r.N, "error": r.error, "time_s": r.time_s, "path": r.path}
+            info["coarsest_step_within_target"] = coarsest
+        info["compile_s"] = {
+            f"{r.solver}": r.compile_s for r in sel if r.compile_s is not None and r.axis == "step"
+        }
+        out["cases"][case] = info
+    return out
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A few readable lines of :func:`summarize`'s result."""
+    lines = []
+    target = summary["target_error"]
+    for case, info in summary["cases"].items():
+        orders = ", ".join(f"{s} {o['finest_4']:.2f} (all {o['all']:.2f})" for s, o in info["orders"].items())
+        lines.append(f"{case}: observed order (4 finest steps): {orders or '-'}")
+        best = info["cheapest_within_target"]
+        if best:
+            lines.append(
+                f"  cheapest run with error <= {target:g}: {best['solver']} ({best['setting']}), "
+                f"N = {best['N']}, "
+                f"tol = {best['tol']:g}, error {best['error']:.3g}, {best['time_s']:.3g} s ({best['path']})"
+            )
+    for key, v in summary.get("lcp_suite", {}).items():
+        lines.append(
+            f"lcp {key}: median residual {v['median_residual']:.3g}, {v['sgm_time_s'] * 1e3:.3g} ms, "
+            f"solved {100 * (v['solved_fraction'] or 0):.0f}%"
+        )
+    return "\n".join(lines)
+
+
 # -- analysis -------------------------------------------------------------------------------------------
 def observed_order(dt: Sequence[float], error: Sequence[float]) -> float:
     """Least-squares slope of ``log(error)`` against ``log(dt)`` (finite, positive errors only).

@@ -48,6 +48,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     wp.add_argument("--siconos", default=None, metavar="DIR", help="the Siconos LCP collection (LCP level)")
     wp.add_argument("--out", required=True, metavar="DIR", help="output directory")
     wp.set_defaults(_bench=_work_precision)
+    su = bench.add_parser(
+        "summary",
+        help="the numbers of a work-precision run (observed orders, cheapest run within 1 %%)",
+        description="Read DIR/work_precision.csv, print its numbers and write DIR/summary.json.",
+    )
+    su.add_argument("dir", metavar="DIR", help="the --out directory of a work-precision run")
+    su.add_argument("--target", type=float, default=0.01, metavar="ERR", help="error target (default 0.01)")
+    su.set_defaults(_bench=_summary)
     fo = bench.add_parser(
         "folds",
         help="do the folds of a sweep study move with the step size?",
@@ -116,6 +124,7 @@ def _work_precision(args: argparse.Namespace) -> int:
     plots = wp.plot_cases(rows, out, plan.cases)
     if not args.no_lcp:
         plots.append(wp.plot_lcp(rows, out / "wp_lcp.png"))
+    _write_summary(wp.summarize(rows), out)
     wall = time.perf_counter() - start
     counts = {s: sum(r.status == s for r in rows) for s in ("ok", "unstable", "failed", "skipped")}
     print(
@@ -123,6 +132,25 @@ def _work_precision(args: argparse.Namespace) -> int:
         f"({', '.join(f'{n} {s}' for s, n in counts.items())}) in {wall:.1f} s; "
         f"wrote {path} and {len(plots)} plot(s) in {out}"
     )
+    return 0
+
+
+def _write_summary(summary: dict, out: Path) -> None:
+    from nsdyn import workprecision as wp
+
+    print(wp.format_summary(summary))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+
+
+def _summary(args: argparse.Namespace) -> int:
+    from nsdyn import workprecision as wp
+
+    out = Path(args.dir)
+    table = out / "work_precision.csv"
+    if not table.is_file():
+        raise ParameterError(f"DIR: no work_precision.csv in {str(out)!r}")
+    _write_summary(wp.summarize(wp.read_csv(table), target=args.target), out)
+    print(f"wrote {out / 'summary.json'}")
     return 0
 
 
