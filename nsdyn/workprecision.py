@@ -1082,7 +1082,8 @@ def summarize(rows: Sequence[Row], target: float = 0.01) -> dict[str, Any]:
     :func:`observed_order` over its four finest finite points, and over all of
     them), the cheapest run reaching the error ``target`` (step or tolerance
     axis), and per tolerance-axis line the errors and times at its loosest and
-    tightest tolerance; for the LCP level, each solver's median residual and
+    tightest tolerance, and per solver the coarsest step from which every finer
+    step measured stays within ``target``; for the LCP level, each solver's median residual and
     time per tolerance.
 
     Returns
@@ -1142,11 +1143,18 @@ def summarize(rows: Sequence[Row], target: float = 0.01) -> dict[str, Any]:
                 "path": best.path,
                 "measures": best.measures,
             }
-            coarsest = {}
-            for r in within:
-                if r.axis == "step" and (r.solver not in coarsest or r.N < coarsest[r.solver]["N"]):
-                    coarsest[r.solver] = {"N": r.N, "error": r.error, "time_s": r.time_s, "path": r.path}
-            info["coarsest_step_within_target"] = coarsest
+        # per solver: the coarsest step from which every finer step measured stays within the target
+        steady = {}
+        for (axis, solver, _), rs in lines.items():
+            if axis != "step":
+                continue
+            rs = sorted(rs, key=lambda r: -r.dt)
+            for i, r in enumerate(rs):
+                if all(q.error <= target for q in rs[i:]):
+                    steady[solver] = {"N": r.N, "error": r.error, "time_s": r.time_s, "path": r.path,
+                                      "finest_N_measured": rs[-1].N}  # fmt: skip
+                    break
+        info["steadily_within_target_from"] = steady
         info["compile_s"] = {
             f"{r.solver}": r.compile_s for r in sel if r.compile_s is not None and r.axis == "step"
         }
@@ -1167,6 +1175,11 @@ def format_summary(summary: dict[str, Any]) -> str:
                 f"  cheapest run with error <= {target:g}: {best['solver']} ({best['setting']}), "
                 f"N = {best['N']}, "
                 f"tol = {best['tol']:g}, error {best['error']:.3g}, {best['time_s']:.3g} s ({best['path']})"
+            )
+        for solver, v in info.get("steadily_within_target_from", {}).items():
+            lines.append(
+                f"  {solver}: error <= {target:g} from N = {v['N']} on (to N = {v['finest_N_measured']}), "
+                f"{v['time_s']:.3g} s there ({v['path']})"
             )
     for key, v in summary.get("lcp_suite", {}).items():
         lines.append(

@@ -11,6 +11,7 @@ fails them.
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -145,3 +146,10 @@ def test_cli_quick_run_of_one_case(tmp_path, capsys):
     assert (out / "wp_lcp.png").stat().st_size > 0
     assert (out / "lcp_work_precision.csv").exists()
     assert "rows" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    ball = summary["cases"]["bouncing_ball"]
+    assert set(ball["orders"]) == set(solvers)
+    # the same numbers from the table alone
+    assert main(["bench", "summary", str(out)]) == 0
+    again = json.loads((out / "summary.json").read_text())
+    assert again["cases"]["bouncing_ball"]["orders"] == ball["orders"]
