@@ -153,6 +153,14 @@ class Case:
         """One integration with ``dt = T / N`` on ``path`` ("compiled" or "python")."""
         return self._run(N, solver, path)
 
+    def warm_up(self, N: int, solver: LCPSolver, path: str) -> int:
+        """A short run that compiles the kernel or imports the backend; returns its number of steps.
+
+        The default is the run at ``N`` itself; a case whose runs are long makes a shorter one.
+        """
+        self.run(N, solver, path)
+        return self.steps(N)
+
     def reference(self, finest_N: int) -> Any:
         """The reference, computed once (``finest_N``: the finest step of the run, for fine-step ones)."""
         if self._reference is None:
@@ -322,6 +330,13 @@ class UntetheredWRMMA(Case):
             )
             out.append(float(r.values[:, r.names.index("v_robot")].mean()))
         return np.array(out)
+
+    def warm_up(self, N, solver, path):
+        from nsdyn.periodic import run_periodic
+
+        run_periodic(self.scene(), steps_per_period=N, transient_periods=1, record_periods=1,
+                     solver=solver, backend=path)  # fmt: skip
+        return 2 * N
 
     def _make_reference(self, finest_N):
         enum = get_solver("enum")
@@ -753,12 +768,12 @@ def _run_line(case: Case, line: Line, plan_: Plan, finest_N: int, tick: Callable
     # warm-up at the coarsest step of the plan: compiles the kernel or imports the backend
     N0 = min(plan_.step_N)
     try:
-        _, warm_s = _timed(lambda: case.run(N0, first_solver, path))
+        warm_steps, warm_s = _timed(lambda: case.warm_up(N0, first_solver, path))
     except NsdynError:
-        warm_s = math.nan  # the points say why
+        warm_steps, warm_s = case.steps(N0), math.nan  # the points say why
     # the cost of a step [s]: on the Python path the warm-up predicts it, on the compiled path
     # (where the warm-up is mostly compilation) the first timed point does
-    per_step = warm_s / case.steps(N0) if path == "python" and math.isfinite(warm_s) else None
+    per_step = warm_s / warm_steps if path == "python" and math.isfinite(warm_s) else None
     compile_s = None
     timed_once = False
     stop_reason = ""
@@ -794,7 +809,7 @@ def _run_line(case: Case, line: Line, plan_: Plan, finest_N: int, tick: Callable
             timed_once = True
             per_step = best / steps
             if math.isfinite(warm_s):
-                compile_s = max(0.0, warm_s - per_step * case.steps(N0))
+                compile_s = max(0.0, warm_s - per_step * warm_steps)
         outcome = case.compare(result, finest_N)
         status = "ok" if math.isfinite(outcome.error) else "unstable"
         rows.append(
