@@ -60,7 +60,7 @@ class Problem:
     contact: ContactProblem | None = None
 
     @property
-    def n(self) -> int:
+    def size(self) -> int:
         """Number of unknowns."""
         return self.contact.size if self.contact is not None else self.q.size
 

@@ -537,8 +537,8 @@ class Line:
         Registry name.
     setting : str
         Label of the solver's options (``tol=1e-10``, ``polish off``, ...).
-    points : tuple of (N, tol)
-        Steps per time scale and solver tolerance of each point, coarse to fine.
+    points : tuple
+        Pairs ``(N, tol)``: steps per time scale and solver tolerance of each point, coarse to fine.
     options : dict
         Further solver options (``polish``).
     """
@@ -565,8 +565,8 @@ class Plan:
     cases : tuple of str
     solvers : tuple of str
         The available solvers to run.
-    skipped : tuple of (solver, reason)
-        Solvers asked for (or registered) that cannot run.
+    skipped : tuple
+        Pairs ``(solver, reason)``: the solvers asked for (or registered) that cannot run.
     step_N : tuple of int
         Steps per time scale of the step axis.
     tols : tuple of float
@@ -971,7 +971,7 @@ def run_lcp(
 
     problems = lcp_suite.generated_problems(np.random.default_rng(seed))
     if quick:
-        problems = [p for p in problems if p.n <= 20]
+        problems = [p for p in problems if p.size <= 20]
     else:
         if siconos is not None:
             problems = lcp_suite.siconos_problems(siconos) + problems
@@ -995,7 +995,7 @@ def run_lcp(
                             tol,
                             p.name,
                             p.family,
-                            p.n,
+                            p.size,
                             residual,
                             bool(sol.ok and residual <= tol),
                             best,
