@@ -211,10 +211,12 @@ def solver_at_tolerance(name: str, tol: float, jit: bool = True, **options) -> L
     """
     from nsdyn.solvers.qp import QPSolver
 
+    cls = solver_class(name)
     opts: dict = {"tol": tol}
-    if issubclass(solver_class(name), QPSolver):
+    if issubclass(cls, QPSolver):
         opts["backend_tol"] = max(tol / 100, 1e-12)
-    if jit and name in JIT:
+    # solvers whose Python form runs a jitted kernel on request (where the option exists)
+    if jit and name in JIT and "jit" in {f.name for f in dataclasses.fields(cls.Options)}:
         opts["jit"] = True
     opts.update(options)
     return get_solver(name, **opts)
