@@ -514,6 +514,8 @@ class StiffChain(Case):
         exact = ref(t)
         amplitude = float(np.abs(exact - 1.0).max())
         err = float(np.abs(x1 - exact).max())
+        if err > 10 * amplitude:  # the response grew tenfold: the scheme is unstable at this step
+            return Outcome(math.inf, {"position_error_m": err})
         omega_dt = self._modes()[1][-1] * (t[1] - t[0])
         return Outcome(err / amplitude, {"position_error_m": err, "omega_fast_dt": float(omega_dt)})
 
@@ -1093,13 +1095,13 @@ def read_csv(path: str | Path) -> list[Row]:
 def summarize(rows: Sequence[Row], target: float = 0.01) -> dict[str, Any]:
     """The numbers of the diagrams.
 
-    Per case: the observed order of each solver's step-axis line (the slope of
-    :func:`observed_order` over its four finest finite points, and over all of
-    them), the cheapest run reaching the error ``target`` (step or tolerance
-    axis), and per tolerance-axis line the errors and times at its loosest and
-    tightest tolerance, and per solver the coarsest step from which every finer
-    step measured stays within ``target``; for the LCP level, each solver's median residual and
-    time per tolerance.
+    Per case: the observed order of each solver's step-axis line with at least
+    three finite errors (the slope of :func:`observed_order` over its three and
+    four finest such points, and over all of them), the cheapest run reaching
+    the error ``target`` (step or tolerance axis), per tolerance-axis line the
+    errors and times at each tolerance, and per solver the coarsest step from
+    which every finer step measured stays within ``target``; for the LCP level,
+    each solver's median residual and time per tolerance.
 
     Returns
     -------
@@ -1127,9 +1129,10 @@ def summarize(rows: Sequence[Row], target: float = 0.01) -> dict[str, Any]:
             if axis == "step":
                 rs = sorted(rs, key=lambda r: r.dt)
                 usable = [r for r in rs if math.isfinite(r.error) and r.error > 0]
-                if len(usable) >= 2:
+                if len(usable) >= 3:
                     fine = usable[:4]
                     info["orders"][solver] = {
+                        "finest_3": observed_order([r.dt for r in usable[:3]], [r.error for r in usable[:3]]),
                         "finest_4": observed_order([r.dt for r in fine], [r.error for r in fine]),
                         "all": observed_order([r.dt for r in usable], [r.error for r in usable]),
                         "N": [r.N for r in usable],
@@ -1182,8 +1185,11 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines = []
     target = summary["target_error"]
     for case, info in summary["cases"].items():
-        orders = ", ".join(f"{s} {o['finest_4']:.2f} (all {o['all']:.2f})" for s, o in info["orders"].items())
-        lines.append(f"{case}: observed order (4 finest steps): {orders or '-'}")
+        orders = ", ".join(
+            f"{s} {o['finest_3']:.2f} / {o['finest_4']:.2f} / {o['all']:.2f}"
+            for s, o in info["orders"].items()
+        )
+        lines.append(f"{case}: observed order (3 / 4 finest steps / all): {orders or '-'}")
         best = info["cheapest_within_target"]
         if best:
             lines.append(
