@@ -279,7 +279,9 @@ class TetheredWRMMA(Case):
         return col["v_hammer_max"], col["gap_max"]
 
     def _make_reference(self, finest_N):
-        return reference.tethered_wrmma(self.scene().parameters, self.PERIODS)
+        # extremes sampled densely enough (20000 per smooth piece) that sampling them is not the
+        # reference's error: 400 samples miss a peak by about (pi / 400)^2 / 2 = 3e-5 of it
+        return reference.tethered_wrmma(self.scene().parameters, self.PERIODS, samples=20000)
 
     def _compare(self, result, ref):
         v, gap = result
