@@ -2,6 +2,7 @@
 
     nsdyn bench work-precision [--quick] [--cases NAME,...] [--solvers NAME,...]
                                [--no-lcp] [--repeats N] [--budget S] --out DIR
+    nsdyn bench summary DIR [--target 0.01]
     nsdyn bench folds [--studies fig5,fig6a] [--steps 1000,16000] --out FILE.json
 
 ``work-precision`` writes ``DIR/work_precision.csv`` (one row per case, axis,
@@ -50,8 +51,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     wp.set_defaults(_bench=_work_precision)
     su = bench.add_parser(
         "summary",
-        help="the numbers of a work-precision run (observed orders, cheapest run within 1 %%)",
-        description="Read DIR/work_precision.csv, print its numbers and write DIR/summary.json.",
+        help="the numbers and plots of a work-precision table (observed orders, cheapest run within 1 %%)",
+        description="Read DIR/work_precision.csv; print its numbers, write summary.json, redraw the plots.",
     )
     su.add_argument("dir", metavar="DIR", help="the --out directory of a work-precision run")
     su.add_argument("--target", type=float, default=0.01, metavar="ERR", help="error target (default 0.01)")
@@ -149,8 +150,12 @@ def _summary(args: argparse.Namespace) -> int:
     table = out / "work_precision.csv"
     if not table.is_file():
         raise ParameterError(f"DIR: no work_precision.csv in {str(out)!r}")
-    _write_summary(wp.summarize(wp.read_csv(table), target=args.target), out)
-    print(f"wrote {out / 'summary.json'}")
+    rows = wp.read_csv(table)
+    _write_summary(wp.summarize(rows, target=args.target), out)
+    plots = wp.plot_cases(rows, out, [c for c in dict.fromkeys(r.case for r in rows) if c in wp.CASES])
+    if any(r.case == "lcp_suite" for r in rows):
+        plots.append(wp.plot_lcp(rows, out / "wp_lcp.png"))
+    print(f"wrote {out / 'summary.json'} and {len(plots)} plot(s)")
     return 0
 
 
