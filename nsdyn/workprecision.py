@@ -1394,12 +1394,18 @@ def plot_cases(rows: Sequence[Row], out: str | Path, cases_: Sequence[str] | Non
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_xlabel("time per run [s] (min of repeats, compilation excluded)")
-            ax.set_ylabel(f"error: {info.error_text}")
+            ax.set_ylabel("error (relative)")
             ax.set_title(titles[axis], fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
             if groups:
                 ax.legend(fontsize=6, ncol=2)
-        fig.suptitle(f"{case}: {info.description}\nreference: {info.reference_text}", fontsize=9)
+            else:
+                why = "no contact problems: the solver is never called" if not info.contacts else "no points"
+                ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", fontsize=9)
+        fig.suptitle(
+            f"{case}: {info.description}\nreference: {info.reference_text}\nerror: {info.error_text}",
+            fontsize=9,
+        )
         path = out / f"wp_{case}.png"
         fig.savefig(path, dpi=110)
         paths.append(path)
@@ -1415,8 +1421,8 @@ def _colour(solver: str) -> str:
     names = registered()
     import matplotlib
 
-    cmap = matplotlib.colormaps["tab10"]
-    return matplotlib.colors.to_hex(cmap(names.index(solver) % 10 if solver in names else 9))
+    cmap = matplotlib.colormaps["tab20"]
+    return matplotlib.colors.to_hex(cmap(names.index(solver) % 20 if solver in names else 19))
 
 
 def plot_lcp(rows: Sequence[Row], path: str | Path) -> Path:
