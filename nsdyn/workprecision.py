@@ -1426,34 +1426,40 @@ def _colour(solver: str) -> str:
 
 
 def plot_lcp(rows: Sequence[Row], path: str | Path) -> Path:
-    """Median residual against shifted-geometric-mean solve time, one line per solver (log-log)."""
+    """Residual against shifted-geometric-mean solve time per solver (log-log): median and 90th percentile.
+
+    Residuals of 0 (an exact solve on the support) are drawn at 1e-17.
+    """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.5, 5), layout="constrained")
-    ax = fig.subplots()
+    fig = Figure(figsize=(13, 5), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True)
     groups: dict[str, list[Row]] = {}
     for r in rows:
         if r.case == "lcp_suite":
             groups.setdefault(r.solver, []).append(r)
-    for solver, rs in sorted(groups.items()):
-        rs = sorted(rs, key=lambda r: -r.tol)
-        ax.plot(
-            [r.time_s for r in rs],
-            [max(r.error, 1e-17) for r in rs],
-            marker="o",
-            ms=4,
-            color=_colour(solver),
-            label=solver,
-        )
-        for r in rs:
-            ax.annotate(f"{r.tol:g}", (r.time_s, max(r.error, 1e-17)), fontsize=6, alpha=0.7)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("shifted geometric mean solve time [s] (10 ms shift)")
-    ax.set_ylabel("median residual over the problems")
-    ax.set_title("LCP level: residual reached against time (labels: tol)", fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    for ax, (label, value) in zip(
+        axes,
+        (
+            ("median residual", lambda r: r.error),
+            ("90th percentile of the residual", lambda r: r.measures.get("residual_p90", math.nan)),
+        ),
+        strict=True,
+    ):
+        for solver, rs in sorted(groups.items()):
+            rs = sorted(rs, key=lambda r: -r.tol)
+            t = [r.time_s for r in rs]
+            e = [max(value(r), 1e-17) for r in rs]
+            ax.plot(t, e, marker="o", ms=4, color=_colour(solver), label=solver)
+            for r, x, y in ((rs[0], t[0], e[0]), (rs[-1], t[-1], e[-1])) if len(rs) > 1 else ():
+                ax.annotate(f"{r.tol:g}", (x, y), fontsize=6, alpha=0.7)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("shifted geometric mean solve time [s] (10 ms shift)")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[1].legend(fontsize=7)
+    fig.suptitle("LCP level: residual reached against time (labels: loosest and tightest tol)", fontsize=9)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
