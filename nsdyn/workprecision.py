@@ -579,6 +579,10 @@ class Plan:
         Timed runs per point (after the warm-up).
     budget_s : float
         Time budget of one run [s].
+    fixed_N : int
+        Steps per time scale of the tolerance axis.
+    polish_off : bool
+        Also run the iterative solvers without their final polish on the tolerance axis.
     """
 
     cases: tuple[str, ...]
@@ -588,6 +592,8 @@ class Plan:
     tols: tuple[float, ...]
     repeats: int
     budget_s: float
+    fixed_N: int = FIXED_N
+    polish_off: bool = True
 
     def lines(self) -> list[Line]:
         """Every line, in the order they run."""
@@ -603,16 +609,16 @@ class Plan:
                 continue
             for s in self.solvers:
                 if s in EXACT:
-                    out.append(Line(case, "tol", s, "exact", ((FIXED_N, TIGHT_TOL),)))
+                    out.append(Line(case, "tol", s, "exact", ((self.fixed_N, TIGHT_TOL),)))
                     continue
-                for polish in (True, False):
+                for polish in (True, False) if self.polish_off else (True,):
                     out.append(
                         Line(
                             case,
                             "tol",
                             s,
                             "polish" if polish else "polish off",
-                            tuple((FIXED_N, t) for t in self.tols),
+                            tuple((self.fixed_N, t) for t in self.tols),
                             (("polish", polish),),
                         )
                     )
@@ -651,9 +657,11 @@ def plan(
         Registry names (default: every registered solver; those not installed
         are skipped, with the reason).
     quick : bool
-        A reduced run: ``N`` from 100 to 3200 (6 points), tolerances 1e-3, 1e-6, 1e-9,
-        2 repeats, a 3 s budget; else ``N`` from 100 to 32000 (9 points),
-        tolerances 1e-2 .. 1e-10, 3 repeats, 6 s.
+        A reduced run: ``N`` from 100 to 3200 (6 points), the tolerance axis at
+        ``N = 200`` with tolerances 1e-3, 1e-6, 1e-9 and the default polish only,
+        1 repeat, a 2 s budget; else ``N`` from 100 to 32000 (9 points),
+        the tolerance axis at ``N = 1000`` with tolerances 1e-2 .. 1e-10, with and
+        without polish, 3 repeats, 6 s.
     step_N, tols, repeats, budget_s : optional
         Override the axis, the repeats and the budget [s].
 
@@ -674,15 +682,18 @@ def plan(
     tols = tuple(tols) if tols else ((1e-3, 1e-6, 1e-9) if quick else (1e-2, 1e-4, 1e-6, 1e-8, 1e-10))
     if any(not t > 0 for t in tols):
         raise ParameterError(f"`tols` must be > 0, got {tols}")
-    repeats = repeats if repeats is not None else (2 if quick else 3)
+    repeats = repeats if repeats is not None else (1 if quick else 3)
     if not isinstance(repeats, int) or repeats < 1:
         raise ParameterError(f"`repeats` must be an integer >= 1, got {repeats!r}")
-    budget_s = budget_s if budget_s is not None else (3.0 if quick else 6.0)
+    budget_s = budget_s if budget_s is not None else (2.0 if quick else 6.0)
     if not budget_s > 0:
         raise ParameterError(f"`budget_s` must be > 0 [s], got {budget_s!r}")
     if not run:
         raise ParameterError(f"none of the solvers {solver_names} is installed")
-    return Plan(tuple(case_names), run, skipped, step_N, tols, repeats, float(budget_s))
+    return Plan(
+        tuple(case_names), run, skipped, step_N, tols, repeats, float(budget_s),
+        fixed_N=200 if quick else FIXED_N, polish_off=not quick,
+    )  # fmt: skip
 
 
 # -- running ----------------------------------------------------------------------------------------
@@ -1370,7 +1381,7 @@ def plot_cases(rows: Sequence[Row], out: str | Path, cases_: Sequence[str] | Non
         info = CASES[case]
         titles = {
             "step": f"step size: dt = T/N, N = {_n_range(rows, case)}, tight tolerance",
-            "tol": f"solver tolerance at dt = T/{FIXED_N}",
+            "tol": f"solver tolerance at dt = T/{_fixed_n(rows, case)}",
         }
         for ax, axis in zip(axes, ("step", "tol"), strict=True):
             groups = _axes_lines(rows, case, axis)
@@ -1410,6 +1421,11 @@ def plot_cases(rows: Sequence[Row], out: str | Path, cases_: Sequence[str] | Non
         fig.savefig(path, dpi=110)
         paths.append(path)
     return paths
+
+
+def _fixed_n(rows, case) -> str:
+    ns = sorted({r.N for r in rows if r.case == case and r.axis == "tol" and r.N})
+    return ",".join(map(str, ns)) or "-"
 
 
 def _n_range(rows, case) -> str:
