@@ -9,7 +9,10 @@ a long and a short number of periods (1000 steps per period, 20 recorded
 periods in both) and reports the difference divided by the difference in
 steps, so start-up, dispatch and compilation cancel. The minimum over
 ``--repeats`` repetitions is reported (the machine may be shared; the minimum
-is the least disturbed run). The same is done for the Python path (shorter
+is the least disturbed run). ``--clock cpu`` (the default) times the process's
+CPU time (``time.process_time``), which other processes on a shared machine
+disturb far less than the wall clock; ``--clock wall`` times the wall clock.
+The same is done for the Python path (shorter
 runs) and for the hand-written kernel of the unclamped scene
 (``handwritten_wrmma.py``), the reference for the generated code.
 
@@ -45,17 +48,21 @@ VARIANTS = {
 SPP = 1000
 
 
+CLOCK = {"cpu": time.process_time, "wall": time.perf_counter}
+clock = time.process_time
+
+
 def per_step(run, short: int, long: int, repeats: int) -> float:
     """min over repeats of (time(long) - time(short)) / ((long - short) * SPP) [ns]."""
     run(short)  # warm: compile or load
     best = np.inf
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         run(short)
-        a = time.perf_counter() - t
-        t = time.perf_counter()
+        a = clock() - t
+        t = clock()
         run(long)
-        b = time.perf_counter() - t
+        b = clock() - t
         best = min(best, (b - a) / ((long - short) * SPP) * 1e9)
     return best
 
@@ -71,14 +78,18 @@ def main(argv=None) -> int:
     p.add_argument("--periods", type=int, default=2000, help="long run of the compiled kernels [periods]")
     p.add_argument("--python-periods", type=int, default=4, help="long run of the Python path [periods]")
     p.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
+    p.add_argument("--clock", choices=sorted(CLOCK), default="cpu", help="process CPU time or wall time")
     args = p.parse_args(argv)
+    global clock
+    clock = CLOCK[args.clock]
     out = {
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "python": platform.python_version(),
         "repeats": args.repeats,
         "ns_per_step": {},
     }
-    print(f"# {out['machine']}; min over {args.repeats} repeats of (long - short) / steps")
+    out["clock"] = args.clock
+    print(f"# {out['machine']}; {args.clock} time, min over {args.repeats} repeats of (long - short) / steps")
     res = out["ns_per_step"]
     for name, params in VARIANTS.items():
         scene = wrmma(**params)
