@@ -29,7 +29,8 @@ import enum
 import math
 
 import numpy as np
-from numba import njit
+
+from nsdyn.numba_cache import cached_njit
 
 __all__ = [
     "Code",
@@ -107,7 +108,8 @@ REFINE_ROUNDS = 8
 _SQRT_HALF = 0.7071067811865476
 _EPS = float(np.finfo(np.float64).eps)
 
-jit = njit(cache=True, error_model="numpy")
+#: The decorator of nsdyn's compiled functions (numba, cached on disk where it can be).
+jit = cached_njit(error_model="numpy")
 
 
 # -- scales -----------------------------------------------------------------------------

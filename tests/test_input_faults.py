@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from nsdyn import numba_cache
 from nsdyn.cli import main
 from nsdyn.compiled import cache
 from nsdyn.compiled.cache import KernelCacheWarning
@@ -27,7 +28,7 @@ ROOT = os.geteuid() == 0 if hasattr(os, "geteuid") else False
 def fresh_cache_state(monkeypatch):
     """Forget which cache directories this process has checked and which warnings it gave."""
     cache._made.cache_clear()
-    monkeypatch.setattr(cache, "_WARNED", set())
+    monkeypatch.setattr(numba_cache, "_WARNED", set())
     yield
     cache._made.cache_clear()
 
@@ -198,3 +199,24 @@ def test_lcp_file_errors_are_one_line(tmp_path, capsys):
     assert main(["lcp", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "huge.dat" in err
+
+
+def test_no_writable_place_for_numbas_cache_compiles_in_memory(monkeypatch):
+    """Where numba finds no cache location (read-only package and home), the compiled functions
+    are compiled in memory, with one warning, instead of failing at import."""
+    import numba
+
+    def njit(cache=False, **options):
+        if cache:
+            raise RuntimeError("cannot cache function 'f': no locator available for file 'f.py'")
+        return numba.njit(**options)
+
+    monkeypatch.setattr(numba_cache, "njit", njit)
+    monkeypatch.setattr(numba_cache, "_WARNED", set())
+    with pytest.warns(KernelCacheWarning, match="no writable place"):
+        f = numba_cache.cached_njit(error_model="numpy")(lambda x: 2.0 * x)
+    assert f(1.5) == 3.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        g = numba_cache.cached_njit()(lambda x: x + 1.0)  # one warning per process
+    assert g(1.0) == 2.0

@@ -35,7 +35,6 @@ import warnings
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from nsdyn.contact_step import Slot
 from nsdyn.errors import ModelError, ParameterError, StepFailure
@@ -43,7 +42,7 @@ from nsdyn.forces import UserForce
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, get_solver
-from nsdyn.solvers.kernels import Code
+from nsdyn.solvers.kernels import Code, jit
 from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
 
 from . import emitters
@@ -356,7 +355,7 @@ def _load(source: str) -> tuple[Any, str]:
 _CALLED: set[tuple[str, int]] = set()
 
 
-@njit(cache=True)
+@jit
 def _touch(x):  # pragma: no cover - compiled
     return x + 1.0
 

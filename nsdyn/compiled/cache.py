@@ -34,26 +34,16 @@ import shutil
 import sys
 import tempfile
 import threading
-import warnings
 from pathlib import Path
 from types import ModuleType
 
 from nsdyn.checkpoints import probe_writable
+from nsdyn.numba_cache import KernelCacheWarning, warn_once
 
 __all__ = ["KernelCacheWarning", "cache_dir", "load_source", "library_hash", "counters"]
 
 
-class KernelCacheWarning(UserWarning):
-    """The kernel cache (or numba's) could not be used as it is; the run goes on without it."""
-
-
-_WARNED: set[str] = set()
-
-
-def _warn_once(kind: str, message: str) -> None:
-    if kind not in _WARNED:
-        _WARNED.add(kind)
-        warnings.warn(message, KernelCacheWarning, stacklevel=3)
+_warn_once = warn_once
 
 
 _LOCK = threading.Lock()
@@ -184,54 +174,3 @@ def _imported(name: str, path: Path, source: str) -> ModuleType:
     return module
 
 
-# -- numba's cache -------------------------------------------------------------------------
-
-
-def _guard_numba_cache() -> None:
-    """Make numba's on-disk cache a cache: an unreadable entry is a miss, an unwritable one is skipped.
-
-    Numba raises when an index (``.nbi``) or data file (``.nbc``) of its
-    cache cannot be unpickled, and when it cannot write one; either would end
-    a run over a cache file. Both operations are wrapped (once per process):
-    a failed load compiles the function again and empties the damaged index
-    (so that the fresh machine code is saved over it), a failed save keeps the
-    machine code in memory only.
-    """
-    try:
-        from numba.core import caching
-    except ImportError:  # pragma: no cover - numba is a dependency
-        return
-    cls = caching.Cache
-    if getattr(cls, "_nsdyn_guarded", False):
-        return
-    load, save = cls.load_overload, cls.save_overload
-
-    def load_overload(self, sig, target_context):
-        try:
-            return load(self, sig, target_context)
-        except Exception as exc:
-            _warn_once(
-                "numba-load",
-                f"numba's cache in {self.cache_path!r} is unreadable ({type(exc).__name__}: {exc}); "
-                "the functions are compiled again",
-            )
-            with contextlib.suppress(Exception):
-                self._cache_file.flush()  # an empty index: the damaged entries are forgotten
-            return None
-
-    def save_overload(self, sig, data):
-        try:
-            save(self, sig, data)
-        except Exception as exc:
-            _warn_once(
-                "numba-save",
-                f"numba's cache in {self.cache_path!r} cannot be written ({type(exc).__name__}: {exc}); "
-                "compiled code is kept in memory only",
-            )
-
-    cls.load_overload = load_overload
-    cls.save_overload = save_overload
-    cls._nsdyn_guarded = True
-
-
-_guard_numba_cache()

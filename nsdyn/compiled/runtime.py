@@ -15,10 +15,10 @@ from __future__ import annotations
 import math
 
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.extending import intrinsic
 
-from nsdyn.solvers.kernels import pow2
+from nsdyn.solvers.kernels import jit, pow2
 
 __all__ = ["pow2_bits", "pow2_pair", "sin_positive"]
 
@@ -53,7 +53,7 @@ _MANT = (1 << 52) - 1
 _F_SQRT2 = 0x6A09E667F3BCD
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def pow2_bits(x):
     """:func:`nsdyn.solvers.kernels.pow2` read off the bits where ``x`` > 0 is normal (no library call)."""
     b = _bits(x)
@@ -63,7 +63,7 @@ def pow2_bits(x):
     return _from_bits((E + ((b & _MANT) >= _F_SQRT2) + 1023) << 52)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def pow2_pair(x):
     """``(pow2(x), 1 / pow2(x))`` for a finite ``x`` > 0, from the binary exponent.
 
@@ -81,7 +81,7 @@ def pow2_pair(x):
     return _from_bits((k + 1023) << 52), _from_bits((1023 - k) << 52)
 
 
-@njit(cache=True, error_model="numpy")
+@jit
 def sin_positive(x):
     """``math.sin(x) > 0.0``, without calling ``sin`` where the sign is certain.
 

@@ -1,0 +1,101 @@
+"""numba's on-disk cache, made a cache: bad surroundings cost speed, never a run.
+
+Every compiled function of nsdyn is made by :func:`cached_njit`, which asks
+numba to cache its machine code on disk and, where numba finds no writable
+place for that (a read-only installation and a read-only home), compiles it
+in memory instead, with one :class:`KernelCacheWarning`. :func:`guard`
+(installed on import) turns an unreadable cache entry into a miss and an
+unwritable one into a skipped save, each with one warning.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import warnings
+
+from numba import njit
+
+__all__ = ["KernelCacheWarning", "cached_njit", "guard", "warn_once"]
+
+
+class KernelCacheWarning(UserWarning):
+    """The kernel cache (or numba's) could not be used as it is; the run goes on without it."""
+
+
+_WARNED: set[str] = set()
+
+
+def warn_once(kind: str, message: str) -> None:
+    """Warn with ``message`` the first time ``kind`` happens in this process."""
+    if kind not in _WARNED:
+        _WARNED.add(kind)
+        warnings.warn(message, KernelCacheWarning, stacklevel=3)
+
+
+def cached_njit(**options):
+    """``numba.njit(cache=True, **options)`` as a decorator; without the disk cache where numba
+    finds no writable location for it (one warning)."""
+
+    def decorate(func):
+        try:
+            return njit(cache=True, **options)(func)
+        except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available"
+            warn_once(
+                "numba-locator",
+                f"numba finds no writable place for its cache ({exc}); nsdyn's compiled functions are "
+                "compiled in memory in every process (set NUMBA_CACHE_DIR to a writable directory)",
+            )
+            return njit(**options)(func)
+
+    return decorate
+
+
+def guard() -> None:
+    """Make numba's on-disk cache a cache: an unreadable entry is a miss, an unwritable one is skipped.
+
+    Numba raises when an index (``.nbi``) or data file (``.nbc``) of its
+    cache cannot be unpickled, and when it cannot write one; either would end
+    a run over a cache file. Both operations are wrapped (once per process):
+    a failed load compiles the function again and empties the damaged index
+    (so that the fresh machine code is saved over it), a failed save keeps the
+    machine code in memory only.
+    """
+    try:
+        from numba.core import caching
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return
+    cls = caching.Cache
+    if getattr(cls, "_nsdyn_guarded", False):
+        return
+    load, save = cls.load_overload, cls.save_overload
+
+    def load_overload(self, sig, target_context):
+        try:
+            return load(self, sig, target_context)
+        except Exception as exc:
+            warn_once(
+                "numba-load",
+                f"numba's cache in {self.cache_path!r} is unreadable ({type(exc).__name__}: {exc}); "
+                "the functions are compiled again",
+            )
+            with contextlib.suppress(Exception):
+                self._cache_file.flush()  # an empty index: the damaged entries are forgotten
+            return None
+
+    def save_overload(self, sig, data):
+        try:
+            save(self, sig, data)
+        except Exception as exc:
+            warn_once(
+                "numba-save",
+                f"numba's cache in {self.cache_path!r} cannot be written ({type(exc).__name__}: {exc}); "
+                "compiled code is kept in memory only",
+            )
+
+    cls.load_overload = load_overload
+    cls.save_overload = save_overload
+    cls._nsdyn_guarded = True
+
+
+
+guard()
