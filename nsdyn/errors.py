@@ -5,6 +5,9 @@ can catch them all at once, or one kind at a time:
 
 - :class:`ParameterError`: a value handed to nsdyn is out of its domain (it names
   the parameter and the value received).
+- :class:`UnstableStep`: a time step is beyond the stability limit of the
+  explicit scheme for the scene's linear springs and dampers; it names
+  :math:`\\omega \\Delta t` and the remedies.
 - :class:`FileFormatError`: a data file (an LCP ``.dat`` file) is malformed; it
   names the file, the line and what was expected there.
 - :class:`ModelError`: a scene or model file is inconsistent; all problems found
@@ -22,6 +25,7 @@ __all__ = [
     "NsdynError",
     "ParameterError",
     "FileFormatError",
+    "UnstableStep",
     "ModelError",
     "SolverNotFound",
     "SolverFailure",
@@ -35,6 +39,10 @@ class NsdynError(Exception):
 
 class ParameterError(NsdynError, ValueError):
     """A parameter value is outside its domain, of the wrong shape, or unknown."""
+
+
+class UnstableStep(ParameterError):
+    """The explicit step would blow up (``omega dt`` beyond the limit); raised before any step."""
 
 
 class FileFormatError(ParameterError):

@@ -29,7 +29,7 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 
-__all__ = ["Body", "PointMass", "RigidBody", "Ground", "Point", "Gap"]
+__all__ = ["Body", "PointMass", "RigidBody", "Ground", "Point", "Gap", "DiskDiskGap", "disk_line_gap", "disk_disk_gap"]
 
 
 def _rot(theta: float) -> np.ndarray:
@@ -149,6 +149,212 @@ class Gap:
             dR = _rot(q[idx] + np.pi / 2)
             w[idx] += float(self.tangent @ (dR @ r))
         return w
+
+    def length_scale(self, q: np.ndarray) -> float:
+        """The magnitude of the terms summed when ``g(q)`` is evaluated [m].
+
+        :math:`|b_0| + \\sum_j |w_{0,j} q_j| + \\sum_k |r_k|`: the rounding error
+        of ``g`` is a few units in the last place of this length (used for the
+        contacts' activation tolerance, :mod:`nsdyn.scene`).
+        """
+        lever = float(np.sum(np.hypot(self.rot_vec[:, 0], self.rot_vec[:, 1]))) if self.rot_vec.size else 0.0
+        return abs(self.b0) + float(np.sum(np.abs(self.w0 * q))) + lever
+
+
+@dataclasses.dataclass(frozen=True)
+class DiskDiskGap(Gap):
+    """The gap between two disks (circles) of radii ``radius_a``, ``radius_b`` [m].
+
+    .. math::
+
+        g(q) = \\lVert c_b - c_a \\rVert - R_a - R_b, \\qquad
+        n = \\frac{c_b - c_a}{\\lVert c_b - c_a \\rVert}, \\qquad
+        t = (n_y, -n_x),
+
+    with the centres :math:`c_a, c_b` (a disk's centre is its body's origin).
+    Normal and tangent follow the configuration, and the tangential relative
+    velocity is that of the two material points in contact,
+
+    .. math::
+
+        \\gamma_T = t^\\top (v_b - v_a) + R_a \\omega_a + R_b \\omega_b ,
+
+    so two gears of equal radii rolling on each other have
+    :math:`\\omega_a = -\\omega_b` at :math:`\\gamma_T = 0`. The inherited
+    affine fields ``w0``, ``b0`` are zero; the gap is not affine
+    (``is_linear`` is False) and runs on the Python path.
+
+    Attributes
+    ----------
+    centre_index : ndarray of int, shape (2, 2)
+        Coordinate index of x and y of each disk's centre (-1 for a fixed axis).
+    centre_fixed : ndarray, shape (2, 2)
+        The fixed value of an axis without a coordinate [m].
+    angle_index : ndarray of int, shape (2,)
+        Coordinate index of each disk's angle (-1 if it does not turn).
+    radii : ndarray, shape (2,)
+        ``(R_a, R_b)`` [m].
+    """
+
+    centre_index: np.ndarray = dataclasses.field(default_factory=lambda: np.full((2, 2), -1))
+    centre_fixed: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((2, 2)))
+    angle_index: np.ndarray = dataclasses.field(default_factory=lambda: np.full(2, -1))
+    radii: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+
+    @property
+    def is_linear(self) -> bool:
+        """Always False: the normal turns with the line of centres."""
+        return False
+
+    def _centres(self, q: np.ndarray) -> np.ndarray:
+        c = self.centre_fixed.copy()
+        for k in range(2):
+            for axis in range(2):
+                i = self.centre_index[k, axis]
+                if i >= 0:
+                    c[k, axis] = q[i]
+        return c
+
+    def _normal(self, q: np.ndarray) -> tuple[np.ndarray, float]:
+        c = self._centres(q)
+        d = c[1] - c[0]
+        dist = float(np.hypot(d[0], d[1]))
+        if dist == 0.0:
+            raise ParameterError(f"gap {self.name!r}: the two disk centres coincide, the normal is undefined")
+        return d / dist, dist
+
+    def value(self, q: np.ndarray) -> float:
+        """``g(q)`` [m]."""
+        _, dist = self._normal(q)
+        return dist - float(self.radii[0] + self.radii[1])
+
+    def _direction(self, q: np.ndarray, vec: np.ndarray, spin: tuple[float, float]) -> np.ndarray:
+        w = np.zeros(q.shape[0])
+        for k, sign in ((0, -1.0), (1, 1.0)):
+            for axis in range(2):
+                i = self.centre_index[k, axis]
+                if i >= 0:
+                    w[i] += sign * vec[axis]
+            j = self.angle_index[k]
+            if j >= 0:
+                w[j] += spin[k]
+        return w
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``w_N(q) = dg/dq``, shape (n,): the line of centres (rotations do not open the gap)."""
+        n, _ = self._normal(q)
+        return self._direction(q, n, (0.0, 0.0))
+
+    def tangent_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``w_T(q)``, shape (n,): the relative velocity of the contact points along ``t``."""
+        n, _ = self._normal(q)
+        t = np.array([n[1], -n[0]])
+        return self._direction(q, t, (float(self.radii[0]), float(self.radii[1])))
+
+    def length_scale(self, q: np.ndarray) -> float:
+        """``|c_a| + |c_b| + R_a + R_b`` [m] (see :meth:`Gap.length_scale`)."""
+        c = self._centres(q)
+        return float(np.sum(np.abs(c)) + np.sum(self.radii))
+
+
+def _check_radius(name: str, radius: float, what: str = "radius") -> float:
+    if not isinstance(radius, (int, float, np.floating, np.integer)) or not np.isfinite(radius) or radius <= 0:
+        raise ParameterError(f"`{what}` of gap {name!r} must be a finite number > 0 [m], got {radius!r}")
+    return float(radius)
+
+
+def disk_line_gap(
+    name: str,
+    disk: Body,
+    radius: float,
+    point: Sequence[float],
+    normal: Sequence[float],
+    index: Mapping[str, int],
+) -> Gap:
+    """The gap between a disk and a fixed line (a floor, a wall, an incline).
+
+    The line passes through ``point`` [m] with unit normal ``normal`` pointing
+    to the side of the disk; the disk's centre is its body's origin:
+
+    .. math::
+
+        g(q) = n^\\top (c - p_0) - R, \\qquad t = (n_y, -n_x), \\qquad
+        \\gamma_T = t^\\top v_c + R\\,\\omega .
+
+    The contact point :math:`c - R n` is the material point of the rim that
+    touches the line at each instant (not a point fixed to the disk), so the
+    gap is affine in ``q`` and a disk rolls without slip when
+    :math:`t^\\top v_c = -R\\omega`. For a floor (``normal = (0, 1)``,
+    ``t = (1, 0)``) that is :math:`v_x = -R\\omega`: rolling to the right
+    turns the disk clockwise.
+    """
+    radius = _check_radius(name, radius)
+    nvec = np.asarray(normal, dtype=float)
+    if nvec.shape != (2,) or not np.all(np.isfinite(nvec)) or np.linalg.norm(nvec) == 0:
+        raise ParameterError(f"`normal` of gap {name!r} must be a nonzero 2-vector, got {normal!r}")
+    nvec = nvec / np.linalg.norm(nvec)
+    tvec = np.array([nvec[1], -nvec[0]])
+    p0 = np.asarray(point, dtype=float)
+    if p0.shape != (2,) or not np.all(np.isfinite(p0)):
+        raise ParameterError(f"`point` of gap {name!r} must be a finite 2-vector [m], got {point!r}")
+    n = len(index)
+    w0 = np.zeros(n)
+    t0 = np.zeros(n)
+    b0 = -float(nvec @ p0) - radius
+    for axis, coord in enumerate((disk.x, disk.y)):
+        if coord is None:
+            b0 += nvec[axis] * disk.fixed[axis]
+        else:
+            w0[index[coord]] += nvec[axis]
+            t0[index[coord]] += tvec[axis]
+    if disk.angle is not None:
+        # omega x (-R n), along t: R omega (the rim point moves against the centre's turn)
+        t0[index[disk.angle]] += radius
+    return Gap(
+        name=name,
+        w0=w0,
+        b0=b0,
+        rot_index=np.zeros(0, dtype=np.int64),
+        rot_vec=np.zeros((0, 2)),
+        normal=nvec,
+        tangent_w0=t0,
+        tangent=tvec,
+    )
+
+
+def disk_disk_gap(
+    name: str, a: Body, radius_a: float, b: Body, radius_b: float, index: Mapping[str, int]
+) -> DiskDiskGap:
+    """The gap between two disks (see :class:`DiskDiskGap`); ``a`` or ``b`` may be the ground."""
+    radii = np.array([_check_radius(name, radius_a, "radius_a"), _check_radius(name, radius_b, "radius_b")])
+    centre_index = np.full((2, 2), -1, dtype=np.int64)
+    centre_fixed = np.zeros((2, 2))
+    angle_index = np.full(2, -1, dtype=np.int64)
+    for k, body in enumerate((a, b)):
+        for axis, coord in enumerate((body.x, body.y)):
+            if coord is None:
+                centre_fixed[k, axis] = body.fixed[axis]
+            else:
+                centre_index[k, axis] = index[coord]
+        if body.angle is not None:
+            angle_index[k] = index[body.angle]
+    if a is b:
+        raise ParameterError(f"gap {name!r}: a disk cannot touch itself")
+    n = len(index)
+    return DiskDiskGap(
+        name=name,
+        w0=np.zeros(n),
+        b0=0.0,
+        rot_index=np.zeros(0, dtype=np.int64),
+        rot_vec=np.zeros((0, 2)),
+        normal=np.array([1.0, 0.0]),
+        tangent_w0=np.zeros(n),
+        tangent=np.array([0.0, 1.0]),
+        centre_index=centre_index,
+        centre_fixed=centre_fixed,
+        angle_index=angle_index,
+        radii=radii,
+    )
 
 
 def point_gap(

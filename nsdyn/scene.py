@@ -39,11 +39,27 @@ from nsdyn.forces import (
     Spring,
     UserForce,
 )
-from nsdyn.geometry import Body, Gap, Ground, Point, PointMass, RigidBody, linear_gap, point_gap
+from nsdyn.geometry import (
+    Body,
+    Gap,
+    Ground,
+    Point,
+    PointMass,
+    RigidBody,
+    disk_disk_gap,
+    disk_line_gap,
+    linear_gap,
+    point_gap,
+)
 from nsdyn.observables import GapExtremum, ImpactCount, MeanVelocity, Observable, VelocityExtremum
 from nsdyn.signals import Signal, as_signal
 
-__all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder"]
+__all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder", "ACTIVATION_RTOL", "ACTIVATION_ATOL"]
+
+#: Relative part of the default activation tolerance: ``2**-40`` (about 9e-13) of the gap's length scale.
+ACTIVATION_RTOL = 2.0**-40
+#: Absolute floor of the default activation tolerance [m] (a femtometre).
+ACTIVATION_ATOL = 1e-15
 
 
 class ContactKind(enum.Enum):
@@ -76,6 +92,12 @@ class Contact:
         Velocity [m/s] of the counter-surface along the tangent (a conveyor
         belt); the tangential relative velocity is
         :math:`\gamma_T = w_T^\top u - v_s`.
+    activation_tolerance : float
+        A unilateral contact takes part in a step when :math:`g(q_M) \\le`
+        this [m] (see :meth:`SceneBuilder.unilateral` for the default).
+    static_friction : float or None
+        Static coefficient :math:`\\mu_s \\ge \\mu` used in a step after one in
+        which the contact stuck; None: :math:`\\mu_s = \\mu` (one coefficient).
     """
 
     name: str
@@ -86,11 +108,13 @@ class Contact:
     tangent_restitution: float = 0.0
     normal_force: Signal | None = None
     surface_velocity: float = 0.0
+    activation_tolerance: float = 0.0
+    static_friction: float | None = None
 
     @property
     def frictional(self) -> bool:
         """True if the contact has a tangential (friction) part."""
-        return self.friction > 0.0
+        return self.friction > 0.0 or bool(self.static_friction)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -192,6 +216,25 @@ class Scene:
     def kinetic_energy(self, u: np.ndarray) -> float:
         """``u^T M u / 2`` [J]."""
         return 0.5 * float(u @ self.mass_matrix @ u)
+
+
+def _default_activation(contacts: list[Contact], gaps: dict[str, Gap], q0: np.ndarray) -> list[Contact]:
+    """Set the default activation tolerance (marked -1) of unilateral contacts.
+
+    :math:`\\max(2^{-40} L, 10^{-15}\\,\\text{m})`, ``L`` the largest
+    :meth:`~nsdyn.geometry.Gap.length_scale` of the scene's gaps at ``q0``:
+    one length for the whole scene, so that gaps between bodies far from the
+    origin (Newton's cradle) and a block at the origin on a plane through it
+    are both judged by the rounding of the scene's largest coordinates.
+    """
+    length = max((g.length_scale(q0) for g in gaps.values()), default=0.0)
+    tol = max(ACTIVATION_RTOL * length, ACTIVATION_ATOL)
+    return [
+        dataclasses.replace(c, activation_tolerance=tol)
+        if c.kind is ContactKind.UNILATERAL and c.activation_tolerance < 0
+        else c
+        for c in contacts
+    ]
 
 
 def _finite_number(value: Any) -> bool:
@@ -352,6 +395,32 @@ class SceneBuilder:
         """
         return self._add_gap(name, lambda index: linear_gap(name, weights, constant, tangent, index))
 
+    def disk_line_gap(
+        self,
+        name: str,
+        disk: Body,
+        radius: float,
+        point: Sequence[float] = (0.0, 0.0),
+        normal: Sequence[float] = (0.0, 1.0),
+    ) -> str:
+        """The gap between a disk of ``radius`` [m] centred on ``disk``'s origin and a fixed line.
+
+        The line passes through ``point`` [m] with unit ``normal`` towards the
+        disk; the contact point and the tangential velocity follow the disk's
+        rotation (see :func:`nsdyn.geometry.disk_line_gap`), so a rolling disk
+        needs no gap derived by hand. Returns the gap's name.
+        """
+        return self._add_gap(name, lambda index: disk_line_gap(name, disk, radius, point, normal, index))
+
+    def disk_gap(self, name: str, a: Body, radius_a: float, b: Body, radius_b: float) -> str:
+        """The gap ``|c_b - c_a| - R_a - R_b`` [m] between two disks centred on their bodies' origins.
+
+        Normal and tangent follow the line of centres and the tangential
+        velocity includes both spins (:class:`nsdyn.geometry.DiskDiskGap`).
+        Either body may be the ground (a fixed disk). Returns the gap's name.
+        """
+        return self._add_gap(name, lambda index: disk_disk_gap(name, a, radius_a, b, radius_b, index))
+
     # -- force elements -----------------------------------------------------------
     def _vector(self, spec: Mapping[str, float], index: Mapping[str, int], owner: str) -> np.ndarray:
         v = np.zeros(len(index))
@@ -441,6 +510,8 @@ class SceneBuilder:
         tangent_restitution: float = 0.0,
         normal_force: Signal | float | None = None,
         surface_velocity: float = 0.0,
+        static_friction: float | None = None,
+        activation_tolerance: float | None = None,
     ) -> None:
         """A unilateral contact ``g >= 0`` with Newton restitution and optional Coulomb friction.
 
@@ -449,13 +520,25 @@ class SceneBuilder:
         restitution : float
             Normal restitution in [0, 1].
         friction : float
-            Coulomb coefficient mu >= 0.
+            Coulomb coefficient mu >= 0 (the kinetic one when ``static_friction`` is given).
         tangent_restitution : float
             In [0, 1].
         normal_force : Signal or float, optional
             A given normal force [N] for the friction bound.
         surface_velocity : float
             Velocity of the counter-surface along the tangent [m/s].
+        static_friction : float, optional
+            Static coefficient :math:`\\mu_s \\ge \\mu`: the bound of a step that
+            follows a step in which the contact stuck (its tangential impulse
+            strictly inside the bound), or the first step of a contact at rest.
+        activation_tolerance : float, optional
+            The contact takes part in a step when :math:`g(q_M) \\le` this [m].
+            Default: :math:`\\max(2^{-40} L, 10^{-15}\\,\\text{m})` with ``L`` the
+            largest gap length scale of the scene at its initial state
+            (:meth:`nsdyn.geometry.Gap.length_scale`: the magnitude of the terms
+            that make up a gap), so that a gap that is zero in exact arithmetic
+            is closed whatever the rounding of the positions, and one physical
+            scene gives one answer. 0 restores the bare test ``g <= 0``.
         """
         self._contacts.append(
             (
@@ -468,6 +551,8 @@ class SceneBuilder:
                     tangent_restitution=tangent_restitution,
                     normal_force=normal_force,
                     surface_velocity=surface_velocity,
+                    static_friction=static_friction,
+                    activation_tolerance=activation_tolerance,
                 ),
             )
         )
@@ -496,6 +581,8 @@ class SceneBuilder:
                     tangent_restitution=tangent_restitution,
                     normal_force=normal_force,
                     surface_velocity=surface_velocity,
+                    static_friction=None,
+                    activation_tolerance=0.0,
                 ),
             )
         )
@@ -591,6 +678,16 @@ class SceneBuilder:
                         f"{owner} refers to an unknown gap {spec['gap']!r}; gaps are {list(gaps)}"
                     )
                 continue
+            mu_s = spec["static_friction"]
+            if mu_s is not None and (not _finite_number(mu_s) or (_finite_number(mu) and mu_s < mu)):
+                problems.append(
+                    f"{owner}: `static_friction` must be finite and >= `friction` = {mu!r}, got {mu_s!r}"
+                )
+                mu_s = None
+            tol = spec["activation_tolerance"]
+            if tol is not None and (not _finite_number(tol) or tol < 0):
+                problems.append(f"{owner}: `activation_tolerance` must be finite and >= 0 [m], got {tol!r}")
+                tol = None
             gap = gaps[spec["gap"]]
             if _finite_number(mu) and mu > 0 and not np.any(gap.tangent_w0) and gap.is_linear:
                 problems.append(f"{owner} has friction but its gap {gap.name!r} has no tangent direction")
@@ -606,6 +703,8 @@ class SceneBuilder:
                     float(eps_t) if _finite_number(eps_t) else 0.0,
                     nf,
                     float(vs),
+                    -1.0 if tol is None else float(tol),  # -1: the default, set below
+                    None if mu_s is None or mu_s == mu else float(mu_s),
                 )
             )
         q0 = np.zeros(n)
@@ -640,6 +739,7 @@ class SceneBuilder:
             problems.append("the scene declares observables per period but no `period`")
         if problems:
             raise ModelError(problems)
+        contacts = _default_activation(contacts, gaps, q0)
         return Scene(
             name=self.name,
             coordinates=tuple(self._coords),

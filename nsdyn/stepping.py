@@ -33,6 +33,7 @@ from nsdyn.forces import ConstantForce
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.stability import STICK_MARGIN, ThetaSprings, check_step, initially_stuck
 
 __all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER"]
 
@@ -119,6 +120,12 @@ class MoreauMidpoint:
         The contact solver (a registry name or an object).
     fallback : str or LCPSolver, optional
         A second solver tried when the first fails.
+    theta : float, optional
+        In [0, 1]: treat the linear springs and dampers on affine gaps with
+        Moreau-Jean's theta method (:mod:`nsdyn.stability`; 1/2 keeps their
+        energy, stable for any step). None: every force at the midpoint
+        (explicit), after a check that the step is stable
+        (:func:`nsdyn.stability.check_step`).
     """
 
     def __init__(
@@ -127,6 +134,7 @@ class MoreauMidpoint:
         dt: float,
         solver: str | LCPSolver = DEFAULT_SOLVER,
         fallback: str | LCPSolver | None = None,
+        theta: float | None = None,
     ):
         self.scene = scene
         self.dt = check_dt(dt)
@@ -136,7 +144,15 @@ class MoreauMidpoint:
         self._Minv = scene.inverse_mass
         self._h_const = np.zeros(n)
         self._dynamic = []
+        # the linear springs and dampers of the theta method, and the iteration matrix's inverse
+        self._theta = check_step(scene, self.dt, theta)
+        implicit = ThetaSprings(scene, self.dt, self._theta) if self._theta is not None else None
+        self._implicit = implicit
+        if implicit is not None:
+            self._Minv = implicit.inverse_iteration_matrix
         for element in scene.forces:
+            if implicit is not None and implicit.treats(element):
+                continue
             if isinstance(element, ConstantForce):
                 self._h_const += element.force
             else:
@@ -150,6 +166,11 @@ class MoreauMidpoint:
         self._mu = np.array([c.friction for c in contacts])
         self._normal_force = [c.normal_force for c in contacts]
         self._surface_velocity = np.array([c.surface_velocity for c in contacts])
+        self._activation = np.array([c.activation_tolerance for c in contacts])
+        # static friction: mu_s in a step after one in which the contact stuck (None: set by run)
+        self._mu_s = np.array([c.friction if c.static_friction is None else c.static_friction for c in contacts])
+        self._has_static = bool(np.any(self._mu_s != self._mu))
+        self._stuck: np.ndarray | None = None
         # expected sign of the normal impulse of bilateral frictional contacts
         self._sign = np.ones(nc)
         self._linear = scene.is_linear
@@ -186,6 +207,8 @@ class MoreauMidpoint:
         qM = q + 0.5 * dt * u
         tM = t + 0.5 * dt
         h = self.forces(qM, u, tM)
+        if self._implicit is not None:
+            h = h + self._implicit.force(q, u)
         u_free = u + self._Minv @ (h * dt)
         info = self.info
         # the warm start of iterative solvers: this step's impulses start from the last step's
@@ -195,7 +218,7 @@ class MoreauMidpoint:
         info.impulse_tangent[:] = 0.0
         nc = len(self._names)
         if nc:
-            active = self._bilateral | (self.gaps(qM) <= 0.0)
+            active = self._bilateral | (self.gaps(qM) <= self._activation)
         else:
             active = np.zeros(0, dtype=bool)
         info.active[:] = active
@@ -234,12 +257,13 @@ class MoreauMidpoint:
         normal_of = np.full(f.size, -1, dtype=np.int64)
         bound = np.zeros(f.size)
         pos = {int(i): k for k, i in enumerate(a)}
+        mu = np.where(self._stuck, self._mu_s, self._mu) if self._has_static else self._mu
         for j, i in enumerate(f):
             nf = self._normal_force[i]
             if nf is None:
                 normal_of[j] = pos[int(i)]
             else:
-                bound[j] = self._mu[i] * nf.value(tM) * self.dt
+                bound[j] = mu[i] * nf.value(tM) * self.dt
                 if bound[j] < 0:
                     raise StepFailure(
                         f"the given normal force of contact {self._names[i]!r} is negative "
@@ -252,7 +276,7 @@ class MoreauMidpoint:
             c=c,
             n_normal=a.size,
             bilateral=self._bilateral[a],
-            mu=self._mu[f],
+            mu=mu[f],
             normal_of=normal_of,
             bound=bound,
             sign=self._sign[f].copy(),
@@ -263,6 +287,11 @@ class MoreauMidpoint:
         impulse = sol.impulse
         self.info.impulse_normal[a] = impulse[: a.size]
         self.info.impulse_tangent[f] = impulse[a.size :]
+        if self._has_static:
+            # stuck: the tangential impulse strictly inside its bound (slip sits on it)
+            beta = np.abs(problem.friction_bound(impulse))
+            self._stuck[:] = False
+            self._stuck[f] = np.abs(impulse[a.size :]) < (1.0 - STICK_MARGIN) * beta
         return MinvW @ impulse
 
     def _solve(
@@ -356,6 +385,8 @@ class MoreauMidpoint:
         scene = self.scene
         q = scene._state(q0, scene.q0, "q0")
         u = scene._state(u0, scene.u0, "u0")
+        if self._has_static and self._stuck is None:
+            self._stuck = initially_stuck(scene, q, u)
         self.stats = Stats()
         keep = list(range(0, n_steps + 1, record_every))
         if keep[-1] != n_steps:
@@ -398,6 +429,7 @@ class MoreauMidpoint:
                 "scene": scene.name,
                 "parameters": dict(scene.parameters),
                 "path": "python",
+                **({} if self._theta is None else {"theta": self._theta}),
             },
         )
 
@@ -415,6 +447,7 @@ def simulate(
     u0: Any = None,
     record_every: int = 1,
     record_impulses: bool = False,
+    theta: float | None = None,
 ) -> Trajectory:
     """Integrate a scene with Moreau's midpoint scheme.
 
@@ -437,11 +470,20 @@ def simulate(
         Keep every k-th state.
     record_impulses : bool
         Keep per-step impulses and active sets.
+    theta : float, optional
+        Moreau-Jean's theta method for the linear springs and dampers (see
+        :class:`MoreauMidpoint`); None: explicit, checked for stability first.
 
     Returns
     -------
     Trajectory
+
+    Raises
+    ------
+    UnstableStep
+        If the explicit step is unstable for the scene's linear springs and
+        dampers (:func:`nsdyn.stability.check_step`), before any step is taken.
     """
     dt, steps = check_duration(dt, t_end, steps, t0)
-    stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback)
+    stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback, theta=theta)
     return stepper.run(steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses)
