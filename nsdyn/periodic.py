@@ -81,6 +81,7 @@ def run_periodic(
     active0: np.ndarray | None = None,
     solver: str | LCPSolver = DEFAULT_SOLVER,
     backend: str = "auto",
+    theta: float | None = None,
 ) -> PeriodicResult:
     """Integrate whole forcing periods and record the scene's observables per period.
 
@@ -100,15 +101,24 @@ def run_periodic(
     backend : {"auto", "python", "compiled"}
         ``"compiled"`` uses the compiled kernel of :mod:`nsdyn.compiled`;
         ``"auto"`` uses it when it supports the scene and the solver.
+    theta : float, optional
+        Moreau-Jean's theta method for the linear springs and dampers
+        (:mod:`nsdyn.stability`); Python path only (``"auto"`` takes it).
 
     Returns
     -------
     PeriodicResult
+
+    Raises
+    ------
+    UnstableStep
+        If the explicit step is unstable for the scene's springs and dampers
+        (:func:`nsdyn.stability.check_step`), before any step is taken.
     """
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     check_periods(steps_per_period, transient_periods, record_periods)
-    return prepare(scene, solver, backend).run(
+    return prepare(scene, solver, backend, theta=theta).run(
         steps_per_period=steps_per_period,
         transient_periods=transient_periods,
         record_periods=record_periods,
@@ -138,6 +148,7 @@ class PreparedScene:
     scene: Scene
     solver: str | LCPSolver
     kernel: Any
+    theta: float | None = None
 
     @property
     def backend(self) -> str:
@@ -168,11 +179,21 @@ class PreparedScene:
                 active0=active0,
             )
         return _run_python(
-            self.scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, self.solver
+            self.scene,
+            steps_per_period,
+            transient_periods,
+            record_periods,
+            q0,
+            u0,
+            active0,
+            self.solver,
+            self.theta,
         )
 
 
-def prepare(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, backend: str = "auto") -> PreparedScene:
+def prepare(
+    scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, backend: str = "auto", theta: float | None = None
+) -> PreparedScene:
     """Choose the backend for ``scene`` and ``solver`` (and build its kernel) once.
 
     Parameters
@@ -181,6 +202,8 @@ def prepare(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, backend: str
         Must declare a ``period`` [s].
     solver : str or LCPSolver
     backend : {"auto", "python", "compiled"}
+        As for :func:`run_periodic`.
+    theta : float, optional
         As for :func:`run_periodic`.
 
     Returns
@@ -202,20 +225,20 @@ def prepare(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, backend: str
             from nsdyn import compiled
         except ImportError:
             compiled = None
-        if compiled is not None and compiled.supports(scene, solver):
+        if compiled is not None and compiled.supports(scene, solver, theta=theta):
             # supports() made the checks: build (or find) the kernel without repeating them
             return PreparedScene(scene, solver, compiled.periodic_kernel(scene, solver))
         if backend == "compiled":
-            why = "; ".join(compiled.explain(scene, solver)) if compiled is not None else "numba is missing"
+            why = "; ".join(compiled.explain(scene, solver, theta=theta)) if compiled is not None else "numba is missing"
             raise ParameterError(
                 f"the compiled backend does not support scene {scene.name!r} with solver {solver!r}: {why}"
             )
-    return PreparedScene(scene, solver, None)
+    return PreparedScene(scene, solver, None, theta)
 
 
-def _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver):
+def _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver, theta):
     period = scene.period
-    stepper = MoreauMidpoint(scene, period / steps_per_period, solver=solver)
+    stepper = MoreauMidpoint(scene, period / steps_per_period, solver=solver, theta=theta)
     q = scene._state(q0, scene.q0, "q0")
     u = scene._state(u0, scene.u0, "u0")
     nc = len(scene.contacts)

@@ -214,6 +214,30 @@ def _scaled_natural_map(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> tuple[np
     return zs, ws, s_q
 
 
+def _row_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray, zs: np.ndarray) -> float:
+    """:math:`\\max_i |\\min(z'_i, w_i / d_i)|`, each row in its own units.
+
+    ``d_i`` is the power of two nearest to the largest of :math:`|q_i|`,
+    :math:`|M_{ij}|\\, s_q / s_M` (the row's entries times the scale of ``z``,
+    :func:`lcp_scales`) and :math:`|M_{ij} z_j|` (the terms that make up
+    :math:`w_i`, so that their rounding is a few units in the last place).
+    The global scaling of :func:`scale_lcp` leaves a row scaled by 1e-300
+    next to one scaled by 1e300 at zero, where a row violated by 100 %
+    would count as solved; here it counts 1. ``inf`` if not finite.
+    """
+    s_m, s_q = lcp_scales(M, q)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        terms = M * z[None, :]
+        d = np.maximum(np.max(np.abs(terms), axis=1), np.abs(q))
+        d = np.maximum(d, rescale(np.max(np.abs(M), axis=1), s_q, s_m))
+        _, e = np.frexp(d)
+        w_rel = np.sum(np.ldexp(terms, -e[:, None]), axis=1) + np.ldexp(q, -e)
+    if not (np.all(np.isfinite(w_rel)) and np.all(np.isfinite(d))):
+        return float("inf")
+    w_rel[d == 0] = 0.0
+    return float(np.max(np.abs(np.minimum(zs, w_rel))))
+
+
 def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
     """Complementarity residual of a candidate ``z`` of LCP(M, q), relative to the data.
 
@@ -227,7 +251,9 @@ def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
 
     with :math:`s_M` and :math:`s_q` the powers of two nearest to
     :math:`\\max_{ij} |M_{ij}|` and :math:`\\|q\\|_\\infty` (1 where ``M`` or
-    ``q`` is zero). It is zero exactly at solutions and measures, in one
+    ``q`` is zero), and at least the same measure with each row in its own
+    units (:func:`_row_residual`: a row scaled by 1e-300 next to rows of
+    order one is still checked). It is zero exactly at solutions and measures, in one
     dimensionless number, the violation of :math:`z \\ge 0`, :math:`w \\ge 0`
     and :math:`z^\\top w = 0`. It is scale-invariant: LCP(a M, b q) at
     ``z b / a`` has the residual of LCP(M, q) at ``z``, exactly when ``a`` and
@@ -248,10 +274,11 @@ def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
     """
     if z.size == 0:
         return 0.0
-    zs, ws, _ = _scaled_natural_map(M, q, np.asarray(z, dtype=float))
+    z = np.asarray(z, dtype=float)
+    zs, ws, _ = _scaled_natural_map(M, q, z)
     if not (np.all(np.isfinite(zs)) and np.all(np.isfinite(ws))):
         return float("inf")
-    return float(np.max(np.abs(np.minimum(zs, ws))))
+    return max(float(np.max(np.abs(np.minimum(zs, ws)))), _row_residual(M, q, z, zs))
 
 
 #: Support solves of :func:`refine_on_support` after the first, while each improves the residual.
@@ -421,7 +448,11 @@ def finalize(
     if z.size:
         zs, ws, s_q = _scaled_natural_map(M, q, z)
         finite = bool(np.all(np.isfinite(zs)) and np.all(np.isfinite(ws)) and np.all(np.isfinite(z)))
-        residual = float(np.max(np.abs(np.minimum(zs, ws)))) if finite else float("inf")
+        residual = (
+            max(float(np.max(np.abs(np.minimum(zs, ws)))), _row_residual(M, q, z, zs))
+            if finite
+            else float("inf")
+        )
         w = rescale(ws, s_q, 1.0)
     else:
         zs, residual, w = z, 0.0, np.zeros(0)

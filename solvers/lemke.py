@@ -316,12 +316,14 @@ class Lemke(LCPSolver):
                 message = f"secondary ray after {pivots} pivots"
                 # a pivot below the tolerance (an entry of 1e-14 beside entries of 1) can end
                 # the path on a ray when q is negative only at the level of round-off; then
-                # z = 0 is the solution within tol, polished like any other
-                if lcp_residual(M, q, z) <= opts.tol:
+                # z = 0 is the solution within tol, polished like any other (judged after the
+                # polish: the row-wise residual counts a row whose q is tiny beside its entries)
+                cand = refine_on_support(M, q, z) if opts.polish else z
+                roundoff = float(np.min(q)) >= -opts.tol * float(np.max(np.abs(q)))
+                if roundoff and lcp_residual(M, q, cand) <= opts.tol:
                     status = Status.SOLVED
-                    message += ", z = 0 solves the LCP within tol"
-                    if opts.polish:
-                        z = refine_on_support(M, q, z)
+                    message += ", z = 0 solves the LCP within tol" + (" after polishing" if opts.polish else "")
+                    z = cand
         elif status is Status.MAX_ITERATIONS:
             message = f"pivot cap {max_iter} reached"
         return z, status, pivots, message

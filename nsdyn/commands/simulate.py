@@ -1,7 +1,8 @@
 """``nsdyn simulate``: integrate a model and write its trajectory as CSV.
 
     nsdyn simulate MODEL [--set NAME=VALUE ...] (--t-end SECONDS | --periods N)
-                   [--dt SECONDS | --steps-per-period N] [--solver NAME] --out FILE.csv
+                   [--dt SECONDS | --steps-per-period N] [--solver NAME] [--theta THETA]
+                   --out FILE.csv
 
 The CSV has a header row: ``t``, every generalized coordinate under its name,
 then every generalized velocity as ``u_<name>``.
@@ -44,6 +45,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="python: the reference stepper; compiled: the scene's compiled kernel (compiled once, "
         "then cached); auto: compiled when it supports the scene and the solver",
     )
+    p.add_argument(
+        "--theta",
+        type=float,
+        default=None,
+        metavar="THETA",
+        help="Moreau-Jean's theta method for linear springs and dampers, in [0, 1] "
+        "(0.5 keeps their energy and is stable for any step; Python path)",
+    )
     p.add_argument("--out", required=True, metavar="FILE.csv", help="output CSV file")
     return p
 
@@ -74,12 +83,13 @@ def run(args: argparse.Namespace) -> int:
         if dt is None:
             raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
     solver = args.solver or DEFAULT_SOLVER
-    run = _simulator(scene, solver, args.backend)
+    run = _simulator(scene, solver, args.backend, args.theta)
+    extra = {} if args.theta is None else {"theta": args.theta}
     if args.periods is not None:
         steps = args.periods * (args.steps_per_period or int(round(period / dt)))
-        traj = run(scene, dt=dt, steps=steps, solver=solver, fallback=args.fallback)
+        traj = run(scene, dt=dt, steps=steps, solver=solver, fallback=args.fallback, **extra)
     else:
-        traj = run(scene, dt=dt, t_end=args.t_end, solver=solver, fallback=args.fallback)
+        traj = run(scene, dt=dt, t_end=args.t_end, solver=solver, fallback=args.fallback, **extra)
     traj.to_csv(args.out)
     s = traj.stats
     print(
@@ -89,17 +99,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _simulator(scene, solver: str, backend: str):
+def _simulator(scene, solver: str, backend: str, theta: float | None = None):
     """``nsdyn.simulate`` or its compiled twin, as ``--backend`` asks."""
     if backend == "python":
         return simulate
     from nsdyn import compiled
 
-    if compiled.supports(scene, solver):
+    if compiled.supports(scene, solver, theta=theta):
         return compiled.simulate
     if backend == "compiled":
         raise ParameterError(
             f"--backend compiled: the compiled kernel does not run this scene with solver {solver!r}: "
-            + "; ".join(compiled.explain(scene, solver))
+            + "; ".join(compiled.explain(scene, solver, theta=theta))
         )
     return simulate

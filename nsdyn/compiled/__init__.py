@@ -44,11 +44,13 @@ from numba import njit
 
 from nsdyn.errors import ModelError, ParameterError, StepFailure
 from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
+from nsdyn.geometry import DiskDiskGap
 from nsdyn.observables import GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.signals import Constant, Signal, Sine, SquareWave
 from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.stability import check_step
 from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
 
 from . import runtime as rt
@@ -126,9 +128,22 @@ def _signal_reasons(sig: Signal, owner: str) -> list[str]:
     return out
 
 
-def explain(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback=None) -> list[str]:
-    """Why the kernels cannot run ``scene`` with ``solver``: one line per reason (empty if they can)."""
+def explain(
+    scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback=None, theta: float | None = None
+) -> list[str]:
+    """Why the kernels cannot run ``scene`` with ``solver``: one line per reason (empty if they can).
+
+    ``theta`` is the stepper's theta method for springs and dampers
+    (:mod:`nsdyn.stability`), which the kernels do not implement.
+    """
     reasons = []
+    if theta is not None:
+        reasons.append(f"the theta method for springs and dampers (theta = {theta!r}) has no compiled form")
+    for c in scene.contacts:
+        if c.static_friction is not None:
+            reasons.append(f"contact {c.name!r}: static friction (mu_s = {c.static_friction}) has no compiled form")
+        if isinstance(c.gap, DiskDiskGap):
+            reasons.append(f"contact {c.name!r}: the disk-disk gap {c.gap.name!r} has no compiled form")
     for s in (solver, fallback):
         if s is None:
             continue
@@ -183,7 +198,7 @@ class CompiledFallbackWarning(UserWarning):
     """A scene runs on the Python path because numba cannot compile one of its user forces."""
 
 
-def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> bool:
+def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: float | None = None) -> bool:
     """True if a compiled kernel runs ``scene`` with ``solver`` (see :func:`explain`).
 
     When the only obstacle is a user force that numba cannot compile, a
@@ -191,7 +206,7 @@ def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> bool:
     (about a thousand times slower) Python path.
     """
     try:
-        reasons = explain(scene, solver)
+        reasons = explain(scene, solver, theta=theta)
     except Exception:
         return False
     if reasons and all(r.startswith("user force ") for r in reasons):
@@ -272,6 +287,7 @@ class Kernel:
         spp, transient, record = check_periods(steps_per_period, transient_periods, record_periods)
         period = scene.period
         dt = period / spp
+        check_step(scene, dt)
         q = scene._state(q0, scene.q0, "q0")
         u = scene._state(u0, scene.u0, "u0")
         nc = len(scene.contacts)
@@ -571,6 +587,7 @@ def simulate(
     """
     dt, steps = check_duration(dt, t_end, steps, t0)
     n_steps, t0, record_every = check_recording(steps, t0, record_every, record_impulses)
+    check_step(scene, dt)
     kernel = build(scene, solver, fallback, kind="trajectory")
     q = scene._state(q0, scene.q0, "q0")
     u = scene._state(u0, scene.u0, "u0")

@@ -12,7 +12,8 @@ stiffnesses, frequencies, Delassus blocks, LU factors, solver tolerances) go
 into one parameter vector ``P`` that the kernel reads at entry. So a parameter
 sweep reuses one compiled kernel as long as the structure stays the same.
 
-Contact problems per active set (the unilateral contacts with ``g(q_M) <= 0``
+Contact problems per active set (the unilateral contacts with ``g(q_M) <=`` their
+activation tolerance, a value in ``P``,
 plus the bilateral ones):
 
 - no contact active: no contact code at all;
@@ -452,6 +453,7 @@ class _Gen:
                     c.friction,
                     c.normal_force is None,
                     c.surface_velocity,
+                    c.activation_tolerance,
                 )
             )
         return tuple(parts)
@@ -481,7 +483,8 @@ class _Gen:
             g = g or "0.0"
             if b[i] != 0.0:
                 g = f"{g} + {self.param(b[i])}"
-            L(f"act{i} = ({g}) <= 0.0")
+            # the scene's activation tolerance, read as data (as MoreauMidpoint.step reads it)
+            L(f"act{i} = ({g}) <= {self.param(contacts[i].activation_tolerance)}")
             L(f"if act{i}:")
             L(f"    aset |= {1 << bit}")
         for i in bil:

@@ -1,0 +1,62 @@
+"""A rigid block rocking on a rigid floor (Housner 1963).
+
+A rectangular block of half width ``b`` and half height ``h`` [m], mass ``m``
+[kg] (inertia :math:`m (b^2 + h^2) / 3`), coordinates ``x``, ``y`` (centre)
+and ``theta`` [rad]; its two bottom corners are unilateral contacts with the
+floor, restitution 0 and friction ``mu`` (enough to prevent sliding). It starts
+at rest, tilted by ``theta0`` onto its right corner (``theta = -theta0``).
+
+Reference (Housner): at each impact the block turns from one corner to the
+other without bouncing or sliding, keeping its angular momentum about the new
+corner, so the angular velocity drops by the factor
+
+.. math::
+
+    r = \\frac{\\omega^+}{\\omega^-} = 1 - \\frac{3}{2} \\sin^2\\alpha,
+    \\qquad \\alpha = \\arctan(b / h) .
+
+Parameters (SI units)
+---------------------
+b, h : float
+    Half width and half height [m].
+m : float
+    Mass [kg].
+theta0 : float
+    Initial tilt [rad], in (0, atan(b/h)).
+mu : float
+    Friction coefficient [-].
+g : float
+    Gravitational acceleration [m/s^2].
+"""
+
+from __future__ import annotations
+
+import math
+
+import nsdyn
+
+#: Default time step [s] for ``nsdyn simulate`` without ``--dt``.
+DEFAULT_DT = 1e-4
+
+
+def housner_ratio(b: float, h: float) -> float:
+    """Housner's angular velocity ratio per impact, :math:`1 - 1.5 \\sin^2\\alpha` [-]."""
+    return 1.0 - 1.5 * math.sin(math.atan2(b, h)) ** 2
+
+
+def build(
+    b: float = 0.1, h: float = 0.3, m: float = 1.0, theta0: float = 0.1, mu: float = 1.0, g: float = 9.81
+) -> nsdyn.Scene:
+    """The block at rest on its right corner (at the origin), tilted by ``theta0``."""
+    sb = nsdyn.SceneBuilder("rocking_block")
+    sb.parameters = dict(b=b, h=h, m=m, theta0=theta0, mu=mu, g=g)
+    block = sb.rigid_body("block", mass=m, inertia=m * (b**2 + h**2) / 3.0, x="x", y="y", angle="theta")
+    for name, dx in (("left", -b), ("right", b)):
+        gap = sb.gap(name, sb.fixed_point(), block.point(dx, -h), normal=(0.0, 1.0))
+        sb.unilateral(name, gap, restitution=0.0, friction=mu)
+    sb.constant_force("gravity", {"y": -m * g})
+    # turned clockwise (theta = -theta0) onto the right corner (b, -h), put at the origin:
+    # centre = -R(-theta0) (b, -h)
+    c, s = math.cos(theta0), -math.sin(theta0)
+    sb.initial(q={"x": -(c * b + s * h), "y": -(s * b - c * h), "theta": -theta0})
+    return sb.build()
