@@ -5,16 +5,18 @@ on a belt moving at ``v_belt`` [m/s]; the belt drags it with friction
 coefficients ``mu_s`` (static) > ``mu_k`` (kinetic). Coordinates ``x`` and
 ``y`` (height above the belt).
 
-Exact limit cycle, with :math:`x_s = \\mu_s m g / k`, :math:`x_k = \\mu_k m g / k`
-and :math:`\\omega = \\sqrt{k/m}`: the mass sticks to the belt until the spring
-reaches the static limit at :math:`x = x_s`, then slips harmonically about
-:math:`x_k` until its velocity is the belt's again, at
-:math:`x = 2 x_k - x_s`, and sticks again. So
+Exact limit cycle, with :math:`x_s = \\mu_s m g / k`, :math:`x_k = \\mu_k m g / k`,
+:math:`\\Delta = x_s - x_k` and :math:`\\omega = \\sqrt{k/m}`: the mass sticks to
+the belt until the spring reaches the static limit at :math:`x = x_s`, then
+slips harmonically about :math:`x_k`, starting at :math:`x_k + \\Delta` with the
+belt's velocity, so with the amplitude :math:`A = \\sqrt{\\Delta^2 + (v_b/\\omega)^2}`,
+until its velocity is the belt's again, at :math:`x = x_k - \\Delta`, and sticks
+again. So
 
 .. math::
 
-    x_{\\max} = x_s, \\qquad x_{\\min} = 2 x_k - x_s, \\qquad
-    t_\\text{stick} = 2 (x_s - x_k) / v_b .
+    x_{\\max} = x_k + A, \\qquad x_{\\min} = x_k - A, \\qquad
+    t_\\text{stick} = 2 \\Delta / v_b .
 
 Parameters (SI units)
 ---------------------
