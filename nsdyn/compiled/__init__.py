@@ -539,7 +539,8 @@ def run_periodic(
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     from nsdyn.periodic import check_periods
 
-    check_periods(steps_per_period, transient_periods, record_periods)  # before building the kernel
+    spp, _, _ = check_periods(steps_per_period, transient_periods, record_periods)  # before building
+    check_step(scene, scene.period / spp)
     kernel = build(scene, solver, kind="periodic")
     return kernel.run_periodic(
         steps_per_period=steps_per_period,

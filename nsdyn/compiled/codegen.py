@@ -1210,7 +1210,7 @@ class _Gen:
         B("t0 = per * period")
         B("rec = per >= n_transient")
         B("row = per - n_transient")
-        if obs:
+        if obs and obs_init.lines:  # an empty block is a syntax error (a mean velocity needs none)
             B("if rec:")
             B.indent()
             B.extend(obs_init.lines)
@@ -1220,7 +1220,7 @@ class _Gen:
         B("t = t0 + i * dt")
         B.extend(step)
         B("n_steps += 1")
-        if obs:
+        if obs and obs_step.lines:
             B("if rec:")
             B.indent()
             B.extend(obs_step.lines)
@@ -1228,7 +1228,7 @@ class _Gen:
         for i in range(nc):
             B(f"pa{i} = act{i}")
         B.dedent()
-        if obs:
+        if obs and obs_end.lines:
             B("if rec:")
             B.indent()
             B.extend(obs_end.lines)
