@@ -1,0 +1,144 @@
+"""LCPs that break naive solvers, run through every registered solver.
+
+Expectation for each: a solver that claims the matrix class (``exact_for``)
+solves it; any solver's SOLVED answer is a solution, checked here row by row
+in each row's own units (independently of the solvers' own residual); a NaN
+is never a solution; anything else is a failure status, not a wrong answer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from nsdyn.solvers import available, get_solver, solver_class
+from nsdyn.solvers.base import Status, lcp_residual
+
+from nsdyn.contact_problem import ContactProblem
+
+pytestmark = pytest.mark.hard
+
+
+def row_violation(M, q, z):
+    """max_i of |min(z_i / z_scale, w_i / row_scale_i)|, each row of w in its own units (a check for tests)."""
+    M = np.asarray(M, dtype=float)
+    z = np.asarray(z, dtype=float)
+    w = M @ z + q
+    zscale = max(float(np.max(np.abs(z))), 1e-300)
+    out = 0.0
+    for i in range(len(q)):
+        scale = max(abs(q[i]), float(np.max(np.abs(M[i] * zscale))), float(np.max(np.abs(M[i] * z))))
+        if scale == 0:
+            continue
+        out = max(out, abs(min(z[i] / zscale, w[i] / scale)))
+    return out
+
+
+def check(name, M, q, classes, tol_factor=100.0):
+    solver = get_solver(name)
+    result = solver.solve(M, q)
+    if result.ok:
+        assert np.all(np.isfinite(result.z)), name
+        assert row_violation(M, q, result.z) <= tol_factor * solver.options.tol, (name, result.describe())
+    else:
+        assert result.status is not Status.SOLVED
+    if solver_class(name).exact_for & classes:
+        assert result.ok, (
+            f"{name} claims {sorted(solver_class(name).exact_for & classes)}: {result.describe()}"
+        )
+    return result
+
+
+def murty(n):
+    """Murty's matrix: 1 on the diagonal, 2 above it; with q = -1 Lemke's method takes 2^n - 1 pivots."""
+    return np.eye(n) + 2 * np.triu(np.ones((n, n)), 1), -np.ones(n)
+
+
+@pytest.mark.parametrize("name", available())
+def test_murty_exponential_case(name):
+    """Murty (1978), n = 10: a P-matrix LCP on which complementary pivoting needs exponentially many steps.
+
+    Its unique solution is z = (0, ..., 0, 1).
+    """
+    M, q = murty(10)
+    result = check(name, M, q, frozenset({"P", "copositive-plus", "any"}))
+    if result.ok:
+        want = np.zeros(10)
+        want[-1] = 1.0
+        np.testing.assert_allclose(result.z, want, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", available())
+def test_degenerate_cycling_prone(name):
+    """Ties in every ratio test and a zero q row (degenerate): the classic set-up for cycling pivots.
+
+    M is symmetric positive semidefinite (rank 2 of 3) and q is in its range,
+    so the problem is solvable; the solution set is a segment.
+    """
+    a = np.array([1.0, 1.0, 0.0])
+    b = np.array([0.0, 1.0, 1.0])
+    M = np.outer(a, a) + np.outer(b, b)
+    q = np.array([-1.0, -2.0, -1.0])
+    check(name, M, q, frozenset({"symmetric-psd", "monotone", "copositive-plus", "any"}))
+
+
+def friction_lcp(mu=0.5):
+    """The standard-form LCP of a sliding contact (a block thrown on a floor): zero diagonal in its xi_L rows."""
+    G = np.array([[1.0, 0.0], [0.0, 1.0]])
+    problem = ContactProblem.from_arrays(G, [-0.00981, 1.0], 1, mu=[mu], normal_of=[0])
+    return problem
+
+
+@pytest.mark.parametrize("name", available())
+def test_zero_diagonal_friction_lcp(name):
+    """The friction LCP has zeros on its diagonal (the xi_L rows): PGS on it must fail clearly, not divide by zero.
+
+    In contact form (the stepper's path) every solver must give the sliding answer or a clear failure.
+    """
+    problem = friction_lcp()
+    lcp = problem.to_lcp()
+    assert np.any(np.diag(lcp.M) == 0)
+    check(name, lcp.M, lcp.q, frozenset({"any"}))
+    sol = get_solver(name).solve_contact(problem)
+    if sol.ok:
+        np.testing.assert_allclose(sol.impulse, [0.00981, -0.5 * 0.00981], rtol=1e-6)
+    else:
+        assert sol.status is not Status.SOLVED and not np.isnan(sol.residual)
+
+
+@pytest.mark.parametrize("eps", [1e-8, 1e-14])
+@pytest.mark.parametrize("name", available())
+def test_nearly_singular(name, eps):
+    """M = [[1, 1], [1, 1 + eps]]: positive definite by a hair (condition 4/eps); any answer must be a solution."""
+    M = np.array([[1.0, 1.0], [1.0, 1.0 + eps]])
+    q = np.array([-1.0, -1.0 - eps / 2])
+    check(name, M, q, frozenset({"symmetric-psd", "monotone", "copositive-plus", "any"}), tol_factor=1e3)
+
+
+def scaled_rows():
+    """Row 0 scaled by 1e300, row 1 by 1e-300 (the same solution set as the unscaled LCP)."""
+    M0 = np.array([[2.0, 0.1], [0.1, 3.0]])
+    q0 = np.array([-1.0, -1.0])
+    D = np.array([1e300, 1e-300])
+    return D[:, None] * M0, D * q0, M0, q0
+
+
+def test_row_violated_by_100_percent_is_not_solved():
+    """With rows scaled by 1e300 and 1e-300, z solving row 0 only violates row 1 by 100 %: residual order one.
+
+    The norm-wise residual of the globally scaled problem sees row 1 as zero;
+    the residual is row-wise scale aware (nsdyn.solvers.base._row_residual).
+    """
+    M, q, M0, q0 = scaled_rows()
+    wrong = np.array([0.5, 0.0])  # w_0 = 0, w_1 = q_1 (its whole size)
+    assert lcp_residual(M, q, wrong) >= 0.25
+    right = np.linalg.solve(M0, -q0)
+    assert lcp_residual(M, q, right) <= 1e-15
+
+
+@pytest.mark.parametrize("name", available())
+def test_rows_scaled_by_1e300_and_1e_minus_300(name):
+    """Every solver: the true solution, or a failure status; never the 100 %-wrong answer reported as solved."""
+    M, q, M0, q0 = scaled_rows()
+    result = check(name, M, q, frozenset())
+    if result.ok:
+        np.testing.assert_allclose(result.z, np.linalg.solve(M0, -q0), rtol=1e-8)
