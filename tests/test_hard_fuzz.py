@@ -4,7 +4,9 @@ Hypothesis draws masses, stiffnesses, damping, restitution, friction, step
 sizes and initial states; the properties are the contact laws at every step,
 no energy gain in passive scenes beyond the bound the scheme allows
 (docs/stepping.md: a separating contact still active at the midpoint gains at
-most ``(1 - e) / (1 + e) m (g dt)^2 / 2`` per step), and finite results or a
+most ``(1 - e) / (1 + e) m (g dt)^2 / 2`` per step, and friction whose sliding a
+spring reverses within a step at most ``mu Lambda_N |gamma_T,A| / 2``), the
+exact energy balance of the step, and finite results or a
 clear error, exactly where the explicit step is unstable.
 """
 
@@ -86,8 +88,18 @@ def test_fuzz_ball_laws_and_energy(case):
     assert_contact_laws(traj, p, 1e-6)
     E = energy(p, traj)
     gain = 0.5 * (1 - p["e"]) / (1 + p["e"]) * p["m"] * (9.81 * p["dt"]) ** 2
+    # a spring can reverse the sliding within a step; the friction impulse, opposing the end
+    # velocity, then does work mu Lambda_N |gamma_T,A| / 2 on the start velocity (the midpoint
+    # energy balance, E_E - E_A = Lambda^T (gamma_E + gamma_A) / 2)
+    reversal = 0.5 * p["mu"] * traj.impulse_normal[:, 0] * np.abs(traj.u[:-1, 0]) if p["k"] else 0.0
     rounding = 1e-9 * (abs(E[0]) + p["m"] * (p["vx"] ** 2 + p["vy"] ** 2 + 1.0))
-    assert np.all(np.diff(E) <= gain + rounding)
+    assert np.all(np.diff(E) <= gain + reversal + rounding)
+    # the balance itself, to rounding: the energy changes only by the contacts' impulses
+    work = 0.5 * (
+        traj.impulse_normal[:, 0] * (traj.u[1:, 1] + traj.u[:-1, 1])
+        + traj.impulse_tangent[:, 0] * (traj.u[1:, 0] + traj.u[:-1, 0])
+    )
+    np.testing.assert_allclose(np.diff(E), work, rtol=0, atol=rounding + 1e-12 * np.max(np.abs(E)))
 
 
 @settings(max_examples=4, deadline=None)
