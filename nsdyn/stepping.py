@@ -6,7 +6,7 @@ One step from :math:`(t_A, q_A, u_A)` to :math:`t_E = t_A + \\Delta t`:
 
     q_M &= q_A + \\tfrac{\\Delta t}{2} u_A, \\qquad t_M = t_A + \\tfrac{\\Delta t}{2} \\\\
     h_M &= h(q_M, u_A, t_M) \\\\
-    I &= \\{ i \\text{ unilateral} : g_i(q_M) \\le 0 \\} \\cup \\{ \\text{bilateral} \\} \\\\
+    I &= \\{ i \\text{ unilateral} : g_i(q_M) \\le \\tau_i \\} \\cup \\{ \\text{bilateral} \\} \\\\
     u_E &= u_A + M^{-1} \\big( h_M \\Delta t + W_I \\Lambda_I \\big) \\\\
     q_E &= q_M + \\tfrac{\\Delta t}{2} u_E
 
