@@ -69,7 +69,5 @@ def build(
     floor = b.gap("A", b.fixed_point(), rod.point(-l, 0.0), normal=(0.0, 1.0))
     b.constant_force("gravity", {"y": -m * g})
     b.unilateral("A", floor, restitution=e, friction=mu)
-    b.initial(
-        q={"x": l * math.cos(theta0), "y": l * math.sin(theta0), "theta": theta0}, u={"x": v0}
-    )
+    b.initial(q={"x": l * math.cos(theta0), "y": l * math.sin(theta0), "theta": theta0}, u={"x": v0})
     return b.build()

@@ -41,7 +41,12 @@ DEFAULT_DT = 1e-4
 
 
 def build(
-    v_belt: float = 0.1, mu_s: float = 0.4, mu_k: float = 0.3, k: float = 100.0, m: float = 1.0, g: float = 9.81
+    v_belt: float = 0.1,
+    mu_s: float = 0.4,
+    mu_k: float = 0.3,
+    k: float = 100.0,
+    m: float = 1.0,
+    g: float = 9.81,
 ) -> nsdyn.Scene:
     """The mass at rest at x = 0 on the moving belt (slipping at first)."""
     b = nsdyn.SceneBuilder("stick_slip_oscillator")

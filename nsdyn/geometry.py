@@ -29,7 +29,17 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 
-__all__ = ["Body", "PointMass", "RigidBody", "Ground", "Point", "Gap", "DiskDiskGap", "disk_line_gap", "disk_disk_gap"]
+__all__ = [
+    "Body",
+    "PointMass",
+    "RigidBody",
+    "Ground",
+    "Point",
+    "Gap",
+    "DiskDiskGap",
+    "disk_line_gap",
+    "disk_disk_gap",
+]
 
 
 def _rot(theta: float) -> np.ndarray:
@@ -258,7 +268,8 @@ class DiskDiskGap(Gap):
 
 
 def _check_radius(name: str, radius: float, what: str = "radius") -> float:
-    if not isinstance(radius, (int, float, np.floating, np.integer)) or not np.isfinite(radius) or radius <= 0:
+    number = isinstance(radius, (int, float, np.floating, np.integer))
+    if not number or not np.isfinite(radius) or radius <= 0:
         raise ParameterError(f"`{what}` of gap {name!r} must be a finite number > 0 [m], got {radius!r}")
     return float(radius)
 

@@ -229,7 +229,11 @@ def prepare(
             # supports() made the checks: build (or find) the kernel without repeating them
             return PreparedScene(scene, solver, compiled.periodic_kernel(scene, solver))
         if backend == "compiled":
-            why = "; ".join(compiled.explain(scene, solver, theta=theta)) if compiled is not None else "numba is missing"
+            why = (
+                "; ".join(compiled.explain(scene, solver, theta=theta))
+                if compiled is not None
+                else "numba is missing"
+            )
             raise ParameterError(
                 f"the compiled backend does not support scene {scene.name!r} with solver {solver!r}: {why}"
             )

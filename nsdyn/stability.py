@@ -119,7 +119,9 @@ def _free_motions(scene: Scene, q: np.ndarray) -> np.ndarray:
     return vt[rank:].T
 
 
-def amplification(scene: Scene, dt: float, theta: float | None = None, q: np.ndarray | None = None) -> np.ndarray:
+def amplification(
+    scene: Scene, dt: float, theta: float | None = None, q: np.ndarray | None = None
+) -> np.ndarray:
     """The linear map of one step on the springs and dampers alone, shape (2r, 2r).
 
     In the coordinates of the motions the bilateral constraints allow (``r``
@@ -200,7 +202,9 @@ def check_step(scene: Scene, dt: float, theta: Any = None) -> float | None:
     scheme = "the explicit midpoint step" if theta is None else f"the theta method with theta = {theta:g}"
     remedy = [f"a step dt <= {dt_max:.4g} s"]
     if scene.period is not None and dt_max > 0:
-        remedy.append(f"(steps_per_period >= {math.ceil(scene.period / dt_max)} for the period {scene.period:.6g} s)")
+        remedy.append(
+            f"(steps_per_period >= {math.ceil(scene.period / dt_max)} for the period {scene.period:.6g} s)"
+        )
     remedy.append(
         "or the implicit treatment of linear springs and dampers, theta = 0.5 "
         "(`theta=0.5` in nsdyn.simulate / MoreauMidpoint / run_periodic, `--theta 0.5` on the command line)"
@@ -258,7 +262,9 @@ class ThetaSprings:
 
 
 def initially_stuck(scene: Scene, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Which frictional contacts start sticking: tangential relative velocity exactly zero, shape (n_contacts,)."""
+    """Which frictional contacts start sticking: tangential relative velocity exactly zero, shape
+    (n_contacts,).
+    """
     out = np.zeros(len(scene.contacts), dtype=bool)
     for i, c in enumerate(scene.contacts):
         if c.frictional:

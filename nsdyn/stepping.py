@@ -168,7 +168,9 @@ class MoreauMidpoint:
         self._surface_velocity = np.array([c.surface_velocity for c in contacts])
         self._activation = np.array([c.activation_tolerance for c in contacts])
         # static friction: mu_s in a step after one in which the contact stuck (None: set by run)
-        self._mu_s = np.array([c.friction if c.static_friction is None else c.static_friction for c in contacts])
+        self._mu_s = np.array(
+            [c.friction if c.static_friction is None else c.static_friction for c in contacts]
+        )
         self._has_static = bool(np.any(self._mu_s != self._mu))
         self._stuck: np.ndarray | None = None
         # expected sign of the normal impulse of bilateral frictional contacts

@@ -322,7 +322,8 @@ class Lemke(LCPSolver):
                 roundoff = float(np.min(q)) >= -opts.tol * float(np.max(np.abs(q)))
                 if roundoff and lcp_residual(M, q, cand) <= opts.tol:
                     status = Status.SOLVED
-                    message += ", z = 0 solves the LCP within tol" + (" after polishing" if opts.polish else "")
+                    message += ", z = 0 solves the LCP within tol"
+                    message += " after polishing" if opts.polish else ""
                     z = cand
         elif status is Status.MAX_ITERATIONS:
             message = f"pivot cap {max_iter} reached"

@@ -15,9 +15,6 @@ import math
 
 import numpy as np
 import pytest
-from nsdyn.solvers import available, solver_class
-
-import nsdyn
 from nsdyn.models import (
     incline,
     newtons_cradle,
@@ -26,6 +23,9 @@ from nsdyn.models import (
     rolling_disk,
     stick_slip_oscillator,
 )
+from nsdyn.solvers import available, solver_class
+
+import nsdyn
 
 pytestmark = pytest.mark.hard
 
@@ -243,7 +243,9 @@ def test_box_on_four_coplanar_contacts(name, drop):
 
 @pytest.mark.parametrize("name", available())
 def test_duplicated_contacts(name):
-    """A ball on two identical floor contacts moves exactly as on one (friction 0.3, e = 0.5, thrown sideways)."""
+    """A ball on two identical floor contacts moves exactly as on one (friction 0.3, e = 0.5, thrown
+    sideways).
+    """
 
     def scene(copies):
         b = nsdyn.SceneBuilder("dup")
@@ -280,7 +282,8 @@ def stack(m_bottom, m_top, r=0.01, u_top=0.0, lift=0.0):
 @pytest.mark.parametrize("ratio", [1e-6, 1e6])
 @pytest.mark.parametrize("name", available())
 def test_resting_stack_with_mass_ratio(name, ratio):
-    """Two balls stacked on the floor, mass ratio 1e6 either way: they stay at rest, impulses carry the weights.
+    """Two balls stacked on the floor, mass ratio 1e6 either way: they stay at rest, impulses carry the
+    weights.
 
     Or a clear StepFailure (condition number 1e6 either way)
     (:data:`ILL_CONDITIONED`).
@@ -321,7 +324,9 @@ def test_impact_with_mass_ratio(name, ratio):
 
 
 def test_heavy_on_light_with_a_tolerance_above_the_rounding():
-    """The ill-conditioned stack is solved by enumeration once its tolerance is above cond(G) eps |z'| (3e-10)."""
+    """The ill-conditioned stack is solved by enumeration once its tolerance is above cond(G) eps |z'|
+    (3e-10).
+    """
     solver = nsdyn.solvers.get_solver("enum", tol=1e-8)
     traj = nsdyn.simulate(stack(1.0, 1e6), dt=1e-3, steps=30, solver=solver, record_impulses=True)
     np.testing.assert_allclose(traj.q[-1], [0.01, 0.03], rtol=0, atol=9.81e-6)
@@ -355,7 +360,8 @@ def test_large_friction_stops_a_sliding_block(name, mu):
 @pytest.mark.parametrize("mu", [2.0, 10.0])
 @pytest.mark.parametrize("name", available())
 def test_painleve_rod_tangential_impact(name, mu):
-    """Painleve's rod, mu > 4/3, sliding in the paradoxical direction: a tangential impact, or a clear failure.
+    """Painleve's rod, mu > 4/3, sliding in the paradoxical direction: a tangential impact, or a clear
+    failure.
 
     At tan(theta) = 2 the sliding problem has no solution; the step's answer
     must be the sticking one: impulses that solve xi = 0 (computed here from
@@ -496,7 +502,8 @@ def roll_off_angle(k, dt, R=1.0, r=0.1, m=1.0, g=9.81, v0=0.5):
 
 @pytest.mark.parametrize("k", [0.0, 0.5])
 def test_disk_rolls_off_a_fixed_disk(k):
-    """A disk (k = I/(m r^2) = 1/2, rolling) or a sliding point (k = 0) leaves a fixed disk where the reference says.
+    """A disk (k = I/(m r^2) = 1/2, rolling) or a sliding point (k = 0) leaves a fixed disk where the
+    reference says.
 
     From the top at speed v0: separation at
     cos(phi) = (2 + (1 + k) v0^2 / (g rho)) / (3 + k), rho = R + r (4/7 for a
@@ -515,7 +522,8 @@ def test_disk_rolls_off_a_fixed_disk(k):
 
 
 def test_disk_gap_kinematics():
-    """The disk-disk gap's Jacobians are the derivative of the gap and the contact points' relative velocity."""
+    """The disk-disk gap's Jacobians are the derivative of the gap and the contact points' relative
+    velocity."""
     b = nsdyn.SceneBuilder("gears")
     a = b.rigid_body("a", 1.0, 0.1, x="xa", y="ya", angle="pa")
     c = b.rigid_body("c", 2.0, 0.3, x="xc", y="yc", angle="pc")
@@ -544,7 +552,8 @@ def test_disk_gap_kinematics():
 
 
 def test_stick_slip_with_static_and_kinetic_friction():
-    """mu_s > mu_k: the limit cycle x_k +- A, A = sqrt((x_s - x_k)^2 + (v_b/omega)^2), sticking 2 (x_s - x_k)/v_b.
+    """mu_s > mu_k: the limit cycle x_k +- A, A = sqrt((x_s - x_k)^2 + (v_b/omega)^2), sticking 2 (x_s -
+    x_k)/v_b.
 
     Tolerances: one step of belt travel and one step of slip motion, ``(v_b + omega A) dt``.
     """

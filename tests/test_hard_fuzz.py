@@ -106,7 +106,9 @@ def test_fuzz_ball_laws_and_energy(case):
 @given(case=ball_scenes())
 @pytest.mark.parametrize("name", available())
 def test_fuzz_ball_every_solver(name, case):
-    """Every registered solver on the fuzzed ball: the laws hold, or a clear StepFailure where it does not claim the class."""
+    """Every registered solver on the fuzzed ball: the laws hold, or a clear StepFailure where it does not
+    claim the class.
+    """
     scene, p = case
     theta = 0.5 if p["k"] else None
     frictional = p["mu"] > 0

@@ -19,7 +19,8 @@ pytestmark = pytest.mark.hard
 
 
 def row_violation(M, q, z):
-    """max_i of |min(z_i / z_scale, w_i / row_scale_i)|, each row of w in its own units (a check for tests)."""
+    """max_i of |min(z_i / z_scale, w_i / row_scale_i)|, each row of w in its own units (a check for
+    tests)."""
     M = np.asarray(M, dtype=float)
     z = np.asarray(z, dtype=float)
     w = M @ z + q
@@ -82,7 +83,9 @@ def test_degenerate_cycling_prone(name):
 
 
 def friction_lcp(mu=0.5):
-    """The standard-form LCP of a sliding contact (a block thrown on a floor): zero diagonal in its xi_L rows."""
+    """The standard-form LCP of a sliding contact (a block thrown on a floor): zero diagonal in its xi_L
+    rows.
+    """
     G = np.array([[1.0, 0.0], [0.0, 1.0]])
     problem = ContactProblem.from_arrays(G, [-0.00981, 1.0], 1, mu=[mu], normal_of=[0])
     return problem
@@ -90,7 +93,8 @@ def friction_lcp(mu=0.5):
 
 @pytest.mark.parametrize("name", available())
 def test_zero_diagonal_friction_lcp(name):
-    """The friction LCP has zeros on its diagonal (the xi_L rows): PGS on it must fail clearly, not divide by zero.
+    """The friction LCP has zeros on its diagonal (the xi_L rows): PGS on it must fail clearly, not divide
+    by zero.
 
     In contact form (the stepper's path) every solver must give the sliding answer or a clear failure.
     """
@@ -108,7 +112,9 @@ def test_zero_diagonal_friction_lcp(name):
 @pytest.mark.parametrize("eps", [1e-8, 1e-14])
 @pytest.mark.parametrize("name", available())
 def test_nearly_singular(name, eps):
-    """M = [[1, 1], [1, 1 + eps]]: positive definite by a hair (condition 4/eps); any answer must be a solution."""
+    """M = [[1, 1], [1, 1 + eps]]: positive definite by a hair (condition 4/eps); any answer must be a
+    solution.
+    """
     M = np.array([[1.0, 1.0], [1.0, 1.0 + eps]])
     q = np.array([-1.0, -1.0 - eps / 2])
     check(name, M, q, frozenset({"symmetric-psd", "monotone", "copositive-plus", "any"}), tol_factor=1e3)
@@ -137,7 +143,8 @@ def test_row_violated_by_100_percent_is_not_solved():
 
 @pytest.mark.parametrize("name", available())
 def test_rows_scaled_by_1e300_and_1e_minus_300(name):
-    """Every solver: the true solution, or a failure status; never the 100 %-wrong answer reported as solved."""
+    """Every solver: the true solution, or a failure status; never the 100 %-wrong answer reported as
+    solved."""
     M, q, M0, q0 = scaled_rows()
     result = check(name, M, q, frozenset())
     if result.ok:

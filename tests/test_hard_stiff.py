@@ -52,7 +52,9 @@ def spring_energy(scene, traj, k):
 
 @pytest.mark.parametrize("omega_dt", [2.05, 5.0, 50.0])
 def test_explicit_step_beyond_the_limit_is_refused_on_every_path(omega_dt):
-    """omega dt > 2: UnstableStep before the first step from simulate, the stepper, periodic runs, sweeps' prepare."""
+    """omega dt > 2: UnstableStep before the first step from simulate, the stepper, periodic runs, sweeps'
+    prepare.
+    """
     k, m = 1e4, 1.0
     dt = omega_dt / math.sqrt(k / m)
     scene = oscillator(k=k, m=m, period=10 * dt)
@@ -94,7 +96,9 @@ def test_explicit_step_below_the_limit_runs_bounded(omega_dt):
 
 
 def test_damper_beyond_its_explicit_limit_is_refused():
-    """A damper alone: the explicit velocity update diverges for c dt / m > 2; the error says so before running."""
+    """A damper alone: the explicit velocity update diverges for c dt / m > 2; the error says so before
+    running.
+    """
     m, c = 1.0, 100.0
     b = nsdyn.SceneBuilder("dashpot")
     mass = b.point_mass("mass", m, x="x")
@@ -136,7 +140,8 @@ def test_theta_half_keeps_the_spring_energy(omega_dt):
 
 
 def test_theta_one_damps_and_theta_below_half_is_checked():
-    """theta = 1 dissipates (energy never rises); theta < 1/2 is explicit enough to be checked, and refused."""
+    """theta = 1 dissipates (energy never rises); theta < 1/2 is explicit enough to be checked, and
+    refused."""
     k, m = 1e4, 1.0
     dt = 10.0 / math.sqrt(k / m)
     scene = oscillator(k=k, m=m)
@@ -149,7 +154,9 @@ def test_theta_one_damps_and_theta_below_half_is_checked():
 
 
 def test_theta_with_contacts_and_damping_gains_no_energy():
-    """A stiff spring-damper mass sliding on a rough floor, theta = 1/2 at omega dt = 20: finite, never gains energy."""
+    """A stiff spring-damper mass sliding on a rough floor, theta = 1/2 at omega dt = 20: finite, never gains
+    energy.
+    """
     k, m, c = 1e6, 1.0, 5.0
     dt = 20.0 / math.sqrt(k / m)
     scene = oscillator(k=k, m=m, c=c, floor=True)
@@ -160,7 +167,9 @@ def test_theta_with_contacts_and_damping_gains_no_energy():
 
 
 def test_theta_is_python_only_and_auto_falls_back():
-    """compiled.explain names the theta method; backend='auto' runs it on the Python path, 'compiled' refuses."""
+    """compiled.explain names the theta method; backend='auto' runs it on the Python path, 'compiled'
+    refuses.
+    """
     compiled = pytest.importorskip("nsdyn.compiled")
     scene = oscillator(period=1e-2)
     assert any("theta" in r for r in compiled.explain(scene, "enum", theta=0.5))
@@ -186,7 +195,9 @@ def test_amplification_matches_a_step():
 
 
 def test_wrmma_command_line_refuses_one_step_per_period(tmp_path, models_dir):
-    """`nsdyn simulate models/wrmma.py --periods 20 --steps-per-period 1` exits 2 naming omega*dt; --theta 0.5 runs."""
+    """`nsdyn simulate models/wrmma.py --periods 20 --steps-per-period 1` exits 2 naming omega*dt; --theta
+    0.5 runs.
+    """
     out = tmp_path / "w.csv"
     cmd = [
         sys.executable,

@@ -141,7 +141,9 @@ def explain(
         reasons.append(f"the theta method for springs and dampers (theta = {theta!r}) has no compiled form")
     for c in scene.contacts:
         if c.static_friction is not None:
-            reasons.append(f"contact {c.name!r}: static friction (mu_s = {c.static_friction}) has no compiled form")
+            reasons.append(
+                f"contact {c.name!r}: static friction (mu_s = {c.static_friction}) has no compiled form"
+            )
         if isinstance(c.gap, DiskDiskGap):
             reasons.append(f"contact {c.name!r}: the disk-disk gap {c.gap.name!r} has no compiled form")
     for s in (solver, fallback):
