@@ -12,6 +12,7 @@ from nsdyn.errors import (
     SolverFailure,
     SolverNotFound,
     StepFailure,
+    UnstableStep,
 )
 from nsdyn.forces import RationalAttraction
 from nsdyn.results import Stats, Trajectory
@@ -41,5 +42,6 @@ __all__ = [
     "StepFailure",
     "Stats",
     "Trajectory",
+    "UnstableStep",
     "simulate",
 ]
