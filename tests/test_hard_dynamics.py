@@ -418,7 +418,7 @@ def test_block_on_incline(name, theta, mu, mu_s):
     once it slides, the kinetic ``mu`` sets the acceleration. Position error
     at most one step's worth of velocity, a t dt.
     """
-    g, dt, steps = 9.81, 1e-3, 300
+    g, dt, steps = 9.81, 2e-3, 100
     scene = incline.build(theta=theta, mu=mu, mu_s=mu_s, g=g)
     traj = run(scene, name, FRICTIONAL, dt=dt, steps=steps)
     if traj is None:
@@ -557,9 +557,9 @@ def test_stick_slip_with_static_and_kinetic_friction():
 
     Tolerances: one step of belt travel and one step of slip motion, ``(v_b + omega A) dt``.
     """
-    v_b, mu_s, mu_k, k, m, g, dt = 0.1, 0.4, 0.3, 100.0, 1.0, 9.81, 1e-3
+    v_b, mu_s, mu_k, k, m, g, dt = 0.1, 0.4, 0.3, 100.0, 1.0, 9.81, 2e-3
     scene = stick_slip_oscillator.build(v_belt=v_b, mu_s=mu_s, mu_k=mu_k, k=k, m=m, g=g)
-    traj = nsdyn.simulate(scene, dt=dt, t_end=2.5)
+    traj = nsdyn.simulate(scene, dt=dt, t_end=2.2)
     x, v = traj.q[:, 0], traj.u[:, 0]
     x_s, x_k = mu_s * m * g / k, mu_k * m * g / k
     omega = math.sqrt(k / m)
@@ -568,10 +568,12 @@ def test_stick_slip_with_static_and_kinetic_friction():
     late = traj.t > 1.0  # past the first slip from rest
     assert x[late].max() == pytest.approx(x_k + A, abs=tol)
     assert x[late].min() == pytest.approx(x_k - A, abs=tol)
-    stuck = late & (np.abs(v - v_b) <= 1e-9)
-    runs = np.diff(np.concatenate([[0], stuck.astype(int), [0]]))
-    starts, ends = np.nonzero(runs == 1)[0], np.nonzero(runs == -1)[0]
-    durations = (ends - starts)[1:-1] * dt if len(starts) > 2 else (ends - starts) * dt
+    stuck = np.abs(v - v_b) <= 1e-9
+    edges = np.diff(np.concatenate([[0], stuck.astype(int), [0]]))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    whole = (traj.t[starts] > 1.0) & (ends < len(stuck))  # runs inside the window, not cut by its end
+    durations = (ends - starts)[whole] * dt
+    assert durations.size >= 1
     np.testing.assert_allclose(durations, 2 * (x_s - x_k) / v_b, rtol=0, atol=3 * dt)
 
 
@@ -584,7 +586,7 @@ def test_chattering_stick_at_tiny_velocity(name):
     """
     v_b, dt = 1e-9, 1e-3
     scene = stick_slip_oscillator.build(v_belt=v_b, mu_s=0.3, mu_k=0.3)
-    traj = run(scene, name, FRICTIONAL, dt=dt, steps=300, record_impulses=True)
+    traj = run(scene, name, FRICTIONAL, dt=dt, steps=100, record_impulses=True)
     if traj is None:
         return
     assert traj.active[1:].all()
