@@ -172,7 +172,8 @@ class MoreauMidpoint:
             [c.friction if c.static_friction is None else c.static_friction for c in contacts]
         )
         self._has_static = bool(np.any(self._mu_s != self._mu))
-        self._stuck: np.ndarray | None = None
+        # carried from step to step and run to run (as the warm start); from the scene's initial state
+        self._stuck = initially_stuck(scene, scene.q0, scene.u0) if self._has_static else None
         # expected sign of the normal impulse of bilateral frictional contacts
         self._sign = np.ones(nc)
         self._linear = scene.is_linear
@@ -224,6 +225,8 @@ class MoreauMidpoint:
         else:
             active = np.zeros(0, dtype=bool)
         info.active[:] = active
+        if self._has_static:
+            self._stuck &= active  # an open contact has nothing to stick to
         if active.any():
             u_free = u_free + self._contact_velocity(t, tM, qM, u, u_free, active)
         self.stats.steps += 1
@@ -387,8 +390,6 @@ class MoreauMidpoint:
         scene = self.scene
         q = scene._state(q0, scene.q0, "q0")
         u = scene._state(u0, scene.u0, "u0")
-        if self._has_static and self._stuck is None:
-            self._stuck = initially_stuck(scene, q, u)
         self.stats = Stats()
         keep = list(range(0, n_steps + 1, record_every))
         if keep[-1] != n_steps:
