@@ -616,3 +616,30 @@ def test_rocking_block_housner_ratio(name):
     bound = m * g * R * dt / I_O / abs(omega[k])
     assert ratio == pytest.approx(rocking_block.housner_ratio(b, h), abs=bound)
     assert traj.impulse_normal[k, 1] == 0.0  # the old corner lifts
+
+
+def test_new_parts_fall_back_from_the_compiled_path():
+    """compiled.explain names static friction and disk-disk gaps (auto takes Python); disk-line gaps run."""
+    compiled = pytest.importorskip("nsdyn.compiled")
+    reasons = compiled.explain(stick_slip_oscillator.build(), "enum")
+    assert any("static friction" in r for r in reasons)
+    b = nsdyn.SceneBuilder("two_disks")
+    a = b.point_mass("a", 1.0, x="xa", y="ya")
+    c = b.point_mass("c", 1.0, x="xc", y="yc")
+    b.unilateral("touch", b.disk_gap("touch", a, 0.1, c, 0.1))
+    b.initial(q={"xc": 0.3})
+    assert any("disk-disk" in r for r in compiled.explain(b.build(), "enum"))
+    assert compiled.explain(rolling_disk.build(), "enum") == []
+
+
+def test_activation_and_static_friction_are_validated():
+    """A negative activation tolerance and mu_s < mu are model errors naming the parameter and the value."""
+    b = nsdyn.SceneBuilder("bad")
+    m = b.point_mass("m", 1.0, x="x", y="y")
+    gap = b.gap("floor", b.fixed_point(), m.point())
+    b.unilateral("one", gap, friction=0.5, static_friction=0.3)
+    b.unilateral("two", gap, activation_tolerance=-1e-9)
+    with pytest.raises(nsdyn.ModelError) as info:
+        b.build()
+    assert "`static_friction`" in str(info.value) and "0.3" in str(info.value)
+    assert "`activation_tolerance`" in str(info.value) and "-1e-09" in str(info.value)
