@@ -6,7 +6,7 @@ One step from :math:`(t_A, q_A, u_A)` to :math:`t_E = t_A + \\Delta t`:
 
     q_M &= q_A + \\tfrac{\\Delta t}{2} u_A, \\qquad t_M = t_A + \\tfrac{\\Delta t}{2} \\\\
     h_M &= h(q_M, u_A, t_M) \\\\
-    I &= \\{ i \\text{ unilateral} : g_i(q_M) \\le 0 \\} \\cup \\{ \\text{bilateral} \\} \\\\
+    I &= \\{ i \\text{ unilateral} : g_i(q_M) \\le \\tau_i \\} \\cup \\{ \\text{bilateral} \\} \\\\
     u_E &= u_A + M^{-1} \\big( h_M \\Delta t + W_I \\Lambda_I \\big) \\\\
     q_E &= q_M + \\tfrac{\\Delta t}{2} u_E
 
@@ -34,7 +34,8 @@ from nsdyn.forces import ConstantForce
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, Status, get_solver
-from nsdyn.solvers.kernels import Code
+from nsdyn.solvers.kernels import Code, friction_bound
+from nsdyn.stability import STICK_MARGIN, ThetaSprings, check_step, initially_stuck
 
 __all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER"]
 
@@ -139,6 +140,12 @@ class MoreauMidpoint:
         The contact solver (a registry name or an object).
     fallback : str or LCPSolver, optional
         A second solver tried when the first fails.
+    theta : float, optional
+        In [0, 1]: treat the linear springs and dampers on affine gaps with
+        Moreau-Jean's theta method (:mod:`nsdyn.stability`; 1/2 keeps their
+        energy, stable for any step). None: every force at the midpoint
+        (explicit), after a check that the step is stable
+        (:func:`nsdyn.stability.check_step`).
     """
 
     def __init__(
@@ -147,6 +154,7 @@ class MoreauMidpoint:
         dt: float,
         solver: str | LCPSolver = DEFAULT_SOLVER,
         fallback: str | LCPSolver | None = None,
+        theta: float | None = None,
     ):
         self.scene = scene
         self.dt = check_dt(dt)
@@ -165,7 +173,15 @@ class MoreauMidpoint:
         self._Minv = scene.inverse_mass
         self._h_const = np.zeros(n)
         self._dynamic = []
+        # the linear springs and dampers of the theta method, and the iteration matrix's inverse
+        self._theta = check_step(scene, self.dt, theta)
+        implicit = ThetaSprings(scene, self.dt, self._theta) if self._theta is not None else None
+        self._implicit = implicit
+        if implicit is not None:
+            self._Minv = implicit.inverse_iteration_matrix
         for element in scene.forces:
+            if implicit is not None and implicit.treats(element):
+                continue
             if isinstance(element, ConstantForce):
                 self._h_const += element.force
             else:
@@ -179,6 +195,14 @@ class MoreauMidpoint:
         self._mu = np.array([c.friction for c in contacts])
         self._normal_force = [c.normal_force for c in contacts]
         self._surface_velocity = np.array([c.surface_velocity for c in contacts])
+        self._activation = np.array([c.activation_tolerance for c in contacts])
+        # static friction: mu_s in a step after one in which the contact stuck (None: set by run)
+        self._mu_s = np.array(
+            [c.friction if c.static_friction is None else c.static_friction for c in contacts]
+        )
+        self._has_static = bool(np.any(self._mu_s != self._mu))
+        # carried from step to step and run to run (as the warm start); from the scene's initial state
+        self._stuck = initially_stuck(scene, scene.q0, scene.u0) if self._has_static else None
         # expected sign of the normal impulse of bilateral frictional contacts
         self._sign = np.ones(nc)
         self._linear = scene.is_linear
@@ -215,6 +239,8 @@ class MoreauMidpoint:
         qM = q + 0.5 * dt * u
         tM = t + 0.5 * dt
         h = self.forces(qM, u, tM)
+        if self._implicit is not None:
+            h = h + self._implicit.force(q, u)
         u_free = u + self._Minv @ (h * dt)
         info = self.info
         # the warm start of iterative solvers: this step's impulses start from the last step's
@@ -224,10 +250,12 @@ class MoreauMidpoint:
         info.impulse_tangent[:] = 0.0
         nc = len(self._names)
         if nc:
-            active = self._bilateral | (self.gaps(qM) <= 0.0)
+            active = self._bilateral | (self.gaps(qM) <= self._activation)
         else:
             active = np.zeros(0, dtype=bool)
         info.active[:] = active
+        if self._has_static:
+            self._stuck &= active  # an open contact has nothing to stick to
         if active.any():
             u_free = u_free + self._contact_velocity(t, tM, qM, u, u_free, active)
         self.stats.steps += 1
@@ -292,9 +320,12 @@ class MoreauMidpoint:
             c[a.size :] -= s.surface
         normal_of = s.normal_of
         bound = np.zeros(f.size)
+        # static friction: mu_s in a step after one in which the contact stuck
+        mu = np.where(self._stuck, self._mu_s, self._mu) if self._has_static else self._mu
+        mu_f = np.ascontiguousarray(mu[f]) if self._has_static else s.mu
         for j, i in s.given:
             value = self._normal_force[i].value(tM)
-            bound[j] = self._mu[i] * value * self.dt
+            bound[j] = mu[i] * value * self.dt
             if bound[j] < 0:
                 raise StepFailure(
                     f"the given normal force of contact {self._names[i]!r} is negative "
@@ -304,14 +335,14 @@ class MoreauMidpoint:
                 )
         warm = np.concatenate([self._last_normal[a], self._last_tangent[f]])
         if self._compiled:
-            impulse = self._solve_compiled(G, c, s, bound, t, warm)
+            impulse = self._solve_compiled(G, c, s, mu_f, bound, t, warm)
         else:
             problem = ContactProblem(
                 G=G,
                 c=c,
                 n_normal=a.size,
                 bilateral=s.bilateral,
-                mu=s.mu,
+                mu=mu_f,
                 normal_of=normal_of,
                 bound=bound,
                 sign=self._sign[f].copy(),
@@ -320,9 +351,16 @@ class MoreauMidpoint:
             impulse = self._solve(problem, t, a, f, warm).impulse
         self.info.impulse_normal[a] = impulse[: a.size]
         self.info.impulse_tangent[f] = impulse[a.size :]
+        if self._has_static:
+            # stuck: the tangential impulse strictly inside its bound (slip sits on it)
+            beta = np.abs(
+                friction_bound(a.size, mu_f, normal_of, bound, self._sign[f], impulse, np.empty(f.size))
+            )
+            self._stuck[:] = False
+            self._stuck[f] = np.abs(impulse[a.size :]) < (1.0 - STICK_MARGIN) * beta
         return MinvW @ impulse
 
-    def _solve_compiled(self, G, c, s: _ActiveSet, bound, t, warm) -> np.ndarray:
+    def _solve_compiled(self, G, c, s: _ActiveSet, mu, bound, t, warm) -> np.ndarray:
         """The contact solve in the compiled step (:func:`nsdyn.contact_step.solve_step`)."""
         a, f = s.a, s.f
         sign = self._sign[f]
@@ -332,7 +370,7 @@ class MoreauMidpoint:
         bilateral, normal_of = s.bilateral, s.normal_of
         code, last, last_it, last_r = solve_step(
             self._kind, self._opt, self._kind2, self._opt2,
-            G, c, a.size, bilateral, s.mu, normal_of, bound, sign, warm, imp, ks,
+            G, c, a.size, bilateral, mu, normal_of, bound, sign, warm, imp, ks,
         )  # fmt: skip
         stats = self.stats
         stats.contact_solves += int(ks[Slot.CONTACT_SOLVES])
@@ -344,7 +382,7 @@ class MoreauMidpoint:
             stats.max_residual = max(stats.max_residual, float(ks[Slot.MAX_RESIDUAL]))
             return imp
         names = s.names
-        problem = ContactProblem(G, c, a.size, bilateral, s.mu, normal_of, bound, sign, names)
+        problem = ContactProblem(G, c, a.size, bilateral, mu, normal_of, bound, sign, names)
         problem.raise_for(code)
         solver = self.solver if self._kind2 < 0 else self.fallback
         status = Status.from_code(last)
@@ -472,6 +510,7 @@ class MoreauMidpoint:
                 "scene": scene.name,
                 "parameters": dict(scene.parameters),
                 "path": "python",
+                **({} if self._theta is None else {"theta": self._theta}),
             },
         )
 
@@ -489,6 +528,7 @@ def simulate(
     u0: Any = None,
     record_every: int = 1,
     record_impulses: bool = False,
+    theta: float | None = None,
 ) -> Trajectory:
     """Integrate a scene with Moreau's midpoint scheme.
 
@@ -511,11 +551,20 @@ def simulate(
         Keep every k-th state.
     record_impulses : bool
         Keep per-step impulses and active sets.
+    theta : float, optional
+        Moreau-Jean's theta method for the linear springs and dampers (see
+        :class:`MoreauMidpoint`); None: explicit, checked for stability first.
 
     Returns
     -------
     Trajectory
+
+    Raises
+    ------
+    UnstableStep
+        If the explicit step is unstable for the scene's linear springs and
+        dampers (:func:`nsdyn.stability.check_step`), before any step is taken.
     """
     dt, steps = check_duration(dt, t_end, steps, t0)
-    stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback)
+    stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback, theta=theta)
     return stepper.run(steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses)

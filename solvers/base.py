@@ -215,7 +215,9 @@ def lcp_residual(M: np.ndarray, q: np.ndarray, z: np.ndarray) -> float:
 
     with :math:`s_M` and :math:`s_q` the powers of two nearest to
     :math:`\\max_{ij} |M_{ij}|` and :math:`\\|q\\|_\\infty` (1 where ``M`` or
-    ``q`` is zero). It is zero exactly at solutions and measures, in one
+    ``q`` is zero), and at least the same measure with each row in its own
+    units (:func:`nsdyn.solvers.kernels.row_residual`: a row scaled by 1e-300
+    next to rows of order one is still checked). It is zero exactly at solutions and measures, in one
     dimensionless number, the violation of :math:`z \\ge 0`, :math:`w \\ge 0`
     and :math:`z^\\top w = 0`. It is scale-invariant: LCP(a M, b q) at
     ``z b / a`` has the residual of LCP(M, q) at ``z``, exactly when ``a`` and

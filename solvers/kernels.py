@@ -41,6 +41,7 @@ __all__ = [
     "rescale",
     "natural_map",
     "lcp_residual",
+    "row_residual",
     "finalize_lcp",
     "lu_factor",
     "lu_solve",
@@ -192,14 +193,56 @@ def natural_map(M, q, z, w):
 
 
 @jit
+def row_residual(M, q, z, zs):
+    """``max_i |min(z'_i, w_i / d_i)|``, each row of ``w = M z + q`` in its own units.
+
+    ``d_i`` is the power of two nearest (by its binary exponent) to the
+    largest of ``|q_i|``, ``|M_ij| s_q / s_M`` (the row's entries times the
+    scale of ``z``, :func:`lcp_scales`) and ``|M_ij z_j|`` (the terms that make
+    up ``w_i``, so that their rounding is a few units in the last place);
+    ``zs`` is ``z`` in the units of :func:`scale_lcp`. The global scaling
+    leaves a row scaled by 1e-300 next to one scaled by 1e300 at zero, where a
+    row violated by 100 % would count as solved; here it counts 1. ``inf`` if
+    not finite.
+    """
+    n = q.shape[0]
+    sm, sq = lcp_scales(M, q)
+    mn, en = math.frexp(sq)
+    md, ed = math.frexp(sm)
+    ratio = mn / md
+    shift = en - ed
+    r = 0.0
+    for i in range(n):
+        d = abs(q[i])
+        for j in range(n):
+            d = max(d, abs(M[i, j] * z[j]), math.ldexp(abs(M[i, j]) * ratio, shift))
+        if not math.isfinite(d):
+            return math.inf
+        if d == 0.0:
+            continue
+        _, e = math.frexp(d)
+        w = math.ldexp(q[i], -e)
+        for j in range(n):
+            w += math.ldexp(M[i, j] * z[j], -e)
+        if not math.isfinite(w):
+            return math.inf
+        r = max(r, abs(min(zs[i], w)))
+    return r
+
+
+@jit
 def lcp_residual(M, q, z):
-    """The natural-map residual of ``z`` on LCP(M, q) scaled to order one (see ``base.lcp_residual``)."""
+    """The natural-map residual of ``z`` on LCP(M, q) scaled to order one, and at least the same
+    measure row by row (:func:`row_residual`); see ``base.lcp_residual``."""
     n = q.shape[0]
     if n == 0:
         return 0.0
     Ms, qs, sm, sq = scale_lcp(M, q)
     zs = rescale(z, sm, sq, np.empty(n))
-    return natural_map(Ms, qs, zs, np.empty(n))
+    r = natural_map(Ms, qs, zs, np.empty(n))
+    if not math.isfinite(r):
+        return r
+    return max(r, row_residual(M, q, z, zs))
 
 
 @jit
@@ -226,6 +269,8 @@ def finalize_lcp(M, q, z, code, tol):
         zs_finite = zs_finite and math.isfinite(zs[i])
     if not z_finite:
         residual = math.inf
+    elif math.isfinite(residual):
+        residual = max(residual, row_residual(M, q, z, zs))
     rescale(ws, sq, 1.0, w)
     flag = FLAG_NONE
     if code == SOLVED:

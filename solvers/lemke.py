@@ -243,8 +243,8 @@ def lemke_scaled(opt, M, q, z0, z):
     polished: polishing any ray point could find a solution the path did not
     reach, which would no longer be Lemke's method. A pivot below the
     tolerance can also end the path on a ray when ``q`` is negative only at
-    the level of round-off; then ``z = 0`` is the solution within tol
-    (:data:`RAY_ZERO_SOLVES`).
+    the level of round-off; then ``z = 0`` (polished) is the solution within
+    tol (:data:`RAY_ZERO_SOLVES`).
     """
     tol = opt[0]
     n = q.shape[0]
@@ -273,13 +273,24 @@ def lemke_scaled(opt, M, q, z0, z):
         if lcp_residual(M, q, z) <= tol:
             code = SOLVED
             aux = RAY_POINT_SOLVES
+            if polish:
+                refine_scaled(M, q, z)
         else:
+            # judged after the polish: the row-wise residual counts a row whose q is tiny
+            # beside its entries, and only a q negative at the level of round-off qualifies
             z[:] = 0.0
-            if lcp_residual(M, q, z) <= tol:
+            cand = z.copy()
+            if polish:
+                refine_scaled(M, q, cand)
+            qmin = 0.0
+            qmax = 0.0
+            for i in range(n):
+                qmin = min(qmin, q[i])
+                qmax = max(qmax, abs(q[i]))
+            if qmin >= -tol * qmax and lcp_residual(M, q, cand) <= tol:
                 code = SOLVED
                 aux = RAY_ZERO_SOLVES
-        if code == SOLVED and polish:
-            refine_scaled(M, q, z)
+                z[:] = cand
     elif kcode == LEMKE_MAX_ITER:
         code = MAX_ITERATIONS
     else:
@@ -356,7 +367,8 @@ class Lemke(LCPSolver):
         if aux == RAY_POINT_SOLVES:
             return f"secondary ray after {iterations} pivots, at a point that solves the LCP within tol"
         if aux == RAY_ZERO_SOLVES:
-            return f"secondary ray after {iterations} pivots, z = 0 solves the LCP within tol"
+            after = " after polishing" if self.options.polish else ""
+            return f"secondary ray after {iterations} pivots, z = 0 solves the LCP within tol{after}"
         if aux == RAY_NO_SOLUTION:
             return f"secondary ray after {iterations} pivots"
         if status is Status.MAX_ITERATIONS:

@@ -15,7 +15,8 @@ stiffnesses, frequencies, Delassus blocks, LU factors, solver tolerances) go
 into one parameter vector ``P`` that the kernel reads at entry. So a parameter
 sweep reuses one compiled kernel as long as the structure stays the same.
 
-Contact problems per active set (the unilateral contacts with ``g(q_M) <= 0``
+Contact problems per active set (the unilateral contacts with ``g(q_M) <=`` their
+activation tolerance, a value in ``P``,
 plus the bilateral ones):
 
 - no contact active: no contact code at all;
@@ -312,6 +313,7 @@ class _Gen:
                     c.friction,
                     c.normal_force is None,
                     c.surface_velocity,
+                    c.activation_tolerance,
                 )
             )
         return tuple(parts)
@@ -341,7 +343,8 @@ class _Gen:
             g = g or "0.0"
             if b[i] != 0.0:
                 g = f"{g} + {self.param(b[i])}"
-            L(f"act{i} = ({g}) <= 0.0")
+            # the scene's activation tolerance, read as data (as MoreauMidpoint.step reads it)
+            L(f"act{i} = ({g}) <= {self.param(contacts[i].activation_tolerance)}")
             L(f"if act{i}:")
             L(f"    aset |= {1 << bit}")
         for i in bil:
@@ -1004,7 +1007,7 @@ class _Gen:
         B("t0 = per * period")
         B("rec = per >= n_transient")
         B("row = per - n_transient")
-        if obs:
+        if obs and obs_init.lines:  # an empty block is a syntax error (a mean velocity needs none)
             B("if rec:")
             B.indent()
             B.extend(obs_init.lines)
@@ -1014,7 +1017,7 @@ class _Gen:
         B("t = t0 + i * dt")
         B.extend(step)
         B("n_steps += 1")
-        if obs:
+        if obs and obs_step.lines:
             B("if rec:")
             B.indent()
             B.extend(obs_step.lines)
@@ -1022,7 +1025,7 @@ class _Gen:
         for i in range(nc):
             B(f"pa{i} = act{i}")
         B.dedent()
-        if obs:
+        if obs and obs_end.lines:
             B("if rec:")
             B.indent()
             B.extend(obs_end.lines)
