@@ -6,11 +6,23 @@ place for that (a read-only installation and a read-only home), compiles it
 in memory instead, with one :class:`KernelCacheWarning`. :func:`guard`
 (installed on import) turns an unreadable cache entry into a miss and an
 unwritable one into a skipped save, each with one warning.
+
+numba keys a cached function by its own source file only, but nsdyn's compiled
+functions call each other across files (``solve_lcp`` in
+:mod:`nsdyn.contact_step` calls ``finalize_lcp`` in
+:mod:`nsdyn.solvers.kernels`), and a caller's machine code contains what it
+called. So the cache entries of nsdyn's own files are keyed by the hash of all
+of them (:func:`library_stamp`): an upgrade or an edit of any one recompiles
+them all, instead of running stale code.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
+import hashlib
+import os
+import sys
 import warnings
 
 from numba import njit
@@ -30,6 +42,52 @@ def warn_once(kind: str, message: str) -> None:
     if kind not in _WARNED:
         _WARNED.add(kind)
         warnings.warn(message, KernelCacheWarning, stacklevel=3)
+
+
+def _shared_files() -> frozenset[str]:
+    """The source files of nsdyn's compiled functions (those that call one another)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    files = {os.path.join(here, name) for name in ("contact_step.py", "numba_cache.py")}
+    files.add(os.path.join(here, "compiled", "runtime.py"))
+    solvers = sys.modules.get("nsdyn.solvers")
+    for directory in getattr(solvers, "__path__", ()):
+        files.update(os.path.join(directory, f) for f in os.listdir(directory) if f.endswith(".py"))
+    return frozenset(os.path.realpath(f) for f in files)
+
+
+@functools.lru_cache(maxsize=1)
+def library_stamp() -> str:
+    """SHA-256 of the source files of nsdyn's compiled functions (part of their cache key)."""
+    h = hashlib.sha256()
+    for path in sorted(_shared_files()):
+        with contextlib.suppress(OSError), open(path, "rb") as fh:
+            h.update(path.encode())
+            h.update(fh.read())
+    return h.hexdigest()
+
+
+def _install_locators() -> None:
+    """Put locators in front of numba's that key nsdyn's files by :func:`library_stamp`."""
+    from numba.core import caching
+
+    impl = caching.CacheImpl
+    if getattr(impl, "_nsdyn_locators", False):
+        return
+
+    class _Library:
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if os.path.realpath(py_file) not in _shared_files():
+                return None
+            return super().from_function(py_func, py_file)
+
+        def get_source_stamp(self):
+            return (super().get_source_stamp(), library_stamp())
+
+    bases = [caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator]
+    ours = [type(f"NsdynLibrary{b.__name__}", (_Library, b), {}) for b in bases]
+    impl._locator_classes = ours + list(impl._locator_classes)
+    impl._nsdyn_locators = True
 
 
 def cached_njit(**options):
@@ -99,3 +157,4 @@ def guard() -> None:
 
 
 guard()
+_install_locators()
