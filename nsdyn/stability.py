@@ -160,6 +160,51 @@ def _largest_stable_dt(scene: Scene, dt: float, theta: float | None) -> float:
     return lo
 
 
+#: The largest stable step of each set of springs, dampers, masses and constraints seen in this
+#: process (a sweep over a frequency or a field checks each value's step against it).
+_CRITICAL: dict[tuple, float] = {}
+
+
+def _critical_step(scene: Scene, theta: float | None, matrices: tuple) -> float:
+    """The largest stable step [s] of the scene's springs and dampers (inf if every step is stable).
+
+    Found once per set of matrices (a doubling search for an unstable step,
+    then a bisection of the spectral radius, :func:`_radius`), then looked up:
+    the check of a sweep value's step costs a dictionary lookup. The stable
+    steps of the explicit and theta schemes on linear springs and dampers are
+    an interval from zero; a step near its end is checked exactly anyway.
+    """
+    rows = [c.gap.jacobian(scene.q0) for c in scene.contacts if c.kind is ContactKind.BILATERAL]
+    key = (theta, scene.mass_matrix.tobytes(), np.asarray(rows).tobytes())
+    key += tuple(m.tobytes() for m in matrices)
+    hit = _CRITICAL.get(key)
+    if hit is not None:
+        return hit
+    K = matrices[0] + matrices[2]
+    M_diag = np.diag(scene.mass_matrix)
+    scale = float(np.max(np.diag(K)) / np.min(M_diag[M_diag > 0])) if np.any(M_diag > 0) else 0.0
+    hi = 1.0 / math.sqrt(scale) if scale > 0 else 1.0
+    for _ in range(80):  # an unstable step, or none up to 2^80 times the stiffest scale
+        if _radius(scene, hi, theta) > 1.0 + RADIUS_TOL:
+            break
+        hi *= 2.0
+    else:
+        hi = math.inf
+    if math.isfinite(hi):
+        lo = 0.0
+        for _ in range(48):
+            mid = 0.5 * (lo + hi)
+            if _radius(scene, mid, theta) <= 1.0 + RADIUS_TOL:
+                lo = mid
+            else:
+                hi = mid
+        hi = lo
+    if len(_CRITICAL) >= 256:
+        _CRITICAL.clear()
+    _CRITICAL[key] = hi
+    return hi
+
+
 def check_step(scene: Scene, dt: float, theta: Any = None) -> float | None:
     """Check, before a run, that steps of ``dt`` [s] are stable for the scene's linear springs and dampers.
 
@@ -189,6 +234,8 @@ def check_step(scene: Scene, dt: float, theta: Any = None) -> float | None:
         return theta
     if theta is not None and theta >= 0.5 and not (np.any(Ke) or np.any(Ce)):
         return theta  # unconditionally stable
+    if dt <= 0.9 * _critical_step(scene, theta, (Ki, Ci, Ke, Ce)):
+        return theta  # well inside the stable steps of these springs, dampers and masses
     rho = _radius(scene, dt, theta)
     if rho <= 1.0 + RADIUS_TOL:
         return theta
