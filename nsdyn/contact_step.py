@@ -21,6 +21,8 @@ import enum
 
 import numpy as np
 
+from nsdyn.contact_problem import ContactSolution  # noqa: F401 - read by LCPSolver (one import)
+from nsdyn.solvers.auto import auto_scaled
 from nsdyn.solvers.enumeration import enum_scaled
 from nsdyn.solvers.kernels import (
     BAD_DATA,
@@ -31,6 +33,7 @@ from nsdyn.solvers.kernels import (
     finalize_lcp,
     impulses,
     jit,
+    lcp_unknowns,
     rescale,
     scale_lcp,
     to_lcp,
@@ -38,11 +41,24 @@ from nsdyn.solvers.kernels import (
 from nsdyn.solvers.lemke import lemke_scaled
 from nsdyn.solvers.pgs import pgs_contact, pgs_scaled
 
-__all__ = ["Slot", "solve_lcp", "solve_contact", "solve_step", "sign_candidate", "n_sign_candidates"]
+__all__ = [
+    "Slot",
+    "solve_lcp",
+    "solve_lcp_checked",
+    "solve_lcp_batch",
+    "solve_contact",     "solve_step",
+    "sign_candidate",
+    "n_sign_candidates",
+]
 
 ENUM = int(Kind.ENUM)
 LEMKE = int(Kind.LEMKE)
 PGS = int(Kind.PGS)
+AUTO = int(Kind.AUTO)
+
+#: ``aux`` of a ``BAD_DATA`` answer of :func:`solve_lcp_checked`: which array is not finite.
+BAD_M = 1
+BAD_Q = 2
 
 #: Most bilateral frictional contacts whose sign combinations are all tried.
 MAX_SIGN_COMBINATIONS = 4
@@ -72,6 +88,8 @@ def _solve_scaled(kind, opt, Ms, qs, z0s, zs):
         return enum_scaled(opt, Ms, qs, z0s, zs)
     if kind == LEMKE:
         return lemke_scaled(opt, Ms, qs, z0s, zs)
+    if kind == AUTO:
+        return auto_scaled(opt, Ms, qs, z0s, zs)
     return pgs_scaled(opt, Ms, qs, z0s, zs)
 
 
@@ -100,12 +118,73 @@ def solve_lcp(kind, opt, M, q, z0, z):
 
 
 @jit
+def _bad_data(M, q):
+    """:data:`BAD_M` or :data:`BAD_Q` for the first of ``M``, ``q`` holding a NaN or an infinity; 0."""
+    n = q.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if not np.isfinite(M[i, j]):
+                return BAD_M
+    for i in range(n):
+        if not np.isfinite(q[i]):
+            return BAD_Q
+    return 0
+
+
+@jit
+def solve_lcp_checked(kind, opt, M, q, z0):
+    """:func:`solve_lcp` behind the finiteness check of the data: ``(code, iterations, aux, residual,
+    z, w, flag)``.
+
+    ``LCPSolver.solve``'s compiled call: ``code`` is ``BAD_DATA`` and ``aux``
+    :data:`BAD_M` or :data:`BAD_Q` when ``M`` or ``q`` holds a NaN or an infinity.
+    """
+    n = q.shape[0]
+    z = np.zeros(n)
+    bad = _bad_data(M, q)
+    if bad != 0:
+        return BAD_DATA, 0, bad, np.inf, z, np.zeros(n), 0
+    code, it, aux, residual, w, flag = solve_lcp(kind, opt, M, q, z0, z)
+    return code, it, aux, residual, z, w, flag
+
+
+@jit
+def solve_lcp_batch(kind, opt, M, q, z0, Z, W, codes, its, auxs, res, flags):
+    """:func:`solve_lcp` on each of ``k`` LCPs of one size: the index of the first problem whose data
+    are not finite (its ``auxs`` entry :data:`BAD_M` or :data:`BAD_Q`), or -1.
+
+    ``M`` has shape (k, n, n), ``q`` (k, n); ``z0`` has shape (k, n) (warm
+    starts) or (0, n) (none). The answers go into ``Z``, ``W`` (shape (k, n)),
+    ``codes``, ``its``, ``auxs``, ``res`` and ``flags`` (shape (k,)). Every
+    datum is checked before any problem is solved.
+    """
+    k = q.shape[0]
+    for b in range(k):
+        bad = _bad_data(M[b], q[b])
+        if bad != 0:
+            auxs[b] = bad
+            return b
+    none = np.empty(0)
+    for b in range(k):
+        start = z0[b] if z0.shape[0] == k else none
+        code, it, aux, r, w, flag = solve_lcp(kind, opt, M[b], q[b], start, Z[b])
+        W[b, :] = w
+        codes[b] = code
+        its[b] = it
+        auxs[b] = aux
+        res[b] = r
+        flags[b] = flag
+    return -1
+
+
+@jit
 def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
     """One contact problem by the solver ``kind``: ``(code, iterations, aux, residual)``, impulses
     [N s] in ``imp``.
 
-    ``pgs`` works in contact form from the warm start ``warm`` [N s]; the
-    others solve the standard form (:func:`~nsdyn.solvers.kernels.to_lcp`)
+    ``pgs`` works in contact form from the warm start ``warm`` [N s]; ``enum``
+    and ``auto`` try the support of ``warm`` (mapped to the LCP unknowns,
+    :func:`~nsdyn.solvers.kernels.lcp_unknowns`) first; the others solve the standard form (:func:`~nsdyn.solvers.kernels.to_lcp`)
     and map the answer back. Every answer is checked against the contact laws
     (:func:`~nsdyn.solvers.kernels.finalize_contact`). ``code`` is
     ``BAD_DATA`` for a NaN or an infinity in the data and ``SINGULAR_BILATERAL``
@@ -127,8 +206,16 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
         for j in range(n):
             if not np.isfinite(M[i, j]):
                 return BAD_DATA, 0, 0, np.inf
+    # the warm start's support is enumeration's first guess (the last step's active set)
+    z0 = np.empty(0)
+    if (kind == ENUM or kind == AUTO) and warm.shape[0] == m:
+        finite = True
+        for i in range(m):
+            finite = finite and np.isfinite(warm[i])
+        if finite:
+            z0 = lcp_unknowns(G, c, nn, bil, mu, nof, bound, sign, v_ref, p_ref, warm)
     z = np.zeros(n)
-    code, it, aux, _, _, _ = solve_lcp(kind, opt, M, q, np.empty(0), z)
+    code, it, aux, _, _, _ = solve_lcp(kind, opt, M, q, z0, z)
     impulses(nn, mu, nof, bound, sign, X, x0, p_ref, z, imp)
     code, r = finalize_contact(code, G, c, nn, bil, mu, nof, bound, sign, imp, opt[0])
     return code, it, aux, r

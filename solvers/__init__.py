@@ -40,6 +40,7 @@ _BUILTIN: dict[str, str] = {
     "qp": "nsdyn.solvers.qp:family",
     "newton-fb": "nsdyn.solvers.newton:NewtonFB",
     "newton-min": "nsdyn.solvers.newton:NewtonMin",
+    "auto": "nsdyn.solvers.auto:Auto",
 }
 
 _REGISTRY: dict[str, Any] = dict(_BUILTIN)

@@ -41,6 +41,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "Status",
     "LCPResult",
+    "LCPBatchResult",
+    "alternatives",
     "LCPSolver",
     "lcp_residual",
     "lcp_scales",
@@ -80,7 +82,12 @@ class Status(enum.Enum):
     @classmethod
     def from_code(cls, code: int) -> Status:
         """The member of a compiled function's status code."""
-        return cls[Code(int(code)).name]
+        return _STATUS_OF_CODE[int(code)]
+
+
+_STATUS_OF_CODE = {int(c): Status[c.name] for c in Code if c.name in Status.__members__}
+_EMPTY = np.empty(0)
+_EMPTY.setflags(write=False)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,6 +149,73 @@ class LCPResult:
             "iterations": int(self.iterations),
             "time_s": float(self.time_s),
         }
+
+
+@dataclasses.dataclass(frozen=True)
+class LCPBatchResult:
+    """The results of ``k`` LCPs of one size solved in one call (:meth:`LCPSolver.solve_batch`).
+
+    Attributes
+    ----------
+    z : ndarray, shape (k, n)
+        The solution candidates, one row per problem.
+    w : ndarray, shape (k, n)
+        ``M[i] z[i] + q[i]``.
+    codes : ndarray of int, shape (k,)
+        The status codes (:class:`~nsdyn.solvers.kernels.Code`); :attr:`statuses` as members.
+    iterations : ndarray of int, shape (k,)
+    residuals : ndarray, shape (k,)
+        :func:`lcp_residual` of each row of ``z`` (dimensionless).
+    messages : tuple of str, length k
+    time_s : float
+        Wall time of the whole batch [s].
+    solver : str
+        Registry name of the solver.
+    """
+
+    z: np.ndarray
+    w: np.ndarray
+    codes: np.ndarray
+    iterations: np.ndarray
+    residuals: np.ndarray
+    messages: tuple[str, ...]
+    time_s: float
+    solver: str
+
+    def __len__(self) -> int:
+        return int(self.codes.shape[0])
+
+    @property
+    def statuses(self) -> tuple[Status, ...]:
+        """The :class:`Status` of each problem."""
+        return tuple(_STATUS_OF_CODE[int(c)] for c in self.codes)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Boolean array, shape (k,): which problems are solved."""
+        return self.codes == int(Code.SOLVED)
+
+    def result(self, i: int) -> LCPResult:
+        """The :class:`LCPResult` of problem ``i`` (``time_s`` is the batch's average per problem)."""
+        return LCPResult(
+            z=self.z[i],
+            w=self.w[i],
+            status=_STATUS_OF_CODE[int(self.codes[i])],
+            iterations=int(self.iterations[i]),
+            residual=float(self.residuals[i]),
+            time_s=self.time_s / max(len(self), 1),
+            solver=self.solver,
+            message=self.messages[i],
+        )
+
+
+def alternatives(name: str) -> str:
+    """A sentence naming the available solvers other than ``name``, for a refusal's message."""
+    from . import available
+
+    others = [n for n in available() if n != name]
+    hint = "; 'auto' picks by size" if "auto" in others else ""
+    return f"other solvers: {', '.join(others)}{hint}"
 
 
 def lcp_scale(M: np.ndarray, q: np.ndarray) -> float:
@@ -301,18 +375,40 @@ def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
         If ``M`` is not square, ``q`` does not match it, or either holds a
         NaN or an infinity.
     """
-    M = np.asarray(M, dtype=float)
-    q = np.asarray(q, dtype=float)
-    if q.ndim != 1:
-        raise ParameterError(f"`q` must be a vector, got an array of shape {q.shape}")
-    n = q.shape[0]
-    if M.shape != (n, n):
-        raise ParameterError(f"`M` has shape {M.shape}; `q` has length {n}, so M must be ({n}, {n})")
+    M, q = _lcp_shapes(M, q)
     if not np.all(np.isfinite(M)):
         raise ParameterError("`M` holds a NaN or an infinity")
     if not np.all(np.isfinite(q)):
         raise ParameterError("`q` holds a NaN or an infinity")
     return M, q
+
+
+def _lcp_shapes(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``M``, ``q`` as C-contiguous float arrays of shapes (n, n) and (n,) (ParameterError if not)."""
+    M = np.ascontiguousarray(M, dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)
+    if q.ndim != 1:
+        raise ParameterError(f"`q` must be a vector, got an array of shape {q.shape}")
+    n = q.shape[0]
+    if M.shape != (n, n):
+        raise ParameterError(f"`M` has shape {M.shape}; `q` has length {n}, so M must be ({n}, {n})")
+    return M, q
+
+
+def _warm_start(z0: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``z0`` as a float array of ``shape``, or an empty one for None (ParameterError if misshapen)."""
+    if z0 is None:
+        return _EMPTY
+    z0 = np.ascontiguousarray(z0, dtype=float)
+    if z0.shape != shape:
+        raise ParameterError(f"`z0` has shape {z0.shape}; it must be {shape} (or None)")
+    return z0
+
+
+def _bad_data_error(aux: int) -> ParameterError:
+    from nsdyn.contact_step import BAD_M
+
+    return ParameterError(f"`{'M' if aux == BAD_M else 'q'}` holds a NaN or an infinity")
 
 
 def finalize(
@@ -340,23 +436,48 @@ def finalize(
     return _result(name, z, w, code, iterations, residual, flag, tol, t_start, message)
 
 
-def _result(name, z, w, code, iterations, residual, flag, tol, t_start, message) -> LCPResult:
+def _flag_message(message: str, flag: int, residual: float, tol: float) -> str:
+    """``message`` with the reason :func:`~nsdyn.solvers.kernels.finalize_lcp` refused a claim."""
     if flag == kernels.FLAG_OVERFLOW:
-        message = (message + "; " if message else "") + "the solution overflows float64"
-    elif flag == kernels.FLAG_RESIDUAL:
-        message = (message + "; " if message else "") + (
+        return (message + "; " if message else "") + "the solution overflows float64"
+    if flag == kernels.FLAG_RESIDUAL:
+        return (message + "; " if message else "") + (
             f"claimed solution has residual {residual:.3g} > tol {tol:.3g}"
         )
-    return LCPResult(
+    return message
+
+
+def _compiled():
+    """:mod:`nsdyn.contact_step` (imported on first use: it imports the solvers' kernels)."""
+    global _CONTACT_STEP
+    if _CONTACT_STEP is None:
+        from nsdyn import contact_step
+
+        _CONTACT_STEP = contact_step
+    return _CONTACT_STEP
+
+
+_CONTACT_STEP = None
+_BAD_DATA = int(Code.BAD_DATA)
+
+
+def _result(name, z, w, code, iterations, residual, flag, tol, t_start, message) -> LCPResult:
+    if flag != kernels.FLAG_NONE:
+        message = _flag_message(message, flag, residual, tol)
+    # the fields set directly: a frozen dataclass's __init__ costs one object.__setattr__ per
+    # field, a third of a small solve's time from Python
+    result = object.__new__(LCPResult)
+    result.__dict__.update(
         z=z,
         w=w,
-        status=Status.from_code(code),
+        status=_STATUS_OF_CODE[int(code)],
         iterations=int(iterations),
         residual=float(residual),
         time_s=time.perf_counter() - t_start,
         solver=name,
         message=message,
     )
+    return result
 
 
 def finalize_contact(
@@ -501,18 +622,20 @@ class LCPSolver:
         -------
         LCPResult
         """
-        M, q = check_lcp(M, q)
         t0 = time.perf_counter()
-        form = self._form_unless("_solve")
+        form = self._lcp_form()
         if form is not None:
+            # the checks of the data are the compiled function's (finiteness) and two shape tests
+            M, q = _lcp_shapes(M, q)
             kind, opt = form
-            start = np.empty(0) if z0 is None else np.ascontiguousarray(z0, dtype=float)
-            z = np.zeros(q.size)
-            from nsdyn.contact_step import solve_lcp
-
-            code, it, aux, residual, w, flag = solve_lcp(int(kind), opt, np.ascontiguousarray(M), q, start, z)
-            message = self._message(Status.from_code(code), it, aux, M)
+            code, it, aux, residual, z, w, flag = _compiled().solve_lcp_checked(
+                kind, opt, M, q, _warm_start(z0, q.shape)
+            )
+            if code == _BAD_DATA:
+                raise _bad_data_error(aux)
+            message = self._message(_STATUS_OF_CODE[code], it, aux, M)
             return _result(self.name, z, w, code, it, residual, flag, opt[0], t0, message)
+        M, q = check_lcp(M, q)
         if q.size == 0:
             return finalize(self.name, M, q, np.zeros(0), Status.SOLVED, 0, t0, self.options.tol)
         # every method sees the problem scaled to order one, so its tolerances and pivot
@@ -526,6 +649,104 @@ class LCPSolver:
             zs, status, iterations, message = np.full(q.shape, np.nan), Status.NUMERICAL_FAILURE, 0, str(exc)
         z = rescale(zs, s_q, s_m)
         return finalize(self.name, M, q, z, status, iterations, t0, self.options.tol, message)
+
+    def solve_batch(self, M: Any, q: Any, z0: Any = None) -> LCPBatchResult:
+        """Solve ``k`` LCPs of one size in one call.
+
+        The solvers with a compiled form solve the whole batch in compiled code
+        (:func:`nsdyn.contact_step.solve_lcp_batch`: no Python between the
+        problems); the others call :meth:`solve` on each. Each answer is the
+        one :meth:`solve` gives on that problem, checked in the same way.
+
+        Parameters
+        ----------
+        M : array_like, shape (k, n, n)
+            The LCP matrices.
+        q : array_like, shape (k, n)
+            The LCP vectors.
+        z0 : array_like, shape (k, n), optional
+            Warm starts, for the solvers that use one.
+
+        Returns
+        -------
+        LCPBatchResult
+
+        Raises
+        ------
+        ParameterError
+            If the shapes do not match, or a problem's data hold a NaN or an
+            infinity (the message names the problem); nothing is solved then.
+        """
+        t0 = time.perf_counter()
+        M = np.ascontiguousarray(M, dtype=float)
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.ndim != 2:
+            raise ParameterError(f"`q` must have shape (k, n), got an array of shape {q.shape}")
+        k, n = q.shape
+        if M.shape != (k, n, n):
+            raise ParameterError(f"`M` has shape {M.shape}; `q` has shape {q.shape}, so M must be ({k}, {n}, {n})")
+        starts = None if z0 is None else _warm_start(z0, q.shape)
+        form = self._lcp_form()
+        if form is None:
+            results = []
+            for i in range(k):
+                try:
+                    results.append(self.solve(M[i], q[i], None if starts is None else starts[i]))
+                except ParameterError as exc:
+                    raise ParameterError(f"problem {i} of the batch: {exc}") from None
+            return LCPBatchResult(
+                z=np.array([r.z for r in results]).reshape(k, n),
+                w=np.array([r.w for r in results]).reshape(k, n),
+                codes=np.array([r.status.code for r in results], dtype=np.int64),
+                iterations=np.array([r.iterations for r in results], dtype=np.int64),
+                residuals=np.array([r.residual for r in results], dtype=float),
+                messages=tuple(r.message for r in results),
+                time_s=time.perf_counter() - t0,
+                solver=self.name,
+            )
+        kind, opt = form
+        Z = np.zeros((k, n))
+        W = np.zeros((k, n))
+        codes = np.zeros(k, dtype=np.int64)
+        its = np.zeros(k, dtype=np.int64)
+        auxs = np.zeros(k, dtype=np.int64)
+        res = np.zeros(k)
+        flags = np.zeros(k, dtype=np.int64)
+        if starts is None:
+            starts = np.empty((0, n))
+        bad = _compiled().solve_lcp_batch(kind, opt, M, q, starts, Z, W, codes, its, auxs, res, flags)
+        if bad >= 0:
+            raise ParameterError(f"problem {bad} of the batch: {_bad_data_error(auxs[bad])}")
+        messages = []
+        for i in range(k):
+            message = self._message(_STATUS_OF_CODE[int(codes[i])], int(its[i]), int(auxs[i]), M[i])
+            messages.append(_flag_message(message, int(flags[i]), float(res[i]), opt[0]))
+        return LCPBatchResult(
+            z=Z, w=W, codes=codes, iterations=its, residuals=res, messages=tuple(messages),
+            time_s=time.perf_counter() - t0, solver=self.name,
+        )  # fmt: skip
+
+    def _lcp_form(self) -> tuple[int, np.ndarray] | None:
+        """The compiled form :meth:`solve` runs (cached: the options of a solver are frozen)."""
+        try:
+            return self.__dict__["_cached_lcp_form"]
+        except KeyError:
+            form = self._form_unless("_solve")
+            if form is not None:
+                form = (int(form[0]), np.ascontiguousarray(form[1], dtype=float))
+            self.__dict__["_cached_lcp_form"] = form
+            return form
+
+    def _contact_form(self) -> tuple[int, np.ndarray] | None:
+        """The compiled form :meth:`solve_contact` runs (cached as :meth:`_lcp_form`)."""
+        try:
+            return self.__dict__["_cached_contact_form"]
+        except KeyError:
+            form = self._form_unless("solve", "_solve")
+            if form is not None:
+                form = (int(form[0]), np.ascontiguousarray(form[1], dtype=float))
+            self.__dict__["_cached_contact_form"] = form
+            return form
 
     def kernel(self) -> tuple[int, np.ndarray] | None:
         """The compiled form of the method: ``(Kind, option vector)``, or None (the default).
@@ -572,11 +793,14 @@ class LCPSolver:
         """Solve one step's contact problem.
 
         ``impulse0`` (shape (m,), [N s]) is a warm start, such as the previous
-        step's impulses; the stepper passes it to every solver, and the methods
-        that iterate from a starting point use it (``pgs``). The standard-form
-        methods ignore it: a support guessed from it would change which of
-        several solutions enumeration returns, and Lemke's path starts from
-        the almost-complementary basis anyway.
+        step's impulses; the stepper passes it to every solver. The methods
+        that iterate from a starting point start there (``pgs``, the Newton
+        methods, mapped to the LCP unknowns), and enumeration (``enum``,
+        ``auto``) tries its support first, which makes a resting or steadily
+        sliding contact one support solve. Lemke's path starts from the
+        almost-complementary basis and ignores it. On a problem with several
+        solutions (redundant contacts) the warm start can decide which one is
+        returned; each is a solution within ``tol``.
 
         The default writes the problem as a standard-form LCP
         (:meth:`ContactProblem.to_lcp`), solves it with :meth:`solve` and maps
@@ -586,11 +810,16 @@ class LCPSolver:
         into two rows), and an answer within ``tol`` in one can be just beyond
         it in the other.
         """
-        form = self._form_unless("solve", "_solve")
+        form = self._contact_form()
         if form is not None:
             return self._solve_contact_compiled(form, problem, impulse0)
         lcp = problem.to_lcp()
-        result = self.solve(lcp.M, lcp.q, lcp.warm_start())
+        start = None
+        if impulse0 is not None:
+            impulse0 = np.asarray(impulse0, dtype=float)
+            if impulse0.shape == (problem.size,) and np.all(np.isfinite(impulse0)):
+                start = lcp.unknowns(impulse0)
+        result = self.solve(lcp.M, lcp.q, start)
         sol = lcp.solution(result)
         return finalize_contact(
             self.name,
@@ -604,25 +833,20 @@ class LCPSolver:
         )
 
     def _solve_contact_compiled(self, form, problem: ContactProblem, impulse0) -> ContactSolution:
-        from nsdyn.contact_problem import ContactSolution
-        from nsdyn.contact_step import solve_contact
-
+        step = _compiled()
         kind, opt = form
-        m = problem.size
-        warm = np.empty(0)
-        if impulse0 is not None:
-            warm = np.ascontiguousarray(impulse0, dtype=float)
-        imp = np.zeros(m)
-        arrays = problem.arrays()
-        code, it, aux, residual = solve_contact(int(kind), opt, *arrays, warm, imp)
-        problem.raise_for(code)
-        status = Status.from_code(code)
+        warm = _EMPTY if impulse0 is None else np.ascontiguousarray(impulse0, dtype=float)
+        imp = np.zeros(problem.size)
+        code, it, aux, residual = step.solve_contact(kind, opt, *problem.arrays(), warm, imp)
+        if code >= _BAD_DATA:
+            problem.raise_for(code)
+        status = _STATUS_OF_CODE[code]
         message = self._message(status, it, aux, problem)
         if status is Status.NOT_CONVERGED and np.isfinite(residual) and residual > opt[0]:
             message = (message + "; " if message else "") + (
                 f"contact residual {residual:.3g} > tol {opt[0]:.3g}"
             )
-        return ContactSolution(
+        return step.ContactSolution(
             impulse=imp, status=status, iterations=int(it), residual=float(residual), solver=self.name,
             message=message,
         )

@@ -4,10 +4,14 @@ For each support ``S`` (the set of indices where ``z > 0``), solve
 :math:`M_{SS} z_S = -q_S`, set :math:`z_{\\bar S} = 0`, and accept the first
 ``z`` with :math:`z \\ge 0`, :math:`w = M z + q \\ge 0` and
 :math:`\\min(z, w) = 0` (within ``tol``, on the problem scaled to order one).
-Supports are tried in order of size, smallest first, starting with the
-warm-start support if one is given. It costs up to
-:math:`2^n` small linear solves, so it is meant for the tiny problems of
-contact scenes (and as an oracle in tests); ``max_size`` caps ``n``.
+Supports are tried in an order that finds the common solutions early (the
+warm start's support, the support of the unconstrained solution
+:math:`-M^{-1} q`, the full support, the empty one), then every support by
+increasing size, each at most once (:func:`enum_scaled`). The worst case, an
+infeasible problem or a solution on none of the guessed supports, costs
+:math:`2^n` small linear solves, so it is meant for the small problems of
+contact scenes (and as an oracle in tests); ``max_size`` caps ``n``, and the
+``auto`` solver switches to Lemke's method beyond a few unknowns.
 
 When no support gives a solution the problem has none (up to the tolerance
 and to singular principal blocks, which are skipped): the status is
@@ -24,7 +28,7 @@ import math
 
 import numpy as np
 
-from .base import LCPSolver, Status
+from .base import LCPSolver, Status, alternatives
 from .kernels import INFEASIBLE, SOLVED, TOO_LARGE, Kind, block_solve, jit, refine_scaled
 
 __all__ = ["Enumeration", "enum_scaled"]
@@ -64,11 +68,62 @@ def _accept(M, q, idx, size, tol, z):
 
 
 @jit
+def _support_of(x, idx):
+    """The indices where ``x > 0`` into ``idx``; their count (-1 if ``x`` is not finite)."""
+    size = 0
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return -1
+        if x[i] > 0.0:
+            idx[size] = i
+            size += 1
+    return size
+
+
+@jit
+def _seen(tried, count, idx, size, mark):
+    """True if the support ``idx[:size]`` is one of the first ``count`` rows of ``tried``."""
+    n = mark.shape[0]
+    mark[:] = False
+    for a in range(size):
+        mark[idx[a]] = True
+    for k in range(count):
+        same = True
+        for i in range(n):
+            if tried[k, i] != mark[i]:
+                same = False
+                break
+        if same:
+            return True
+    return False
+
+
+@jit
+def _remember(tried, count, idx, size):
+    tried[count, :] = False
+    for a in range(size):
+        tried[count, idx[a]] = True
+    return count + 1
+
+
+@jit
 def enum_scaled(opt, M, q, z0, z):
     """Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
 
     ``opt = (tol, max_size, polish)`` (:meth:`Enumeration.kernel`); ``z0`` a
-    warm start (length 0 for none) whose support is tried first.
+    warm start (length 0 for none). The supports are tried in this order,
+    each at most once:
+
+    1. the support of ``z0`` (when given, finite and of length ``n``);
+    2. the support of the unconstrained solution :math:`-M^{-1} q` (when
+       ``M`` is nonsingular), which is the answer whenever the active set is
+       what the free motion suggests;
+    3. the full support and the empty one;
+    4. every support by increasing size, lexicographically within a size,
+       skipping those tried already.
+
+    At most :math:`2^n` supports (each a solve of order at most ``n``), which
+    is the cost of an infeasible problem.
     """
     tol = opt[0]
     max_size = int(opt[1])
@@ -78,30 +133,49 @@ def enum_scaled(opt, M, q, z0, z):
     if n > max_size:
         return TOO_LARGE, 0, 0
     idx = np.empty(n, dtype=np.int64)
-    tried = 0
+    tried = np.zeros((4, n), dtype=np.bool_)
+    mark = np.empty(n, dtype=np.bool_)
+    count = 0
     found = False
-    if z0.shape[0] == n and n > 0:
-        finite = True
-        for i in range(n):
-            finite = finite and math.isfinite(z0[i])
-        if finite:
-            size = 0
+    # the guesses, before the exhaustive order
+    for guess in range(4):
+        size = -1
+        if guess == 0:
+            if z0.shape[0] == n and n > 0:
+                size = _support_of(z0, idx)
+        elif guess == 1:
+            if n > 0:
+                rhs = np.empty(n)
+                for i in range(n):
+                    idx[i] = i
+                    rhs[i] = -q[i]
+                ok, x = block_solve(M, idx, n, rhs)
+                if ok:
+                    size = _support_of(x, idx)
+        elif guess == 2:
             for i in range(n):
-                if z0[i] > 0.0:
-                    idx[size] = i
-                    size += 1
-            tried += 1
-            found = _accept(M, q, idx, size, tol, z)
-    size = 0
-    while not found and size <= n:
-        # the supports of this size in lexicographic order
+                idx[i] = i
+            size = n
+        else:
+            size = 0
+        if size < 0 or _seen(tried, count, idx, size, mark):
+            continue
+        count = _remember(tried, count, idx, size)
+        if _accept(M, q, idx, size, tol, z):
+            found = True
+            break
+    tries = count
+    size = 1
+    while not found and size < n:
+        # the supports of this size in lexicographic order (sizes 0 and n were tried above)
         for i in range(size):
             idx[i] = i
         while True:
-            tried += 1
-            if _accept(M, q, idx, size, tol, z):
-                found = True
-                break
+            if not _seen(tried, count, idx, size, mark):
+                tries += 1
+                if _accept(M, q, idx, size, tol, z):
+                    found = True
+                    break
             j = size - 1
             while j >= 0 and idx[j] == n - size + j:
                 j -= 1
@@ -113,10 +187,10 @@ def enum_scaled(opt, M, q, z0, z):
         size += 1
     if not found:
         z[:] = 0.0
-        return INFEASIBLE, tried, 0
+        return INFEASIBLE, tries, 0
     if polish:
         refine_scaled(M, q, z)
-    return SOLVED, tried, 0
+    return SOLVED, tries, 0
 
 
 class Enumeration(LCPSolver):
@@ -159,7 +233,10 @@ class Enumeration(LCPSolver):
     def _message(self, status, iterations, aux, data):
         if status is Status.TOO_LARGE:
             n = data.shape[0] if isinstance(data, np.ndarray) else data.to_lcp().q.size
-            return f"n = {n} > max_size = {self.options.max_size}"
+            return (
+                f"n = {n} > max_size = {self.options.max_size} (enumeration costs up to 2^n "
+                f"support solves); {alternatives(self.name)}"
+            )
         if status is Status.INFEASIBLE:
             return "no support gives a solution"
         return ""

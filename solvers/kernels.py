@@ -83,6 +83,7 @@ class Kind(enum.IntEnum):
     ENUM = 0
     LEMKE = 1
     PGS = 2
+    AUTO = 3
 
 
 # integer constants for the compiled code (numba freezes module globals)
