@@ -23,8 +23,11 @@ Report
     ``tol``); the shifted geometric mean of the solve time (shift 10 ms, a failure
     counted as the time limit of 1 s, as qpbenchmark does), also relative to the
     best solver; a Dolan-More performance profile per setting. Times are the
-    minimum over ``--repeats`` runs; ``enum``, ``lemke`` and ``pgs`` run their
-    compiled forms (compiled before timing).
+    minimum over ``--repeats`` runs; ``enum``, ``lemke``, ``pgs`` and ``auto`` run
+    their compiled forms (compiled before timing). Next to the success rate, the
+    time per call: its geometric mean over the problems the solver solved, and
+    its median over all problems (one call of ``solve`` or ``solve_contact``
+    from Python, everything included).
 """
 
 from __future__ import annotations
@@ -297,7 +300,7 @@ def write_report(args, problems, names, results) -> None:
         f"Time: shifted geometric mean (shift {SHIFT_S * 1e3:.0f} ms; a failure counts as "
         f"{TIME_LIMIT_S:.0f} s), and the same relative to the best solver of the setting (1.0 = best). "
         f"Each time is the minimum of {args.repeats} runs; "
-        "`enum`, `lemke` and `pgs` run their compiled forms.",
+        "`enum`, `lemke`, `pgs` and `auto` run their compiled forms.",
         "",
         "![Performance profiles](_static/solver_profile.png)",
         "",
@@ -309,12 +312,19 @@ def write_report(args, problems, names, results) -> None:
         lines += [
             f"## {setting.capitalize()} accuracy (tol = {tol:g})",
             "",
-            "| solver | success rate | shifted GM time [ms] | relative |",
-            "|---|---:|---:|---:|",
+            "| solver | success rate | shifted GM time [ms] | relative | time per call, GM over solved [us] "
+            "| median time per call [us] |",
+            "|---|---:|---:|---:|---:|---:|",
         ]
         for n in sorted(names, key=lambda k: (-sum(v[0] for v in rows[k].values()), sgm[k])):
             rate = 100.0 * sum(v[0] for v in rows[n].values()) / len(problems)
-            lines.append(f"| `{n}` | {rate:.0f}% | {sgm[n] * 1e3:.3f} | {sgm[n] / best:.1f} |")
+            per_call = [v[1] for v in rows[n].values() if v[0]]
+            gm = math.exp(sum(math.log(t) for t in per_call) / len(per_call)) if per_call else math.nan
+            median = float(np.median([v[1] for v in rows[n].values()]))
+            lines.append(
+                f"| `{n}` | {rate:.0f}% | {sgm[n] * 1e3:.3f} | {sgm[n] / best:.1f} | {gm * 1e6:.1f} "
+                f"| {median * 1e6:.1f} |"
+            )
         lines += [
             "",
             "Solved per family:",

@@ -23,7 +23,7 @@ import numpy as np
 
 from nsdyn.contact_problem import ContactSolution  # noqa: F401 - read by LCPSolver (one import)
 from nsdyn.solvers.auto import auto_scaled
-from nsdyn.solvers.enumeration import enum_scaled
+from nsdyn.solvers.enumeration import enum_by_size, enum_scaled
 from nsdyn.solvers.kernels import (
     BAD_DATA,
     SINGULAR_BILATERAL,
@@ -55,6 +55,8 @@ ENUM = int(Kind.ENUM)
 LEMKE = int(Kind.LEMKE)
 PGS = int(Kind.PGS)
 AUTO = int(Kind.AUTO)
+#: ``enum`` in the contact step: by support size, as the kernels' unrolled enumeration
+ENUM_BY_SIZE = -2
 
 #: ``aux`` of a ``BAD_DATA`` answer of :func:`solve_lcp_checked`: which array is not finite.
 BAD_M = 1
@@ -86,6 +88,8 @@ _MAXRES = int(Slot.MAX_RESIDUAL)
 def _solve_scaled(kind, opt, Ms, qs, z0s, zs):
     if kind == ENUM:
         return enum_scaled(opt, Ms, qs, z0s, zs)
+    if kind == ENUM_BY_SIZE:
+        return enum_by_size(opt, Ms, qs, z0s, zs)
     if kind == LEMKE:
         return lemke_scaled(opt, Ms, qs, z0s, zs)
     if kind == AUTO:
@@ -182,9 +186,11 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
     """One contact problem by the solver ``kind``: ``(code, iterations, aux, residual)``, impulses
     [N s] in ``imp``.
 
-    ``pgs`` works in contact form from the warm start ``warm`` [N s]; ``enum``
-    and ``auto`` try the support of ``warm`` (mapped to the LCP unknowns,
-    :func:`~nsdyn.solvers.kernels.lcp_unknowns`) first; the others solve the standard form (:func:`~nsdyn.solvers.kernels.to_lcp`)
+    ``pgs`` works in contact form from the warm start ``warm`` [N s]; ``auto``
+    tries the support of ``warm`` (mapped to the LCP unknowns,
+    :func:`~nsdyn.solvers.kernels.lcp_unknowns`) first; ``enum`` enumerates by
+    support size (:func:`~nsdyn.solvers.enumeration.enum_by_size`, the order of
+    the kernels' unrolled enumeration); the others solve the standard form (:func:`~nsdyn.solvers.kernels.to_lcp`)
     and map the answer back. Every answer is checked against the contact laws
     (:func:`~nsdyn.solvers.kernels.finalize_contact`). ``code`` is
     ``BAD_DATA`` for a NaN or an infinity in the data and ``SINGULAR_BILATERAL``
@@ -206,9 +212,13 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
         for j in range(n):
             if not np.isfinite(M[i, j]):
                 return BAD_DATA, 0, 0, np.inf
-    # the warm start's support is enumeration's first guess (the last step's active set)
+    # the warm start's support is auto's first guess (the last step's active set); enum keeps
+    # the order by size of the kernels' unrolled enumeration, so that the two paths of a scene
+    # try the same supports (and count the same iterations)
     z0 = np.empty(0)
-    if (kind == ENUM or kind == AUTO) and warm.shape[0] == m:
+    if kind == ENUM:
+        kind = ENUM_BY_SIZE
+    if kind == AUTO and warm.shape[0] == m:
         finite = True
         for i in range(m):
             finite = finite and np.isfinite(warm[i])

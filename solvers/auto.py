@@ -13,12 +13,13 @@ problems of mechanics (P-matrices, copositive-plus matrices). ``auto`` runs
   (up to singular principal blocks).
 
 So it is exact where enumeration is (``n <= enum_max_size``) and costs Lemke's
-price on the large problems. The default crossover ``enum_below = 8`` is
-where enumeration and Lemke's method cost the same from Python on contact
-LCPs whose solution is on none of enumeration's guessed supports (measured by
-``python benchmarks/compare_solvers.py --crossover``; see
-:doc:`/solver-comparison`); below it, the guessed supports make enumeration
-faster still. The compiled form (:func:`auto_scaled`) runs in the generated
+price on the large problems. The default crossover ``enum_below = 4`` is
+the largest size at which enumeration costs no more than Lemke's method from
+Python on random P-matrix LCPs whose solution is on about half the unknowns,
+on none of enumeration's guesses (measured by
+``python benchmarks/solver_overhead.py --crossover``; the table is on the
+solvers page); with a warm start on the right support, or a solution on a
+guessed one, enumeration is one support solve at any size. The compiled form (:func:`auto_scaled`) runs in the generated
 stepping kernels too.
 """
 
@@ -105,7 +106,7 @@ class Auto(LCPSolver):
         """
 
         tol: float = 1e-10
-        enum_below: int = 8
+        enum_below: int = 4
         enum_max_size: int = 16
         max_iter: int | None = None
         pivot_tol: float = 1e-12

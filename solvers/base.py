@@ -795,9 +795,11 @@ class LCPSolver:
         ``impulse0`` (shape (m,), [N s]) is a warm start, such as the previous
         step's impulses; the stepper passes it to every solver. The methods
         that iterate from a starting point start there (``pgs``, the Newton
-        methods, mapped to the LCP unknowns), and enumeration (``enum``,
-        ``auto``) tries its support first, which makes a resting or steadily
-        sliding contact one support solve. Lemke's path starts from the
+        methods, mapped to the LCP unknowns), and ``auto``'s enumeration tries
+        its support first, which makes a resting or steadily sliding contact
+        one support solve. ``enum`` enumerates by support size here, in the
+        order of the kernels' unrolled enumeration, so that the Python and the
+        compiled path of a scene try the same supports. Lemke's path starts from the
         almost-complementary basis and ignores it. On a problem with several
         solutions (redundant contacts) the warm start can decide which one is
         returned; each is a solution within ``tol``.

@@ -11,7 +11,11 @@ increasing size, each at most once (:func:`enum_scaled`). The worst case, an
 infeasible problem or a solution on none of the guessed supports, costs
 :math:`2^n` small linear solves, so it is meant for the small problems of
 contact scenes (and as an oracle in tests); ``max_size`` caps ``n``, and the
-``auto`` solver switches to Lemke's method beyond a few unknowns.
+``auto`` solver switches to Lemke's method beyond a few unknowns. In the
+time-stepper (``solve_contact``) ``enum`` enumerates by size only
+(:func:`enum_by_size`), the order of the kernels' unrolled enumeration, so
+that a scene's two paths try the same supports; ``auto`` uses the guesses and
+the last step's impulses there.
 
 When no support gives a solution the problem has none (up to the tolerance
 and to singular principal blocks, which are skipped): the status is
@@ -31,7 +35,7 @@ import numpy as np
 from .base import LCPSolver, Status, alternatives
 from .kernels import INFEASIBLE, SOLVED, TOO_LARGE, Kind, block_solve, jit, refine_scaled
 
-__all__ = ["Enumeration", "enum_scaled"]
+__all__ = ["Enumeration", "enum_scaled", "enum_by_size", "enum_search"]
 
 
 @jit
@@ -81,6 +85,28 @@ def _support_of(x, idx):
 
 
 @jit
+def _warm_support(M, q, z0, idx):
+    """The support ``{i : z0_i > w0_i}``, ``w0 = M z0 + q``, into ``idx``; its size (-1 if not finite).
+
+    The natural map's choice (as :func:`~nsdyn.solvers.kernels.support_solve`): a round-off
+    positive entry beside a clearly positive ``w0_i`` (a sticking contact's slip) stays out.
+    """
+    n = q.shape[0]
+    size = 0
+    for i in range(n):
+        if not math.isfinite(z0[i]):
+            return -1
+    for i in range(n):
+        w = q[i]
+        for j in range(n):
+            w += M[i, j] * z0[j]
+        if z0[i] > w:
+            idx[size] = i
+            size += 1
+    return size
+
+
+@jit
 def _seen(tried, count, idx, size, mark):
     """True if the support ``idx[:size]`` is one of the first ``count`` rows of ``tried``."""
     n = mark.shape[0]
@@ -110,17 +136,37 @@ def _remember(tried, count, idx, size):
 def enum_scaled(opt, M, q, z0, z):
     """Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
 
+    The guessed supports first, then the exhaustive order (:func:`enum_search`).
+    """
+    return enum_search(opt, M, q, z0, z, True)
+
+
+@jit
+def enum_by_size(opt, M, q, z0, z):
+    """Enumeration by increasing support size only (:func:`enum_search` without the guesses):
+    the order of the kernels' unrolled enumeration (:mod:`nsdyn.compiled.codegen`), which the
+    time-stepper's ``enum`` keeps so that both paths try the same supports."""
+    return enum_search(opt, M, q, z0, z, False)
+
+
+@jit
+def enum_search(opt, M, q, z0, z, guesses):
+    """Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
+
     ``opt = (tol, max_size, polish)`` (:meth:`Enumeration.kernel`); ``z0`` a
     warm start (length 0 for none). The supports are tried in this order,
     each at most once:
 
-    1. the support of ``z0`` (when given, finite and of length ``n``);
+    1. the support of ``z0`` (when given, finite and of length ``n``):
+       :math:`\{i : z_{0,i} > (M z_0 + q)_i\}`;
     2. the support of the unconstrained solution :math:`-M^{-1} q` (when
        ``M`` is nonsingular), which is the answer whenever the active set is
        what the free motion suggests;
     3. the full support and the empty one;
     4. every support by increasing size, lexicographically within a size,
        skipping those tried already.
+
+    Without ``guesses``, only step 4, from the empty support to the full one.
 
     At most :math:`2^n` supports (each a solve of order at most ``n``), which
     is the cost of an infeasible problem.
@@ -138,11 +184,11 @@ def enum_scaled(opt, M, q, z0, z):
     count = 0
     found = False
     # the guesses, before the exhaustive order
-    for guess in range(4):
+    for guess in range(4 if guesses else 0):
         size = -1
         if guess == 0:
             if z0.shape[0] == n and n > 0:
-                size = _support_of(z0, idx)
+                size = _warm_support(M, q, z0, idx)
         elif guess == 1:
             if n > 0:
                 rhs = np.empty(n)
@@ -165,9 +211,11 @@ def enum_scaled(opt, M, q, z0, z):
             found = True
             break
     tries = count
-    size = 1
-    while not found and size < n:
-        # the supports of this size in lexicographic order (sizes 0 and n were tried above)
+    size = 1 if guesses else 0
+    last = n - 1 if guesses else n
+    while not found and size <= last:
+        # the supports of this size in lexicographic order (with the guesses, sizes 0 and n
+        # were tried above)
         for i in range(size):
             idx[i] = i
         while True:
