@@ -168,12 +168,13 @@ def test_auto_options_are_checked():
 
 
 def test_auto_warm_starts_the_contact_solve_from_the_last_impulses():
-    """A resting frictional contact pair: with the last step's impulses, one support solve."""
+    """A frictional contact pair, one contact sliding (6 LCP unknowns, enumerated here): many
+    supports cold, one with the last step's impulses."""
     G = np.array([[1.0, 0.2, 0.0, 0.1], [0.2, 1.0, 0.1, 0.0], [0.0, 0.1, 1.0, 0.2], [0.1, 0.0, 0.2, 1.0]])
-    problem = ContactProblem.from_arrays(G, np.array([-1.0, -0.8, 0.05, -0.02]), 2, mu=[0.5, 0.5], normal_of=[0, 1])
-    auto = get_solver("auto")
+    problem = ContactProblem.from_arrays(G, np.array([-1.0, -0.8, 2.0, -0.02]), 2, mu=[0.5, 0.5], normal_of=[0, 1])
+    auto = get_solver("auto", enum_below=6)
     cold = auto.solve_contact(problem)
     warm = auto.solve_contact(problem, impulse0=cold.impulse)
     assert cold.ok and warm.ok
-    assert warm.iterations == 1
+    assert cold.iterations > 1 and warm.iterations == 1
     np.testing.assert_allclose(warm.impulse, cold.impulse, atol=1e-10 * np.abs(cold.impulse).max())
