@@ -190,8 +190,9 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
     tries the support of ``warm`` (mapped to the LCP unknowns,
     :func:`~nsdyn.solvers.kernels.lcp_unknowns`) first; ``enum`` enumerates by
     support size (:func:`~nsdyn.solvers.enumeration.enum_by_size`, the order of
-    the kernels' unrolled enumeration); the others solve the standard form (:func:`~nsdyn.solvers.kernels.to_lcp`)
-    and map the answer back. Every answer is checked against the contact laws
+    the kernels' unrolled enumeration); the others solve the standard form
+    (:func:`~nsdyn.solvers.kernels.to_lcp`) and map the answer back. Every answer is checked
+    against the contact laws
     (:func:`~nsdyn.solvers.kernels.finalize_contact`). ``code`` is
     ``BAD_DATA`` for a NaN or an infinity in the data and ``SINGULAR_BILATERAL``
     for a singular bilateral block.

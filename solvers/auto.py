@@ -19,8 +19,8 @@ Python on random P-matrix LCPs whose solution is on about half the unknowns,
 on none of enumeration's guesses (measured by
 ``python benchmarks/solver_overhead.py --crossover``; the table is on the
 solvers page); with a warm start on the right support, or a solution on a
-guessed one, enumeration is one support solve at any size. The compiled form (:func:`auto_scaled`) runs in the generated
-stepping kernels too.
+guessed one, enumeration is one support solve at any size. The compiled form
+(:func:`auto_scaled`) runs in the generated stepping kernels too.
 """
 
 from __future__ import annotations

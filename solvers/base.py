@@ -684,7 +684,9 @@ class LCPSolver:
             raise ParameterError(f"`q` must have shape (k, n), got an array of shape {q.shape}")
         k, n = q.shape
         if M.shape != (k, n, n):
-            raise ParameterError(f"`M` has shape {M.shape}; `q` has shape {q.shape}, so M must be ({k}, {n}, {n})")
+            raise ParameterError(
+                f"`M` has shape {M.shape}; `q` has shape {q.shape}, so M must be ({k}, {n}, {n})"
+            )
         starts = None if z0 is None else _warm_start(z0, q.shape)
         form = self._lcp_form()
         if form is None:

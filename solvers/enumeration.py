@@ -151,7 +151,7 @@ def enum_by_size(opt, M, q, z0, z):
 
 @jit
 def enum_search(opt, M, q, z0, z, guesses):
-    """Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
+    r"""Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
 
     ``opt = (tol, max_size, polish)`` (:meth:`Enumeration.kernel`); ``z0`` a
     warm start (length 0 for none). The supports are tried in this order,

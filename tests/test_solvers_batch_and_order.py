@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from nsdyn.contact_problem import ContactProblem
-from nsdyn.errors import ParameterError
 from nsdyn.solvers import Status, available, get_solver
 from nsdyn.solvers.base import LCPBatchResult, lcp_residual
+
+from nsdyn.contact_problem import ContactProblem
+from nsdyn.errors import ParameterError
 
 SOLVERS = available()
 
@@ -49,7 +50,8 @@ def test_a_batch_gives_the_single_solves(name, batch):
         scale = max(1.0, float(np.max(np.abs(one.z))))
         if one.ok:
             np.testing.assert_allclose(out.z[i], one.z, atol=1e-7 * scale)
-            np.testing.assert_allclose(out.w[i], M[i] @ out.z[i] + q[i], atol=1e-9 * max(1.0, np.abs(q[i]).max()))
+            atol = 1e-9 * max(1.0, np.abs(q[i]).max())
+            np.testing.assert_allclose(out.w[i], M[i] @ out.z[i] + q[i], atol=atol)
             assert out.residuals[i] == pytest.approx(lcp_residual(M[i], q[i], out.z[i]), abs=1e-12)
         assert out.result(i).status is one.status
     assert np.array_equal(out.ok, np.array([s.ok for s in out.statuses]))
@@ -171,7 +173,8 @@ def test_auto_warm_starts_the_contact_solve_from_the_last_impulses():
     """A frictional contact pair, one contact sliding (6 LCP unknowns, enumerated here): many
     supports cold, one with the last step's impulses."""
     G = np.array([[1.0, 0.2, 0.0, 0.1], [0.2, 1.0, 0.1, 0.0], [0.0, 0.1, 1.0, 0.2], [0.1, 0.0, 0.2, 1.0]])
-    problem = ContactProblem.from_arrays(G, np.array([-1.0, -0.8, 2.0, -0.02]), 2, mu=[0.5, 0.5], normal_of=[0, 1])
+    c = np.array([-1.0, -0.8, 2.0, -0.02])
+    problem = ContactProblem.from_arrays(G, c, 2, mu=[0.5, 0.5], normal_of=[0, 1])
     auto = get_solver("auto", enum_below=6)
     cold = auto.solve_contact(problem)
     warm = auto.solve_contact(problem, impulse0=cold.impulse)
