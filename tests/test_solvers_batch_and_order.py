@@ -181,3 +181,31 @@ def test_auto_warm_starts_the_contact_solve_from_the_last_impulses():
     assert cold.ok and warm.ok
     assert cold.iterations > 1 and warm.iterations == 1
     np.testing.assert_allclose(warm.impulse, cold.impulse, atol=1e-10 * np.abs(cold.impulse).max())
+
+
+def _balls_on_the_floor(count: int):
+    """``count`` point masses falling onto the floor side by side: ``count`` frictionless contacts."""
+    import nsdyn
+
+    b = nsdyn.SceneBuilder("balls on the floor")
+    floor = b.fixed_point()
+    for k in range(count):
+        ball = b.point_mass(f"m{k}", mass=1.0 + 0.1 * k, x=f"x{k}", y=f"y{k}")
+        b.unilateral(f"floor{k}", b.gap(f"floor{k}", floor, ball.point(), normal=(0.0, 1.0)), restitution=0.5)
+        b.constant_force(f"gravity{k}", {f"y{k}": -(1.0 + 0.1 * k) * 9.81})
+    b.initial(q={f"y{k}": 0.0 for k in range(count)}, u={f"y{k}": -1.0 for k in range(count)})
+    return b.build()
+
+
+def test_a_step_enum_refuses_names_the_alternatives_and_auto_takes():
+    import nsdyn
+
+    scene = _balls_on_the_floor(17)
+    with pytest.raises(nsdyn.StepFailure, match="other solvers: .*auto"):
+        nsdyn.simulate(scene, dt=1e-3, steps=2, solver="enum")
+    result = nsdyn.simulate(scene, dt=1e-3, steps=2, solver="auto", record_impulses=True)
+    # Newton's impact law: each ball leaves at 0.5 m/s (restitution 0.5); the impulse is
+    # m (1 + 0.5) m/s plus the step's weight m g dt [N s]
+    np.testing.assert_allclose(result.u[1][1::2], 0.5, rtol=1e-12)
+    mass = 1.0 + 0.1 * np.arange(17)
+    np.testing.assert_allclose(result.impulse_normal[0], mass * (1.5 + 9.81e-3), rtol=1e-12)
