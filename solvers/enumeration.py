@@ -4,10 +4,18 @@ For each support ``S`` (the set of indices where ``z > 0``), solve
 :math:`M_{SS} z_S = -q_S`, set :math:`z_{\\bar S} = 0`, and accept the first
 ``z`` with :math:`z \\ge 0`, :math:`w = M z + q \\ge 0` and
 :math:`\\min(z, w) = 0` (within ``tol``, on the problem scaled to order one).
-Supports are tried in order of size, smallest first, starting with the
-warm-start support if one is given. It costs up to
-:math:`2^n` small linear solves, so it is meant for the tiny problems of
-contact scenes (and as an oracle in tests); ``max_size`` caps ``n``.
+Supports are tried in an order that finds the common solutions early (the
+warm start's support, the support of the unconstrained solution
+:math:`-M^{-1} q`, the full support, the empty one), then every support by
+increasing size, each at most once (:func:`enum_scaled`). The worst case, an
+infeasible problem or a solution on none of the guessed supports, costs
+:math:`2^n` small linear solves, so it is meant for the small problems of
+contact scenes (and as an oracle in tests); ``max_size`` caps ``n``, and the
+``auto`` solver switches to Lemke's method beyond a few unknowns. In the
+time-stepper (``solve_contact``) ``enum`` enumerates by size only
+(:func:`enum_by_size`), the order of the kernels' unrolled enumeration, so
+that a scene's two paths try the same supports; ``auto`` uses the guesses and
+the last step's impulses there.
 
 When no support gives a solution the problem has none (up to the tolerance
 and to singular principal blocks, which are skipped): the status is
@@ -24,10 +32,10 @@ import math
 
 import numpy as np
 
-from .base import LCPSolver, Status
+from .base import LCPSolver, Status, alternatives
 from .kernels import INFEASIBLE, SOLVED, TOO_LARGE, Kind, block_solve, jit, refine_scaled
 
-__all__ = ["Enumeration", "enum_scaled"]
+__all__ = ["Enumeration", "enum_scaled", "enum_by_size", "enum_search"]
 
 
 @jit
@@ -64,11 +72,104 @@ def _accept(M, q, idx, size, tol, z):
 
 
 @jit
+def _support_of(x, idx):
+    """The indices where ``x > 0`` into ``idx``; their count (-1 if ``x`` is not finite)."""
+    size = 0
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return -1
+        if x[i] > 0.0:
+            idx[size] = i
+            size += 1
+    return size
+
+
+@jit
+def _warm_support(M, q, z0, idx):
+    """The support ``{i : z0_i > w0_i}``, ``w0 = M z0 + q``, into ``idx``; its size (-1 if not finite).
+
+    The natural map's choice (as :func:`~nsdyn.solvers.kernels.support_solve`): a round-off
+    positive entry beside a clearly positive ``w0_i`` (a sticking contact's slip) stays out.
+    """
+    n = q.shape[0]
+    size = 0
+    for i in range(n):
+        if not math.isfinite(z0[i]):
+            return -1
+    for i in range(n):
+        w = q[i]
+        for j in range(n):
+            w += M[i, j] * z0[j]
+        if z0[i] > w:
+            idx[size] = i
+            size += 1
+    return size
+
+
+@jit
+def _seen(tried, count, idx, size, mark):
+    """True if the support ``idx[:size]`` is one of the first ``count`` rows of ``tried``."""
+    n = mark.shape[0]
+    mark[:] = False
+    for a in range(size):
+        mark[idx[a]] = True
+    for k in range(count):
+        same = True
+        for i in range(n):
+            if tried[k, i] != mark[i]:
+                same = False
+                break
+        if same:
+            return True
+    return False
+
+
+@jit
+def _remember(tried, count, idx, size):
+    tried[count, :] = False
+    for a in range(size):
+        tried[count, idx[a]] = True
+    return count + 1
+
+
+@jit
 def enum_scaled(opt, M, q, z0, z):
     """Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
 
+    The guessed supports first, then the exhaustive order (:func:`enum_search`).
+    """
+    return enum_search(opt, M, q, z0, z, True)
+
+
+@jit
+def enum_by_size(opt, M, q, z0, z):
+    """Enumeration by increasing support size only (:func:`enum_search` without the guesses):
+    the order of the kernels' unrolled enumeration (:mod:`nsdyn.compiled.codegen`), which the
+    time-stepper's ``enum`` keeps so that both paths try the same supports."""
+    return enum_search(opt, M, q, z0, z, False)
+
+
+@jit
+def enum_search(opt, M, q, z0, z, guesses):
+    r"""Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
+
     ``opt = (tol, max_size, polish)`` (:meth:`Enumeration.kernel`); ``z0`` a
-    warm start (length 0 for none) whose support is tried first.
+    warm start (length 0 for none). The supports are tried in this order,
+    each at most once:
+
+    1. the support of ``z0`` (when given, finite and of length ``n``):
+       :math:`\{i : z_{0,i} > (M z_0 + q)_i\}`;
+    2. the support of the unconstrained solution :math:`-M^{-1} q` (when
+       ``M`` is nonsingular), which is the answer whenever the active set is
+       what the free motion suggests;
+    3. the full support and the empty one;
+    4. every support by increasing size, lexicographically within a size,
+       skipping those tried already.
+
+    Without ``guesses``, only step 4, from the empty support to the full one.
+
+    At most :math:`2^n` supports (each a solve of order at most ``n``), which
+    is the cost of an infeasible problem.
     """
     tol = opt[0]
     max_size = int(opt[1])
@@ -78,30 +179,51 @@ def enum_scaled(opt, M, q, z0, z):
     if n > max_size:
         return TOO_LARGE, 0, 0
     idx = np.empty(n, dtype=np.int64)
-    tried = 0
+    tried = np.zeros((4, n), dtype=np.bool_)
+    mark = np.empty(n, dtype=np.bool_)
+    count = 0
     found = False
-    if z0.shape[0] == n and n > 0:
-        finite = True
-        for i in range(n):
-            finite = finite and math.isfinite(z0[i])
-        if finite:
-            size = 0
+    # the guesses, before the exhaustive order
+    for guess in range(4 if guesses else 0):
+        size = -1
+        if guess == 0:
+            if z0.shape[0] == n and n > 0:
+                size = _warm_support(M, q, z0, idx)
+        elif guess == 1:
+            if n > 0:
+                rhs = np.empty(n)
+                for i in range(n):
+                    idx[i] = i
+                    rhs[i] = -q[i]
+                ok, x = block_solve(M, idx, n, rhs)
+                if ok:
+                    size = _support_of(x, idx)
+        elif guess == 2:
             for i in range(n):
-                if z0[i] > 0.0:
-                    idx[size] = i
-                    size += 1
-            tried += 1
-            found = _accept(M, q, idx, size, tol, z)
-    size = 0
-    while not found and size <= n:
-        # the supports of this size in lexicographic order
+                idx[i] = i
+            size = n
+        else:
+            size = 0
+        if size < 0 or _seen(tried, count, idx, size, mark):
+            continue
+        count = _remember(tried, count, idx, size)
+        if _accept(M, q, idx, size, tol, z):
+            found = True
+            break
+    tries = count
+    size = 1 if guesses else 0
+    last = n - 1 if guesses else n
+    while not found and size <= last:
+        # the supports of this size in lexicographic order (with the guesses, sizes 0 and n
+        # were tried above)
         for i in range(size):
             idx[i] = i
         while True:
-            tried += 1
-            if _accept(M, q, idx, size, tol, z):
-                found = True
-                break
+            if not _seen(tried, count, idx, size, mark):
+                tries += 1
+                if _accept(M, q, idx, size, tol, z):
+                    found = True
+                    break
             j = size - 1
             while j >= 0 and idx[j] == n - size + j:
                 j -= 1
@@ -113,10 +235,10 @@ def enum_scaled(opt, M, q, z0, z):
         size += 1
     if not found:
         z[:] = 0.0
-        return INFEASIBLE, tried, 0
+        return INFEASIBLE, tries, 0
     if polish:
         refine_scaled(M, q, z)
-    return SOLVED, tried, 0
+    return SOLVED, tries, 0
 
 
 class Enumeration(LCPSolver):
@@ -159,7 +281,10 @@ class Enumeration(LCPSolver):
     def _message(self, status, iterations, aux, data):
         if status is Status.TOO_LARGE:
             n = data.shape[0] if isinstance(data, np.ndarray) else data.to_lcp().q.size
-            return f"n = {n} > max_size = {self.options.max_size}"
+            return (
+                f"n = {n} > max_size = {self.options.max_size} (enumeration costs up to 2^n "
+                f"support solves); {alternatives(self.name)}"
+            )
         if status is Status.INFEASIBLE:
             return "no support gives a solution"
         return ""
