@@ -71,6 +71,11 @@ KERNEL_DECORATOR = '@njit(cache=True, nogil=True, error_model="numpy", fastmath=
 
 #: Largest LCP solved by the unrolled enumeration (2**n supports are written out).
 MAX_STATIC_LCP = 4
+#: Most supports unrolled in one kernel, over all its active sets (taken in the order of the
+#: active sets, smallest first): the WRMMA with one hammer unrolls 12, with two 36; a scene with
+#: more contacts solves its larger active sets with the shared step solver, so that its kernel
+#: compiles in seconds, not minutes.
+UNROLL_BUDGET = 48
 
 
 class Unsupported(ParameterError):
@@ -337,6 +342,7 @@ class _Gen:
             )
         bil = [i for i, c in enumerate(contacts) if c.kind is ContactKind.BILATERAL]
         qm = [f"qm{j}" for j in range(n)]
+        self.unroll_budget = UNROLL_BUDGET
         L("aset = 0")
         for bit, i in enumerate(uni):
             g = self.dot(WN[:, i], qm)
@@ -457,6 +463,10 @@ class _Gen:
                 static = False
             if lcp is not None and (lcp.q.size > MAX_STATIC_LCP or lcp.q.size > spec.options[1]):
                 static = False
+            if static and 2**lcp.q.size > self.unroll_budget:
+                static = False  # the kernel's unrolled supports are bounded: the rest solve at run time
+            if static:
+                self.unroll_budget -= 2**lcp.q.size
         if closed:
             self.closed_form(G, a, L)
         elif static:
