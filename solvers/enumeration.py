@@ -149,6 +149,11 @@ def enum_by_size(opt, M, q, z0, z):
     return enum_search(opt, M, q, z0, z, False)
 
 
+#: Largest solution (of the problem scaled to order one) that a guessed support may give: beyond,
+#: the guess comes from a nearly singular block and the exhaustive order decides.
+_GUESS_LIMIT = 1e8
+
+
 @jit
 def enum_search(opt, M, q, z0, z, guesses):
     r"""Enumeration on LCP(M, q) of order one: ``(code, supports tried, 0)``; the answer in ``z``.
@@ -165,6 +170,10 @@ def enum_search(opt, M, q, z0, z, guesses):
     3. the full support and the empty one;
     4. every support by increasing size, lexicographically within a size,
        skipping those tried already.
+
+    A guess whose solution exceeds ``1e8`` (in these units: it solves only
+    through a nearly singular block, to the rounding of its own terms) is not
+    taken; the exhaustive order tries its support again in its turn.
 
     Without ``guesses``, only step 4, from the empty support to the full one.
 
@@ -208,8 +217,17 @@ def enum_search(opt, M, q, z0, z, guesses):
             continue
         count = _remember(tried, count, idx, size)
         if _accept(M, q, idx, size, tol, z):
-            found = True
-            break
+            big = 0.0
+            for i in range(n):
+                big = max(big, abs(z[i]))
+            if big <= _GUESS_LIMIT:
+                found = True
+                break
+            # a guess that solves only through a nearly singular block (a solution of 1e16 on
+            # data of order one, right to the rounding of its own terms): the exhaustive order
+            # tries it again in its turn, after the smaller supports, as the search did before
+            count -= 1
+            z[:] = 0.0
     tries = count
     size = 1 if guesses else 0
     last = n - 1 if guesses else n

@@ -88,7 +88,12 @@ def test_compiled_backend_writes_the_same_csv(tmp_path, capsys):
     assert main([*base, "--out", str(python)]) == 0
     assert main([*base, "--backend", "compiled", "--out", str(compiled)]) == 0
     assert "compiled path" in capsys.readouterr().out
-    assert python.read_text() == compiled.read_text()
+    # the same columns and times; the values agree to rounding (the contract between the paths)
+    a, b = (np.genfromtxt(path, delimiter=",", names=True) for path in (python, compiled))
+    assert a.dtype.names == b.dtype.names
+    for name in a.dtype.names:
+        scale = max(float(np.max(np.abs(a[name]))), 1e-300)
+        assert float(np.max(np.abs(a[name] - b[name]))) <= 1e-9 * scale, name
 
 
 def test_compiled_backend_refuses_what_it_cannot_run(tmp_path, capsys):

@@ -75,12 +75,16 @@ def psd_feasible_lcps(draw, tiny=0.0):
 
 
 def _check_answer(result, M, q, tol):
+    """An answer called solved solves the LCP within ``tol``, up to the rounding of evaluating
+    ``w = M z + q`` (a solution on a nearly singular block is large, and ``w`` is the small
+    difference of its large terms: that rounding, ``n eps sum_j |M_ij z_j|``, no solver can beat)."""
     scale = lcp_scale(M, q)
     z, w = result.z, M @ result.z + q
+    rounding = (q.size + 1) * np.finfo(float).eps * (np.abs(M) @ np.abs(z) + np.abs(q))
     assert np.all(np.isfinite(z))
     assert np.all(z >= -tol * scale)
-    assert np.all(w >= -tol * scale)
-    assert np.max(np.abs(np.minimum(z, w))) <= tol * scale
+    assert np.all(w >= -tol * scale - rounding)
+    assert np.all(np.abs(np.minimum(z, w)) <= tol * scale + rounding)
 
 
 def _run(name, M, q, classes):
