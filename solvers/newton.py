@@ -152,7 +152,13 @@ class NewtonFB(LCPSolver):
             res = float(np.max(np.abs(np.minimum(z, w))))
             if res <= o.tol:
                 msg = f"{gradient_steps} gradient steps" if gradient_steps else ""
-                return np.maximum(z, 0.0), Status.SOLVED, k, msg
+                z = np.maximum(z, 0.0)
+                if o.polish:
+                    # finished on the support the iterate suggests, as the other methods are: an
+                    # answer within tol here (a warm start can be one at once) can miss it by a
+                    # few per cent in the contact laws' units
+                    z = refine_on_support(M, qs, z)
+                return z, Status.SOLVED, k, msg
             if k == o.max_iter:
                 break
             if o.polish and res <= _POLISH_BELOW:
