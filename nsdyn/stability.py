@@ -191,14 +191,7 @@ def _critical_step(scene: Scene, theta: float | None, matrices: tuple) -> float:
     else:
         hi = math.inf
     if math.isfinite(hi):
-        lo = 0.0
-        for _ in range(48):
-            mid = 0.5 * (lo + hi)
-            if _radius(scene, mid, theta) <= 1.0 + RADIUS_TOL:
-                lo = mid
-            else:
-                hi = mid
-        hi = lo
+        hi = _largest_stable_dt(scene, hi, theta)
     if len(_CRITICAL) >= 256:
         _CRITICAL.clear()
     _CRITICAL[key] = hi
