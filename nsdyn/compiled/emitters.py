@@ -81,16 +81,23 @@ def signal_reasons(sig: Signal, owner: str) -> list[str]:
     ]
 
 
+def _shared(gen, key: tuple, stem: str, expr: str, L) -> str:
+    """The name of ``expr``, evaluated once per step for every signal that needs it (by ``key``)."""
+    if key not in gen.signal_cache:
+        name = gen.fresh(stem)
+        L(f"{name} = {expr}")
+        gen.signal_cache[key] = name
+    return gen.signal_cache[key]
+
+
 def _phase_arg(gen, p, L) -> str:
     """``2 pi f tM + phase``, shared by signals of the same frequency and phase."""
     w = 2.0 * math.pi * p.frequency
     key = ("arg", w, p.phase)
-    if key not in gen.signal_cache:
-        name = gen.fresh("x")
-        wn = gen.param(w)
-        L(f"{name} = {wn} * tM" if p.phase == 0.0 else f"{name} = {wn} * tM + {gen.param(p.phase)}")
-        gen.signal_cache[key] = name
-    return gen.signal_cache[key]
+    if key in gen.signal_cache:
+        return gen.signal_cache[key]
+    wn = gen.param(w)
+    return _shared(gen, key, "x", f"{wn} * tM" if p.phase == 0.0 else f"{wn} * tM + {gen.param(p.phase)}", L)
 
 
 @register(SIGNALS, Constant)
@@ -103,13 +110,9 @@ def _square_wave(gen, p: SquareWave, L) -> str:
     if p.amplitude == 0.0:
         return "0.0"
     x = _phase_arg(gen, p, L)
-    key = ("on", x)
-    if key not in gen.signal_cache:
-        on = gen.fresh("on")
-        L(f"{on} = sin_positive({x})")
-        gen.signal_cache[key] = on
+    on = _shared(gen, ("on", x), "on", f"sin_positive({x})", L)
     amp = _lit(1.0) if p.amplitude == 1.0 else gen.param(p.amplitude)
-    return f"({amp} if {gen.signal_cache[key]} else 0.0)"
+    return f"({amp} if {on} else 0.0)"
 
 
 @register(SIGNALS, Sine)
@@ -117,12 +120,7 @@ def _sine(gen, p: Sine, L) -> str:
     if p.amplitude == 0.0:
         return "0.0"
     x = _phase_arg(gen, p, L)
-    key = ("sin", x)
-    if key not in gen.signal_cache:
-        s = gen.fresh("sn")
-        L(f"{s} = math.sin({x})")
-        gen.signal_cache[key] = s
-    return f"({gen.param(p.amplitude)} * {gen.signal_cache[key]})"
+    return f"({gen.param(p.amplitude)} * {_shared(gen, ('sin', x), 'sn', f'math.sin({x})', L)})"
 
 
 # -- gap laws ---------------------------------------------------------------------------
