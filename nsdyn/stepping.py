@@ -167,7 +167,7 @@ class MoreauMidpoint:
         if self._compiled:
             self._kind, self._opt = int(form[0]), form[1]
             self._kind2, self._opt2 = (-1, form[1]) if form2 is None else (int(form2[0]), form2[1])
-        self._kstats = np.zeros(6)
+        self._kstats = np.zeros(len(Slot))
         self._sets: dict[bytes, _ActiveSet] = {}
         n, nc = scene.n, len(scene.contacts)
         self._Minv = scene.inverse_mass

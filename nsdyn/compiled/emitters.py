@@ -130,6 +130,19 @@ def _rational(gen, law: RationalAttraction, x: str, L) -> str:
 
 
 # -- force elements ---------------------------------------------------------------------
+def _open_signal(gen, signal, L) -> str | None:
+    """Emit a signal's value and open the block of the steps where it is not zero (indented);
+    returns its name, or None (and nothing emitted) for a signal that is always zero."""
+    s = gen.signal(signal, L)
+    if s == "0.0":
+        return None
+    sv = gen.fresh("s")
+    L(f"{sv} = {s}")
+    L(f"if {sv} != 0.0:")
+    L.indent()
+    return sv
+
+
 def _gap_reasons(element) -> list[str]:
     gap = getattr(element, "gap", None)
     if gap is not None and not gap.is_linear:
@@ -146,13 +159,9 @@ def _constant_force(gen, element, L) -> None:  # summed into the constant part b
 def _signal_force(gen, element: SignalForce, L) -> None:
     if not np.any(element.force):
         return
-    s = gen.signal(element.signal, L)
-    if s == "0.0":
+    sv = _open_signal(gen, element.signal, L)
+    if sv is None:
         return
-    sv = gen.fresh("s")
-    L(f"{sv} = {s}")
-    L(f"if {sv} != 0.0:")
-    L.indent()
     for j in range(gen.n):
         if element.force[j] != 0.0:
             L(f"h{j} = h{j} + {sv} * {gen.param(element.force[j])}")
@@ -190,13 +199,9 @@ def _gap_force(gen, element: GapForce, L) -> None:
     law = element.law
     if getattr(law, "a", None) == 0.0:
         return
-    s = gen.signal(element.signal, L)
-    if s == "0.0":
+    sv = _open_signal(gen, element.signal, L)
+    if sv is None:
         return
-    sv = gen.fresh("s")
-    L(f"{sv} = {s}")
-    L(f"if {sv} != 0.0:")
-    L.indent()
     g = gen.gap_value(element.gap, element.name, L)
     xg = gen.fresh("xg")
     L(f"{xg} = {g} if {g} > 0.0 else 0.0")
