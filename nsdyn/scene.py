@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -250,7 +251,9 @@ def _default_activation(contacts: list[Contact], gaps: dict[str, Gap], q0: np.nd
 
 
 def _finite_number(value: Any) -> bool:
-    return isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value)
+    if type(value) is float:  # the common case, without numpy's scalar machinery
+        return math.isfinite(value)
+    return isinstance(value, (int, float, np.floating, np.integer)) and bool(np.isfinite(value))
 
 
 class SceneBuilder:
@@ -637,8 +640,14 @@ class SceneBuilder:
         if n:
             if not np.all(np.isfinite(M)):
                 problems.append(f"the mass matrix holds a non-finite value:\n{M}")
-            elif not np.allclose(M, M.T, rtol=1e-12, atol=0.0):
+            elif not np.all(np.abs(M - M.T) <= 1e-12 * np.abs(M.T)):
                 problems.append(f"the mass matrix is not symmetric:\n{M}")
+            elif not np.count_nonzero(M - np.diag(d := np.diagonal(M))):
+                # point masses and bodies on principal axes: the inverse of a diagonal
+                if np.all(d > 0):
+                    Minv = np.diag(1.0 / d)
+                else:
+                    problems.append(f"the mass matrix is not positive definite (eigenvalues {np.sort(d)})")
             else:
                 try:
                     L = np.linalg.cholesky(M)
