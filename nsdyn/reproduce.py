@@ -432,8 +432,8 @@ def run_time_history(
     """Run the transient from rest, then record one period at every step.
 
     The transient goes through :func:`~nsdyn.periodic.run_periodic` (the
-    compiled path when there is one); the recorded period through the Python
-    stepper, which keeps every state.
+    compiled path when there is one); the recorded period, every state kept,
+    through the same path (the compiled ``simulate`` or the Python stepper).
 
     Returns
     -------
@@ -453,9 +453,18 @@ def run_time_history(
         solver=settings.solver,
         backend=settings.backend,
     )
-    stepper = MoreauMidpoint(scene, period / settings.steps_per_period, solver=settings.solver)
     # the transient lasts whole periods, so the recorded one starts again at phase 0
-    traj = stepper.run(settings.steps_per_period, 0.0, pre.q, pre.u)
+    dt = period / settings.steps_per_period
+    if pre.settings.get("backend") == "compiled":
+        # the scene's trajectory kernel (the Python stepper would compile the general contact
+        # step of every solver, a minute in an empty cache, for one period)
+        from nsdyn import compiled
+
+        steps = settings.steps_per_period
+        traj = compiled.simulate(scene, dt=dt, steps=steps, solver=settings.solver, q0=pre.q, u0=pre.u)
+    else:
+        stepper = MoreauMidpoint(scene, dt, solver=settings.solver)
+        traj = stepper.run(settings.steps_per_period, 0.0, pre.q, pre.u)
     elapsed = time.perf_counter() - start
     cols: dict[str, np.ndarray] = {"t": traj.t, "t_over_T": traj.t / period}
     for name in scene.coordinates:

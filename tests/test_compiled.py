@@ -147,6 +147,19 @@ def test_sweep_values_share_one_kernel(wrmma):
     assert not np.array_equal(a.params, b.params)
 
 
+@pytest.mark.parametrize(
+    "swept", [{"phi": 0.0}, {"phi": 2.0}, {"phi": math.pi}], ids=["phi=0", "phi=2", "phi=pi"]
+)
+def test_a_phase_sweep_through_zero_keeps_one_kernel(wrmma, swept):
+    """A phase equal to 0, or to another signal's phase, is a value, not structure: the clamping
+    and magnet square waves share their sine at run time where their arguments are equal."""
+    ref = compiled.build(wrmma.build(Fc=1e-4, phi=1.0))
+    kernel = compiled.build(wrmma.build(Fc=1e-4, **swept))
+    assert kernel.key == ref.key
+    two = compiled.build(wrmma.build(Fc=0.0, n_hammers=2, side=(1, -1), phase_step=0.0))
+    assert two.key == compiled.build(wrmma.build(Fc=0.0, n_hammers=2, side=(1, -1), phase_step=1.0)).key
+
+
 def test_only_the_effects_present_are_generated(wrmma):
     unclamped = compiled.build(wrmma.build(Fc=0.0)).source
     clamped = compiled.build(wrmma.build(Fc=1e-4)).source
@@ -348,3 +361,32 @@ def test_the_kernels_scalar_helpers_follow_the_shared_rules(x):
     if x < 1e15:
         assert sin_positive(x) == (math.sin(x) > 0.0)
         assert sin_positive(-x) == (math.sin(-x) > 0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    n=st.integers(1, 7),
+    rank=st.integers(0, 7),
+    scale=st.sampled_from([1e-8, 1.0, 1e8]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_least_squares_solve_is_the_minimum_norm_one(n, rank, scale, seed):
+    """lstsq_min_norm (the singular support blocks' solve) is LAPACK's gelsd answer to rounding: the
+    least-squares solution of smallest norm, singular values under n eps of the largest dropped."""
+    from nsdyn.solvers.kernels import lstsq_min_norm
+
+    rng = np.random.default_rng(seed)
+    k = min(rank, n)
+    B = scale * (rng.standard_normal((n, k)) @ rng.standard_normal((k, n)))
+    r = rng.standard_normal(n)
+    rcond = n * np.finfo(float).eps
+    x = lstsq_min_norm(B, r, rcond)
+    ref = np.linalg.lstsq(B, r, rcond=rcond)[0]
+    # the product of two Gaussian factors has well separated singular values: the answer is
+    # determined to a small multiple of the condition number of its nonzero part times eps
+    s = np.linalg.svd(B, compute_uv=False)
+    kept = s[s > rcond * s[0]] if s[0] > 0 else s[:0]
+    cond = kept[0] / kept[-1] if kept.size else 1.0
+    tol = 1e3 * cond * np.finfo(float).eps * max(1.0, np.abs(ref).max())
+    np.testing.assert_allclose(x, ref, rtol=0, atol=tol)
+    assert np.all(np.isfinite(x))

@@ -117,17 +117,23 @@ class _Lines:
     def __init__(self):
         self.lines: list[str] = []
         self.level = 0
+        self.prefix = ""
 
     def __call__(self, text: str = "") -> None:
-        self.lines.append("    " * self.level + text if text else "")
+        self.lines.append(self.prefix + text if text else "")
 
     def indent(self):
         self.level += 1
+        self.prefix = "    " * self.level
 
     def dedent(self):
         self.level -= 1
+        self.prefix = "    " * self.level
 
     def extend(self, lines: list[str], extra: int = 0) -> None:
+        if not extra and not self.level:
+            self.lines.extend(lines)
+            return
         prefix = "    " * (self.level + extra)
         self.lines.extend([prefix + line if line else "" for line in lines])
 
@@ -149,7 +155,8 @@ class _Gen:
         self.sink = self.values
         self.n = scene.n
         self.nc = len(scene.contacts)
-        self.signal_cache: dict[tuple, str] = {}
+        #: per step: the signal terms so far, by function (see emitters._shared)
+        self.signal_cache: dict[str, list[tuple[str, str]]] = {}
         self.tmp = 0
         self.uses_dynamic = False
         self.uses_refine = False
@@ -178,7 +185,7 @@ class _Gen:
     def dot(self, coeffs, vars_) -> str | None:
         """Source of the sum of products ``coeffs . vars_`` (left to right, zeros dropped, units
         folded); ``None`` if it is exactly zero."""
-        return emit_linear([self.term(a, v) for a, v in zip(coeffs, vars_, strict=True)])
+        return emit_linear([self.term(a, v) for a, v in zip(coeffs, vars_, strict=True) if a != 0.0])
 
     # -- signals and forces (the emitters of nsdyn.compiled.emitters) ----------------------
     def signal(self, sig: Signal, L: _Lines) -> str:

@@ -81,23 +81,34 @@ def signal_reasons(sig: Signal, owner: str) -> list[str]:
     ]
 
 
-def _shared(gen, key: tuple, stem: str, expr: str, L) -> str:
-    """The name of ``expr``, evaluated once per step for every signal that needs it (by ``key``)."""
-    if key not in gen.signal_cache:
-        name = gen.fresh(stem)
-        L(f"{name} = {expr}")
-        gen.signal_cache[key] = name
-    return gen.signal_cache[key]
+#: Earlier signal terms of a step whose result a term takes, at run time, where their arguments
+#: are the same number (instead of calling ``sin`` again).
+SHARE_LOOKBACK = 8
 
 
 def _phase_arg(gen, p, L) -> str:
-    """``2 pi f tM + phase``, shared by signals of the same frequency and phase."""
-    w = 2.0 * math.pi * p.frequency
-    key = ("arg", w, p.phase)
-    if key in gen.signal_cache:
-        return gen.signal_cache[key]
-    wn = gen.param(w)
-    return _shared(gen, key, "x", f"{wn} * tM" if p.phase == 0.0 else f"{wn} * tM + {gen.param(p.phase)}", L)
+    """``2 pi f tM + phase`` of one signal term, in a new name.
+
+    Frequency and phase are both parameters, whatever their values: a sweep
+    through phase 0, or through a phase equal to another signal's, keeps the
+    kernel's structure (and so its compiled code).
+    """
+    x = gen.fresh("x")
+    L(f"{x} = {gen.param(2.0 * math.pi * p.frequency)} * tM + {gen.param(p.phase)}")
+    return x
+
+
+def _shared(gen, kind: str, x: str, stem: str, L) -> str:
+    """``kind(x)`` (``sin_positive`` or ``math.sin``) in a new name, taken at run time from an
+    earlier term of the step where its argument is the same number (the same result, bit for bit)."""
+    earlier = gen.signal_cache.setdefault(kind, [])
+    expr = f"{kind}({x})"
+    for xe, ne in earlier[-SHARE_LOOKBACK:]:
+        expr = f"{ne} if {x} == {xe} else ({expr})"
+    name = gen.fresh(stem)
+    L(f"{name} = {expr}")
+    earlier.append((x, name))
+    return name
 
 
 @register(SIGNALS, Constant)
@@ -109,8 +120,7 @@ def _constant(gen, p: Constant, L) -> str:
 def _square_wave(gen, p: SquareWave, L) -> str:
     if p.amplitude == 0.0:
         return "0.0"
-    x = _phase_arg(gen, p, L)
-    on = _shared(gen, ("on", x), "on", f"sin_positive({x})", L)
+    on = _shared(gen, "sin_positive", _phase_arg(gen, p, L), "on", L)
     amp = _lit(1.0) if p.amplitude == 1.0 else gen.param(p.amplitude)
     return f"({amp} if {on} else 0.0)"
 
@@ -119,8 +129,7 @@ def _square_wave(gen, p: SquareWave, L) -> str:
 def _sine(gen, p: Sine, L) -> str:
     if p.amplitude == 0.0:
         return "0.0"
-    x = _phase_arg(gen, p, L)
-    return f"({gen.param(p.amplitude)} * {_shared(gen, ('sin', x), 'sn', f'math.sin({x})', L)})"
+    return f"({gen.param(p.amplitude)} * {_shared(gen, 'math.sin', _phase_arg(gen, p, L), 'sn', L)})"
 
 
 # -- gap laws ---------------------------------------------------------------------------

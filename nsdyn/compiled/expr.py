@@ -10,13 +10,12 @@ changes no bit of the result.
 
 from __future__ import annotations
 
-import dataclasses
+from typing import NamedTuple
 
 __all__ = ["Term", "emit_linear"]
 
 
-@dataclasses.dataclass(frozen=True)
-class Term:
+class Term(NamedTuple):
     """One product of a sum: coefficient (value and code) times a variable (code or None)."""
 
     value: float
