@@ -4,8 +4,9 @@
                     [--transient-periods N] [--record-periods N] [--steps-per-period N]
                     [--checkpoint-dir DIR]
 
-Study ids: fig4b, fig5, fig6a, fig6b, fig7, fig8, fig9a, fig9b, fig9c, fig9d
-(see :mod:`nsdyn.reproduce`). Each writes ``DIR/ID.csv``, ``DIR/ID.png`` and
+Study ids: the paper's fig4b, fig5, fig6a, fig6b, fig7, fig8, fig9a, fig9b,
+fig9c, fig9d, and beyond it hammers and hammers_phase; ``all`` runs the paper's
+and hammers_phase (see :mod:`nsdyn.reproduce`). Each writes ``DIR/ID.csv``, ``DIR/ID.png`` and
 ``DIR/ID.json`` (settings and measured times); ``DIR`` defaults to ``results``.
 Without overrides the numerics are the paper's (30 transient periods, 20
 recorded, 1000 steps per period). ``--scheduler`` runs the branches on a Dask
@@ -21,7 +22,7 @@ import sys
 from nsdyn.checkpoints import check_writable_dir
 from nsdyn.commands import running
 from nsdyn.errors import OutputError, ParameterError
-from nsdyn.reproduce import STUDIES, reproduce
+from nsdyn.reproduce import BEYOND, IN_ALL, STUDIES, reproduce
 from nsdyn.stepping import DEFAULT_SOLVER
 from nsdyn.sweep import check_kernel_cache
 
@@ -31,9 +32,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "reproduce",
         help="reproduce the paper's studies of the WRMMA (CSV + PNG)",
-        description=f"Reproduce studies of Nagy et al. (ICRA 2010): {', '.join(STUDIES)}, or all.",
+        description=(
+            f"Reproduce studies of Nagy et al. (ICRA 2010): {', '.join(STUDIES)}; beyond the paper: "
+            f"{', '.join(BEYOND)}; or all ({', '.join(IN_ALL)})."
+        ),
     )
-    p.add_argument("ids", nargs="+", metavar="ID", help=f"study ids ({', '.join(STUDIES)}) or 'all'")
+    p.add_argument(
+        "ids", nargs="+", metavar="ID", help=f"study ids ({', '.join([*STUDIES, *BEYOND])}) or 'all'"
+    )
     p.add_argument("--out", default="results", metavar="DIR", help="output directory (default results/)")
     running.add_executor_options(p, default_jobs=0)
     p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="NAME", help="contact solver")
