@@ -1,7 +1,8 @@
 """A hand-written numba kernel for the unclamped, untethered WRMMA only (the speed reference).
 
 What a careful person writes for this one scene: the three coordinates and the
-forces as scalars, ``math.sin`` for the magnet's square wave, and the contact
+forces as scalars, ``math.sin`` for the magnet's square wave (or, in
+:func:`run_tight`, the square wave read off the step index), and the contact
 problems solved in closed form in contact form:
 
 - floor only (hammer open): the bilateral normal impulse makes ``v_y = 0``;
@@ -61,8 +62,13 @@ def _impact(cH, cT, GHH, GHT, GTT, beta):
 
 
 @njit(cache=True)
-def run(q, u, pars, n_transient, n_record, spp, period, dt, values):
-    """Step the unclamped WRMMA; ``pars = (m, k, c, g0, L, a, q1, q2, w, mu, N, eps)``."""
+def run(q, u, pars, n_transient, n_record, spp, period, dt, values, on_steps=-1):
+    """Step the unclamped WRMMA; ``pars = (m, k, c, g0, L, a, q1, q2, w, mu, N, eps)``.
+
+    With ``on_steps >= 0`` the magnet is on for the first ``on_steps`` steps of
+    each period (the square wave read off the step index, see :func:`run_tight`);
+    otherwise where ``sin(w tM) > 0``.
+    """
     m, k, c, g0, L, a, q1, q2, w, mu, N, eps = (
         pars[0],
         pars[1],
@@ -95,7 +101,8 @@ def run(q, u, pars, n_transient, n_record, spp, period, dt, values):
             x2m = x2 + hdt * v2
             gap = x2m - x1m - L
             f = k * (gap - g0) + c * (v2 - v1)
-            if math.sin(w * tM) > 0.0:
+            on = i < on_steps if on_steps >= 0 else math.sin(w * tM) > 0.0
+            if on:
                 xg = gap if gap > 0.0 else 0.0
                 f += a / (xg * xg + q1 * xg + q2)
             v1f = v1 + inv_m * f * dt
@@ -129,6 +136,21 @@ def run(q, u, pars, n_transient, n_record, spp, period, dt, values):
             values[row, 4] = vmax
     q[0], q[1], q[2] = x1, y1, x2
     u[0], u[1], u[2] = v1, vy, v2
+
+
+def magnet_steps(spp: int) -> int:
+    """Steps of a period (midpoints ``(i + 1/2) T / spp``) where the magnet's ``sin`` is positive:
+    the first ``spp // 2`` for an even ``spp`` (checked)."""
+    on = [math.sin(2.0 * math.pi * (i + 0.5) / spp) > 0.0 for i in range(spp)]
+    k = sum(on)
+    if on != [True] * k + [False] * (spp - k):
+        raise ValueError(f"the magnet's on-steps are not the first ones of the period for spp = {spp}")
+    return k
+
+
+def run_tight(q, u, pars, n_transient, n_record, spp, period, dt, values):
+    """:func:`run` with the square wave read off the step index: no ``sin`` (the tightest kernel)."""
+    run(q, u, pars, n_transient, n_record, spp, period, dt, values, magnet_steps(spp))
 
 
 def parameters(scene) -> np.ndarray:

@@ -433,6 +433,23 @@ def _prepared_key(branch: Branch, value: float) -> tuple:
     return (branch.model, params, branch.settings.solver_label, branch.settings.backend)
 
 
+#: Scenes that :func:`make_branches` built to check the values, taken (once) by the branch runs
+#: of this process, and of the worker processes forked after it, instead of building them again.
+_CHECKED: dict[str, Any] = {}
+#: At most this many are kept (a scene takes a few kB).
+CHECKED_SCENES = 4096
+
+
+def _scene_key(model: str, params: Mapping[str, Any]) -> str:
+    return repr((model, sorted((k, _plain(v)) for k, v in params.items())))
+
+
+def _keep_checked(model: str, params: Mapping[str, Any], scene: Any) -> None:
+    if len(_CHECKED) >= CHECKED_SCENES:
+        _CHECKED.pop(next(iter(_CHECKED)))  # the oldest
+    _CHECKED[_scene_key(model, params)] = scene
+
+
 def _run_branch(
     branch: Branch,
     checkpoint_dir: Path | None,
@@ -458,7 +475,9 @@ def _run_branch(
         key = None if prepared is None else _prepared_key(branch, value)
         ready = None if key is None else prepared.get(key)
         if ready is None:
-            ready = prepare(model.build(**branch.parameters(value)), s.solver, s.backend)
+            params = branch.parameters(value)
+            scene = _CHECKED.pop(_scene_key(branch.model, params), None) or model.build(**params)
+            ready = prepare(scene, s.solver, s.backend)
             if key is not None:
                 prepared[key] = ready  # for the other branches of the group
         start = time.perf_counter()
@@ -942,7 +961,9 @@ def make_branches(
     first = ordered if check_values else ordered[:1]
     checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
     for combo, value in checks:
-        scene = loaded.build(**fixed, **dict(zip(names, combo, strict=True)), **{param: value})
+        params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
+        scene = loaded.build(**params)
+        _keep_checked(ref, params, scene)
         if scene.period is None:
             raise ParameterError(f"model {loaded.name!r} declares no forcing period, so it cannot be swept")
         if not scene.observables:

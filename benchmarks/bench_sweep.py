@@ -1,0 +1,157 @@
+"""``nsdyn sweep`` end to end against the tightest hand-written kernel, per step.
+
+The scene is the untethered, unclamped WRMMA (``Fc = 0``, ``beta = 10``,
+``B = 5 mT``) at the paper's numerics (1000 steps per period, 30 transient and
+20 recorded periods per value), swept upwards in ``f~``. Three numbers, each
+the difference of a long and a short run divided by the difference of their
+steps, so that start-up, imports, compilation and file opening cancel:
+
+- ``nsdyn sweep`` as a user runs it (a subprocess with ``--jobs 1``; the CPU
+  time of the child process, everything per value included: the model's
+  build, the kernel's parameters, the kernel, the continuation, the CSV);
+- the generated kernel alone (``nsdyn.periodic.prepare(...).run`` in a loop,
+  the per-value work outside it not timed);
+- the tightest hand-written kernel for this scene
+  (:func:`handwritten_wrmma.run_tight`: scalars, the square wave read off the
+  step index, no ``sin``, the contact problems in closed form), values swept
+  in one process like the sweep does.
+
+Usage::
+
+    python benchmarks/bench_sweep.py [--short 11] [--long 401] [--repeats 3]
+
+The minimum over the repeats is reported (the machine is shared: the minimum
+is the least disturbed run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from handwritten_wrmma import parameters, run_tight  # noqa: E402
+
+SCENE = {"Fc": 0.0, "beta": 10.0, "B": 5e-3}
+SPP, TRANSIENT, RECORD = 1000, 30, 20
+START, STOP = 0.8, 1.3
+
+
+def _values(n: int) -> np.ndarray:
+    return np.linspace(START, STOP, n)
+
+
+def _steps(n: int) -> int:
+    return n * (TRANSIENT + RECORD) * SPP
+
+
+def cli_sweep_cpu(n: int) -> float:
+    """CPU seconds of ``nsdyn sweep`` over ``n`` values of ``f~`` (one worker), in a child process."""
+    step = (STOP - START) / (n - 1)
+    sets = [a for k, v in SCENE.items() for a in ("--set", f"{k}={v!r}")]
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [
+            sys.executable,
+            "-m",
+            "nsdyn.cli",
+            "sweep",
+            "wrmma",
+            "--sweep",
+            f"f_ratio={START!r}:{STOP!r}:{step!r}",
+            "--direction",
+            "up",
+            "--jobs",
+            "1",
+            "--steps-per-period",
+            str(SPP),
+            "--transient-periods",
+            str(TRANSIENT),
+            "--record-periods",
+            str(RECORD),
+            "--out",
+            os.path.join(tmp, "sweep.csv"),
+            *sets,
+        ]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def generated_cpu(n: int) -> float:
+    """CPU seconds of the generated kernel's runs over ``n`` values, continued from value to value."""
+    from nsdyn.modelfile import load_model
+    from nsdyn.periodic import prepare
+
+    model = load_model("wrmma")
+    ready = [prepare(model.build(f_ratio=float(f), **SCENE), "enum", "compiled") for f in _values(n)]
+    q = u = act = None
+    total = 0.0
+    for r in ready:
+        t = time.process_time()
+        res = r.run(
+            steps_per_period=SPP, transient_periods=TRANSIENT, record_periods=RECORD, q0=q, u0=u, active0=act
+        )
+        total += time.process_time() - t
+        q, u, act = res.q, res.u, res.active
+    return total
+
+
+def handwritten_cpu(n: int) -> float:
+    """CPU seconds of :func:`run_tight` over ``n`` values (its parameters made outside the clock)."""
+    from nsdyn.modelfile import load_model
+
+    model = load_model("wrmma")
+    scenes = [model.build(f_ratio=float(f), **SCENE) for f in _values(n)]
+    pars = [parameters(s) for s in scenes]
+    q, u = scenes[0].q0.copy(), scenes[0].u0.copy()
+    values = np.empty((RECORD, 5))
+    total = 0.0
+    for s, p in zip(scenes, pars, strict=True):
+        t = time.process_time()
+        run_tight(q, u, p, TRANSIENT, RECORD, SPP, s.period, s.period / SPP, values)
+        total += time.process_time() - t
+    return total
+
+
+def per_step(measure, short: int, long: int, repeats: int) -> float:
+    """Minimum over ``repeats`` of (cost(long) - cost(short)) / (steps(long) - steps(short)) [ns]."""
+    measure(short)  # compile and warm the caches
+    best = np.inf
+    for _ in range(repeats):
+        a = measure(short)
+        b = measure(long)
+        best = min(best, (b - a) / (_steps(long) - _steps(short)) * 1e9)
+    return best
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--short", type=int, default=11, help="values of the short sweep")
+    ap.add_argument("--long", type=int, default=401, help="values of the long sweep")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    if not 2 <= args.short < args.long:
+        ap.error(f"need 2 <= --short < --long, got {args.short}, {args.long}")
+    load = os.getloadavg()[0]
+    print(f"load average {load:.2f}; {args.short} and {args.long} values, {SPP} steps per period")
+    hand = per_step(handwritten_cpu, args.short, args.long, args.repeats)
+    gen = per_step(generated_cpu, args.short, args.long, args.repeats)
+    cli = per_step(cli_sweep_cpu, args.short, args.long, args.repeats)
+    print(f"hand-written (tightest)     {hand:7.1f} ns/step")
+    print(f"generated kernel alone      {gen:7.1f} ns/step   {gen / hand:5.2f} x hand-written")
+    print(f"nsdyn sweep, end to end     {cli:7.1f} ns/step   {cli / hand:5.2f} x hand-written")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
