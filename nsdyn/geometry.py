@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from nsdyn.errors import ParameterError
+from nsdyn.kinematics import centre_line, rotation_slope, rotation_term
 
 __all__ = [
     "Body",
@@ -136,28 +137,30 @@ class Gap:
     def value(self, q: np.ndarray) -> float:
         """``g(q)`` [m]."""
         g = float(self.w0 @ q) + self.b0
+        nx, ny = self.normal
         for idx, r in zip(self.rot_index, self.rot_vec, strict=True):
-            g += float(self.normal @ (_rot(q[idx]) @ r))
+            g += rotation_term(q[idx], r[0], r[1], nx, ny)
         return g
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Normal direction ``w_N(q) = dg/dq``, shape (n,)."""
         if self.is_linear:
             return self.w0
-        w = self.w0.copy()
-        for idx, r in zip(self.rot_index, self.rot_vec, strict=True):
-            dR = _rot(q[idx] + np.pi / 2)  # dR/dtheta
-            w[idx] += float(self.normal @ (dR @ r))
-        return w
+        return self._turning(q, self.w0, self.normal)
 
     def tangent_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Tangent direction ``w_T(q)``, shape (n,): relative velocity along ``t``."""
         if self.is_linear:
             return self.tangent_w0
-        w = self.tangent_w0.copy()
+        return self._turning(q, self.tangent_w0, self.tangent)
+
+    def _turning(self, q: np.ndarray, w0: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """``w0`` plus the rotation terms' slopes along ``direction``
+        (:func:`nsdyn.kinematics.rotation_slope`)."""
+        w = w0.copy()
+        dx, dy = direction
         for idx, r in zip(self.rot_index, self.rot_vec, strict=True):
-            dR = _rot(q[idx] + np.pi / 2)
-            w[idx] += float(self.tangent @ (dR @ r))
+            w[idx] += rotation_slope(q[idx], r[0], r[1], dx, dy)
         return w
 
     def length_scale(self, q: np.ndarray) -> float:
@@ -227,11 +230,10 @@ class DiskDiskGap(Gap):
 
     def _normal(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         c = self._centres(q)
-        d = c[1] - c[0]
-        dist = float(np.hypot(d[0], d[1]))
+        nx, ny, dist = centre_line(c[0, 0], c[0, 1], c[1, 0], c[1, 1])
         if dist == 0.0:
             raise ParameterError(f"gap {self.name!r}: the two disk centres coincide, the normal is undefined")
-        return d / dist, dist
+        return np.array([nx, ny]), dist
 
     def value(self, q: np.ndarray) -> float:
         """``g(q)`` [m]."""

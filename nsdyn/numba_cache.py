@@ -47,7 +47,7 @@ def warn_once(kind: str, message: str) -> None:
 def _shared_files() -> frozenset[str]:
     """The source files of nsdyn's compiled functions (those that call one another)."""
     here = os.path.dirname(os.path.abspath(__file__))
-    files = {os.path.join(here, name) for name in ("contact_step.py", "numba_cache.py")}
+    files = {os.path.join(here, name) for name in ("contact_step.py", "kinematics.py", "numba_cache.py")}
     files.add(os.path.join(here, "compiled", "runtime.py"))
     solvers = sys.modules.get("nsdyn.solvers")
     for directory in getattr(solvers, "__path__", ()):

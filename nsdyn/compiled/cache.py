@@ -90,7 +90,7 @@ def _private(reason: str) -> Path:
 @functools.lru_cache(maxsize=1)
 def library_hash() -> str:
     """Hash of the compiled code that generated kernels call."""
-    from nsdyn import contact_step
+    from nsdyn import contact_step, kinematics
     from nsdyn.solvers import enumeration, kernels, lemke, pgs
 
     from . import codegen, protocol, runtime
@@ -98,7 +98,7 @@ def library_hash() -> str:
     h = hashlib.sha256()
     # the shared compiled functions too: numba does not notice when a function called by a
     # cached function changes
-    for module in (runtime, codegen, protocol, contact_step, kernels, enumeration, lemke, pgs):
+    for module in (runtime, codegen, protocol, contact_step, kinematics, kernels, enumeration, lemke, pgs):
         h.update(Path(module.__file__).read_bytes())
     try:
         import numba
