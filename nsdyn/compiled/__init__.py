@@ -108,8 +108,6 @@ def explain(
             reasons.append(
                 f"contact {c.name!r}: static friction (mu_s = {c.static_friction}) has no compiled form"
             )
-        if isinstance(c.gap, DiskDiskGap):
-            reasons.append(f"contact {c.name!r}: the disk-disk gap {c.gap.name!r} has no compiled form")
     for s in (solver, fallback):
         if s is None:
             continue
@@ -117,9 +115,6 @@ def explain(
             solver_spec(s)
         except Unsupported as exc:
             reasons.append(str(exc))
-    if not scene.is_linear:
-        names = [c.name for c in scene.contacts if not c.gap.is_linear]
-        reasons.append(f"contacts {names} have nonlinear gaps (rigid-body rotation), not compiled yet")
     uni = sum(1 for c in scene.contacts if c.kind is ContactKind.UNILATERAL)
     if uni > MAX_UNILATERAL:
         reasons.append(
@@ -298,6 +293,11 @@ class Kernel:
                 f"{Status.from_code(status).value} (compiled kernel)",
                 t,
                 active,
+            )
+        if code is Fail.COINCIDENT_CENTRES:
+            names = [g.name for g in scene.gaps.values() if isinstance(g, DiskDiskGap)]
+            raise ParameterError(
+                f"the two disk centres of a gap of {names} coincide at t = {t:.9g} s, the normal is undefined"
             )
         if code is Fail.NEGATIVE_NORMAL_FORCE:
             c = scene.contacts[int(fail[FailSlot.WHICH])]

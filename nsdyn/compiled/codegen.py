@@ -46,13 +46,12 @@ from nsdyn.contact_problem import ContactLCP, ContactProblem
 from nsdyn.contact_step import Slot
 from nsdyn.errors import ParameterError
 from nsdyn.forces import ConstantForce
-from nsdyn.observables import GapExtremum
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.signals import Signal
 from nsdyn.solvers import kernels as K
 from nsdyn.solvers.kernels import Code, Kind
 
-from .emitters import FORCES, OBSERVABLES, SIGNALS
+from .emitters import FORCES, GAPS, OBSERVABLES, SIGNALS
 from .expr import Term, emit_linear
 from .protocol import Fail, fail_lines
 
@@ -155,6 +154,8 @@ class _Gen:
         self.uses_refine = False
         #: the active sets solved by the shared step solver: (name, m, nn, G, bilateral, mu, normal_of)
         self.dynamic_sets: list[tuple] = []
+        #: lines of the kernel's start that the contact code needs (its arrays)
+        self.contact_setup: list[str] = []
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -217,14 +218,42 @@ class _Gen:
             L(f"# {type(element).__name__} {element.name!r}")
             emitter.emit(self, element, L)
 
-    def gap_value(self, gap, owner: str, L: _Lines) -> str:
-        """Emit the value of a linear gap at the midpoint ``qm``; returns its name."""
+    def gap_value(self, gap, owner: str, L: _Lines, q: list[str] | None = None) -> str:
+        """Emit the value of a gap at ``q`` (names; default the midpoint ``qm``); returns its name."""
+        q = q or [f"qm{j}" for j in range(self.n)]
         if not gap.is_linear:
-            raise Unsupported(f"{owner!r} acts on the nonlinear gap {gap.name!r} (rotation terms)")
-        d = self.dot(gap.w0, [f"qm{j}" for j in range(self.n)]) or "0.0"
+            return self._gap_form(gap, owner).value(self, gap, q, L)
+        d = self.dot(gap.w0, q) or "0.0"
         g = self.fresh("g")
         L(f"{g} = {d}" if gap.b0 == 0.0 else f"{g} = {d} + {self.param(gap.b0)}")
         return g
+
+    @staticmethod
+    def _gap_form(gap, owner: str):
+        form = GAPS.get(type(gap))
+        if form is None:
+            raise Unsupported(f"{owner!r}: gap {gap.name!r} ({type(gap).__name__}) has no compiled form")
+        return form
+
+    def gap_direction(
+        self, gap, L: _Lines, q: list[str] | None = None, tangent: bool = False, owner: str = ""
+    ) -> list[str | None]:
+        """Emit the normal (or tangent) direction of a gap at ``q`` (default ``qm``): one expression
+        per coordinate, None where it is exactly zero."""
+        q = q or [f"qm{j}" for j in range(self.n)]
+        if gap.is_linear:
+            w = gap.tangent_w0 if tangent else gap.w0
+            return [None if v == 0.0 else self.term(v, "").code for v in w]
+        return self._gap_form(gap, owner or gap.name).direction(self, gap, q, L, tangent)
+
+    def add_along_gap(self, gap, s: str, op: str, L: _Lines) -> None:
+        """Emit ``h = h op s w(q_M)`` along the gap's normal direction."""
+        if gap.is_linear:
+            self.add_along(gap.w0, s, op, L)
+            return
+        for j, e in enumerate(self.gap_direction(gap, L)):
+            if e is not None:
+                L(f"h{j} = h{j} {op} {s} * {e}")
 
     def add_along(self, w, s: str, op: str, L: _Lines) -> None:
         """Emit ``h = h op s w`` (``op`` "+" or "-") for the nonzero entries of ``w``."""
@@ -291,11 +320,13 @@ class _Gen:
             finally:
                 self.sink = self.values
                 self.tmp = tmp
-            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.uses_refine, self.dynamic_sets[:])
+            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.uses_refine, self.dynamic_sets[:],
+                   list(self.contact_setup))  # fmt: skip
             if len(_CONTACT_CODE) > 256:
                 _CONTACT_CODE.clear()
             _CONTACT_CODE[key] = hit
-        lines, cvalues, dynamic, refines, sets = hit
+        lines, cvalues, dynamic, refines, sets, setup = hit
+        self.contact_setup = list(setup)
         L.extend(lines)
         self.cvalues = list(cvalues)
         self.uses_dynamic = self.uses_dynamic or dynamic
@@ -307,8 +338,11 @@ class _Gen:
         parts = [self.n, self.nc, scene.inverse_mass.tobytes(), self.solver, self.fallback]
         for c in scene.contacts:
             g = c.gap
+            form = GAPS.get(type(g))
             parts.append(
                 (
+                    type(g).__name__,
+                    None if g.is_linear or form is None else form.key(g),
                     c.kind.value,
                     g.w0.tobytes(),
                     g.tangent_w0.tobytes(),
@@ -327,6 +361,9 @@ class _Gen:
         scene = self.scene
         n = self.n
         contacts = scene.contacts
+        if not scene.is_linear:
+            self._turning_contacts(L)
+            return
         WN = np.column_stack([c.gap.w0 for c in contacts])
         WT = np.column_stack([c.gap.tangent_w0 for c in contacts])
         b = np.array([c.gap.b0 for c in contacts])
@@ -484,6 +521,161 @@ class _Gen:
                 L(f"pt{i} = 0.0")
         for t, i in enumerate(f):
             L(f"pt{i} = imp{nn + t}")
+
+    def _turning_contacts(self, L: _Lines) -> None:
+        """Contacts whose directions depend on the configuration (a turning body, two disks).
+
+        As :meth:`MoreauMidpoint.step <nsdyn.stepping.MoreauMidpoint.step>` with nonlinear gaps:
+        the gaps at ``q_M`` decide the active set; the rows of ``W`` of the active contacts
+        (normals, then the tangents of the frictional ones) are evaluated at ``q_M``
+        (:data:`~nsdyn.compiled.emitters.GAPS`, the functions of :mod:`nsdyn.kinematics`); the
+        Delassus block ``G = W^T M^-1 W`` and ``c = W^T u_free + eps W^T u`` are formed in the
+        step and the problem is solved by :func:`nsdyn.contact_step.solve_step`. The arrays of
+        every size the active set can have are made once, at the kernel's start.
+        """
+        scene = self.scene
+        n, nc = self.n, self.nc
+        contacts = scene.contacts
+        Minv = scene.inverse_mass
+        qm = [f"qm{j}" for j in range(n)]
+        uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
+        fr = [i for i, c in enumerate(contacts) if c.frictional]
+        mmax = nc + len(fr)
+        cols = sorted(set().union(*(self._gap_form(c.gap, c.name).touches(c.gap) if not c.gap.is_linear
+                                    else set(np.nonzero(c.gap.w0)[0]) | set(np.nonzero(c.gap.tangent_w0)[0])
+                                    for c in contacts)))  # fmt: skip
+        cols = [int(j) for j in cols]
+        outs = [j for j in range(n) if any(Minv[j, k] != 0.0 for k in cols)]
+        self.uses_dynamic = True
+        self.contact_setup = [
+            f"tw_W = np.zeros(({mmax}, {n}))",
+            f"tw_MW = np.zeros(({mmax}, {n}))",
+            f"tw_e = np.zeros({mmax})",
+            f"tw_vs = np.zeros({mmax})",
+            f"tw_G = [np.zeros((k, k)) for k in range({mmax + 1})]",
+            *(f"tw_{v} = [np.zeros(k) for k in range({mmax + 1})]" for v in ("c", "w", "imp")),
+            f"tw_bil = [np.zeros(k, dtype=np.bool_) for k in range({nc + 1})]",
+            *(f"tw_{v} = [np.zeros(k) for k in range({len(fr) + 1})]" for v in ("mu", "bd", "sg")),
+            f"tw_nof = [np.zeros(k, dtype=np.int64) for k in range({len(fr) + 1})]",
+            *(f"rn{i} = 0" for i in range(nc)),
+            *(f"rt{i} = 0" for i in fr),
+        ]
+        L("aset = 0")
+        for bit, i in enumerate(uni):
+            g = self.gap_value(contacts[i].gap, contacts[i].name, L, qm)
+            L(f"act{i} = {g} <= {self.param(contacts[i].activation_tolerance)}")
+            L(f"if act{i}:")
+            L(f"    aset |= {1 << bit}")
+        for i, c in enumerate(contacts):
+            if c.kind is ContactKind.BILATERAL:
+                L(f"act{i} = True")
+        L("if " + " or ".join(f"act{i}" for i in range(nc)) + ":")
+        L.indent()
+        L("m = 0")
+        eps_any = any(c.restitution != 0.0 for c in contacts) or any(
+            contacts[i].tangent_restitution != 0.0 for i in fr
+        )
+        vs_any = any(contacts[i].surface_velocity != 0.0 for i in fr)
+
+        def row(i: int, tangent: bool, eps: float, vs: float, mark: str) -> None:
+            c = contacts[i]
+            L(f"if act{i}:")
+            L.indent()
+            w = self.gap_direction(c.gap, L, qm, tangent, c.name)
+            for j in cols:
+                L(f"tw_W[m, {j}] = {w[j] or '0.0'}")
+            if eps_any:
+                L(f"tw_e[m] = {_lit(eps) if eps == 0.0 else self.param(eps)}")
+            if vs_any:
+                L(f"tw_vs[m] = {_lit(vs) if vs == 0.0 else self.param(vs)}")
+            L(f"{mark}{i} = m")
+            L("m += 1")
+            L.dedent()
+
+        for i, c in enumerate(contacts):
+            row(i, False, c.restitution, 0.0, "rn")
+        L("nn = m")
+        for i in fr:
+            c = contacts[i]
+            row(i, True, c.tangent_restitution, (1.0 + c.tangent_restitution) * c.surface_velocity, "rt")
+        L("nt = m - nn")
+        L("G = tw_G[m]; c = tw_c[m]; wst = tw_w[m]; imp = tw_imp[m]")
+        L("bil = tw_bil[nn]; mu = tw_mu[nt]; nof = tw_nof[nt]; bd = tw_bd[nt]; sg = tw_sg[nt]")
+        for i, c in enumerate(contacts):
+            L(f"if act{i}:")
+            L(f"    bil[rn{i}] = {c.kind is ContactKind.BILATERAL}")
+            L(f"    wst[rn{i}] = pn{i}")  # the warm start: the last step's impulses
+        for i in fr:
+            c = contacts[i]
+            L(f"if act{i}:")
+            L.indent()
+            L(f"kf = rt{i} - nn")
+            L(f"mu[kf] = {self.param(c.friction)}")
+            if c.normal_force is None:
+                L(f"nof[kf] = rn{i}")
+                L("bd[kf] = 0.0")
+            else:
+                L("nof[kf] = -1")
+                L(f"bd[kf] = {self.param(c.friction)} * nfs{i} * dt")
+                L("if bd[kf] < 0.0:")
+                L.extend(
+                    fail_lines(
+                        Fail.NEGATIVE_NORMAL_FORCE, time="t", active_set="aset", which=str(i),
+                        value=f"nfs{i}", time_mid="tM",
+                    ),
+                    1,
+                )  # fmt: skip
+            L(f"sg[kf] = sg{i}")
+            L(f"wst[rt{i}] = pt{i}")
+            L.dedent()
+        # M^-1 W^T, the free velocities, the Delassus block
+        L("for r in range(m):")
+        L.indent()
+        for j in outs:
+            d = self.dot(Minv[j, cols], [f"tw_W[r, {k}]" for k in cols])
+            L(f"tw_MW[r, {j}] = {d}")
+        ones = np.ones(len(cols))
+        cu = self.dot(ones, [f"tw_W[r, {k}] * uf{k}" for k in cols])
+        e = f" + tw_e[r] * {self.dot(ones, [f'tw_W[r, {k}] * u{k}' for k in cols])}" if eps_any else ""
+        L(f"c[r] = {cu}{e}" + (" - tw_vs[r]" if vs_any else ""))
+        L.dedent()
+        L("for r in range(m):")
+        L("    for s in range(m):")
+        gs = self.dot(ones, [f"tw_W[r, {k}] * tw_MW[s, {k}]" for k in cols])
+        L(f"        G[r, s] = {gs}")
+        L(
+            "st, st_last, st_it, st_r = solve_step(kind1, opt, kind2, opt2, G, c, nn, bil, mu, nof, bd, "
+            "sg, wst, imp, stats)"
+        )
+        L("if st != 0:")
+        L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
+        for j in range(n):
+            if j in outs:
+                L("du = 0.0")
+                L("for r in range(m):")
+                L(f"    du += tw_MW[r, {j}] * imp[r]")
+                L(f"ue{j} = uf{j} + du")
+            else:
+                L(f"ue{j} = uf{j}")
+        for i in range(nc):
+            L(f"pn{i} = imp[rn{i}] if act{i} else 0.0")
+            if i in fr:
+                L(f"if act{i}:")
+                L(f"    pt{i} = imp[rt{i}]")
+                L(f"    sg{i} = sg[rt{i} - nn]")
+                L("else:")
+                L(f"    pt{i} = 0.0")
+            else:
+                L(f"pt{i} = 0.0")
+        L.dedent()
+        L("else:")
+        L.indent()
+        for j in range(n):
+            L(f"ue{j} = uf{j}")
+        for i in range(nc):
+            L(f"pn{i} = 0.0")
+            L(f"pt{i} = 0.0")
+        L.dedent()
 
     @staticmethod
     def _contact_failure(code: Code) -> list[str]:
@@ -926,8 +1118,6 @@ class _Gen:
             emitter = OBSERVABLES.get(type(o))
             if emitter is None:
                 raise Unsupported(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
-            if isinstance(o, GapExtremum) and not scene.gaps[o.gap].is_linear:
-                raise Unsupported(f"observable {o.name!r} is on the nonlinear gap {o.gap!r}")
             emitter.emit(self, o, k, obs_init, obs_step, obs_end)
         opt_lines = self._opt_lines()
         loads = [f"p{k} = P[{k}]" for k in range(len(self.values))]
@@ -949,6 +1139,8 @@ class _Gen:
             head.append("from nsdyn.solvers.kernels import refine_scaled")
         if self.uses_dynamic:
             head.append("from nsdyn.contact_step import solve_step")
+        if any(not g.is_linear for g in scene.gaps.values()):
+            head.append("from nsdyn.kinematics import centre_line, rotation_slope, rotation_term")
         head.append("")
         if self.user_keys:
             head.append("from nsdyn.compiled.user import lookup")
@@ -964,6 +1156,7 @@ class _Gen:
             if self.uses_dynamic:
                 L.extend(opt_lines)
                 self._dynamic_setup(L)
+            L.extend(self.contact_setup)
             if self.user_keys:
                 L(f"qb = np.zeros({n})")
                 L(f"ub = np.zeros({n})")
@@ -1115,9 +1308,6 @@ def generate(
     Unsupported
         Naming the part that has no compiled form.
     """
-    if not scene.is_linear:
-        names = [c.name for c in scene.contacts if not c.gap.is_linear]
-        raise Unsupported(f"contacts {names} have nonlinear gaps (rigid-body rotation): not compiled yet")
     gen = _Gen(scene, solver, fallback, dict(user_keys or {}))
     source = gen.module(kind)
     return Generated(

@@ -15,7 +15,11 @@ name, ``dot`` for a sum of products, ``signal`` for a signal's value):
 - force element: ``emit(gen, element, L)`` adds to the forces ``h0 .. h{n-1}``
   at the midpoint state ``qm0 ..``, ``u0 ..`` and time ``tM``;
 - gap law: ``emit(gen, law, x, L)`` returns the expression of the law at the
-  (clipped) gap ``x``;
+  gap ``x``;
+- gap class (:data:`GAPS`, a :class:`GapForm`): the value of a gap at the
+  coordinates ``q`` (a list of names), its normal and tangent directions (the
+  rows of ``W``) there, the coordinates they involve, and the key of what the
+  generated code depends on;
 - signal: ``emit(gen, signal, L)`` returns the expression of its value at ``tM``;
 - observable: ``emit(gen, observable, k, init, step, end)`` writes its
   set-up, its per-step update and its value ``values[row, k]`` at the end of a period.
@@ -33,10 +37,13 @@ from typing import Any
 import numpy as np
 
 from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
+from nsdyn.geometry import DiskDiskGap, Gap
 from nsdyn.observables import Extremum, GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
 from nsdyn.signals import Constant, Signal, Sine, SquareWave
 
-__all__ = ["Emitter", "FORCES", "GAP_LAWS", "SIGNALS", "OBSERVABLES", "register", "reasons"]
+__all__ = [
+    "Emitter", "GapForm", "FORCES", "GAP_LAWS", "GAPS", "SIGNALS", "OBSERVABLES", "register", "reasons",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +54,24 @@ class Emitter:
     reasons: Callable[[Any], list[str]] | None = None
 
 
+@dataclasses.dataclass(frozen=True)
+class GapForm:
+    """The compiled form of a gap class (see the module docstring).
+
+    ``value(gen, gap, q, L) -> str`` emits ``g(q)`` and returns its name;
+    ``direction(gen, gap, q, L, tangent) -> list[str | None]`` emits the normal
+    (``tangent`` False, ``gap.jacobian``) or tangent (``gap.tangent_jacobian``)
+    direction and returns one expression per coordinate (None: exactly zero);
+    ``touches(gap) -> set[int]`` are the coordinates those directions can
+    involve; ``key(gap) -> tuple`` is what the generated code depends on.
+    """
+
+    value: Callable
+    direction: Callable
+    touches: Callable
+    key: Callable
+
+
 #: Force element class -> Emitter.
 FORCES: dict[type, Emitter] = {}
 #: Gap law class -> Emitter.
@@ -55,6 +80,8 @@ GAP_LAWS: dict[type, Emitter] = {}
 SIGNALS: dict[type, Emitter] = {}
 #: Observable class -> Emitter.
 OBSERVABLES: dict[type, Emitter] = {}
+#: Gap class -> GapForm (by exact class: a subclass computes its own way).
+GAPS: dict[type, GapForm] = {}
 
 
 def register(table: dict[type, Emitter], cls: type, reasons: Callable | None = None):
@@ -123,6 +150,121 @@ def _sine(gen, p: Sine, L) -> str:
     return f"({gen.param(p.amplitude)} * {_shared(gen, ('sin', x), 'sn', f'math.sin({x})', L)})"
 
 
+# -- gaps -------------------------------------------------------------------------------
+def _const(gen, value: float) -> str:
+    """A value known when the kernel is generated: a literal for 0 and +-1, else a parameter."""
+    value = float(value)
+    return _lit(value) if value in (0.0, 1.0, -1.0) else gen.param(value)
+
+
+def _point_gap_value(gen, gap: Gap, q: list[str], L) -> str:
+    # Gap.value: (w0 . q + b0) + the rotation terms, in order
+    parts = [gen.dot(gap.w0, q)]
+    if gap.b0 != 0.0:
+        parts.append(gen.param(gap.b0))
+    nx, ny = (_const(gen, v) for v in gap.normal)
+    for idx, r in zip(gap.rot_index, gap.rot_vec, strict=True):
+        parts.append(f"rotation_term({q[idx]}, {_const(gen, r[0])}, {_const(gen, r[1])}, {nx}, {ny})")
+    parts = [p for p in parts if p is not None] or ["0.0"]
+    g = gen.fresh("g")
+    L(f"{g} = {' + '.join(parts)}")
+    return g
+
+
+def _point_gap_direction(gen, gap: Gap, q: list[str], L, tangent: bool) -> list[str | None]:
+    # Gap._turning: w0 plus, at each rotation term's angle, its slope along the direction
+    w0 = gap.tangent_w0 if tangent else gap.w0
+    d = gap.tangent if tangent else gap.normal
+    dx, dy = (_const(gen, v) for v in d)
+    out: list[str | None] = [None if v == 0.0 else _const(gen, v) for v in w0]
+    for idx, r in zip(gap.rot_index, gap.rot_vec, strict=True):
+        slope = f"rotation_slope({q[idx]}, {_const(gen, r[0])}, {_const(gen, r[1])}, {dx}, {dy})"
+        out[idx] = slope if out[idx] is None else f"{out[idx]} + {slope}"
+    for j, e in enumerate(out):
+        if e is not None and "(" in e:
+            name = gen.fresh("wt" if tangent else "wn")
+            L(f"{name} = {e}")
+            out[j] = name
+    return out
+
+
+def _point_gap_touches(gap: Gap) -> set[int]:
+    return {int(j) for j in np.nonzero(gap.w0)[0]} | {int(j) for j in np.nonzero(gap.tangent_w0)[0]} | {
+        int(j) for j in gap.rot_index
+    }
+
+
+def _point_gap_key(gap: Gap) -> tuple:
+    return ("point", gap.rot_index.tobytes(), gap.rot_vec.tobytes(), gap.normal.tobytes(),
+            gap.tangent.tobytes())  # fmt: skip
+
+
+GAPS[Gap] = GapForm(_point_gap_value, _point_gap_direction, _point_gap_touches, _point_gap_key)
+
+
+def _centre_line(gen, gap: DiskDiskGap, q: list[str], L) -> tuple[str, str, str]:
+    """Emit :func:`nsdyn.kinematics.centre_line` of the two centres; ``(nx, ny, d)`` names.
+
+    Coincident centres stop the kernel (the Python path raises there too).
+    """
+    from .protocol import Fail, fail_lines
+
+    xy = []
+    for k in range(2):
+        for axis in range(2):
+            i = gap.centre_index[k, axis]
+            xy.append(q[i] if i >= 0 else _lit(gap.centre_fixed[k, axis]))
+    nx, ny, d = gen.fresh("cnx"), gen.fresh("cny"), gen.fresh("cd")
+    L(f"{nx}, {ny}, {d} = centre_line({', '.join(xy)})")
+    L(f"if {d} == 0.0:")
+    L.extend(fail_lines(Fail.COINCIDENT_CENTRES, time="t"), 1)
+    return nx, ny, d
+
+
+def _disk_gap_value(gen, gap: DiskDiskGap, q: list[str], L) -> str:
+    _, _, d = _centre_line(gen, gap, q, L)
+    g = gen.fresh("g")
+    L(f"{g} = {d} - {gen.param(float(gap.radii[0] + gap.radii[1]))}")
+    return g
+
+
+def _disk_gap_direction(gen, gap: DiskDiskGap, q: list[str], L, tangent: bool) -> list[str | None]:
+    # DiskDiskGap._direction: -v at centre a, +v at centre b (v = n or t = (ny, -nx)), the radii
+    # at the angles along t
+    nx, ny, _ = _centre_line(gen, gap, q, L)
+    comps = ((ny, False), (nx, True)) if tangent else ((nx, False), (ny, False))  # (name, negated)
+    out: list[str | None] = [None] * len(q)
+    for k, flip in ((0, True), (1, False)):
+        for axis in range(2):
+            i = gap.centre_index[k, axis]
+            if i >= 0:
+                name, neg = comps[axis]
+                out[i] = f"(-{name})" if neg != flip else name
+        j = gap.angle_index[k]
+        if tangent and j >= 0:
+            out[j] = _const(gen, gap.radii[k])
+    return out
+
+
+def _disk_gap_touches(gap: DiskDiskGap) -> set[int]:
+    return {int(i) for i in gap.centre_index.ravel() if i >= 0} | {int(j) for j in gap.angle_index if j >= 0}
+
+
+def _disk_gap_key(gap: DiskDiskGap) -> tuple:
+    return ("disks", gap.centre_index.tobytes(), gap.centre_fixed.tobytes(), gap.angle_index.tobytes(),
+            gap.radii.tobytes())  # fmt: skip
+
+
+GAPS[DiskDiskGap] = GapForm(_disk_gap_value, _disk_gap_direction, _disk_gap_touches, _disk_gap_key)
+
+
+def gap_reasons(gap, owner: str) -> list[str]:
+    """Why ``gap`` has no compiled form (empty if it has)."""
+    if type(gap) in GAPS:
+        return []
+    return [f"{owner}: gap {gap.name!r} ({type(gap).__name__}) has no compiled form"]
+
+
 # -- gap laws ---------------------------------------------------------------------------
 @register(GAP_LAWS, RationalAttraction)
 def _rational(gen, law: RationalAttraction, x: str, L) -> str:
@@ -145,9 +287,7 @@ def _open_signal(gen, signal, L) -> str | None:
 
 def _gap_reasons(element) -> list[str]:
     gap = getattr(element, "gap", None)
-    if gap is not None and not gap.is_linear:
-        return [f"force {element.name!r} acts on the nonlinear gap {gap.name!r}"]
-    return []
+    return [] if gap is None else gap_reasons(gap, f"force {element.name!r}")
 
 
 @register(FORCES, ConstantForce)
@@ -174,17 +314,23 @@ def _spring(gen, element: Spring, L) -> None:
     sp = gen.fresh("sp")
     rest = "" if element.rest == 0.0 else f" - {gen.param(element.rest)}"
     L(f"{sp} = {gen.param(element.k)} * ({g}{rest})")
-    gen.add_along(element.gap.w0, sp, "-", L)
+    gen.add_along_gap(element.gap, sp, "-", L)
 
 
 @register(FORCES, Damper, reasons=_gap_reasons)
 def _damper(gen, element: Damper, L) -> None:
     if element.c == 0.0:
         return
-    d = gen.dot(element.gap.w0, [f"u{j}" for j in range(gen.n)]) or "0.0"
+    gap = element.gap
+    uv = [f"u{j}" for j in range(gen.n)]
+    if gap.is_linear:
+        d = gen.dot(gap.w0, uv) or "0.0"
+    else:  # Damper.add_to: w(q) . u along w(q)
+        w = gen.gap_direction(gap, L)
+        d = " + ".join(f"{e} * {uv[j]}" for j, e in enumerate(w) if e is not None) or "0.0"
     dc = gen.fresh("dc")
-    L(f"{dc} = {gen.param(element.c)} * {d}")
-    gen.add_along(element.gap.w0, dc, "-", L)
+    L(f"{dc} = {gen.param(element.c)} * {d}" if gap.is_linear else f"{dc} = {gen.param(element.c)} * ({d})")
+    gen.add_along_gap(gap, dc, "-", L)
 
 
 def _gap_force_reasons(element: GapForce) -> list[str]:
@@ -207,7 +353,7 @@ def _gap_force(gen, element: GapForce, L) -> None:
     L(f"{xg} = {g} if {g} > 0.0 else 0.0")
     fv = gen.fresh("fm")
     L(f"{fv} = {GAP_LAWS[type(law)].emit(gen, law, xg, L)} * {sv}")
-    gen.add_along(element.gap.w0, fv, "+", L)
+    gen.add_along_gap(element.gap, fv, "+", L)
     L.dedent()
 
 
@@ -256,9 +402,13 @@ def _gap_extremum(gen, o: GapExtremum, k, init, step, end) -> None:
     gap = gen.scene.gaps[o.gap]
     mn = o.which is Extremum.MIN
     init(f"o{k} = {'math.inf' if mn else '-math.inf'}")
-    d = gen.dot(gap.w0, [f"q{j}" for j in range(gen.n)]) or "0.0"
-    if gap.b0 != 0.0:
-        d = f"{d} + {gen.param(gap.b0)}"
+    q = [f"q{j}" for j in range(gen.n)]
+    if gap.is_linear:
+        d = gen.dot(gap.w0, q) or "0.0"
+        if gap.b0 != 0.0:
+            d = f"{d} + {gen.param(gap.b0)}"
+    else:
+        d = gen.gap_value(gap, o.name, step, q)
     step(f"ov = {d}")
     step(f"if ov {'<' if mn else '>'} o{k}:")
     step(f"    o{k} = ov")
@@ -297,6 +447,7 @@ def reasons(scene) -> list[str]:
     """What of ``scene``'s forces, signals and observables has no compiled form (one line each)."""
     out: list[str] = []
     for c in scene.contacts:
+        out += gap_reasons(c.gap, f"contact {c.name!r}")
         if c.normal_force is not None:
             out += signal_reasons(c.normal_force, f"normal force of contact {c.name!r}")
     for element in scene.forces:
@@ -308,6 +459,6 @@ def reasons(scene) -> list[str]:
     for o in scene.observables:
         if _lookup(OBSERVABLES, o) is None:
             out.append(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
-        elif isinstance(o, GapExtremum) and not scene.gaps[o.gap].is_linear:
-            out.append(f"observable {o.name!r} is on a nonlinear gap")
+        elif isinstance(o, GapExtremum):
+            out += gap_reasons(scene.gaps[o.gap], f"observable {o.name!r}")
     return out

@@ -30,6 +30,8 @@ class Fail(enum.IntEnum):
     USER_NONFINITE = 5
     #: a NaN or an infinity in a contact problem's data
     BAD_DATA = 6
+    #: the two centres of a disk-disk gap coincide (its normal is undefined)
+    COINCIDENT_CENTRES = 7
 
 
 class FailSlot(enum.IntEnum):
