@@ -14,10 +14,10 @@ from nsdyn.errors import (
     StepFailure,
     UnstableStep,
 )
-from nsdyn.forces import RationalAttraction
+from nsdyn.forces import FunctionForce, FunctionLaw, GapLaw, RationalAttraction
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import Contact, ContactKind, Scene, SceneBuilder
-from nsdyn.signals import Constant, Signal, Sine, SquareWave
+from nsdyn.signals import Constant, FunctionSignal, Signal, Sine, SquareWave
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, simulate
 
 __version__ = "0.1.0"
@@ -27,6 +27,10 @@ __all__ = [
     "Contact",
     "ContactKind",
     "DEFAULT_SOLVER",
+    "FunctionForce",
+    "FunctionLaw",
+    "FunctionSignal",
+    "GapLaw",
     "ModelError",
     "MoreauMidpoint",
     "NsdynError",

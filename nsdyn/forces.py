@@ -11,6 +11,17 @@ so a compiled kernel can be generated from exactly the elements a scene has.
 - :class:`GapForce`: :math:`h \\mathrel{+}= F(g(q))\\, s(t)\\, w(q)`, with a law
   ``F`` that pushes the gap open when positive.
 - :class:`UserForce`: :math:`h \\mathrel{+}= f(q, u, t)`, any Python function.
+- :class:`FunctionForce`: :math:`h \\mathrel{+}= F(g(q), w(q)^\\top u, t)\\, w(q)`, a force
+  law along a gap written as a plain function of numbers.
+
+A researcher's own law compiles into the kernels (:mod:`nsdyn.compiled`) when it
+is a plain function of floats that numba compiles: :class:`FunctionLaw`
+(``F(g, *params)``), :class:`FunctionForce` (``F(g, v, t, *params)``),
+:class:`nsdyn.signals.FunctionSignal` (``s(t, *params)``), or any
+:class:`GapLaw` subclass whose :meth:`GapLaw.compiled_form` returns such a
+function with its parameters. The parameters are numbers [their own units]
+passed after the state, so a sweep over them changes the kernel's parameter
+vector, not the kernel.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from nsdyn.errors import ParameterError
 from nsdyn.geometry import Gap
 from nsdyn.signals import Signal
 
@@ -34,6 +46,9 @@ __all__ = [
     "RationalAttraction",
     "GapForce",
     "UserForce",
+    "FunctionLaw",
+    "FunctionForce",
+    "check_function",
 ]
 
 
@@ -119,11 +134,68 @@ class Damper(ForceElement):
         return _gap_mask(self.gap)
 
 
+def check_function(owner: str, func, params) -> tuple[float, ...]:
+    """Validate a user function and its parameters; returns the parameters as floats.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``owner``, for a ``func`` that is not callable or a parameter that is not a
+        finite number.
+    """
+    if not callable(func):
+        raise ParameterError(f"{owner}: `func` must be callable, got {func!r}")
+    try:
+        values = tuple(params)
+    except TypeError:
+        raise ParameterError(f"{owner}: `params` must be a sequence of numbers, got {params!r}") from None
+    for k, v in enumerate(values):
+        number = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+        if not number or not math.isfinite(v):
+            raise ParameterError(f"{owner}: `params[{k}]` must be a finite number, got {v!r}")
+    return tuple(float(v) for v in values)
+
+
 class GapLaw:
     """A force magnitude as a function of a gap [N], positive pushing it open."""
 
     def value(self, g: float) -> float:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def compiled_form(self) -> tuple[Callable[..., float], tuple[float, ...]] | None:
+        """``(func, params)`` with ``value(g) == func(g, *params)``, ``func`` a plain function of
+        floats that numba compiles; None (the default) if the law has no compiled form.
+
+        A subclass that returns one runs in the compiled kernels; one that does not runs on
+        the Python path (``nsdyn.compiled.explain`` names it).
+        """
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class FunctionLaw(GapLaw):
+    """A gap law given as a plain function: :math:`F(g) = ` ``func(g, *params)`` [N].
+
+    Parameters
+    ----------
+    func : callable
+        ``func(g, *params) -> float``: the force [N] at the gap ``g`` [m] (positive opens the
+        gap), written with floats and ``math`` so that numba compiles it.
+    params : tuple of float
+        Its parameters, in the units ``func`` expects.
+    """
+
+    func: Callable[..., float]
+    params: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", check_function("FunctionLaw", self.func, self.params))
+
+    def value(self, g: float) -> float:
+        return float(self.func(g, *self.params))
+
+    def compiled_form(self):
+        return self.func, self.params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -195,6 +267,34 @@ class UserForce(ForceElement):
     @property
     def coordinates_acted_on(self):
         return self.acts_on
+
+
+@dataclasses.dataclass(frozen=True)
+class FunctionForce(ForceElement):
+    """A force law along a gap given as a plain function of numbers:
+
+    .. math::
+
+        h \\mathrel{+}= F\\big(g(q),\\; w(q)^\\top u,\\; t\\big)\\, w(q), \\qquad
+        F = \\texttt{func}(g, v, t, *\\texttt{params}),
+
+    with the gap ``g`` [m], its rate ``v`` [m/s] and the time ``t`` [s]; ``F`` [N] positive
+    pushes the gap open (a nonlinear spring-damper, a contact law with damping, a field that
+    switches in time).
+    """
+
+    name: str
+    gap: Gap
+    func: Callable[..., float]
+    params: tuple[float, ...] = ()
+
+    def add_to(self, h, q, u, t):
+        w = self.gap.jacobian(q)
+        h += float(self.func(self.gap.value(q), float(w @ u), t, *self.params)) * w
+
+    @property
+    def coordinates_acted_on(self):
+        return _gap_mask(self.gap)
 
 
 def _gap_mask(gap: Gap) -> np.ndarray:

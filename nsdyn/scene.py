@@ -33,11 +33,13 @@ from nsdyn.forces import (
     ConstantForce,
     Damper,
     ForceElement,
+    FunctionForce,
     GapForce,
     GapLaw,
     SignalForce,
     Spring,
     UserForce,
+    check_function,
 )
 from nsdyn.geometry import (
     Body,
@@ -486,6 +488,21 @@ class SceneBuilder:
         """A force along a gap, ``law(g) * signal(t)`` [N], positive pushing the gap open."""
         sig = as_signal(signal)
         self._forces.append((name, lambda gaps, index: GapForce(name, self._gap(gaps, gap, name), law, sig)))
+
+    def function_force(self, name: str, gap: str, func, params=()) -> None:
+        """A force law along a gap, ``func(g, v, t, *params)`` [N] (see :class:`~nsdyn.forces.FunctionForce`).
+
+        ``func`` is a plain function of floats (gap [m], gap rate [m/s], time [s], then the
+        parameters); written so that numba compiles it, it runs in the compiled kernels.
+        """
+        try:
+            values = check_function(f"function force {name!r}", func, params)
+        except ParameterError as exc:
+            self._problems.append(str(exc))
+            return
+        self._forces.append(
+            (name, lambda gaps, index: FunctionForce(name, self._gap(gaps, gap, name), func, values))
+        )
 
     def user_force(
         self,

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 from nsdyn.errors import ParameterError
 
-__all__ = ["Signal", "Constant", "SquareWave", "Sine", "SignalSum", "as_signal"]
+__all__ = ["Signal", "Constant", "SquareWave", "Sine", "SignalSum", "FunctionSignal", "as_signal"]
 
 
 def _finite(owner: str, **values: float) -> None:
@@ -49,6 +50,12 @@ class Signal:
     def is_constant(self) -> bool:
         """True if the signal does not depend on time."""
         return False
+
+    def compiled_form(self) -> tuple[Callable[..., float], tuple[float, ...]] | None:
+        """``(func, params)`` with ``value(t) == func(t, *params)``, ``func`` a plain function of
+        floats that numba compiles; None (the default) if the signal has no compiled form of
+        its own (the signals of nsdyn have emitters in :mod:`nsdyn.compiled.emitters`)."""
+        return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,6 +142,29 @@ class SignalSum(Signal):
     @property
     def is_constant(self) -> bool:
         return all(p.is_constant for p in self.parts)
+
+
+@dataclasses.dataclass(frozen=True)
+class FunctionSignal(Signal):
+    """A signal given as a plain function: ``func(t, *params)`` at time ``t`` [s].
+
+    ``func`` is written with floats and ``math`` so that numba compiles it (then it runs in
+    the kernels); ``params`` are numbers in the units it expects.
+    """
+
+    func: Callable[..., float]
+    params: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        from nsdyn.forces import check_function
+
+        object.__setattr__(self, "params", check_function("FunctionSignal", self.func, self.params))
+
+    def value(self, t: float) -> float:
+        return float(self.func(t, *self.params))
+
+    def compiled_form(self):
+        return self.func, self.params
 
 
 def as_signal(value: Signal | float) -> Signal:

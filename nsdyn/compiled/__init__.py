@@ -124,13 +124,15 @@ def explain(
 
 
 class CompiledFallbackWarning(UserWarning):
-    """A scene runs on the Python path because numba cannot compile one of its user forces."""
+    """A scene runs on the Python path because one of its parts (a force element, gap law, signal,
+    gap or observable, typically a researcher's own class or function) has no compiled form."""
 
 
 def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: float | None = None) -> bool:
     """True if a compiled kernel runs ``scene`` with ``solver`` (see :func:`explain`).
 
-    When the only obstacle is a user force that numba cannot compile, a
+    When a part of the scene has no compiled form (a class defined outside
+    nsdyn without ``compiled_form``, a function numba cannot compile), a
     :class:`CompiledFallbackWarning` names it: the caller will run the
     (about a thousand times slower) Python path.
     """
@@ -138,10 +140,11 @@ def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: floa
         reasons = explain(scene, solver, theta=theta)
     except Exception:
         return False
-    if reasons and all(r.startswith("user force ") for r in reasons):
-        warnings.warn(
-            "running on the Python path: " + "; ".join(reasons), CompiledFallbackWarning, stacklevel=2
-        )
+    parts = set(emitters.reasons(scene)) if reasons else set()
+    named = [r for r in reasons if r in parts]
+    if named:
+        message = "running on the Python path: " + "; ".join(named)
+        warnings.warn(message, CompiledFallbackWarning, stacklevel=2)
     return not reasons
 
 

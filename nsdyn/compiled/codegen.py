@@ -51,7 +51,7 @@ from nsdyn.signals import Signal
 from nsdyn.solvers import kernels as K
 from nsdyn.solvers.kernels import Code, Kind
 
-from .emitters import FORCES, GAPS, OBSERVABLES, SIGNALS
+from .emitters import FORCES, GAPS, OBSERVABLES, SIGNALS, lookup
 from .expr import Term, emit_linear
 from .protocol import Fail, fail_lines
 
@@ -149,6 +149,8 @@ class _Gen:
         self.n = scene.n
         self.nc = len(scene.contacts)
         self.signal_cache: dict[tuple, str] = {}
+        #: a researcher's compiled functions the kernel calls: key -> the part they belong to
+        self.user_functions: dict[str, str] = {}
         self.tmp = 0
         self.uses_dynamic = False
         self.uses_refine = False
@@ -186,7 +188,7 @@ class _Gen:
         """Emit lines computing ``sig.value(tM)``; returns an expression."""
         exprs = []
         for p in sig.terms():
-            emitter = SIGNALS.get(type(p))
+            emitter = lookup(SIGNALS, p)
             if emitter is None:
                 raise Unsupported(f"signal {p!r} has no compiled form")
             e = emitter.emit(self, p, L)
@@ -210,7 +212,7 @@ class _Gen:
         for element in self.scene.forces:
             if isinstance(element, ConstantForce):
                 continue
-            emitter = FORCES.get(type(element))
+            emitter = lookup(FORCES, element)
             if emitter is None:
                 raise Unsupported(
                     f"force element {element.name!r} ({type(element).__name__}) has no compiled form"
@@ -1142,10 +1144,12 @@ class _Gen:
         if any(not g.is_linear for g in scene.gaps.values()):
             head.append("from nsdyn.kinematics import centre_line, rotation_slope, rotation_term")
         head.append("")
-        if self.user_keys:
+        if self.user_keys or self.user_functions:
             head.append("from nsdyn.compiled.user import lookup")
             for name, key in self.user_keys.items():
                 head.append(f"{key} = lookup({key!r})  # user force {name!r}")
+            for key, owner in self.user_functions.items():
+                head.append(f"{key} = lookup({key!r})  # {owner}")
             head.append("")
         head.append(f"N_PARAMS = {len(self.values)}")
         head.append(f"N_CONTACT_PARAMS = {len(self.cvalues)}")

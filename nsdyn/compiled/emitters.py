@@ -36,13 +36,23 @@ from typing import Any
 
 import numpy as np
 
-from nsdyn.forces import ConstantForce, Damper, GapForce, RationalAttraction, SignalForce, Spring, UserForce
+from nsdyn.forces import (
+    ConstantForce,
+    Damper,
+    FunctionForce,
+    GapForce,
+    RationalAttraction,
+    SignalForce,
+    Spring,
+    UserForce,
+)
 from nsdyn.geometry import DiskDiskGap, Gap
 from nsdyn.observables import Extremum, GapExtremum, ImpactCount, MeanVelocity, VelocityExtremum
 from nsdyn.signals import Constant, Signal, Sine, SquareWave
 
 __all__ = [
     "Emitter", "GapForm", "FORCES", "GAP_LAWS", "GAPS", "SIGNALS", "OBSERVABLES", "register", "reasons",
+    "lookup",
 ]
 
 
@@ -101,11 +111,66 @@ def _lit(value: float) -> str:
 # -- signals ----------------------------------------------------------------------------
 def signal_reasons(sig: Signal, owner: str) -> list[str]:
     """Why the terms of ``sig`` do not compile (empty if they do)."""
-    return [
-        f"{owner}: signal {type(p).__name__} has no compiled form"
-        for p in sig.terms()
-        if type(p) not in SIGNALS
-    ]
+    out = []
+    for p in sig.terms():
+        emitter = lookup(SIGNALS, p)
+        if emitter is None:
+            out.append(f"{owner}: signal {type(p).__name__} has no compiled form")
+        elif emitter.reasons is not None:
+            out += [f"{owner}: {r}" for r in emitter.reasons(p)]
+    return out
+
+
+# -- a researcher's own laws: plain functions of numbers -----------------------------------
+def _user_function(gen, part, n_state: int, owner: str) -> tuple[str, list[str]]:
+    """The kernel's name of ``part``'s compiled function and its parameters (in ``P``)."""
+    from .user import prepare_function
+
+    func, params = part.compiled_form()
+    key = prepare_function(func, n_state + len(params), owner)
+    gen.user_functions[key] = owner
+    return key, [gen.param(p) for p in params]
+
+
+def _function_reasons(n_state: int, what: str):
+    def reasons(part) -> list[str]:
+        from .codegen import Unsupported
+        from .user import prepare_function
+
+        func, params = part.compiled_form()
+        try:
+            prepare_function(func, n_state + len(params), f"{what} {type(part).__name__}")
+        except Unsupported as exc:
+            return [str(exc)]
+        return []
+
+    return reasons
+
+
+def _function_signal(gen, p: Signal, L) -> str:
+    key, params = _user_function(gen, p, 1, f"signal {type(p).__name__}")
+    return f"{key}({', '.join(['tM', *params])})"
+
+
+def _function_law(gen, law, x: str, L) -> str:
+    key, params = _user_function(gen, law, 1, f"gap law {type(law).__name__}")
+    return f"{key}({', '.join([x, *params])})"
+
+
+#: The emitters of parts that bring their own compiled function (``compiled_form``), by table.
+_FUNCTION_EMITTERS: dict[int, Emitter] = {}
+
+
+def lookup(table: dict[type, Emitter], part) -> Emitter | None:
+    """The emitter of ``part`` in ``table``: by its class, else (a signal or a gap law whose
+    ``compiled_form()`` gives a function) the emitter that calls that function; None if neither."""
+    emitter = table.get(type(part))
+    if emitter is not None:
+        return emitter
+    form = getattr(part, "compiled_form", None)
+    if id(table) in _FUNCTION_EMITTERS and callable(form) and form() is not None:
+        return _FUNCTION_EMITTERS[id(table)]
+    return None
 
 
 def _shared(gen, key: tuple, stem: str, expr: str, L) -> str:
@@ -267,8 +332,15 @@ def gap_reasons(gap, owner: str) -> list[str]:
 
 # -- gap laws ---------------------------------------------------------------------------
 @register(GAP_LAWS, RationalAttraction)
-def _rational(gen, law: RationalAttraction, x: str, L) -> str:
+def _rational(gen, law: RationalAttraction, g: str, L) -> str:
+    # RationalAttraction.value: the law at max(g, 0)
+    x = gen.fresh("xg")
+    L(f"{x} = {g} if {g} > 0.0 else 0.0")
     return f"{gen.param(-law.a)} / ({x} * {x} + {gen.param(law.q1)} * {x} + {gen.param(law.q2)})"
+
+
+_FUNCTION_EMITTERS[id(SIGNALS)] = Emitter(_function_signal, _function_reasons(1, "signal"))
+_FUNCTION_EMITTERS[id(GAP_LAWS)] = Emitter(_function_law, _function_reasons(1, "gap law"))
 
 
 # -- force elements ---------------------------------------------------------------------
@@ -335,9 +407,43 @@ def _damper(gen, element: Damper, L) -> None:
 
 def _gap_force_reasons(element: GapForce) -> list[str]:
     out = _gap_reasons(element) + signal_reasons(element.signal, f"gap force {element.name!r}")
-    if type(element.law) not in GAP_LAWS:
-        out.append(f"gap force {element.name!r}: law {type(element.law).__name__} has no compiled form")
+    emitter = lookup(GAP_LAWS, element.law)
+    if emitter is None:
+        out.append(
+            f"gap force {element.name!r}: law {type(element.law).__name__} has no compiled form "
+            "(give it a compiled_form(), or write it as a FunctionLaw)"
+        )
+    elif emitter.reasons is not None:
+        out += [f"gap force {element.name!r}: {r}" for r in emitter.reasons(element.law)]
     return out
+
+
+def _function_force_reasons(element: FunctionForce) -> list[str]:
+    return _gap_reasons(element) + _function_reasons(3, "function force")(_FunctionForm(element))
+
+
+@dataclasses.dataclass(frozen=True)
+class _FunctionForm:
+    """A function force seen as a part with a compiled form (its function and parameters)."""
+
+    element: FunctionForce
+
+    def compiled_form(self):
+        return self.element.func, self.element.params
+
+
+@register(FORCES, FunctionForce, reasons=_function_force_reasons)
+def _function_force(gen, element: FunctionForce, L) -> None:
+    # FunctionForce.add_to: F(g, w . u, t) along w
+    gap = element.gap
+    g = gen.gap_value(gap, element.name, L)
+    w = gen.gap_direction(gap, L)
+    uv = [f"u{j}" for j in range(gen.n)]
+    v = " + ".join(f"{e} * {uv[j]}" if e != "1.0" else uv[j] for j, e in enumerate(w) if e is not None)
+    key, params = _user_function(gen, _FunctionForm(element), 3, f"function force {element.name!r}")
+    fv = gen.fresh("ff")
+    L(f"{fv} = {key}({', '.join([g, v or '0.0', 'tM', *params])})")
+    gen.add_along_gap(gap, fv, "+", L)
 
 
 @register(FORCES, GapForce, reasons=_gap_force_reasons)
@@ -349,10 +455,9 @@ def _gap_force(gen, element: GapForce, L) -> None:
     if sv is None:
         return
     g = gen.gap_value(element.gap, element.name, L)
-    xg = gen.fresh("xg")
-    L(f"{xg} = {g} if {g} > 0.0 else 0.0")
+    value = lookup(GAP_LAWS, law).emit(gen, law, g, L)
     fv = gen.fresh("fm")
-    L(f"{fv} = {GAP_LAWS[type(law)].emit(gen, law, xg, L)} * {sv}")
+    L(f"{fv} = {value} * {sv}")
     gen.add_along_gap(element.gap, fv, "+", L)
     L.dedent()
 
@@ -439,10 +544,6 @@ def _impact_count(gen, o: ImpactCount, k, init, step, end) -> None:
 
 
 # -- what does not compile --------------------------------------------------------------
-def _lookup(table: dict[type, Emitter], part) -> Emitter | None:
-    return table.get(type(part))
-
-
 def reasons(scene) -> list[str]:
     """What of ``scene``'s forces, signals and observables has no compiled form (one line each)."""
     out: list[str] = []
@@ -451,13 +552,13 @@ def reasons(scene) -> list[str]:
         if c.normal_force is not None:
             out += signal_reasons(c.normal_force, f"normal force of contact {c.name!r}")
     for element in scene.forces:
-        emitter = _lookup(FORCES, element)
+        emitter = lookup(FORCES, element)
         if emitter is None:
             out.append(f"force element {element.name!r} ({type(element).__name__}) has no compiled form")
         elif emitter.reasons is not None:
             out += emitter.reasons(element)
     for o in scene.observables:
-        if _lookup(OBSERVABLES, o) is None:
+        if lookup(OBSERVABLES, o) is None:
             out.append(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
         elif isinstance(o, GapExtremum):
             out += gap_reasons(scene.gaps[o.gap], f"observable {o.name!r}")
