@@ -1,0 +1,272 @@
+"""Kernels for scenes whose contact directions turn, and for a researcher's own laws.
+
+The contract of docs/performance.md: on non-chaotic runs the same active sets,
+statuses and counts, and states and impulses equal to a relative 1e-9. The
+gaps of a turning body (a point on it against a line, two disks) are evaluated
+by the same functions on both paths (nsdyn.kinematics); the kernel forms the
+Delassus block of each step's active set and solves it with the shared
+nsdyn.contact_step.solve_step, as the Python path does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from nsdyn.models import rocking_block
+from nsdyn.solvers import available, get_solver
+
+import nsdyn
+import nsdyn.compiled as compiled
+
+#: The registered solvers that declare a compiled form.
+SOLVERS = [name for name in available() if get_solver(name).compiled_form() is not None]
+RTOL = 1e-9
+G = 9.81
+
+
+def impacts(traj) -> int:
+    """Impacts: a contact that closes with a positive impulse."""
+    return int((traj.active[1:] & ~traj.active[:-1] & (traj.impulse_normal[1:] > 0)).sum())
+
+
+def assert_agree(scene, solver: str, dt: float, steps: int):
+    """Both paths over ``steps`` steps: the contract; returns the compiled trajectory."""
+    assert compiled.supports(scene, solver), compiled.explain(scene, solver)
+    fast = compiled.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True)
+    ref = nsdyn.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True)
+    assert fast.settings["path"] == "compiled" and ref.settings["path"] == "python"
+    np.testing.assert_array_equal(fast.active, ref.active)
+    impulses = max(float(np.max(np.abs(ref.impulse_normal))), float(np.max(np.abs(ref.impulse_tangent))))
+    # at rest, velocities are round-off: measured against gravity's change in one step
+    scales = {"q": float(np.max(np.abs(ref.q))), "u": max(float(np.max(np.abs(ref.u))), G * dt)}
+    for field in ("q", "u", "impulse_normal", "impulse_tangent"):
+        a, b = getattr(fast, field), getattr(ref, field)
+        assert float(np.max(np.abs(a - b))) <= RTOL * max(scales.get(field, impulses), 1e-300), field
+    for field in ("steps", "contact_solves", "failures", "fallbacks"):
+        assert getattr(fast.stats, field) == getattr(ref.stats, field), field
+    assert impacts(fast) == impacts(ref)
+    return fast
+
+
+def energy(scene, traj, m: float) -> np.ndarray:
+    """Kinetic plus gravitational energy [J] of each recorded state (``y`` the height of the centre)."""
+    kinetic = 0.5 * np.einsum("ij,jk,ik->i", traj.u, scene.mass_matrix, traj.u)
+    return kinetic + m * G * traj.q[:, scene.index("y")]
+
+
+# -- the rocking block ---------------------------------------------------------------------------------
+def test_rocking_block_rocks_on_the_kernel_as_on_the_reference_path():
+    """Housner's block (restitution 0, sticking corners): the impacts move it from corner to corner."""
+    scene = rocking_block.build(theta0=0.1)
+    fast = assert_agree(scene, "enum", 1e-3, 700)
+    assert impacts(fast) >= 2  # it rocked onto the left corner and back
+    theta = fast.q[:, 2]
+    assert theta.min() == pytest.approx(-0.1) and theta.max() > 0.0
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_rocking_block_with_restitution_and_sliding_agrees(solver):
+    """Restitution 0.5 and friction 0.3: the corners bounce and slip (tangential impulses on the bound)."""
+    scene = rocking_block.build(theta0=0.2, e=0.5, mu=0.3)
+    fast = assert_agree(scene, solver, 1e-3, 500)
+    assert impacts(fast) >= 2
+    assert np.ptp(fast.q[:, 0]) > 1e-3  # the block moved sideways: it slid
+
+
+def test_rocking_block_released_past_its_critical_angle_falls():
+    """Released at rest, the block rocks back below atan(b/h) and falls over beyond it (statics)."""
+    b, h = 0.1, 0.3
+    alpha = rocking_block.critical_angle(b, h)
+    below = compiled.simulate(rocking_block.build(b=b, h=h, theta0=alpha - 0.02), dt=1e-3, t_end=1.5)
+    above = compiled.simulate(rocking_block.build(b=b, h=h, theta0=alpha + 0.02), dt=1e-3, t_end=1.5)
+    assert below.q[:, 2].max() > 0.0  # rocked back through upright
+    assert above.q[:, 2].max() <= -(alpha + 0.02) + 1e-12  # never came back
+    assert above.q[-1, 2] < -math.pi / 2  # lies on its side (the corners are its only contacts)
+
+
+def test_rocking_block_energy_does_not_grow():
+    """Mechanical energy does not increase for restitution <= 1.
+
+    Frictionless, every impact conserves (e = 1) or dissipates (e < 1) energy
+    and the step adds none: the energy stays within the rounding of the
+    steps. With friction and e < 1, the step's drift along the pivot (first
+    order in dt) is the only excess: it halves with the step.
+    """
+    eps = np.finfo(float).eps
+    for e in (0.5, 1.0):
+        scene = rocking_block.build(theta0=0.15, e=e, mu=0.0)
+        traj = nsdyn.simulate(scene, dt=1e-3, t_end=0.8)
+        E = energy(scene, traj, 1.0)
+        assert np.max(E - E[0]) <= 10 * len(E) * eps * E[0]
+        if e < 1.0:
+            assert E[-1] < E[0] * (1 - 1e-3)  # the impacts dissipated
+    scene = rocking_block.build(theta0=0.15, e=0.5, mu=1.0)
+    excess = []
+    for dt in (2e-4, 1e-4):
+        E = energy(scene, compiled.simulate(scene, dt=dt, t_end=0.8), 1.0)
+        excess.append(np.max(E - E[0]) / E[0])
+        assert E[-1] < E[0]
+    assert 0.0 <= excess[1] <= 0.75 * excess[0]
+
+
+def test_turning_gaps_are_explained_as_compiled():
+    """The rocking block and the rolling disk need nothing of the Python path."""
+    from nsdyn.models import rolling_disk
+
+    assert compiled.explain(rocking_block.build(), "enum") == []
+    assert compiled.explain(rolling_disk.build(), "enum") == []
+
+
+# -- two disks, springs on turning bodies -------------------------------------------------------------
+def wheel_on_a_hub(centres_apart: float = 0.25) -> nsdyn.Scene:
+    """A wheel (disk, x y theta) hung from a spring and damper at a point of its rim, falling on a
+    fixed hub (a disk-disk contact with friction and restitution)."""
+    b = nsdyn.SceneBuilder("wheel on a hub")
+    wheel = b.rigid_body("wheel", mass=0.5, inertia=0.5 * 0.5 * 0.1**2, x="x", y="y", angle="theta")
+    hub = b.ground()
+    b.unilateral("hub", b.disk_gap("hub", hub, 0.1, wheel, 0.1), restitution=0.4, friction=0.5)
+    b.gap("hang", b.fixed_point(0.05, 0.6), wheel.point(0.1, 0.0), normal=(0.0, -1.0))
+    b.spring("spring", "hang", stiffness=200.0, rest=0.3)
+    b.damper("damper", "hang", damping=0.5)
+    b.constant_force("gravity", {"y": -0.5 * G})
+    b.initial(q={"x": 0.03, "y": centres_apart}, u={"theta": 2.0})
+    return b.build()
+
+
+def test_disks_and_springs_on_turning_points_agree():
+    scene = wheel_on_a_hub()
+    fast = assert_agree(scene, "enum", 5e-4, 800)
+    assert impacts(fast) >= 1 and np.any(fast.impulse_tangent != 0.0)
+
+
+def test_coincident_disk_centres_fail_on_both_paths():
+    b = nsdyn.SceneBuilder("coincident")
+    disk = b.point_mass("disk", 1.0, x="x", y="y")
+    b.unilateral("touch", b.disk_gap("touch", b.ground(), 0.1, disk, 0.1))
+    b.initial(q={"y": 0.0})
+    scene = b.build()
+    for run in (nsdyn.simulate, compiled.simulate):
+        with pytest.raises(nsdyn.ParameterError, match="coincide"):
+            run(scene, dt=1e-3, steps=2)
+
+
+# -- a researcher's own laws ----------------------------------------------------------------------------
+def cubic(g, k, g0):
+    """A hardening spring law [N]: ``-k (g - g0)^3``."""
+    return -k * (g - g0) ** 3
+
+
+def hunt_crossley(g, v, t, k, c):
+    """A compliant contact [N]: ``k d^1.5 (1 - c v)`` for the penetration ``d = -g > 0``."""
+    if g >= 0.0:
+        return 0.0
+    return k * (-g) ** 1.5 * (1.0 - c * v)
+
+
+def pulse(t, a, f):
+    """A drive [-]: ``a sin^2(2 pi f t)``."""
+    return a * math.sin(2.0 * math.pi * f * t) ** 2
+
+
+def soft_wall(g, k):
+    return -k * g if g < 0.0 else 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SoftWall(nsdyn.GapLaw):
+    """A law class of a model file that brings its compiled function."""
+
+    k: float
+
+    def value(self, g):
+        return soft_wall(g, self.k)
+
+    def compiled_form(self):
+        return soft_wall, (self.k,)
+
+
+@dataclasses.dataclass(frozen=True)
+class PythonOnly(nsdyn.GapLaw):
+    """A law class without a compiled form."""
+
+    k: float
+
+    def value(self, g):
+        return -self.k * g
+
+
+def user_scene(law: nsdyn.GapLaw | None = None) -> nsdyn.Scene:
+    b = nsdyn.SceneBuilder("own laws")
+    m = b.point_mass("m", 1.0, x="x", y="y")
+    gx = b.linear_gap("gx", {"x": 1.0})
+    gy = b.gap("gy", b.fixed_point(), m.point())
+    drive = nsdyn.FunctionSignal(pulse, (1.0, 2.0)) + 0.5
+    b.gap_force("cubic", gx, nsdyn.FunctionLaw(cubic, (50.0, 0.1)), drive)
+    b.gap_force("wall", gx, law or SoftWall(1e3))
+    b.function_force("ground", gy, hunt_crossley, (1e5, 0.5))
+    b.constant_force("gravity", {"y": -G})
+    b.initial(q={"x": 0.3, "y": 0.2}, u={"x": -1.0})
+    return b.build()
+
+
+def test_a_researchers_laws_compile_and_agree():
+    scene = user_scene()
+    assert compiled.explain(scene, "enum") == []
+    fast = compiled.simulate(scene, dt=1e-4, steps=6000)
+    ref = nsdyn.simulate(scene, dt=1e-4, steps=6000)
+    assert fast.settings["path"] == "compiled"
+    for field in ("q", "u"):
+        a, b = getattr(fast, field), getattr(ref, field)
+        assert float(np.max(np.abs(a - b))) <= RTOL * float(np.max(np.abs(b))), field
+    assert ref.q[:, 0].min() < 0.0 and ref.q[:, 1].min() < 0.0  # the wall and the ground acted
+    # the laws' parameters are values of the kernel, not its structure: a sweep reuses it
+    other = compiled.build(user_scene(SoftWall(2e3)), kind="trajectory")
+    assert other.key == compiled.build(scene, kind="trajectory").key
+
+
+def test_a_law_without_compiled_form_falls_back_with_its_name():
+    scene = user_scene(PythonOnly(1e3))
+    with pytest.warns(compiled.CompiledFallbackWarning, match="PythonOnly"):
+        assert not compiled.supports(scene, "enum")
+    reasons = compiled.explain(scene, "enum")
+    assert len(reasons) == 1 and "'wall'" in reasons[0] and "PythonOnly" in reasons[0]
+    with pytest.raises(compiled.Unsupported, match="PythonOnly"):
+        compiled.simulate(scene, dt=1e-3, steps=2)
+    nsdyn.simulate(scene, dt=1e-3, steps=2)  # the reference path runs it
+
+
+class _Table:
+    k = 2.0
+
+
+_table = _Table()
+
+
+def opaque(t):
+    return _table.k * t  # an attribute of a Python object: numba cannot compile it
+
+
+def test_a_function_numba_cannot_compile_is_named():
+    b = nsdyn.SceneBuilder("opaque")
+    b.point_mass("m", 1.0, x="x")
+    b.signal_force("push", {"x": 1.0}, nsdyn.FunctionSignal(opaque))
+    scene = b.build()
+    with pytest.warns(compiled.CompiledFallbackWarning, match="opaque"):
+        assert not compiled.supports(scene, "enum")
+    assert any("opaque" in r for r in compiled.explain(scene, "enum"))
+
+
+def test_function_parameters_are_checked():
+    with pytest.raises(nsdyn.ParameterError, match=r"params\[0\]"):
+        nsdyn.FunctionLaw(cubic, (float("nan"), 0.1))
+    with pytest.raises(nsdyn.ParameterError, match="callable"):
+        nsdyn.FunctionSignal(3.0)
+    b = nsdyn.SceneBuilder("bad")
+    b.point_mass("m", 1.0, x="x")
+    b.linear_gap("g", {"x": 1.0})
+    b.function_force("f", "g", hunt_crossley, ("stiff", 0.5))
+    with pytest.raises(nsdyn.ModelError, match="function force 'f'"):
+        b.build()
