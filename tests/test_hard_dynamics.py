@@ -624,7 +624,7 @@ def test_rocking_block_housner_ratio(name):
 
 
 def test_new_parts_fall_back_from_the_compiled_path():
-    """compiled.explain names static friction and disk-disk gaps (auto takes Python); disk-line gaps run."""
+    """compiled.explain names static friction (auto takes Python); disk-line and disk-disk gaps run."""
     compiled = pytest.importorskip("nsdyn.compiled")
     reasons = compiled.explain(stick_slip_oscillator.build(), "enum")
     assert any("static friction" in r for r in reasons)
@@ -633,7 +633,7 @@ def test_new_parts_fall_back_from_the_compiled_path():
     c = b.point_mass("c", 1.0, x="xc", y="yc")
     b.unilateral("touch", b.disk_gap("touch", a, 0.1, c, 0.1))
     b.initial(q={"xc": 0.3})
-    assert any("disk-disk" in r for r in compiled.explain(b.build(), "enum"))
+    assert compiled.explain(b.build(), "enum") == []
     assert compiled.explain(rolling_disk.build(), "enum") == []
 
 
