@@ -21,6 +21,13 @@ about the new corner, so the angular velocity drops by the factor
     r = \\frac{\\omega^+}{\\omega^-} = 1 - \\frac{3}{2} \\sin^2\\alpha,
     \\qquad \\alpha = \\arctan(b / h) .
 
+With friction, Newton's restitution law is kinematic: with ``e = 1`` and
+sticking corners the block can gain energy at an impact (a known property of
+Newton's law with Coulomb friction, of the model and not of the step: the gain,
+about 1e-4 of the energy for the defaults, does not shrink with ``dt``); for
+``e < 1`` or without friction the energy does not grow
+(``tests/test_compiled_turning.py``).
+
 Parameters (SI units)
 ---------------------
 b, h : float

@@ -270,3 +270,12 @@ def test_function_parameters_are_checked():
     b.function_force("f", "g", hunt_crossley, ("stiff", 0.5))
     with pytest.raises(nsdyn.ModelError, match="function force 'f'"):
         b.build()
+
+
+def test_a_function_force_numba_cannot_compile_is_named_by_its_force():
+    b = nsdyn.SceneBuilder("opaque force")
+    m = b.point_mass("m", 1.0, x="x")
+    b.function_force("drag", b.gap("g", b.fixed_point(), m.point(), normal=(1.0, 0.0)),
+                     lambda g, v, t: _table.k * v)  # fmt: skip
+    reasons = compiled.explain(b.build(), "enum")
+    assert len(reasons) == 1 and reasons[0].startswith("function force 'drag'")

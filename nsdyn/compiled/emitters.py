@@ -132,14 +132,20 @@ def _user_function(gen, part, n_state: int, owner: str) -> tuple[str, list[str]]
     return key, [gen.param(p) for p in params]
 
 
-def _function_reasons(n_state: int, what: str):
+def _function_reasons(n_state: int, what: str, owner: Callable[[Any], str] | None = None):
+    """The ``reasons`` of a part with a compiled function: what numba says against it.
+
+    ``owner(part)`` names the part (default: ``what`` and its class).
+    """
+
     def reasons(part) -> list[str]:
         from .codegen import Unsupported
         from .user import prepare_function
 
         func, params = part.compiled_form()
+        name = owner(part) if owner is not None else f"{what} {type(part).__name__}"
         try:
-            prepare_function(func, n_state + len(params), f"{what} {type(part).__name__}")
+            prepare_function(func, n_state + len(params), name)
         except Unsupported as exc:
             return [str(exc)]
         return []
@@ -419,7 +425,8 @@ def _gap_force_reasons(element: GapForce) -> list[str]:
 
 
 def _function_force_reasons(element: FunctionForce) -> list[str]:
-    return _gap_reasons(element) + _function_reasons(3, "function force")(_FunctionForm(element))
+    numba_says = _function_reasons(3, "function force", lambda f: f"function force {f.element.name!r}")
+    return _gap_reasons(element) + numba_says(_FunctionForm(element))
 
 
 @dataclasses.dataclass(frozen=True)
