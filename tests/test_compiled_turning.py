@@ -279,3 +279,32 @@ def test_a_function_force_numba_cannot_compile_is_named_by_its_force():
                      lambda g, v, t: _table.k * v)  # fmt: skip
     reasons = compiled.explain(b.build(), "enum")
     assert len(reasons) == 1 and reasons[0].startswith("function force 'drag'")
+
+
+def test_a_shaken_block_per_period_agrees():
+    """A periodic run: the block under a horizontal sine force, observables on a turning gap."""
+    from nsdyn.observables import Extremum, GapExtremum, ImpactCount, VelocityExtremum
+    from nsdyn.periodic import run_periodic
+
+    b, h, m = 0.1, 0.3, 1.0
+    sb = nsdyn.SceneBuilder("shaken block")
+    block = sb.rigid_body("block", mass=m, inertia=m * (b**2 + h**2) / 3.0, x="x", y="y", angle="theta")
+    for name, dx in (("left", -b), ("right", b)):
+        gap = sb.gap(name, sb.fixed_point(), block.point(dx, -h))
+        sb.unilateral(name, gap, restitution=0.2, friction=1.0)
+    sb.constant_force("gravity", {"y": -m * G})
+    sb.signal_force("shake", {"x": 1.0}, nsdyn.Sine(0.6 * m * G, 2.0))
+    sb.period = 0.5
+    sb.observable(GapExtremum("lift", "left", Extremum.MAX))
+    sb.observable(ImpactCount("hits", "left"))
+    sb.observable(VelocityExtremum("spin", "theta", Extremum.MAX_ABS))
+    sb.initial(q={"y": h})
+    scene = sb.build()
+    kw = dict(steps_per_period=1000, transient_periods=0, record_periods=2)
+    fast = run_periodic(scene, backend="compiled", **kw)
+    ref = run_periodic(scene, backend="python", **kw)
+    assert fast.settings["backend"] == "compiled"
+    np.testing.assert_array_equal(fast.values[:, 1], ref.values[:, 1])
+    assert ref.values[:, 1].sum() > 0 and ref.values[:, 0].max() > 1e-4  # it rocked and hit
+    scale = np.max(np.abs(ref.values), axis=0)
+    assert np.all(np.abs(fast.values - ref.values) <= RTOL * scale)
