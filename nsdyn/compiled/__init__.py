@@ -25,7 +25,8 @@ A solver runs in the kernel when it declares a compiled form
 ``enum`` on one frictionless unilateral contact uses the closed form
 ``Lambda = max(0, -c/G)``; active sets with a fixed LCP matrix (LCP size <= 4)
 are unrolled with precomputed LU factors; the others go through
-:func:`nsdyn.contact_step.solve_step`. Other solvers (the ``qp:*`` family,
+:func:`nsdyn.contact_step.solve_step`, and so do the contacts of turning
+bodies, whose Delassus block is formed in each step. Other solvers (the ``qp:*`` family,
 ``newton-*``, third-party solvers) run on the Python path only.
 """
 

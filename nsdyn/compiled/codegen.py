@@ -33,6 +33,13 @@ plus the bilateral ones):
 - otherwise (``lemke``, ``pgs``, a fallback solver, sign-dependent bounds):
   the problem is written to arrays and solved by :func:`nsdyn.contact_step.solve_step`,
   the function the Python stepper calls.
+
+A scene whose contact directions depend on the configuration (a point on a
+turning body, two disks) has no fixed Delassus block: its gaps and the rows of
+``W`` are evaluated at ``q_M`` in the step (the compiled forms of the gap
+classes, :data:`nsdyn.compiled.emitters.GAPS`, calling :mod:`nsdyn.kinematics`
+as the Python path does), the active set's block is formed there and solved by
+:func:`nsdyn.contact_step.solve_step` (:meth:`_Gen._turning_contacts`).
 """
 
 from __future__ import annotations
@@ -236,6 +243,12 @@ class _Gen:
         if form is None:
             raise Unsupported(f"{owner!r}: gap {gap.name!r} ({type(gap).__name__}) has no compiled form")
         return form
+
+    def _touches(self, gap, owner: str) -> set[int]:
+        """The coordinates a gap's normal and tangent directions can involve."""
+        if gap.is_linear:
+            return {int(j) for j in np.nonzero(gap.w0)[0]} | {int(j) for j in np.nonzero(gap.tangent_w0)[0]}
+        return self._gap_form(gap, owner).touches(gap)
 
     def gap_direction(
         self, gap, L: _Lines, q: list[str] | None = None, tangent: bool = False, owner: str = ""
@@ -543,10 +556,7 @@ class _Gen:
         uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
         fr = [i for i, c in enumerate(contacts) if c.frictional]
         mmax = nc + len(fr)
-        cols = sorted(set().union(*(self._gap_form(c.gap, c.name).touches(c.gap) if not c.gap.is_linear
-                                    else set(np.nonzero(c.gap.w0)[0]) | set(np.nonzero(c.gap.tangent_w0)[0])
-                                    for c in contacts)))  # fmt: skip
-        cols = [int(j) for j in cols]
+        cols = sorted(set().union(*(self._touches(c.gap, c.name) for c in contacts)))
         outs = [j for j in range(n) if any(Minv[j, k] != 0.0 for k in cols)]
         self.uses_dynamic = True
         self.contact_setup = [
