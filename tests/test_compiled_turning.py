@@ -308,3 +308,18 @@ def test_a_shaken_block_per_period_agrees():
     assert ref.values[:, 1].sum() > 0 and ref.values[:, 0].max() > 1e-4  # it rocked and hit
     scale = np.max(np.abs(ref.values), axis=0)
     assert np.all(np.abs(fast.values - ref.values) <= RTOL * scale)
+
+
+def test_two_turning_bodies_in_contact_agree():
+    """Two pivoted rods whose tips meet: the gap has a rotation term for each body."""
+    b = nsdyn.SceneBuilder("two rods")
+    a = b.rigid_body("a", mass=1.0, inertia=0.1, angle="ta", position=(0.0, 0.0, 0.0))
+    c = b.rigid_body("c", mass=1.0, inertia=0.1, angle="tc", position=(1.0, 0.0, 0.0))
+    tips = b.gap("tips", a.point(0.55, 0.0), c.point(-0.55, 0.0), normal=(1.0, 0.0))
+    b.unilateral("tips", tips, restitution=0.8, friction=0.3)
+    b.constant_force("torques", {"ta": -0.5, "tc": 0.5})
+    b.initial(q={"ta": 0.8, "tc": -0.8}, u={"ta": -2.0, "tc": 1.5})
+    scene = b.build()
+    assert scene.contact("tips").gap.rot_index.size == 2
+    fast = assert_agree(scene, "enum", 1e-3, 800)
+    assert impacts(fast) >= 1 and np.any(fast.impulse_tangent != 0.0)  # the tips met, with friction
