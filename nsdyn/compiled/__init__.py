@@ -25,7 +25,8 @@ A solver runs in the kernel when it declares a compiled form
 ``enum`` on one frictionless unilateral contact uses the closed form
 ``Lambda = max(0, -c/G)``; active sets with a fixed LCP matrix (LCP size <= 4)
 are unrolled with precomputed LU factors; the others go through
-:func:`nsdyn.contact_step.solve_step`. Other solvers (the ``qp:*`` family,
+:func:`nsdyn.contact_step.solve_step`, and so do the contacts of turning
+bodies, whose Delassus block is formed in each step. Other solvers (the ``qp:*`` family,
 ``newton-*``, third-party solvers) run on the Python path only.
 """
 
@@ -108,8 +109,6 @@ def explain(
             reasons.append(
                 f"contact {c.name!r}: static friction (mu_s = {c.static_friction}) has no compiled form"
             )
-        if isinstance(c.gap, DiskDiskGap):
-            reasons.append(f"contact {c.name!r}: the disk-disk gap {c.gap.name!r} has no compiled form")
     for s in (solver, fallback):
         if s is None:
             continue
@@ -117,9 +116,6 @@ def explain(
             solver_spec(s)
         except Unsupported as exc:
             reasons.append(str(exc))
-    if not scene.is_linear:
-        names = [c.name for c in scene.contacts if not c.gap.is_linear]
-        reasons.append(f"contacts {names} have nonlinear gaps (rigid-body rotation), not compiled yet")
     uni = sum(1 for c in scene.contacts if c.kind is ContactKind.UNILATERAL)
     if uni > MAX_UNILATERAL:
         reasons.append(
@@ -129,13 +125,15 @@ def explain(
 
 
 class CompiledFallbackWarning(UserWarning):
-    """A scene runs on the Python path because numba cannot compile one of its user forces."""
+    """A scene runs on the Python path because one of its parts (a force element, gap law, signal,
+    gap or observable, typically a researcher's own class or function) has no compiled form."""
 
 
 def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: float | None = None) -> bool:
     """True if a compiled kernel runs ``scene`` with ``solver`` (see :func:`explain`).
 
-    When the only obstacle is a user force that numba cannot compile, a
+    When a part of the scene has no compiled form (a class defined outside
+    nsdyn without ``compiled_form``, a function numba cannot compile), a
     :class:`CompiledFallbackWarning` names it: the caller will run the
     (about a thousand times slower) Python path.
     """
@@ -143,10 +141,11 @@ def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: floa
         reasons = explain(scene, solver, theta=theta)
     except Exception:
         return False
-    if reasons and all(r.startswith("user force ") for r in reasons):
-        warnings.warn(
-            "running on the Python path: " + "; ".join(reasons), CompiledFallbackWarning, stacklevel=2
-        )
+    parts = set(emitters.reasons(scene)) if reasons else set()
+    named = [r for r in reasons if r in parts]
+    if named:
+        message = "running on the Python path: " + "; ".join(named)
+        warnings.warn(message, CompiledFallbackWarning, stacklevel=2)
     return not reasons
 
 
@@ -298,6 +297,11 @@ class Kernel:
                 f"{Status.from_code(status).value} (compiled kernel)",
                 t,
                 active,
+            )
+        if code is Fail.COINCIDENT_CENTRES:
+            names = [g.name for g in scene.gaps.values() if isinstance(g, DiskDiskGap)]
+            raise ParameterError(
+                f"the two disk centres of a gap of {names} coincide at t = {t:.9g} s, the normal is undefined"
             )
         if code is Fail.NEGATIVE_NORMAL_FORCE:
             c = scene.contacts[int(fail[FailSlot.WHICH])]
