@@ -24,8 +24,12 @@ A solver runs in the kernel when it declares a compiled form
 (``LCPSolver.kernel``): ``enum``, ``lemke`` and ``pgs``, with their options.
 ``enum`` on one frictionless unilateral contact uses the closed form
 ``Lambda = max(0, -c/G)``; active sets with a fixed LCP matrix (LCP size <= 4)
-are unrolled with precomputed LU factors; the others go through
-:func:`nsdyn.contact_step.solve_step`. Other solvers (the ``qp:*`` family,
+are unrolled with precomputed LU factors. A kernel whose active sets cannot
+all be written out that way (more unilateral contacts than
+:data:`~nsdyn.compiled.codegen.MAX_ENUMERATED`, another solver, larger
+problems) finds its active set at run time, selects the rows of the Delassus
+matrix and solves through :func:`nsdyn.contact_step.solve_step`, so any
+number of contacts compiles. Other solvers (the ``qp:*`` family,
 ``newton-*``, third-party solvers) run on the Python path only.
 """
 
@@ -49,7 +53,7 @@ from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
 
 from . import emitters
 from .cache import cache_dir, counters, library_hash, load_source
-from .codegen import MAX_UNILATERAL, SolverSpec, Unsupported, generate
+from .codegen import SolverSpec, Unsupported, generate
 from .protocol import FAIL_SIZE, Fail, FailSlot
 
 # The rare refinement step of an unrolled enumeration runs in object mode, holding the GIL
@@ -120,11 +124,6 @@ def explain(
     if not scene.is_linear:
         names = [c.name for c in scene.contacts if not c.gap.is_linear]
         reasons.append(f"contacts {names} have nonlinear gaps (rigid-body rotation), not compiled yet")
-    uni = sum(1 for c in scene.contacts if c.kind is ContactKind.UNILATERAL)
-    if uni > MAX_UNILATERAL:
-        reasons.append(
-            f"{uni} unilateral contacts (the kernels enumerate active sets for at most {MAX_UNILATERAL})"
-        )
     return reasons + emitters.reasons(scene)
 
 
@@ -172,6 +171,11 @@ class Kernel:
         self.params = generated.params
         self.contact_params = generated.contact_params
         self.source = generated.source
+        self.callbacks: tuple = ()
+        if generated.callback:
+            from .runtime import contact_step_c
+
+            self.callbacks = (contact_step_c(),)
 
     @property
     def path(self):
@@ -243,11 +247,12 @@ class Kernel:
             values,
             stats,
             fail,
+            *self.callbacks,
         )
         _first_call(self.key, self.module.periodic, args)
         code = self.module.periodic(*args)
         if code:
-            self.raise_failure(int(code), fail, nc)
+            self.raise_failure(int(code), fail, nc, act)
         return PeriodicResult(
             names=tuple(o.name for o in observables),
             units=tuple(o.unit for o in observables),
@@ -267,19 +272,28 @@ class Kernel:
             },
         )
 
-    def raise_failure(self, code: int, fail: np.ndarray, n_contacts: int) -> None:
+    def raise_failure(
+        self, code: int, fail: np.ndarray, n_contacts: int, active_flags: np.ndarray | None = None
+    ) -> None:
         """Turn a kernel's failure report (:mod:`nsdyn.compiled.protocol`) into the exception the
-        Python path raises."""
+        Python path raises.
+
+        ``active_flags`` is the kernel's ``act`` argument, where a kernel with a run-time
+        active set (reported as -1) leaves the active set of the failed step.
+        """
         scene = self.scene
         t = float(fail[FailSlot.TIME])
         aset = int(fail[FailSlot.ACTIVE_SET])
         status = int(fail[FailSlot.STATUS])
         uni = [i for i, c in enumerate(scene.contacts) if c.kind is ContactKind.UNILATERAL]
-        active = tuple(
-            c.name
-            for i, c in enumerate(scene.contacts)
-            if c.kind is ContactKind.BILATERAL or (i in uni and aset >> uni.index(i) & 1)
-        )
+        if aset < 0 and active_flags is not None:
+            active = tuple(c.name for c, a in zip(scene.contacts, active_flags, strict=True) if a)
+        else:
+            active = tuple(
+                c.name
+                for i, c in enumerate(scene.contacts)
+                if c.kind is ContactKind.BILATERAL or (i in uni and aset >> uni.index(i) & 1)
+            )
         code = Fail(code)
         if code is Fail.NONFINITE_VELOCITY:
             raise StepFailure(f"non-finite velocity after the step at t = {t:.9g} s", t, active)
@@ -555,11 +569,12 @@ def simulate(
         bool(record_impulses),
         stats,
         fail,
+        *kernel.callbacks,
     )
     _first_call(kernel.key, kernel.module.trajectory, args)
     code = kernel.module.trajectory(*args)
     if code:
-        kernel.raise_failure(int(code), fail, nc)
+        kernel.raise_failure(int(code), fail, nc, act)
     return Trajectory(
         t=T,
         q=Q,

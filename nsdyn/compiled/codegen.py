@@ -17,7 +17,9 @@ sweep reuses one compiled kernel as long as the structure stays the same.
 
 Contact problems per active set (the unilateral contacts with ``g(q_M) <=`` their
 activation tolerance, a value in ``P``,
-plus the bilateral ones):
+plus the bilateral ones), where every active set can be written out (at most
+:data:`MAX_ENUMERATED` unilateral contacts, and each set solved in one of the
+first two ways):
 
 - no contact active: no contact code at all;
 - ``enum`` on one frictionless unilateral contact: the closed form
@@ -30,15 +32,27 @@ plus the bilateral ones):
   the elimination of bilateral rows computed once, when the kernel is built;
   the rare polish that changes the support calls
   :func:`nsdyn.solvers.kernels.refine_scaled`;
-- otherwise (``lemke``, ``pgs``, a fallback solver, sign-dependent bounds):
-  the problem is written to arrays and solved by :func:`nsdyn.contact_step.solve_step`,
-  the function the Python stepper calls.
+
+Otherwise (more unilateral contacts, ``lemke``, ``pgs``, ``auto``, a fallback
+solver, sign-dependent bounds, an LCP too large to unroll within
+:data:`UNROLL_BUDGET`) the kernel finds its active set at run time
+(:func:`nsdyn.compiled.runtime.active_contacts`): the contacts' gap
+gradients, ``M^-1 W`` and the Delassus matrix of all rows (constant for gaps
+linear in ``q``) are arrays read from the parameter vector, and each step
+selects the rows of the active contacts and solves their problem with
+:func:`nsdyn.compiled.runtime.contact_velocity`, which calls
+:func:`nsdyn.contact_step.solve_step`, the function the Python stepper calls,
+through a C callback (so that the kernel does not compile the solvers again).
+The generated code of such a kernel has a line per coordinate and per contact
+with a given normal force and loops over arrays, not a block per active set,
+so its size and compile time grow slowly with the number of contacts.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+import re
 
 import numpy as np
 
@@ -52,6 +66,7 @@ from nsdyn.signals import Signal
 from nsdyn.solvers import kernels as K
 from nsdyn.solvers.kernels import Code, Kind
 
+from . import runtime as RT
 from .emitters import FORCES, OBSERVABLES, SIGNALS
 from .expr import Term, emit_linear
 from .protocol import Fail, fail_lines
@@ -59,10 +74,11 @@ from .protocol import Fail, fail_lines
 #: Contact code already generated in this process, by the contacts' data (see ``_Gen.contacts``).
 _CONTACT_CODE: dict = {}
 
-__all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_UNILATERAL", "MAX_STATIC_LCP"]
+__all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_ENUMERATED", "MAX_STATIC_LCP"]
 
-#: Most unilateral contacts a kernel enumerates active sets for (2**k sets).
-MAX_UNILATERAL = 5
+#: Most unilateral contacts a kernel enumerates active sets for (2**k sets, each its own block);
+#: a scene with more finds its active set at run time (see the module's docstring).
+MAX_ENUMERATED = 5
 #: The decorator of the generated kernel functions. ``fastmath={"contract"}`` lets LLVM fuse a
 #: product and a sum into one multiply-add where the CPU has it (and nothing else: no
 #: reassociation, no assumptions about NaN or infinities), which shortens the step's chains of
@@ -76,6 +92,10 @@ MAX_STATIC_LCP = 4
 #: more contacts solves its larger active sets with the shared step solver, so that its kernel
 #: compiles in seconds, not minutes.
 UNROLL_BUDGET = 48
+
+
+class _RunTime(Exception):
+    """An active set needs the shared step solver: the kernel finds its active sets at run time."""
 
 
 class Unsupported(ParameterError):
@@ -101,6 +121,9 @@ class Generated:
     contact_params: np.ndarray
     n: int
     nc: int
+    #: whether the kernel functions take the contact callback
+    #: :func:`nsdyn.compiled.runtime.contact_step_c` as their last argument ``cv``
+    callback: bool = False
 
 
 def _lu(A: np.ndarray):
@@ -151,10 +174,9 @@ class _Gen:
         self.nc = len(scene.contacts)
         self.signal_cache: dict[tuple, str] = {}
         self.tmp = 0
-        self.uses_dynamic = False
         self.uses_refine = False
-        #: the active sets solved by the shared step solver: (name, m, nn, G, bilateral, mu, normal_of)
-        self.dynamic_sets: list[tuple] = []
+        #: set-up lines of the run-time active set (None: the active sets are enumerated)
+        self.runtime: list[str] | None = None
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -291,16 +313,15 @@ class _Gen:
             finally:
                 self.sink = self.values
                 self.tmp = tmp
-            hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.uses_refine, self.dynamic_sets[:])
+            hit = (sub.lines, list(self.cvalues), self.uses_refine, self.runtime)
             if len(_CONTACT_CODE) > 256:
                 _CONTACT_CODE.clear()
             _CONTACT_CODE[key] = hit
-        lines, cvalues, dynamic, refines, sets = hit
+        lines, cvalues, refines, runtime = hit
         L.extend(lines)
         self.cvalues = list(cvalues)
-        self.uses_dynamic = self.uses_dynamic or dynamic
         self.uses_refine = self.uses_refine or refines
-        self.dynamic_sets = list(sets)
+        self.runtime = runtime
 
     def _contact_key(self):
         scene = self.scene
@@ -325,7 +346,6 @@ class _Gen:
 
     def _contacts(self, L: _Lines) -> None:
         scene = self.scene
-        n = self.n
         contacts = scene.contacts
         WN = np.column_stack([c.gap.w0 for c in contacts])
         WT = np.column_stack([c.gap.tangent_w0 for c in contacts])
@@ -333,13 +353,29 @@ class _Gen:
         W = np.hstack([WN, WT])
         MinvW = scene.inverse_mass @ W
         G_all = W.T @ MinvW
-        self.WN, self.WT, self.MinvW, self.G_all = WN, WT, MinvW, G_all
+        self.WN, self.WT, self.MinvW, self.G_all, self.b = WN, WT, MinvW, G_all, b
         uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
-        if len(uni) > MAX_UNILATERAL:
-            raise Unsupported(
-                f"{len(uni)} unilateral contacts: the kernel enumerates active sets "
-                f"for at most {MAX_UNILATERAL}"
-            )
+        if len(uni) <= MAX_ENUMERATED:
+            sub = _Lines()
+            saved = len(self.cvalues), self.tmp
+            try:
+                self._enumerated(sub, uni)
+            except _RunTime:
+                del self.cvalues[saved[0] :]
+                self.tmp = saved[1]
+                self.uses_refine = False
+            else:
+                L.extend(sub.lines)
+                return
+        self.run_time_active_set(L)
+
+    def _enumerated(self, L: _Lines, uni: list[int]) -> None:
+        """The active sets written out, each solved in closed form or by the unrolled enumeration
+        (raises :class:`_RunTime` for a set that needs the shared step solver)."""
+        scene = self.scene
+        n = self.n
+        contacts = scene.contacts
+        WN, b = self.WN, self.b
         bil = [i for i, c in enumerate(contacts) if c.kind is ContactKind.BILATERAL]
         qm = [f"qm{j}" for j in range(n)]
         self.unroll_budget = UNROLL_BUDGET
@@ -472,7 +508,7 @@ class _Gen:
         elif static:
             self.static_enum(prob, lcp, given, L)
         else:
-            self.dynamic(prob, given, a, f, L)
+            raise _RunTime  # this set needs the shared step solver: the kernel's sets are found at run time
         # impulses -> velocity
         for i in range(n):
             du = self.dot(self.MinvW[i, rows], [f"imp{r}" for r in range(m)])
@@ -484,6 +520,144 @@ class _Gen:
                 L(f"pt{i} = 0.0")
         for t, i in enumerate(f):
             L(f"pt{i} = imp{nn + t}")
+
+    # -- the run-time active set ----------------------------------------------------------
+    def run_time_active_set(self, L: _Lines) -> None:
+        """The contact part of a kernel that finds its active set at run time.
+
+        Set-up (:attr:`runtime`, at the kernel's start): the blocks ``rF``
+        (floats) and ``rI`` (integers) of :func:`nsdyn.compiled.runtime.contact_step_c`
+        (layout :func:`nsdyn.compiled.runtime.layout`): the compressed rows of
+        ``W`` and of ``M^-1 W`` (normal rows, then tangent rows), the Delassus
+        matrix of all rows, the rows' restitutions and surface velocities, the
+        friction coefficients, the gaps' offsets and activation tolerances
+        (values, one block of ``PC``), and which contacts are frictional,
+        have a given normal force and are bilateral (structure, in the
+        source). Per step: the midpoint, the active set
+        (:func:`~nsdyn.compiled.runtime.active_contacts`) and, if a contact is
+        active, the contact velocity, by the callback ``cv``.
+        """
+        scene = self.scene
+        n, nc = self.n, self.nc
+        contacts = scene.contacts
+        frictional = np.array([c.frictional for c in contacts], dtype=bool)
+        # the tangent rows of frictionless contacts are never selected: no entries
+        keep = np.concatenate([np.ones(nc, dtype=bool), frictional])
+        W = np.hstack([self.WN, self.WT]) * keep
+        MinvW = self.MinvW * keep
+        given = [c.frictional and c.normal_force is not None for c in contacts]
+
+        def rows(columns: np.ndarray):
+            ptr, idx, val = [0], [], []
+            for r in range(columns.shape[1]):
+                nz = np.nonzero(columns[:, r])[0]
+                idx.extend(int(j) for j in nz)
+                val.extend(float(columns[j, r]) for j in nz)
+                ptr.append(len(idx))
+            return ptr, idx, val
+
+        w_ptr, w_idx, w_val = rows(W)
+        m_ptr, m_idx, m_val = rows(MinvW)
+        n_opt = len(self.solver.options)
+        n_opt2 = len((self.fallback or self.solver).options)
+        f, g = RT.layout(nc, n, n_opt, n_opt2, len(w_val), len(m_val))
+        f, g = [int(v) for v in f], [int(v) for v in g]
+        eps = [c.restitution for c in contacts] + [c.tangent_restitution for c in contacts]
+        surface = [0.0] * nc + [
+            (1.0 + c.tangent_restitution) * c.surface_velocity if c.frictional else 0.0 for c in contacts
+        ]
+        values = np.concatenate(
+            [w_val, m_val, self.G_all.ravel(), eps, surface, [c.friction for c in contacts],
+             [c.gap.b0 for c in contacts], [c.activation_tolerance for c in contacts]]
+        )  # fmt: skip
+        assert values.size == f[10] - f[2]
+        start = len(self.cvalues)
+        self.cvalues.extend(float(v) for v in values)
+        head = [0] * int(RT.Header.SIZE)
+        head[RT.Header.N_CONTACTS] = nc
+        head[RT.Header.N_COORDINATES] = n
+        head[RT.Header.N_OPT] = n_opt
+        head[RT.Header.N_OPT2] = n_opt2
+        head[RT.Header.NNZ_W] = len(w_val)
+        head[RT.Header.NNZ_MINV_W] = len(m_val)
+        ints = head + w_ptr + w_idx + m_ptr + m_idx + [0] * nc + [int(v) for v in frictional] + [
+            int(v) for v in given
+        ] + [int(c.kind is ContactKind.BILATERAL) for c in contacts]
+        assert len(ints) == g[9]
+
+        def view(block: str, offsets, k: int) -> str:
+            return f"{block}[{offsets[k]}:{offsets[k + 1]}]"
+
+        self.runtime = [
+            f"# run-time active set of {nc} contacts",
+            # (loops, not slice assignments: numba compiles a slice assignment's shape check for
+            # seconds)
+            f"rF = np.zeros({f[16]})",
+            f"for j_rt in range({n_opt}):",
+            f"    rF[{f[0]} + j_rt] = opt[j_rt]",
+            f"for j_rt in range({n_opt2}):",
+            f"    rF[{f[1]} + j_rt] = opt2[j_rt]",
+            f"for j_rt in range({values.size}):",
+            f"    rF[{f[2]} + j_rt] = PC[{start} + j_rt]",
+            f"rI = np.array({ints!r}, dtype=np.int64)",
+            f"rI[{int(RT.Header.KIND)}] = kind1",
+            f"rI[{int(RT.Header.KIND2)}] = kind2",
+            f"rw_p = {view('rI', g, 1)}",
+            f"rw_i = {view('rI', g, 2)}",
+            f"rw_v = {view('rF', f, 2)}",
+            f"rbil = {view('rI', g, 8)}",
+            f"rb = {view('rF', f, 8)}",
+            f"rtol = {view('rF', f, 9)}",
+            f"r_act = {view('rI', g, 5)}",
+            f"c_nf = {view('rF', f, 10)}",
+            f"c_pn = {view('rF', f, 11)}",
+            f"c_pt = {view('rF', f, 12)}",
+            f"c_u = {view('rF', f, 13)}",
+            f"c_uf = {view('rF', f, 14)}",
+            f"c_ue = {view('rF', f, 15)}",
+            f"c_qm = np.empty({n})",
+            # the active set of this step is the argument ``act`` itself (so that a failure
+            # reports it), the last step's a copy
+            "c_act = act",
+            "c_pa = act.copy()",
+            "c_sg = sgn",
+            "aset = -1",
+        ]
+        for i, gv in enumerate(given):
+            if gv:
+                L(f"c_nf[{i}] = nfs{i}")
+        for j in range(n):
+            L(f"c_qm[{j}] = qm{j}")
+        for j in range(n):
+            L(f"c_uf[{j}] = uf{j}")
+        L("n_act = active_contacts(rw_p, rw_i, rw_v, rb, rtol, rbil, c_qm, c_act)")
+        L("if n_act == 0:")
+        L(f"    for j_rt in range({nc}):")
+        L("        c_pn[j_rt] = 0.0")
+        L("        c_pt[j_rt] = 0.0")
+        L(f"    for j_rt in range({n}):")
+        L("        c_ue[j_rt] = c_uf[j_rt]")
+        L("else:")
+        L.indent()
+        for j in range(n):
+            L(f"c_u[{j}] = u{j}")
+        L(f"for j_rt in range({nc}):")
+        L("    r_act[j_rt] = c_act[j_rt]")
+        L("st = cv(rF.ctypes, rF.size, rI.ctypes, rI.size, stats.ctypes, c_sg.ctypes, dt)")
+        L(f"if st == {RT.NEGATIVE_NORMAL_FORCE}:")
+        L(f"    which = rI[{int(RT.Header.WHICH)}]")
+        L.extend(
+            fail_lines(
+                Fail.NEGATIVE_NORMAL_FORCE, time="t", active_set="aset", which="which",
+                value="c_nf[which]", time_mid="tM",
+            ),
+            1,
+        )  # fmt: skip
+        L("if st != 0:")
+        L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
+        L.dedent()
+        for j in range(n):
+            L(f"ue{j} = c_ue[{j}]")
 
     @staticmethod
     def _contact_failure(code: Code) -> list[str]:
@@ -514,61 +688,6 @@ class _Gen:
         # finalize_contact (the impulse is exact: this never fails, but it is the contract)
         L(f"    if not res <= {self.param(self.solver.tol)}:")
         L.extend(self._contact_failure(Code.NOT_CONVERGED), 2)
-
-    def dynamic(self, prob: ContactProblem, given, a, f, L: _Lines) -> None:
-        """The contact problem in arrays, solved by :func:`nsdyn.contact_step.solve_step`.
-
-        The arrays of each such active set are made once, at the kernel's
-        start (the constant Delassus block, the row kinds, the friction
-        coefficients); a step fills in the free velocities, the bounds, the
-        expected signs and the warm start (the last step's impulses).
-        """
-        m, nn = prob.size, prob.n_normal
-        nt = m - nn
-        k = len(self.dynamic_sets)
-        name = f"ds{k}"
-        G = [self.param(v) if v != 0.0 else _lit(0.0) for v in prob.G.ravel()]
-        mu = [self.param(v) for v in prob.mu]
-        self.dynamic_sets.append((name, m, nn, G, [bool(b) for b in prob.bilateral], mu,
-                                  [int(v) for v in prob.normal_of]))  # fmt: skip
-        self.uses_dynamic = True
-        for i in range(m):
-            L(f"{name}_c[{i}] = c{i}")
-        for t in range(nt):
-            L(f"{name}_bd[{t}] = bd{t}")
-            L(f"{name}_sg[{t}] = sg{f[t]}")
-        # the warm start: the last step's impulses (MoreauMidpoint keeps them; 0 where inactive)
-        for r, i in enumerate(a):
-            L(f"{name}_w[{r}] = pn{i}")
-        for t, i in enumerate(f):
-            L(f"{name}_w[{nn + t}] = pt{i}")
-        L(
-            f"st, st_last, st_it, st_r = solve_step(kind1, opt, kind2, opt2, {name}_G, {name}_c, {nn}, "
-            f"{name}_bil, {name}_mu, {name}_nof, {name}_bd, {name}_sg, {name}_w, {name}_imp, stats)"
-        )
-        L("if st != 0:")
-        L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
-        for t, i in enumerate(f):
-            L(f"sg{i} = {name}_sg[{t}]")
-        for r in range(m):
-            L(f"imp{r} = {name}_imp[{r}]")
-
-    def _dynamic_setup(self, L: _Lines) -> None:
-        for name, m, nn, G, bil, mu, nof in self.dynamic_sets:
-            nt = m - nn
-            L(f"{name}_G = np.empty(({m}, {m}))")
-            for i in range(m):
-                L("; ".join(f"{name}_G[{i}, {j}] = {G[i * m + j]}" for j in range(m)))
-            L(f"{name}_bil = np.array([{', '.join(str(b) for b in bil)}], dtype=np.bool_)")
-            mu_list = ", ".join(mu)
-            L(f"{name}_mu = np.array([{mu_list}], dtype=np.float64)" if nt else f"{name}_mu = np.zeros(0)")
-            L(
-                f"{name}_nof = np.array([{', '.join(str(v) for v in nof)}], dtype=np.int64)"
-                if nt
-                else f"{name}_nof = np.zeros(0, dtype=np.int64)"
-            )
-            for part, size in (("c", m), ("bd", nt), ("sg", nt), ("w", m), ("imp", m)):
-                L(f"{name}_{part} = np.zeros({size})")
 
     def static_enum(self, prob: ContactProblem, lcp: ContactLCP, given, L: _Lines) -> None:
         """The standard form and the enumeration for a fixed LCP matrix, unrolled."""
@@ -929,9 +1048,14 @@ class _Gen:
             if isinstance(o, GapExtremum) and not scene.gaps[o.gap].is_linear:
                 raise Unsupported(f"observable {o.name!r} is on the nonlinear gap {o.gap!r}")
             emitter.emit(self, o, k, obs_init, obs_step, obs_end)
+        runtime = self.runtime is not None
+        if runtime:
+            for block in (obs_init, obs_step, obs_end):
+                block.lines[:0] = _contact_aliases(block.lines)
         opt_lines = self._opt_lines()
         loads = [f"p{k} = P[{k}]" for k in range(len(self.values))]
-        loads += [f"pc{k} = PC[{k}]" for k in range(len(self.cvalues))]
+        if not runtime:  # the run-time active set reads its parameters as blocks
+            loads += [f"pc{k} = PC[{k}]" for k in range(len(self.cvalues))]
         head = [
             '"""nsdyn kernel (generated by nsdyn.compiled.codegen; do not edit)."""',
             f"# scene {scene.name!r}: {n} coordinates {list(scene.coordinates)}, "
@@ -947,8 +1071,8 @@ class _Gen:
         ]
         if self.uses_refine:
             head.append("from nsdyn.solvers.kernels import refine_scaled")
-        if self.uses_dynamic:
-            head.append("from nsdyn.contact_step import solve_step")
+        if runtime:
+            head.append("from nsdyn.compiled.runtime import active_contacts")
         head.append("")
         if self.user_keys:
             head.append("from nsdyn.compiled.user import lookup")
@@ -961,36 +1085,38 @@ class _Gen:
 
         def setup(L: _Lines) -> None:
             L.extend(loads)
-            if self.uses_dynamic:
+            if runtime:
                 L.extend(opt_lines)
-                self._dynamic_setup(L)
+                L.extend(self.runtime)
             if self.user_keys:
                 L(f"qb = np.zeros({n})")
                 L(f"ub = np.zeros({n})")
             for j in range(n):
                 L(f"q{j} = q[{j}]")
                 L(f"u{j} = u[{j}]")
-            for i in range(nc):
+            for i in range(0 if runtime else nc):
                 L(f"pa{i} = act[{i}]")
                 L(f"act{i} = pa{i}")
                 L(f"pn{i} = 0.0")
                 L(f"pt{i} = 0.0")
-            for i in frictional:
+            for i in () if runtime else frictional:
                 L(f"sg{i} = sgn[{i}]")
             L("hdt = 0.5 * dt")
             L("n_steps = 0")
             L("n_solves = 0")
             L("n_iter = 0")
             L("max_res = 0.0")
-            L("aset = 0")
+            if not runtime:
+                L("aset = 0")
 
         def writeback(L: _Lines) -> None:
             for j in range(n):
                 L(f"q[{j}] = q{j}")
                 L(f"u[{j}] = u{j}")
-            for i in range(nc):
+            # (the run-time active set keeps its state in ``act`` and ``sgn`` themselves)
+            for i in range(0 if runtime else nc):
                 L(f"act[{i}] = pa{i}")
-            for i in frictional:
+            for i in () if runtime else frictional:
                 L(f"sgn[{i}] = sg{i}")
             L(f"stats[{int(Slot.STEPS)}] += n_steps")
             L(f"stats[{int(Slot.CONTACT_SOLVES)}] += n_solves")
@@ -1006,9 +1132,12 @@ class _Gen:
         return "\n".join(B.lines)
 
     def _periodic(self, B, setup, writeback, step, obs, obs_init, obs_step, obs_end) -> None:
-        nc = self.nc
         B(KERNEL_DECORATOR)
-        B("def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, fail):")
+        cv = ", cv" if self.runtime is not None else ""
+        B(
+            "def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, "
+            f"fail{cv}):"
+        )
         B.indent()
         B('"""Whole forcing periods; observables of the recorded ones in ``values``."""')
         setup(B)
@@ -1032,8 +1161,7 @@ class _Gen:
             B.indent()
             B.extend(obs_step.lines)
             B.dedent()
-        for i in range(nc):
-            B(f"pa{i} = act{i}")
+        self._last_active(B)
         B.dedent()
         if obs and obs_end.lines:
             B("if rec:")
@@ -1052,7 +1180,7 @@ class _Gen:
         B(KERNEL_DECORATOR)
         B(
             "def trajectory(P, PC, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
-            "rec_imp, stats, fail):"
+            "rec_imp, stats, fail" + (", cv):" if self.runtime is not None else "):")
         )
         B.indent()
         B('"""A plain run of ``n_steps_run`` steps from ``t0``, keeping every ``record_every``-th state."""')
@@ -1063,11 +1191,15 @@ class _Gen:
         B("t = t0 + i * dt")
         B.extend(step)
         B("n_steps += 1")
-        for i in range(nc):
-            B(f"pa{i} = act{i}")
+        self._last_active(B)
         B("if rec_imp:")
         B.indent()
-        if nc:
+        if self.runtime is not None:
+            B(f"for j_rt in range({nc}):")
+            B("    PN[i, j_rt] = c_pn[j_rt]")
+            B("    PT[i, j_rt] = c_pt[j_rt]")
+            B("    ACT[i, j_rt] = c_act[j_rt]")
+        elif nc:
             for i in range(nc):
                 B(f"PN[i, {i}] = pn{i}")
                 B(f"PT[i, {i}] = pt{i}")
@@ -1089,14 +1221,35 @@ class _Gen:
         B.dedent()
         B("")
 
+    def _last_active(self, B: _Lines) -> None:
+        """The step's active set becomes the last step's."""
+        if self.runtime is not None:
+            B(f"for j_rt in range({self.nc}):")
+            B("    c_pa[j_rt] = c_act[j_rt]")
+        for i in range(0 if self.runtime is not None else self.nc):
+            B(f"pa{i} = act{i}")
+
     def _opt_lines(self) -> list[str]:
         kind2 = -1 if self.fallback is None else int(self.fallback.kind)
-        out = [f"kind1 = {int(self.solver.kind)}", f"kind2 = {kind2}"]
+        # read from P, not written as literals: numba compiles a callee once per literal
+        # argument, and the shared functions' cached machine code is for plain integers
+        out = [f"kind1 = int({self.param(self.solver.kind)})", f"kind2 = int({self.param(kind2)})"]
         for name, spec in (("opt", self.solver), ("opt2", self.fallback or self.solver)):
             out.append(f"{name} = np.empty({len(spec.options)})")
             for k, v in enumerate(spec.options):
                 out.append(f"{name}[{k}] = {self.param(v)}")
         return out
+
+
+_CONTACT_NAME = re.compile(r"\b(act|pa|pn|pt)(\d+)\b")
+_CONTACT_ARRAY = {"act": "c_act", "pa": "c_pa", "pn": "c_pn", "pt": "c_pt"}
+
+
+def _contact_aliases(lines: list[str]) -> list[str]:
+    """The per-contact names (``act3``, ``pn3``, ...) that observables' ``lines`` read, taken from
+    the arrays of the run-time active set."""
+    names = sorted({m.group(0): m for line in lines for m in _CONTACT_NAME.finditer(line)}.items())
+    return [f"{name} = {_CONTACT_ARRAY[m.group(1)]}[{m.group(2)}]" for name, m in names]
 
 
 def generate(
@@ -1126,4 +1279,5 @@ def generate(
         contact_params=np.array(gen.cvalues, dtype=float),
         n=scene.n,
         nc=len(scene.contacts),
+        callback=gen.runtime is not None,
     )

@@ -1,10 +1,25 @@
-"""Scalar helpers of the generated kernels that no Python path needs.
+"""Helpers of the generated kernels that no Python path needs.
 
 - :func:`pow2_bits`, :func:`pow2_pair`: the nearest power of two (and its
   reciprocal) from the bits of a float (the closed-form contact and the
   unrolled enumeration scale by them every step);
 - :func:`sin_positive`: the sign of a square wave without calling ``sin``
-  where it is certain.
+  where it is certain;
+- :func:`active_contacts` and :func:`contact_velocity`: the run-time active
+  set of a kernel with many contacts (which contacts are active, the rows of
+  the Delassus matrix they select, the contact problem of those rows solved by
+  :func:`nsdyn.contact_step.solve_step`, and the velocity jump), as
+  :meth:`MoreauMidpoint.step <nsdyn.stepping.MoreauMidpoint.step>` takes it;
+  a kernel calls :func:`contact_velocity` through :func:`contact_step_c`, a
+  C callback passed to it as an argument.
+
+Why a callback: numba links the code of every compiled function a new
+function calls into that function's module and optimizes the whole again, so
+a kernel that called :func:`nsdyn.contact_step.solve_step` directly would
+recompile the solvers (tens of seconds per kernel). A call through an address
+passed as an argument links nothing: a kernel compiles in about a second,
+and numba's disk cache keeps both the kernel and the callback (the address is
+an argument, not a constant of the machine code).
 
 Everything else a kernel calls is shared with the Python path
 (:mod:`nsdyn.contact_step`, :mod:`nsdyn.solvers.kernels`).
@@ -12,15 +27,32 @@ Everything else a kernel calls is shared with the Python path
 
 from __future__ import annotations
 
+import enum
+import functools
 import math
 
+import numpy as np
 from llvmlite import ir
-from numba import types
+from numba import carray, cfunc, types
 from numba.extending import intrinsic
 
+from nsdyn.contact_step import Slot, solve_step
 from nsdyn.solvers.kernels import jit, pow2
 
-__all__ = ["pow2_bits", "pow2_pair", "sin_positive"]
+__all__ = [
+    "pow2_bits",
+    "pow2_pair",
+    "sin_positive",
+    "active_contacts",
+    "contact_velocity",
+    "contact_step_c",
+    "layout",
+    "NEGATIVE_NORMAL_FORCE",
+    "Header",
+]
+
+#: Code of :func:`contact_velocity` for a given normal force below zero (the solver codes are >= 0).
+NEGATIVE_NORMAL_FORCE = -1
 
 _PI = math.pi
 _INV_PI = 1.0 / math.pi
@@ -97,3 +129,219 @@ def sin_positive(x):
         if 1e-7 < r < _PI - 1e-7:
             return (int(k) & 1) == 0
     return math.sin(x) > 0.0
+
+
+# -- the run-time active set ------------------------------------------------------------------
+# The rows of a scene's contacts are numbered as in MoreauMidpoint: row i < nc is the normal
+# row of contact i, row nc + i its tangent row. A matrix whose columns are rows' vectors (the
+# gap gradients w_N, w_T, or M^-1 w) is held in compressed form, one segment per row: the
+# entries ptr[r] .. ptr[r + 1] - 1 of idx (coordinates) and val (coefficients).
+
+
+@jit
+def _row_dot(ptr, idx, val, r, x):
+    """The sum of ``val[k] * x[idx[k]]`` over row ``r``'s entries, in their order."""
+    s = 0.0
+    for k in range(ptr[r], ptr[r + 1]):
+        s += val[k] * x[idx[k]]
+    return s
+
+
+@jit
+def active_contacts(ptr, idx, val, b, tol, bilateral, qm, act):
+    """Which contacts are active at the midpoint ``qm`` [m, rad]: their number; the flags in ``act``.
+
+    A contact is active when it is bilateral or its gap :math:`g = w_N^T q_M + b`
+    [m] (normal rows of ``ptr, idx, val``; ``b``, shape (nc,)) is at most its
+    activation tolerance ``tol`` [m], shape (nc,).
+    """
+    count = 0
+    for i in range(act.shape[0]):
+        a = bilateral[i] != 0 or _row_dot(ptr, idx, val, i, qm) + b[i] <= tol[i]
+        act[i] = a
+        count += a
+    return count
+
+
+@jit
+def contact_velocity(
+    kind, opt, kind2, opt2, act, frictional, given, bilateral,
+    ptr, idx, val, mptr, midx, mval, G_all, eps, surface, mu, normal_force, dt,
+    sign, pn, pt, u, uf, ue, stats,
+):  # fmt: skip
+    """The contact part of a step with the active set ``act``: ``(code, contact)``.
+
+    The active contacts ``a`` and the frictional ones among them ``f`` select
+    the rows ``(a, nc + f)``; their Delassus block is read from ``G_all``
+    (the matrix of all rows, shape (2 nc, 2 nc), flattened by rows; constant
+    for gaps linear in ``q``), their right-hand
+    side is :math:`c = W^T u_F + \\varepsilon\\, W^T u - (1 + \\varepsilon_T) v_s`
+    (``eps``, ``surface``: shape (2 nc,), per row), and the problem is solved
+    by :func:`nsdyn.contact_step.solve_step` with the last step's impulses
+    ``pn``, ``pt`` [N s] as warm start. The tangent bound of a contact with a
+    given normal force is ``mu * normal_force * dt`` [N s]; of the others,
+    ``mu`` times the normal impulse. On success ``ue = uf + M^-1 W Lambda``
+    [m/s] (columns of ``M^-1 W`` in ``mptr, midx, mval``), ``pn``, ``pt``
+    hold this step's impulses (0 where inactive), ``sign`` the expected signs
+    of the normal impulses (bilateral friction), and the code is 0. Otherwise
+    the code is the solver's (:class:`~nsdyn.solvers.kernels.Code`), or
+    :data:`NEGATIVE_NORMAL_FORCE` with the contact's index.
+    """
+    nc = act.shape[0]
+    na = 0
+    nf = 0
+    for i in range(nc):
+        if act[i]:
+            na += 1
+            if frictional[i] != 0:
+                nf += 1
+    m = na + nf
+    rows = np.empty(m, dtype=np.int64)
+    pos = np.full(nc, -1, dtype=np.int64)
+    k = 0
+    for i in range(nc):
+        if act[i]:
+            pos[i] = k
+            rows[k] = i
+            k += 1
+    for i in range(nc):
+        if act[i] and frictional[i] != 0:
+            rows[k] = nc + i
+            k += 1
+    c = np.empty(m)
+    for r in range(m):
+        row = rows[r]
+        x = _row_dot(ptr, idx, val, row, uf)
+        if eps[row] != 0.0:
+            x += eps[row] * _row_dot(ptr, idx, val, row, u)
+        c[r] = x - surface[row]
+    bil = np.empty(na, dtype=np.bool_)
+    warm = np.empty(m)
+    for r in range(na):
+        bil[r] = bilateral[rows[r]] != 0
+        warm[r] = pn[rows[r]]
+    mu_f = np.empty(nf)
+    nof = np.empty(nf, dtype=np.int64)
+    bound = np.zeros(nf)
+    sign_f = np.empty(nf)
+    for t in range(nf):
+        i = rows[na + t] - nc
+        mu_f[t] = mu[i]
+        sign_f[t] = sign[i]
+        warm[na + t] = pt[i]
+        if given[i] != 0:
+            nof[t] = -1
+            bound[t] = mu[i] * normal_force[i] * dt
+            if bound[t] < 0.0:
+                return NEGATIVE_NORMAL_FORCE, i
+        else:
+            nof[t] = pos[i]
+    G = np.empty((m, m))
+    ng = 2 * nc
+    for r in range(m):
+        for s in range(m):
+            G[r, s] = G_all[rows[r] * ng + rows[s]]
+    imp = np.zeros(m)
+    code, _, _, _ = solve_step(
+        kind, opt, kind2, opt2, G, c, na, bil, mu_f, nof, bound, sign_f, warm, imp, stats
+    )
+    if code != 0:
+        return code, -1
+    pn[:] = 0.0
+    pt[:] = 0.0
+    ue[:] = uf
+    for r in range(m):
+        row = rows[r]
+        if r < na:
+            pn[row] = imp[r]
+        else:
+            pt[row - nc] = imp[r]
+            sign[row - nc] = sign_f[r - na]
+        for k in range(mptr[row], mptr[row + 1]):
+            ue[midx[k]] += mval[k] * imp[r]
+    return 0, -1
+
+
+# -- the callback of the kernels ----------------------------------------------------------------
+class Header(enum.IntEnum):
+    """Slots of the head of the integer block ``I`` of :func:`contact_step_c`."""
+
+    N_CONTACTS = 0
+    N_COORDINATES = 1
+    KIND = 2
+    KIND2 = 3
+    N_OPT = 4
+    N_OPT2 = 5
+    NNZ_W = 6
+    NNZ_MINV_W = 7
+    #: out: the contact of a negative given normal force
+    WHICH = 8
+    SIZE = 9
+
+
+_N_STATS = len(Slot)
+_HEADER_SIZE = int(Header.SIZE)
+
+
+@jit
+def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
+    """Where each array of the run-time active set starts in the blocks ``F`` (floats) and ``I``.
+
+    ``F``: ``opt, opt2, W values, M^-1 W values, G_all (2 nc x 2 nc), eps (2 nc), surface (2 nc),
+    mu, b, tol, normal_force, pn, pt (nc each), u, uf, ue (n each)``; ``I``: the
+    :class:`Header`, ``W ptr (2 nc + 1), W idx, M^-1 W ptr, M^-1 W idx, act, frictional, given,
+    bilateral (nc each)``. Returns ``(F offsets (17,), I offsets (10,))``, the last of each the
+    block's size.
+    """
+    f = np.empty(17, dtype=np.int64)
+    sizes_f = (n_opt, n_opt2, nnz_w, nnz_m, 4 * nc * nc, 2 * nc, 2 * nc, nc, nc, nc, nc, nc, nc, n, n, n)
+    f[0] = 0
+    for k in range(16):
+        f[k + 1] = f[k] + sizes_f[k]
+    g = np.empty(10, dtype=np.int64)
+    sizes_i = (_HEADER_SIZE, 2 * nc + 1, nnz_w, 2 * nc + 1, nnz_m, nc, nc, nc, nc)
+    g[0] = 0
+    for k in range(9):
+        g[k + 1] = g[k] + sizes_i[k]
+    return f, g
+
+
+#: ``int64(F*, nF, I*, nI, stats*, sign*, dt)``: the signature of :func:`contact_step_c`.
+CONTACT_STEP_SIGNATURE = types.int64(
+    types.CPointer(types.float64),
+    types.int64,
+    types.CPointer(types.int64),
+    types.int64,
+    types.CPointer(types.float64),
+    types.CPointer(types.float64),
+    types.float64,
+)
+
+
+def _contact_step(Fp, nF, Ip, nI, sp, gp, dt):  # pragma: no cover - compiled
+    """The body of :func:`contact_step_c`."""
+    F = carray(Fp, (nF,))
+    Iv = carray(Ip, (nI,))
+    nc = Iv[Header.N_CONTACTS]
+    n = Iv[Header.N_COORDINATES]
+    stats = carray(sp, (_N_STATS,))
+    sign = carray(gp, (nc,))
+    f, g = layout(nc, n, Iv[Header.N_OPT], Iv[Header.N_OPT2], Iv[Header.NNZ_W], Iv[Header.NNZ_MINV_W])
+    code, which = contact_velocity(
+        Iv[Header.KIND], F[f[0]:f[1]], Iv[Header.KIND2], F[f[1]:f[2]],
+        Iv[g[5]:g[6]], Iv[g[6]:g[7]], Iv[g[7]:g[8]], Iv[g[8]:g[9]],
+        Iv[g[1]:g[2]], Iv[g[2]:g[3]], F[f[2]:f[3]], Iv[g[3]:g[4]], Iv[g[4]:g[5]], F[f[3]:f[4]],
+        F[f[4]:f[5]], F[f[5]:f[6]], F[f[6]:f[7]], F[f[7]:f[8]], F[f[10]:f[11]], dt,
+        sign, F[f[11]:f[12]], F[f[12]:f[13]], F[f[13]:f[14]], F[f[14]:f[15]], F[f[15]:f[16]], stats,
+    )  # fmt: skip
+    Iv[Header.WHICH] = which
+    return code
+
+
+@functools.lru_cache(maxsize=1)
+def contact_step_c():
+    """The C callback of the kernels with a run-time active set (compiled, or loaded from numba's
+    cache, at the first call; ``import`` stays cheap): :func:`contact_velocity` on the blocks
+    ``F``, ``I`` (see :func:`layout`), the statistics vector and the expected signs (shape (nc,));
+    its code, and the contact of a negative given normal force in ``I[Header.WHICH]``."""
+    return cfunc(CONTACT_STEP_SIGNATURE, cache=True, error_model="numpy")(_contact_step)
