@@ -85,7 +85,8 @@ def test_console_script_runs(tmp_path):
 def test_compiled_backend_writes_the_same_csv(tmp_path, capsys):
     python, compiled = tmp_path / "python.csv", tmp_path / "compiled.csv"
     base = ["simulate", "wrmma", "--set", "f_ratio=1.05", "--periods", "3", "--steps-per-period", "200"]
-    assert main([*base, "--out", str(python)]) == 0
+    assert main([*base, "--backend", "python", "--out", str(python)]) == 0
+    assert "python path" in capsys.readouterr().out
     assert main([*base, "--backend", "compiled", "--out", str(compiled)]) == 0
     assert "compiled path" in capsys.readouterr().out
     # the same columns and times; the values agree to rounding (the contract between the paths)
@@ -94,6 +95,15 @@ def test_compiled_backend_writes_the_same_csv(tmp_path, capsys):
     for name in a.dtype.names:
         scale = max(float(np.max(np.abs(a[name]))), 1e-300)
         assert float(np.max(np.abs(a[name] - b[name]))) <= 1e-9 * scale, name
+
+
+def test_the_default_backend_is_auto(tmp_path, capsys):
+    """Compiled where the kernel runs the scene and the solver, the reference path elsewhere."""
+    base = ["simulate", "bouncing_ball", "--t-end", "0.01"]
+    assert main([*base, "--out", str(tmp_path / "a.csv")]) == 0
+    assert "compiled path" in capsys.readouterr().out
+    assert main([*base, "--solver", "qp:osqp", "--out", str(tmp_path / "b.csv")]) == 0
+    assert "python path" in capsys.readouterr().out
 
 
 def test_compiled_backend_refuses_what_it_cannot_run(tmp_path, capsys):

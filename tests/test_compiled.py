@@ -140,6 +140,65 @@ def test_simulate_equals_python_iterative_and_pivoting(solver):
     assert ref.stats.failures > 0
 
 
+#: The solvers that run in the kernels (from the registry).
+COMPILED_SOLVERS = [name for name in nsdyn.solvers.available() if nsdyn.solvers.get_solver(name).compiled_form()]
+#: A chain of balls dropped onto the floor: every contact closes within the horizon (impacts up
+#: and down the column, then the column settling), a contact problem of up to n rows per step.
+CHAIN = dict(h0=0.002, delta=0.0005, e=0.5)
+
+
+@pytest.mark.parametrize("solver", COMPILED_SOLVERS)
+def test_a_chain_of_20_balls_compiles_and_agrees(solver):
+    scene = load_model("ball_chain").build(n=20, **CHAIN)
+    assert compiled.supports(scene, solver) and compiled.explain(scene, solver) == []
+    if solver == "enum":  # 2**20 supports: enumeration refuses the closed column (max_size)
+        scene = load_model("ball_chain").build(n=8, **CHAIN)
+    fast, ref = _compare_trajectories(scene, solver, 1e-4, 400)
+    assert ref.active[-1].all() and ref.stats.contact_solves > 300  # the whole column closed
+    # impacts counted alike: contacts that close with a positive impulse
+    opened = ~ref.active[:-1] & ref.active[1:] & (ref.impulse_normal[1:] > 0)
+    assert opened.sum() >= scene.n and np.array_equal(
+        ~fast.active[:-1] & fast.active[1:] & (fast.impulse_normal[1:] > 0), opened
+    )
+
+
+def test_run_time_kernels_grow_as_loops():
+    """Many contacts: no block per active set, the generated source grows with n, not 2**n."""
+    sizes = {}
+    for n in (8, 64):
+        scene = load_model("ball_chain").build(n=n)
+        source = compiled.build(scene, "lemke").source
+        assert "aset ==" not in source and "for j_rt in range" in source
+        sizes[n] = len(source.splitlines())
+    assert sizes[64] < 10 * sizes[8]
+
+
+def test_run_time_kernel_periodic_with_observables_agrees(wrmma):
+    # eight hammers: more unilateral contacts than are enumerated; impact counts and gap
+    # extrema read the run-time active set's arrays
+    scene = wrmma.build(n_hammers=8, Fc=0.0, beta=10.0, B=5e-3, side=(1, -1) * 4, phase_step=np.pi / 4)
+    assert "aset ==" not in compiled.build(scene, "enum").source
+    run = dict(steps_per_period=200, transient_periods=1, record_periods=2)
+    for solver in ("enum", "lemke"):
+        fast = compiled.run_periodic(scene, solver=solver, **run)
+        ref = run_periodic(scene, solver=solver, backend="python", **run)
+        assert max_rel(fast.values, ref.values) <= RTOL
+        assert max_rel(fast.q, ref.q) <= RTOL and max_rel(fast.u, ref.u) <= RTOL
+        assert np.array_equal(fast.active, ref.active)
+        assert_same_stats(fast.stats, ref.stats)
+
+
+def test_run_time_kernel_failure_names_the_active_contacts():
+    scene = load_model("ball_chain").build(n=8, **CHAIN)
+    solver = nsdyn.solvers.get_solver("pgs", max_iter=1)
+    with pytest.raises(nsdyn.StepFailure) as ref:
+        nsdyn.simulate(scene, dt=1e-4, steps=400, solver=solver)
+    with pytest.raises(nsdyn.StepFailure) as fast:
+        compiled.simulate(scene, dt=1e-4, steps=400, solver=solver)
+    assert fast.value.active == ref.value.active and fast.value.t == ref.value.t
+    assert "compiled kernel" in str(fast.value)
+
+
 def test_sweep_values_share_one_kernel(wrmma):
     a = compiled.build(wrmma.build(Fc=0.0, f_ratio=1.0, B=5e-3))
     b = compiled.build(wrmma.build(Fc=0.0, f_ratio=1.3, B=3e-3, beta=100.0))

@@ -41,9 +41,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--backend",
         choices=("python", "compiled", "auto"),
-        default="python",
-        help="python: the reference stepper; compiled: the scene's compiled kernel (compiled once, "
-        "then cached); auto: compiled when it supports the scene and the solver",
+        default="auto",
+        help="auto (default): the scene's compiled kernel when it supports the scene and the solver, "
+        "else the reference stepper; python: the reference stepper; compiled: the compiled kernel "
+        "(compiled once, then cached), an error where it cannot run the scene",
     )
     p.add_argument(
         "--theta",
