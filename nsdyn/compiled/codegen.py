@@ -1052,7 +1052,7 @@ class _Gen:
         if runtime:
             for block in (obs_init, obs_step, obs_end):
                 block.lines[:0] = _contact_aliases(block.lines)
-        opt_lines = self._opt_lines()
+        opt_lines = self._opt_lines() if runtime else []
         loads = [f"p{k} = P[{k}]" for k in range(len(self.values))]
         if not runtime:  # the run-time active set reads its parameters as blocks
             loads += [f"pc{k} = PC[{k}]" for k in range(len(self.cvalues))]

@@ -1,0 +1,114 @@
+"""Cold compile time and peak memory of the kernel of a chain of n balls (a plain script, not a test).
+
+    python benchmarks/bench_compile.py [--n 1-64] [--solver enum] [--markdown]
+
+The scene is ``models/ball_chain.py`` with ``n`` balls (``n`` unilateral
+contacts with restitution: the floor and each pair of neighbours). For each
+``n`` a fresh Python process with an **empty kernel cache** (its own
+``NSDYN_CACHE_DIR``) builds the scene, generates the kernel's source and
+compiles it (``compiled.simulate`` of one step); numba's cache of nsdyn's
+**shared compiled functions** (the solvers, the contact step, the kernels'
+callback) is **warm**: one process is run first, untimed, to fill it, as on
+any machine after nsdyn's first use. The loading of those shared functions is
+timed on its own (``shared``) and is not part of ``compile``.
+
+Columns: ``n``; the generated source's lines; ``generate`` (source and
+parameter vector) [s]; ``compile`` (numba, first call of the kernel) [s];
+``shared`` [s]; ``peak RSS`` of the process [MB] (``ru_maxrss``: the whole
+process, Python, numpy and numba included) and ``compile RSS`` [MB], what
+the generation and the compilation added to it. Targets: compile <= 10 s and
+peak RSS <= 500 MB for every n.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+CHILD = r"""
+import json, resource, sys, time
+n, solver = int(sys.argv[1]), sys.argv[2]
+import nsdyn.compiled as compiled
+from nsdyn.compiled import runtime
+from nsdyn.modelfile import load_model
+
+def rss():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
+
+scene = load_model("ball_chain").build(n=n)
+t = time.perf_counter()
+runtime.contact_step_c()
+compiled._touch(0.0)
+shared = time.perf_counter() - t
+before = rss()
+t = time.perf_counter()
+kernel = compiled.build(scene, solver, kind="trajectory")
+generate = time.perf_counter() - t
+t = time.perf_counter()
+compiled.simulate(scene, dt=1e-4, steps=1, solver=solver)
+compile_s = time.perf_counter() - t
+print(json.dumps(dict(n=n, lines=len(kernel.source.splitlines()), generate=generate, compile=compile_s,
+                      shared=shared, peak_rss=rss(), compile_rss=rss() - before)))
+"""
+
+
+def parse_range(text: str) -> list[int]:
+    """``1-64`` or ``1,2,4,8``."""
+    out: list[int] = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out.extend(range(int(a), int(b) + 1) if b else [int(a)])
+    return out
+
+
+def measure(n: int, solver: str) -> dict:
+    """One fresh process with an empty kernel cache."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NSDYN_CACHE_DIR=tmp)
+        out = subprocess.run(
+            [sys.executable, "-c", CHILD, str(n), solver], env=env, capture_output=True, text=True
+        )
+        if out.returncode != 0:
+            raise SystemExit(f"n = {n}: the child process failed:\n{out.stderr[-2000:]}")
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="cold compile time and memory of the ball chain's kernel")
+    p.add_argument("--n", default="1-64", help="numbers of balls: 1-64 or 1,2,4 (default 1-64)")
+    p.add_argument("--solver", default="enum")
+    p.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    args = p.parse_args(argv)
+    measure(8, args.solver)  # untimed: fills numba's cache of the shared functions
+    rows = []
+    head = ("n", "lines", "generate [s]", "compile [s]", "shared [s]", "peak RSS [MB]", "compile RSS [MB]")
+    if args.markdown:
+        print("| " + " | ".join(head) + " |")
+        print("|" + "---:|" * len(head))
+    else:
+        print(" ".join(f"{h:>16s}" for h in head))
+    for n in parse_range(args.n):
+        r = measure(n, args.solver)
+        rows.append(r)
+        cells = (
+            str(r["n"]), str(r["lines"]), f"{r['generate']:.3f}", f"{r['compile']:.2f}",
+            f"{r['shared']:.2f}", f"{r['peak_rss']:.0f}", f"{r['compile_rss']:.0f}",
+        )  # fmt: skip
+        print("| " + " | ".join(cells) + " |" if args.markdown else " ".join(f"{c:>16s}" for c in cells))
+        sys.stdout.flush()
+    worst_t = max(r["compile"] for r in rows)
+    worst_m = max(r["peak_rss"] for r in rows)
+    print(f"\nworst compile {worst_t:.2f} s (target <= 10 s), worst peak RSS {worst_m:.0f} MB (target <= 500 MB)")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(dict(solver=args.solver, rows=rows), fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
