@@ -103,7 +103,10 @@ def main(argv=None) -> int:
         sys.stdout.flush()
     worst_t = max(r["compile"] for r in rows)
     worst_m = max(r["peak_rss"] for r in rows)
-    print(f"\nworst compile {worst_t:.2f} s (target <= 10 s), worst peak RSS {worst_m:.0f} MB (target <= 500 MB)")
+    print(
+        f"\nworst compile {worst_t:.2f} s (target <= 10 s), "
+        f"worst peak RSS {worst_m:.0f} MB (target <= 500 MB)"
+    )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(solver=args.solver, rows=rows), fh, indent=2)

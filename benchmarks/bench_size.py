@@ -38,11 +38,11 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 from bench_hammers import scene_for  # noqa: E402
+from nsdyn.solvers import available, get_solver  # noqa: E402
 
 from nsdyn import compiled  # noqa: E402
 from nsdyn.errors import NsdynError  # noqa: E402
 from nsdyn.modelfile import load_model  # noqa: E402
-from nsdyn.solvers import available, get_solver  # noqa: E402
 
 SHORT = 50
 

@@ -141,10 +141,12 @@ def test_simulate_equals_python_iterative_and_pivoting(solver):
 
 
 #: The solvers that run in the kernels (from the registry).
-COMPILED_SOLVERS = [name for name in nsdyn.solvers.available() if nsdyn.solvers.get_solver(name).compiled_form()]
-#: A chain of balls dropped onto the floor: every contact closes within the horizon (impacts up
-#: and down the column, then the column settling), a contact problem of up to n rows per step.
-CHAIN = dict(h0=0.002, delta=0.0005, e=0.5)
+COMPILED_SOLVERS = [
+    name for name in nsdyn.solvers.available() if nsdyn.solvers.get_solver(name).compiled_form() is not None
+]
+#: A chain of balls dropped onto the floor: every contact closes within 600 steps of 0.1 ms
+#: (impacts up and down the column), with contact problems of up to n rows.
+CHAIN = dict(h0=0.001, delta=0.0002, e=0.5)
 
 
 @pytest.mark.parametrize("solver", COMPILED_SOLVERS)
@@ -153,8 +155,8 @@ def test_a_chain_of_20_balls_compiles_and_agrees(solver):
     assert compiled.supports(scene, solver) and compiled.explain(scene, solver) == []
     if solver == "enum":  # 2**20 supports: enumeration refuses the closed column (max_size)
         scene = load_model("ball_chain").build(n=8, **CHAIN)
-    fast, ref = _compare_trajectories(scene, solver, 1e-4, 400)
-    assert ref.active[-1].all() and ref.stats.contact_solves > 300  # the whole column closed
+    fast, ref = _compare_trajectories(scene, solver, 1e-4, 600)
+    assert ref.active.any(axis=0).all() and ref.active.sum(axis=1).max() == scene.n  # all closed at once
     # impacts counted alike: contacts that close with a positive impulse
     opened = ~ref.active[:-1] & ref.active[1:] & (ref.impulse_normal[1:] > 0)
     assert opened.sum() >= scene.n and np.array_equal(
@@ -174,14 +176,21 @@ def test_run_time_kernels_grow_as_loops():
 
 
 def test_run_time_kernel_periodic_with_observables_agrees(wrmma):
-    # eight hammers: more unilateral contacts than are enumerated; impact counts and gap
+    # eight hammers: more unilateral contacts than are enumerated; the impact counts and gap
     # extrema read the run-time active set's arrays
-    scene = wrmma.build(n_hammers=8, Fc=0.0, beta=10.0, B=5e-3, side=(1, -1) * 4, phase_step=np.pi / 4)
+    scene = wrmma.build(n_hammers=8, Fc=0.0, beta=10.0, B=5e-3, f_ratio=1.1)
     assert "aset ==" not in compiled.build(scene, "enum").source
-    run = dict(steps_per_period=200, transient_periods=1, record_periods=2)
+    u0 = np.zeros(scene.n)
+    for i in range(8):
+        u0[scene.index(f"x{i + 2}")] = -1.0  # every hammer thrown at the body
+    run = dict(steps_per_period=200, transient_periods=0, record_periods=3, u0=u0)
     for solver in ("enum", "lemke"):
-        fast = compiled.run_periodic(scene, solver=solver, **run)
+        fast = run_periodic(scene, solver=solver, backend="compiled", **run)
         ref = run_periodic(scene, solver=solver, backend="python", **run)
+        assert fast.settings["backend"] == "compiled" and fast.names == ref.names
+        impacts = [k for k, name in enumerate(ref.names) if name.startswith("impacts_")]
+        assert ref.values[:, impacts].sum() >= 8  # each hammer hit the body
+        np.testing.assert_array_equal(fast.values[:, impacts], ref.values[:, impacts])
         assert max_rel(fast.values, ref.values) <= RTOL
         assert max_rel(fast.q, ref.q) <= RTOL and max_rel(fast.u, ref.u) <= RTOL
         assert np.array_equal(fast.active, ref.active)
@@ -192,9 +201,9 @@ def test_run_time_kernel_failure_names_the_active_contacts():
     scene = load_model("ball_chain").build(n=8, **CHAIN)
     solver = nsdyn.solvers.get_solver("pgs", max_iter=1)
     with pytest.raises(nsdyn.StepFailure) as ref:
-        nsdyn.simulate(scene, dt=1e-4, steps=400, solver=solver)
+        nsdyn.simulate(scene, dt=1e-4, steps=600, solver=solver)
     with pytest.raises(nsdyn.StepFailure) as fast:
-        compiled.simulate(scene, dt=1e-4, steps=400, solver=solver)
+        compiled.simulate(scene, dt=1e-4, steps=600, solver=solver)
     assert fast.value.active == ref.value.active and fast.value.t == ref.value.t
     assert "compiled kernel" in str(fast.value)
 
