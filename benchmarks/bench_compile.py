@@ -1,6 +1,6 @@
 """Cold compile time and peak memory of the kernel of a chain of n balls (a plain script, not a test).
 
-    python benchmarks/bench_compile.py [--n 1-64] [--solver enum] [--markdown]
+    python benchmarks/bench_compile.py [--n 1-64] [--solver enum] [--markdown] [--json FILE]
 
 The scene is ``models/ball_chain.py`` with ``n`` balls (``n`` unilateral
 contacts with restitution: the floor and each pair of neighbours). For each
@@ -13,7 +13,9 @@ any machine after nsdyn's first use. The loading of those shared functions is
 timed on its own (``shared``) and is not part of ``compile``.
 
 Columns: ``n``; the generated source's lines; ``generate`` (source and
-parameter vector) [s]; ``compile`` (numba, first call of the kernel) [s];
+parameter vector) [s]; ``compile`` (numba, first call of the kernel) [s], wall
+time, and ``compile CPU``, the process's CPU time for it (less disturbed by the
+other processes of a shared machine);
 ``shared`` [s]; ``peak RSS`` of the process [MB] (``ru_maxrss``: the whole
 process, Python, numpy and numba included) and ``compile RSS`` [MB], what
 the generation and the compilation added to it. Targets: compile <= 10 s and
@@ -48,11 +50,11 @@ before = rss()
 t = time.perf_counter()
 kernel = compiled.build(scene, solver, kind="trajectory")
 generate = time.perf_counter() - t
-t = time.perf_counter()
+t, c = time.perf_counter(), time.process_time()
 compiled.simulate(scene, dt=1e-4, steps=1, solver=solver)
-compile_s = time.perf_counter() - t
+compile_s, compile_cpu = time.perf_counter() - t, time.process_time() - c
 print(json.dumps(dict(n=n, lines=len(kernel.source.splitlines()), generate=generate, compile=compile_s,
-                      shared=shared, peak_rss=rss(), compile_rss=rss() - before)))
+                      compile_cpu=compile_cpu, shared=shared, peak_rss=rss(), compile_rss=rss() - before)))
 """
 
 
@@ -86,7 +88,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     measure(8, args.solver)  # untimed: fills numba's cache of the shared functions
     rows = []
-    head = ("n", "lines", "generate [s]", "compile [s]", "shared [s]", "peak RSS [MB]", "compile RSS [MB]")
+    head = (
+        "n", "lines", "generate [s]", "compile [s]", "compile CPU [s]", "shared [s]", "peak RSS [MB]",
+        "compile RSS [MB]",
+    )  # fmt: skip
     if args.markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + "---:|" * len(head))
@@ -97,7 +102,8 @@ def main(argv=None) -> int:
         rows.append(r)
         cells = (
             str(r["n"]), str(r["lines"]), f"{r['generate']:.3f}", f"{r['compile']:.2f}",
-            f"{r['shared']:.2f}", f"{r['peak_rss']:.0f}", f"{r['compile_rss']:.0f}",
+            f"{r['compile_cpu']:.2f}", f"{r['shared']:.2f}", f"{r['peak_rss']:.0f}",
+            f"{r['compile_rss']:.0f}",
         )  # fmt: skip
         print("| " + " | ".join(cells) + " |" if args.markdown else " ".join(f"{c:>16s}" for c in cells))
         sys.stdout.flush()

@@ -77,8 +77,12 @@ _CONTACT_CODE: dict = {}
 __all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_ENUMERATED", "MAX_STATIC_LCP"]
 
 #: Most unilateral contacts a kernel enumerates active sets for (2**k sets, each its own block);
-#: a scene with more finds its active set at run time (see the module's docstring).
-MAX_ENUMERATED = 5
+#: a scene with more finds its active set at run time (see the module's docstring). One: the
+#: unrolled blocks cost compile time out of proportion beyond it (a chain of two balls, with
+#: three blocks and four unrolled supports, took 8 s of CPU to compile, of three balls 31 s;
+#: its run-time kernel, any number of balls, 2-4 s; benchmarks/bench_compile.py), and the
+#: single-hammer WRMMA, the scene it pays for, has one.
+MAX_ENUMERATED = 1
 #: The decorator of the generated kernel functions. ``fastmath={"contract"}`` lets LLVM fuse a
 #: product and a sum into one multiply-add where the CPU has it (and nothing else: no
 #: reassociation, no assumptions about NaN or infinities), which shortens the step's chains of
@@ -88,9 +92,8 @@ KERNEL_DECORATOR = '@njit(cache=True, nogil=True, error_model="numpy", fastmath=
 #: Largest LCP solved by the unrolled enumeration (2**n supports are written out).
 MAX_STATIC_LCP = 4
 #: Most supports unrolled in one kernel, over all its active sets (taken in the order of the
-#: active sets, smallest first): the WRMMA with one hammer unrolls 12, with two 36; a scene with
-#: more contacts solves its larger active sets with the shared step solver, so that its kernel
-#: compiles in seconds, not minutes.
+#: active sets, smallest first; the WRMMA with one hammer unrolls 12); a kernel that would unroll
+#: more finds its active sets at run time, so that it compiles in seconds, not minutes.
 UNROLL_BUDGET = 48
 
 
