@@ -166,3 +166,19 @@ class TestStickSlip:
         inner = stick[1:]
         pn, pt = run.impulse_normal[inner, 0], run.impulse_tangent[inner, 0]
         assert np.all(np.abs(pt) < self.mu * pn)
+
+
+@pytest.mark.parametrize("solver", ["enum", "lemke"])
+def test_ball_chain_resting_column_carries_its_weight(solver):
+    """A resting column of n balls: contact i (0 = the floor) carries the n - i balls above it,
+    an impulse of (n - i) m g dt per step, and nothing moves."""
+    n, dt = 5, 1e-4
+    scene = load_model("ball_chain").build(n=n)
+    r, m, g = (scene.parameters[k] for k in ("r", "m", "g"))
+    q0 = np.array([r + 2 * r * i for i in range(n)])
+    traj = nsdyn.simulate(scene, dt=dt, steps=20, solver=solver, q0=q0, u0=np.zeros(n), record_impulses=True)
+    expected = (n - np.arange(n)) * m * g * dt
+    np.testing.assert_allclose(traj.impulse_normal, np.tile(expected, (20, 1)), rtol=1e-12)
+    assert traj.active.all()
+    np.testing.assert_allclose(traj.q[-1], q0, rtol=0, atol=1e-15)
+    assert np.abs(traj.u).max() < 1e-15
