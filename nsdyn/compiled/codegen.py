@@ -534,9 +534,9 @@ class _Gen:
         ``W`` and of ``M^-1 W`` (normal rows, then tangent rows), the Delassus
         matrix of all rows, the rows' restitutions and surface velocities, the
         friction coefficients, the gaps' offsets and activation tolerances
-        (values, one block of ``PC``), and which contacts are frictional,
-        have a given normal force and are bilateral (structure, in the
-        source). Per step: the midpoint, the active set
+        (values), and the compressed rows' structure and which contacts are
+        frictional, have a given normal force and are bilateral (integers),
+        each one block of ``PC``. Per step: the midpoint, the active set
         (:func:`~nsdyn.compiled.runtime.active_contacts`) and, if a contact is
         active, the contact velocity, by the callback ``cv``.
         """
@@ -587,6 +587,10 @@ class _Gen:
             int(v) for v in given
         ] + [int(c.kind is ContactKind.BILATERAL) for c in contacts]
         assert len(ints) == g[9]
+        # the integers too are read from PC (exact: they are far below 2**53): a literal list of
+        # them in the source costs numba's type inference a fifth of the kernel's compile time
+        istart = len(self.cvalues)
+        self.cvalues.extend(float(v) for v in ints)
 
         def view(block: str, offsets, k: int) -> str:
             return f"{block}[{offsets[k]}:{offsets[k + 1]}]"
@@ -602,7 +606,9 @@ class _Gen:
             f"    rF[{f[1]} + j_rt] = opt2[j_rt]",
             f"for j_rt in range({values.size}):",
             f"    rF[{f[2]} + j_rt] = PC[{start} + j_rt]",
-            f"rI = np.array({ints!r}, dtype=np.int64)",
+            f"rI = np.empty({len(ints)}, dtype=np.int64)",
+            f"for j_rt in range({len(ints)}):",
+            f"    rI[j_rt] = int(PC[{istart} + j_rt])",
             f"rI[{int(RT.Header.KIND)}] = kind1",
             f"rI[{int(RT.Header.KIND2)}] = kind2",
             f"rw_p = {view('rI', g, 1)}",
