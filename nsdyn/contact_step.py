@@ -39,6 +39,7 @@ from nsdyn.solvers.kernels import (
     to_lcp,
 )
 from nsdyn.solvers.lemke import lemke_scaled
+from nsdyn.solvers.newton_kernel import newton_scaled
 from nsdyn.solvers.pgs import pgs_contact, pgs_scaled
 
 __all__ = [
@@ -46,7 +47,8 @@ __all__ = [
     "solve_lcp",
     "solve_lcp_checked",
     "solve_lcp_batch",
-    "solve_contact",     "solve_step",
+    "solve_contact",
+    "solve_step",
     "sign_candidate",
     "n_sign_candidates",
 ]
@@ -55,6 +57,7 @@ ENUM = int(Kind.ENUM)
 LEMKE = int(Kind.LEMKE)
 PGS = int(Kind.PGS)
 AUTO = int(Kind.AUTO)
+NEWTON = int(Kind.NEWTON)
 #: ``enum`` in the contact step: by support size, as the kernels' unrolled enumeration
 ENUM_BY_SIZE = -2
 
@@ -94,6 +97,8 @@ def _solve_scaled(kind, opt, Ms, qs, z0s, zs):
         return lemke_scaled(opt, Ms, qs, z0s, zs)
     if kind == AUTO:
         return auto_scaled(opt, Ms, qs, z0s, zs)
+    if kind == NEWTON:
+        return newton_scaled(opt, Ms, qs, z0s, zs)
     return pgs_scaled(opt, Ms, qs, z0s, zs)
 
 
@@ -188,7 +193,8 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
 
     ``pgs`` works in contact form from the warm start ``warm`` [N s]; ``auto``
     tries the support of ``warm`` (mapped to the LCP unknowns,
-    :func:`~nsdyn.solvers.kernels.lcp_unknowns`) first; ``enum`` enumerates by
+    :func:`~nsdyn.solvers.kernels.lcp_unknowns`) first, and the Newton methods
+    start from it; ``enum`` enumerates by
     support size (:func:`~nsdyn.solvers.enumeration.enum_by_size`, the order of
     the kernels' unrolled enumeration); the others solve the standard form
     (:func:`~nsdyn.solvers.kernels.to_lcp`) and map the answer back. Every answer is checked
@@ -213,13 +219,14 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
         for j in range(n):
             if not np.isfinite(M[i, j]):
                 return BAD_DATA, 0, 0, np.inf
-    # the warm start's support is auto's first guess (the last step's active set); enum keeps
+    # the warm start's support is auto's first guess (the last step's active set), and the
+    # Newton methods' starting point (as LCPSolver.solve_contact maps it); enum keeps
     # the order by size of the kernels' unrolled enumeration, so that the two paths of a scene
     # try the same supports (and count the same iterations)
     z0 = np.empty(0)
     if kind == ENUM:
         kind = ENUM_BY_SIZE
-    if kind == AUTO and warm.shape[0] == m:
+    if (kind == AUTO or kind == NEWTON) and warm.shape[0] == m:
         finite = True
         for i in range(m):
             finite = finite and np.isfinite(warm[i])

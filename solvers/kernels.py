@@ -8,7 +8,7 @@ and the contact form (its scales, residual, friction bounds, standard form
 with the bilateral rows eliminated, the way back to impulses, the refinement
 in contact form). The solvers' own kernels live in their files
 (:mod:`~nsdyn.solvers.enumeration`, :mod:`~nsdyn.solvers.lemke`,
-:mod:`~nsdyn.solvers.pgs`) and build on these; :mod:`nsdyn.contact_step`
+:mod:`~nsdyn.solvers.pgs`, :mod:`~nsdyn.solvers.newton_kernel`) and build on these; :mod:`nsdyn.contact_step`
 dispatches between them and adds the stepper's sign retry.
 
 The Python classes (:class:`~nsdyn.solvers.base.LCPSolver`,
@@ -86,6 +86,7 @@ class Kind(enum.IntEnum):
     LEMKE = 1
     PGS = 2
     AUTO = 3
+    NEWTON = 4
 
 
 # integer constants for the compiled code (numba freezes module globals)

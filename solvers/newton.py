@@ -41,6 +41,11 @@ P-matrices, the FB merit makes them global.
 
 Both stop on the residual of :func:`~nsdyn.solvers.base.lcp_residual`
 (``<= tol``); a NaN or an infinity is a failure, never a solution.
+
+Both run compiled (:func:`~nsdyn.solvers.newton_kernel.newton_scaled`, from
+Python as in the generated stepping kernels); ``NewtonFB._solve`` is the NumPy
+reference of the same method, which a subclass that changes the method (its own
+``_solve`` or ``_direction``) runs instead.
 """
 
 from __future__ import annotations
@@ -50,9 +55,18 @@ import dataclasses
 import numpy as np
 
 from .base import LCPSolver, Status, lcp_residual, refine_on_support
+from .kernels import Kind
+from .newton_kernel import (
+    DIRECTION_FB,
+    DIRECTION_MIN,
+    LINE_SEARCH_FAILED,
+    NON_FINITE,
+    POLISH_BELOW,
+    SOLVED_BY_SUPPORT,
+)
 
-#: Residual below which the support solve is tried.
-_POLISH_BELOW = 1e-3
+#: Residual below which the support solve is tried (the compiled form's).
+_POLISH_BELOW = POLISH_BELOW
 
 __all__ = ["NewtonFB", "NewtonMin"]
 
@@ -124,6 +138,45 @@ class NewtonFB(LCPSolver):
                 raise ParameterError(
                     f"option `{field}` of solver {self.name!r} must be {expected}, got {getattr(o, field)}"
                 )
+
+    #: The direction of the compiled form (:data:`~nsdyn.solvers.newton_kernel.DIRECTION_FB`).
+    _kernel_direction = DIRECTION_FB
+
+    def kernel(self):
+        """The compiled form: :func:`~nsdyn.solvers.newton_kernel.newton_scaled` with
+        ``(tol, max_iter, sigma, backtrack, rho, p, min_step, polish, direction)``; None for a
+        subclass with a ``_direction`` of its own (it runs the NumPy reference)."""
+        owner = next(k for k in type(self).__mro__ if "_direction" in vars(k))
+        if owner not in (NewtonFB, NewtonMin):
+            return None
+        o = self.options
+        return Kind.NEWTON, np.array(
+            [
+                o.tol,
+                float(o.max_iter),
+                o.sigma,
+                o.backtrack,
+                o.rho,
+                o.p,
+                o.min_step,
+                1.0 if o.polish else 0.0,
+                float(owner._kernel_direction),
+            ]
+        )
+
+    def _message(self, status, iterations, aux, data):
+        if aux == SOLVED_BY_SUPPORT:
+            return "solved by the support solve"
+        if aux == LINE_SEARCH_FAILED:
+            return (
+                f"line search failed at step {iterations}: a stationary point of the merit "
+                "function that is not a solution"
+            )
+        if aux == NON_FINITE:
+            return f"non-finite iterate at step {iterations}"
+        if status is Status.MAX_ITERATIONS:
+            return f"{self.options.max_iter} steps"
+        return f"{aux} gradient steps" if aux > 0 else ""
 
     def _direction(self, M: np.ndarray, z: np.ndarray, w: np.ndarray, phi: np.ndarray, H: np.ndarray):
         """The Newton direction (``None`` if the system is singular)."""
@@ -203,8 +256,8 @@ class NewtonFB(LCPSolver):
                         Status.NOT_CONVERGED,
                         k,
                         (
-                            f"line search failed at step {k} (merit {psi:.3g}): a stationary point of "
-                            "the merit function that is not a solution"
+                            f"line search failed at step {k}: a stationary point of the merit "
+                            "function that is not a solution"
                         ),
                     )
             z = trial
@@ -215,6 +268,7 @@ class NewtonMin(NewtonFB):
     """Semismooth Newton on the min map, globalised by the Fischer-Burmeister merit."""
 
     name = "newton-min"
+    _kernel_direction = DIRECTION_MIN
 
     def _direction(self, M, z, w, phi, H):
         m = np.minimum(z, w)

@@ -233,10 +233,21 @@ def test_user_force_wrong_shape_is_reported():
 
 
 def test_unsupported_solver_is_explained(wrmma):
+    """A solver without a compiled form (here a subclass that changes the method) is named."""
+    from nsdyn.solvers.newton import NewtonFB
+
+    class Damped(NewtonFB):
+        name = "damped-newton"
+
+        def _direction(self, M, z, w, phi, H):  # pragma: no cover - never called here
+            return None
+
     scene = wrmma.build(tethered=True)
     assert compiled.supports(scene, "enum")
-    assert not compiled.supports(scene, "newton-fb")
-    assert "Python path only" in compiled.explain(scene, "newton-fb")[0]
+    assert compiled.supports(scene, "newton-fb")
+    assert not compiled.supports(scene, Damped())
+    reason = compiled.explain(scene, Damped())[0]
+    assert "'damped-newton'" in reason and "Python path only" in reason and "newton-fb" in reason
 
 
 def test_kernel_cache_is_reused(tmp_path, monkeypatch):

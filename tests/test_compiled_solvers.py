@@ -50,8 +50,7 @@ def assert_agree(fast, ref) -> None:
 
 
 def test_the_compiled_solvers_are_declared_by_their_classes():
-    assert {"enum", "lemke", "pgs"} <= set(SOLVERS)
-    assert get_solver("newton-fb").compiled_form() is None
+    assert {"enum", "lemke", "pgs", "auto", "newton-fb", "newton-min"} <= set(SOLVERS)
 
     class Noisy(Enumeration):
         """A subclass that changes the method without declaring a compiled form of its own."""

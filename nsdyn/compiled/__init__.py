@@ -21,12 +21,13 @@ True
 Solvers
 -------
 A solver runs in the kernel when it declares a compiled form
-(``LCPSolver.kernel``): ``enum``, ``lemke`` and ``pgs``, with their options.
+(``LCPSolver.kernel``): ``enum``, ``lemke``, ``pgs``, ``auto``, ``newton-fb`` and
+``newton-min``, with their options.
 ``enum`` on one frictionless unilateral contact uses the closed form
 ``Lambda = max(0, -c/G)``; active sets with a fixed LCP matrix (LCP size <= 4)
 are unrolled with precomputed LU factors; the others go through
 :func:`nsdyn.contact_step.solve_step`. Other solvers (the ``qp:*`` family,
-``newton-*``, third-party solvers) run on the Python path only.
+third-party solvers) run on the Python path only.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from nsdyn.forces import UserForce
 from nsdyn.geometry import DiskDiskGap
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
-from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.solvers import LCPSolver, available, get_solver
 from nsdyn.solvers.kernels import Code, jit
 from nsdyn.stability import check_step
 from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
@@ -84,9 +85,10 @@ def solver_spec(solver: str | LCPSolver) -> SolverSpec:
     obj = get_solver(solver)
     form = obj.compiled_form()
     if form is None:
+        declared = [name for name in available() if get_solver(name).compiled_form() is not None]
         raise Unsupported(
             f"solver {obj.name!r} has no compiled form and runs on the Python path only "
-            "(the kernels run the solvers that declare one: enum, lemke, pgs)"
+            f"(the kernels run the solvers that declare one: {', '.join(declared)})"
         )
     kind, options = form
     return SolverSpec(obj.name, int(kind), tuple(float(v) for v in options), float(options[0]))
