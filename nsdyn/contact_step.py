@@ -31,6 +31,7 @@ from nsdyn.solvers.kernels import (
     Kind,
     finalize_contact,
     finalize_lcp,
+    finalize_scaled,
     impulses,
     jit,
     lcp_unknowns,
@@ -122,7 +123,7 @@ def solve_lcp(kind, opt, M, q, z0, z):
     zs = np.zeros(n)
     code, it, aux = _solve_scaled(kind, opt, Ms, qs, z0s, zs)
     rescale(zs, sq, sm, z)
-    code, residual, w, flag = finalize_lcp(M, q, z, code, opt[0])
+    code, residual, w, flag = finalize_scaled(M, q, Ms, qs, sm, sq, z, code, opt[0])
     return code, it, aux, residual, w, flag
 
 

@@ -42,7 +42,10 @@ __all__ = [
     "natural_map",
     "lcp_residual",
     "row_residual",
+    "row_residual_at",
+    "exact_inverse",
     "finalize_lcp",
+    "finalize_scaled",
     "lu_factor",
     "lu_solve",
     "support_solve",
@@ -164,16 +167,37 @@ def rescale(x, num, den, out):
 
 
 @jit
+def exact_inverse(s):
+    """``1 / s`` if it is exact (``s`` a power of two whose inverse is a double), else 0.
+
+    Then ``x * exact_inverse(s)`` is ``x / s`` to the last bit (both are the
+    correctly rounded value of the same real number), at the cost of a product.
+    """
+    inv = 1.0 / s
+    if inv != 0.0 and math.isfinite(inv) and inv * s == 1.0 and math.frexp(inv)[0] == 0.5:
+        return inv
+    return 0.0
+
+
+@jit
 def scale_lcp(M, q):
     """``(M / s_M, q / s_q, s_M, s_q)`` (:func:`lcp_scales`): the LCP scaled to order one, exactly."""
     n = q.shape[0]
     sm, sq = lcp_scales(M, q)
     Ms = np.empty((n, n))
     qs = np.empty(n)
+    im = exact_inverse(sm)
+    iq = exact_inverse(sq)
     for i in range(n):
-        qs[i] = q[i] / sq
-        for j in range(n):
-            Ms[i, j] = M[i, j] / sm
+        qs[i] = q[i] * iq if iq != 0.0 else q[i] / sq
+    if im != 0.0:
+        for i in range(n):
+            for j in range(n):
+                Ms[i, j] = M[i, j] * im
+    else:
+        for i in range(n):
+            for j in range(n):
+                Ms[i, j] = M[i, j] / sm
     return Ms, qs, sm, sq
 
 
@@ -196,19 +220,31 @@ def natural_map(M, q, z, w):
 
 @jit
 def row_residual(M, q, z, zs):
+    """The row-wise residual of ``z`` (:func:`row_residual_at`, with the scales of ``M`` and ``q``)."""
+    sm, sq = lcp_scales(M, q)
+    return row_residual_at(M, q, z, zs, sm, sq)
+
+
+@jit
+def row_residual_at(M, q, z, zs, sm, sq):
     """``max_i |min(z'_i, w_i / d_i)|``, each row of ``w = M z + q`` in its own units.
 
     ``d_i`` is the power of two nearest (by its binary exponent) to the
     largest of ``|q_i|``, ``|M_ij| s_q / s_M`` (the row's entries times the
     scale of ``z``, :func:`lcp_scales`) and ``|M_ij z_j|`` (the terms that make
     up ``w_i``, so that their rounding is a few units in the last place);
-    ``zs`` is ``z`` in the units of :func:`scale_lcp`. The global scaling
+    ``zs`` is ``z`` in the units of :func:`scale_lcp`, ``sm`` and ``sq`` the
+    scales of :func:`lcp_scales`. The global scaling
     leaves a row scaled by 1e-300 next to one scaled by 1e300 at zero, where a
     row violated by 100 % would count as solved; here it counts 1. ``inf`` if
     not finite.
+
+    The largest ``|M_ij| s_q / s_M`` of a row is the scaled largest ``|M_ij|``
+    (the scaling is monotone), and a product by ``2^-e`` is :func:`math.ldexp`
+    to the last bit when ``2^-e`` is a double: one :func:`math.ldexp` per row,
+    not two per entry, for the same digits.
     """
     n = q.shape[0]
-    sm, sq = lcp_scales(M, q)
     mn, en = math.frexp(sq)
     md, ed = math.frexp(sm)
     ratio = mn / md
@@ -216,16 +252,25 @@ def row_residual(M, q, z, zs):
     r = 0.0
     for i in range(n):
         d = abs(q[i])
+        rowmax = 0.0
         for j in range(n):
-            d = max(d, abs(M[i, j] * z[j]), math.ldexp(abs(M[i, j]) * ratio, shift))
+            d = max(d, abs(M[i, j] * z[j]))
+            rowmax = max(rowmax, abs(M[i, j]))
+        d = max(d, math.ldexp(rowmax * ratio, shift))
         if not math.isfinite(d):
             return math.inf
         if d == 0.0:
             continue
         _, e = math.frexp(d)
-        w = math.ldexp(q[i], -e)
-        for j in range(n):
-            w += math.ldexp(M[i, j] * z[j], -e)
+        f = math.ldexp(1.0, -e)
+        if f != 0.0 and math.isfinite(f) and math.frexp(f)[0] == 0.5 and f * math.ldexp(1.0, e) == 1.0:
+            w = q[i] * f
+            for j in range(n):
+                w += (M[i, j] * z[j]) * f
+        else:
+            w = math.ldexp(q[i], -e)
+            for j in range(n):
+                w += math.ldexp(M[i, j] * z[j], -e)
         if not math.isfinite(w):
             return math.inf
         r = max(r, abs(min(zs[i], w)))
@@ -244,7 +289,7 @@ def lcp_residual(M, q, z):
     r = natural_map(Ms, qs, zs, np.empty(n))
     if not math.isfinite(r):
         return r
-    return max(r, row_residual(M, q, z, zs))
+    return max(r, row_residual_at(M, q, z, zs, sm, sq))
 
 
 @jit
@@ -257,10 +302,20 @@ def finalize_lcp(M, q, z, code, tol):
     (``flag`` :data:`FLAG_RESIDUAL`). ``w = M z + q`` in the caller's units.
     """
     n = q.shape[0]
+    if n == 0:
+        return code, 0.0, np.zeros(0), FLAG_NONE
+    Ms, qs, sm, sq = scale_lcp(M, q)
+    return finalize_scaled(M, q, Ms, qs, sm, sq, z, code, tol)
+
+
+@jit
+def finalize_scaled(M, q, Ms, qs, sm, sq, z, code, tol):
+    """:func:`finalize_lcp` when the scaled problem ``(Ms, qs, sm, sq)`` of :func:`scale_lcp` is at
+    hand (as it is after a solve): the same answer, without scaling ``M`` a second time."""
+    n = q.shape[0]
     w = np.zeros(n)
     if n == 0:
         return code, 0.0, w, FLAG_NONE
-    Ms, qs, sm, sq = scale_lcp(M, q)
     zs = rescale(z, sm, sq, np.empty(n))
     ws = np.empty(n)
     residual = natural_map(Ms, qs, zs, ws)
@@ -272,7 +327,7 @@ def finalize_lcp(M, q, z, code, tol):
     if not z_finite:
         residual = math.inf
     elif math.isfinite(residual):
-        residual = max(residual, row_residual(M, q, z, zs))
+        residual = max(residual, row_residual_at(M, q, z, zs, sm, sq))
     rescale(ws, sq, 1.0, w)
     flag = FLAG_NONE
     if code == SOLVED:

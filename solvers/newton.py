@@ -106,8 +106,8 @@ class NewtonFB(LCPSolver):
         polish : bool
             Once the residual is below 1e-3, also try the exact solve on the
             support the iterate suggests
-            (:func:`~nsdyn.solvers.base.refine_on_support`) and stop if it
-            meets ``tol``: the cure for the slow convergence on degenerate
+            (:func:`~nsdyn.solvers.base.refine_on_support`; again only when the
+            support has changed) and stop if it meets ``tol``: the cure for the slow convergence on degenerate
             problems (redundant contacts), where the Jacobian is singular at
             the solution.
         """
@@ -198,6 +198,7 @@ class NewtonFB(LCPSolver):
             if start.shape == (n,) and np.all(np.isfinite(start)):
                 z = np.maximum(start, 0.0)
         gradient_steps = 0
+        tried = None
         for k in range(o.max_iter + 1):
             w = M @ z + qs
             if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
@@ -214,7 +215,10 @@ class NewtonFB(LCPSolver):
                 return z, Status.SOLVED, k, msg
             if k == o.max_iter:
                 break
-            if o.polish and res <= _POLISH_BELOW:
+            if o.polish and res <= _POLISH_BELOW and (tried is None or np.any((z > w) != tried)):
+                # the support solve depends on the support {z > w} only: one that failed is
+                # not tried again until the support changes
+                tried = z > w
                 refined = refine_on_support(M, qs, z)
                 if refined is not z and lcp_residual(M, qs, refined) <= o.tol:
                     return refined, Status.SOLVED, k, "solved by the support solve"

@@ -117,6 +117,8 @@ def newton_scaled(opt, M, q, z0, z):
     phit = np.empty(n)
     cand = np.empty(n)
     deg = np.zeros(n, dtype=np.bool_)
+    support = np.zeros(n, dtype=np.bool_)
+    tried = False
     H = np.empty((n, n))
     piv = np.empty(n, dtype=np.int64)
     gradient_steps = 0
@@ -139,10 +141,19 @@ def newton_scaled(opt, M, q, z0, z):
         if k == max_iter:
             break
         if polish and res <= POLISH_BELOW:
-            cand[:] = z
-            if refine_scaled(M, q, cand) and lcp_residual(M, q, cand) <= tol:
-                z[:] = cand
-                return SOLVED, k, SOLVED_BY_SUPPORT
+            # the support solve depends on the support {z > w} only: one that failed is not
+            # tried again until the support changes
+            same = tried
+            for i in range(n):
+                if (z[i] > w[i]) != support[i]:
+                    same = False
+                support[i] = z[i] > w[i]
+            if not same:
+                tried = True
+                cand[:] = z
+                if refine_scaled(M, q, cand) and lcp_residual(M, q, cand) <= tol:
+                    z[:] = cand
+                    return SOLVED, k, SOLVED_BY_SUPPORT
         # the element H = D_a + D_b M of the generalized Jacobian, with (1, (M y)_i) in place
         # of (z_i, w_i) at a degenerate index (y the indicator of the degenerate set)
         degenerate = False
