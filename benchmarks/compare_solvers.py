@@ -23,8 +23,9 @@ Report
     ``tol``); the shifted geometric mean of the solve time (shift 10 ms, a failure
     counted as the time limit of 1 s, as qpbenchmark does), also relative to the
     best solver; a Dolan-More performance profile per setting. Times are the
-    minimum over ``--repeats`` runs; ``enum``, ``lemke``, ``pgs`` and ``auto`` run
-    their compiled forms (compiled before timing). Next to the success rate, the
+    minimum over ``--repeats`` runs; the solvers that declare a compiled form
+    (``enum``, ``lemke``, ``pgs``, ``auto``, ``newton-fb``, ``newton-min``) run it
+    (compiled before timing). Next to the success rate, the
     time per call: its geometric mean over the problems the solver solved, and
     its median over all problems (one call of ``solve`` or ``solve_contact``
     from Python, everything included).
@@ -120,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     names = available()
     print(f"{len(problems)} problems, {len(names)} solvers: {', '.join(names)}", file=sys.stderr)
     # compile (or load) the compiled forms before timing
-    for name in (n for n in names if solver_at_tolerance(n, 1e-8).compiled_form() is not None):
+    compiled_names = [n for n in names if solver_at_tolerance(n, 1e-8).compiled_form() is not None]
+    for name in compiled_names:
         make_solver(name, 1e-8).solve(np.eye(2), -np.ones(2))
         make_solver(name, 1e-8).solve_contact(ContactProblem.from_arrays(np.eye(1), [-1.0], 1))
 
@@ -146,6 +148,7 @@ def _times(row, problems):
 
 
 def write_report(args, problems, names, results) -> None:
+    compiled_names = [n for n in names if solver_at_tolerance(n, 1e-8).compiled_form() is not None]
     families: dict[str, list[Problem]] = {}
     for p in problems:
         families.setdefault(p.family, []).append(p)
@@ -170,7 +173,7 @@ def write_report(args, problems, names, results) -> None:
         f"Time: shifted geometric mean (shift {SHIFT_S * 1e3:.0f} ms; a failure counts as "
         f"{TIME_LIMIT_S:.0f} s), and the same relative to the best solver of the setting (1.0 = best). "
         f"Each time is the minimum of {args.repeats} runs; "
-        "`enum`, `lemke`, `pgs` and `auto` run their compiled forms.",
+        f"{', '.join(f'`{n}`' for n in compiled_names)} run their compiled forms.",
         "",
         "![Performance profiles](_static/solver_profile.png)",
         "",

@@ -9,7 +9,7 @@ Two problems, solved with ``solve_contact`` (the time-stepper's call):
 - 4x4: two frictional contacts of a box on a floor (2 normal and 2 tangent rows).
 
 For each solver the median wall time of ``--calls`` calls (after 20 warm-up
-calls; ``enum``, ``lemke``, ``pgs`` and ``auto`` run their compiled forms) is printed and
+calls; the solvers with a compiled form run it) is printed and
 written into the table between the ``overhead`` markers of ``--doc``, with the
 same for ``solve(M, q)`` on a 6x6 positive definite LCP.
 
