@@ -76,7 +76,17 @@ RAY_NO_SOLUTION = 3
 
 @jit
 def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
-    """Lemke's method with the lexicographic ratio test, on a dense tableau.
+    """Lemke's method with the lexicographic ratio test, on the condensed tableau.
+
+    The tableau :math:`B^{-1} [I, -M, -d \\mid q]` of the basis ``B`` holds a unit
+    column for each of the ``n`` basic variables; only the ``n + 1`` columns of
+    the nonbasic variables and the right-hand side are stored (a pivot exchanges
+    the entering and the leaving variable's columns), so a pivot costs
+    :math:`n (n + 2)` updates instead of :math:`n (2n + 2)`. Each stored entry
+    is computed by the same expression as in the full tableau, so the path and
+    the answer are those of the full tableau to the last bit; the rows of
+    :math:`B^{-1}` for the lexicographic test are read from the stored columns
+    of the basic ``w`` and from the unit columns of the nonbasic ones.
 
     Parameters
     ----------
@@ -117,19 +127,26 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
             qmin = q[i]
     if qmin >= 0.0:
         return LEMKE_SOLVED, 0
-    # columns: 0..n-1 w, n..2n-1 z, 2n z0, 2n+1 right-hand side
+    # variables: 0..n-1 w, n..2n-1 z, 2n z0. Stored columns: n + 1 nonbasic variables
+    # (column k holds variable nonbasic[k]) and the right-hand side (column n + 1);
+    # where[v] is the stored column of a nonbasic v, or -1 - row for a basic one
     z0 = 2 * n
-    rhs = 2 * n + 1
-    T = np.zeros((n, 2 * n + 2))
+    rhs = n + 1
+    C = np.empty((n, n + 2))
+    nonbasic = np.empty(n + 1, dtype=np.int64)
+    where = np.empty(2 * n + 1, dtype=np.int64)
     for i in range(n):
-        T[i, i] = 1.0
         for j in range(n):
-            T[i, n + j] = -M[i, j]
-        T[i, z0] = -d[i]
-        T[i, rhs] = q[i]
+            C[i, j] = -M[i, j]
+        C[i, n] = -d[i]
+        C[i, rhs] = q[i]
     basis = np.empty(n, dtype=np.int64)
     for i in range(n):
         basis[i] = i
+        where[i] = -1 - i
+    for k in range(n + 1):
+        nonbasic[k] = n + k
+        where[n + k] = k
     tie = piv_tol
     # first pivot: z0 enters and the row with the most negative q_i / d_i leaves; only rows
     # with q_i < 0 are candidates (a round-off-negative q_i must not tie with a zero one), and
@@ -150,21 +167,31 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
     enter = z0
     pivots = 0
     while True:
-        # pivot on (r, enter)
-        p = T[r, enter]
+        # pivot on (r, enter): the entering column becomes the unit column e_r (not stored),
+        # the leaving variable's unit column takes its place (the full tableau's 1 / p and
+        # 0 - f / p there)
+        c = where[enter]
+        p = C[r, c]
         if not (abs(p) > 0.0) or not np.isfinite(p):
             return LEMKE_FAILURE, pivots
-        for j in range(2 * n + 2):
-            T[r, j] /= p
+        inv = 1.0 / p
+        for j in range(n + 2):
+            C[r, j] /= p
+        C[r, c] = inv
         for i in range(n):
             if i != r:
-                f = T[i, enter]
+                f = C[i, c]
                 if f != 0.0:
-                    for j in range(2 * n + 2):
-                        T[i, j] -= f * T[r, j]
-                    T[i, enter] = 0.0
+                    for j in range(n + 2):
+                        C[i, j] -= f * C[r, j]
+                    C[i, c] = 0.0 - f * inv
+                else:
+                    C[i, c] = 0.0
         leaving = basis[r]
         basis[r] = enter
+        nonbasic[c] = leaving
+        where[leaving] = c
+        where[enter] = -1 - r
         pivots += 1
         if leaving == z0:
             break
@@ -175,30 +202,42 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
             enter = leaving + n
         else:
             enter = leaving - n
+        c = where[enter]
         colmax = 0.0
         for i in range(n):
-            a = abs(T[i, enter])
+            a = abs(C[i, c])
             if a > colmax:
                 colmax = a
         if not np.isfinite(colmax):
             return LEMKE_FAILURE, pivots
         thresh = max(piv_tol * colmax, piv_tol)
-        # lexicographic minimum ratio test: compare (T[i, rhs], T[i, 0:n]) / T[i, enter]
-        # (right-hand side, then the w-columns, which hold B^-1); closer than `tie` is equal
+        # lexicographic minimum ratio test: compare (rhs_i, (B^-1)_i) / a_i, the rows of B^-1
+        # being the tableau's w-columns (stored, or unit columns of basic w); closer than
+        # `tie` is equal
         r = -1
         for i in range(n):
-            ai = T[i, enter]
+            ai = C[i, c]
             if ai <= thresh:
                 continue
             if r < 0:
                 r = i
                 continue
-            ak = T[r, enter]
+            ak = C[r, c]
             smaller = False
             for j in range(-1, n):
-                col = rhs if j < 0 else j
-                ri = T[i, col] / ai
-                rk = T[r, col] / ak
+                if j < 0:
+                    vi = C[i, rhs]
+                    vk = C[r, rhs]
+                else:
+                    k = where[j]
+                    if k >= 0:
+                        vi = C[i, k]
+                        vk = C[r, k]
+                    else:
+                        vi = 1.0 if i == -1 - k else 0.0
+                        vk = 1.0 if r == -1 - k else 0.0
+                ri = vi / ai
+                rk = vk / ak
                 scale = max(1.0, abs(ri), abs(rk))
                 if ri < rk - tie * scale:
                     smaller = True
@@ -213,13 +252,13 @@ def lemke_kernel(M, q, d, z_out, max_iter, piv_tol):
             for i in range(n):
                 b = basis[i]
                 if n <= b < 2 * n:
-                    v = T[i, rhs]
+                    v = C[i, rhs]
                     z_out[b - n] = v if v > 0.0 else 0.0
             return LEMKE_RAY, pivots
     for i in range(n):
         b = basis[i]
         if n <= b < 2 * n:
-            v = T[i, rhs]
+            v = C[i, rhs]
             z_out[b - n] = v if v > 0.0 else 0.0
     for i in range(n):
         if not np.isfinite(z_out[i]):
