@@ -220,6 +220,10 @@ def write_report(args, problems, names, results) -> None:
         "- At tol = 1e-12 the residual is at the level of round-off for the larger problems; "
         "methods that finish with an exact solve on a support (Lemke, enum, the polished QP, "
         "PGS and Newton after their support solve) keep succeeding, the others cannot.",
+        "- The time of one `solve(M, q)` from Python against the published medians of Siconos's "
+        "C call (numerics 4.5) on the same collection files and generated problems of the same "
+        "kinds and sizes is in the section *Against Siconos's C* of the [solvers page](solvers.md), "
+        "measured by `python benchmarks/solver_overhead.py --calls 300`.",
         "",
     ]
     Path(args.out).write_text("\n".join(lines))

@@ -24,6 +24,24 @@ import nsdyn.compiled as compiled
 
 #: The registered solvers that declare a compiled form.
 SOLVERS = [name for name in available() if get_solver(name).compiled_form() is not None]
+
+
+def _settles_friction(name: str) -> bool:
+    """Whether a solver's answer on a frictional contact problem is fixed by the problem alone.
+
+    The standard form of a frictional contact problem is no P-matrix LCP. A
+    method exact beyond P-matrices (enumeration, Lemke's pivoting) or one that
+    works in contact form (the prox fixed point of ``pgs``) returns the same
+    answer for data that differ by rounding; a semismooth Newton method
+    (exact for P-matrices only) may converge to another of several solutions,
+    or stall, when the data differ in the last bits, so its whole
+    trajectories agree to rounding on frictionless scenes only (P-matrix LCPs).
+    """
+    cls = type(get_solver(name))
+    return bool(cls.exact_for - {"P", "symmetric-pd"}) or getattr(cls, "contact_form", False)
+
+
+FRICTION_SOLVERS = [name for name in SOLVERS if _settles_friction(name)]
 RTOL = 1e-9
 
 
@@ -63,13 +81,14 @@ def test_the_compiled_solvers_are_declared_by_their_classes():
 
 
 @st.composite
-def point_mass_scenes(draw):
+def point_mass_scenes(draw, friction=True):
     """A point mass under gravity in a corner: a floor and a wall, both with friction.
 
     Random mass, friction and initial state (at the corner, on the floor, at
     the wall, in the air): impacts, sliding, sticking and resting contacts,
     one or both active, the contact problems that the kernels unroll
-    (``enum``) or solve through the shared step solver (``lemke``, ``pgs``).
+    (``enum``) or solve through the shared step solver (the others).
+    ``friction=False``: both contacts frictionless (a P-matrix LCP).
     """
     b = nsdyn.SceneBuilder("point mass in a corner")
     floor_pt = b.fixed_point()
@@ -77,8 +96,8 @@ def point_mass_scenes(draw):
     m = draw(st.floats(0.1, 5.0))
     body = b.point_mass("m", mass=m, x="x", y="y")
     for name, pt, normal, eps, mu in (
-        ("floor", floor_pt, (0.0, 1.0), 0.5, draw(st.sampled_from([0.5, 1.3]))),
-        ("wall", wall_pt, (1.0, 0.0), 0.3, 1.2),
+        ("floor", floor_pt, (0.0, 1.0), 0.5, draw(st.sampled_from([0.5, 1.3])) if friction else 0.0),
+        ("wall", wall_pt, (1.0, 0.0), 0.3, 1.2 if friction else 0.0),
     ):
         b.unilateral(name, b.gap(name, pt, body.point(), normal=normal), restitution=eps, friction=mu)
     b.constant_force("gravity", {"y": -m * 9.81})
@@ -89,11 +108,23 @@ def point_mass_scenes(draw):
     return b.build()
 
 
-@pytest.mark.parametrize("name", SOLVERS)
+@pytest.mark.parametrize("name", FRICTION_SOLVERS)
 @settings(max_examples=15, deadline=None)
 @given(scene=point_mass_scenes())
 def test_compiled_simulation_agrees_with_python_on_random_scenes(name, scene):
     """Whole trajectories (300 steps of 1 ms) of the compiled and the Python path."""
+    _agree_on(name, scene)
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+@settings(max_examples=8, deadline=None)
+@given(scene=point_mass_scenes(friction=False))
+def test_compiled_simulation_agrees_with_python_on_frictionless_scenes(name, scene):
+    """The same on frictionless scenes, for every solver with a compiled form."""
+    _agree_on(name, scene)
+
+
+def _agree_on(name, scene):
     kw = dict(dt=1e-3, steps=300, solver=name, record_impulses=True)
     try:
         ref = nsdyn.simulate(scene, **kw)
