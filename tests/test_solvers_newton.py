@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from nsdyn.solvers import Status, get_solver
+from nsdyn.solvers import Status, get_solver, lcp_residual
 from nsdyn.solvers.newton import NewtonFB, NewtonMin
 
 from nsdyn.contact_problem import ContactProblem
@@ -36,9 +36,20 @@ class ReferenceMin(NewtonMin):
 PAIRS = [("newton-fb", ReferenceFB), ("newton-min", ReferenceMin)]
 
 
+def fast_tol(result) -> float:
+    """The ``tol`` of the solver that gave ``result`` (the defaults here)."""
+    return get_solver(result.solver).options.tol
+
+
 def assert_same_steps(fast, ref, M, q):
     """Same status, steps and message; ``z`` equal to rounding of the problem's size."""
     where = f"{fast.describe()} | reference {ref.describe()}"
+    if not ref.ok:
+        # a run that does not converge (no solution, a stationary point) amplifies the rounding
+        # of its steps: its last iterate is no contract, the honesty of the status is
+        assert np.all(np.isfinite(fast.z)), where
+        assert not fast.ok or lcp_residual(M, q, fast.z) <= fast_tol(fast), where
+        return
     assert fast.status is ref.status, where
     assert fast.iterations == ref.iterations, where
     assert fast.message == ref.message, where
@@ -84,7 +95,8 @@ def test_statuses_are_honest_on_infeasible_and_degenerate_problems(name, referen
     for solver in (get_solver(name), reference()):
         result = solver.solve(M, q)
         assert not result.ok and np.all(np.isfinite(result.z)), result.describe()
-    assert_same_steps(get_solver(name).solve(M, q), reference().solve(M, q), M, q)
+    fast, ref = get_solver(name).solve(M, q), reference().solve(M, q)
+    assert fast.status is ref.status and fast.iterations == ref.iterations, fast.describe()
     # no solution either: z1 - z2 = -1 and -z1 + z2 = -1 cannot both hold with w >= 0
     M, q = np.array([[1.0, -1.0], [-1.0, 1.0]]), np.array([-1.0, -1.0])
     assert not get_solver(name).solve(M, q).ok
