@@ -1,7 +1,7 @@
 """Per-call overhead of every available solver, and time per solve against Siconos's C.
 
     python benchmarks/solver_overhead.py [--calls 300] [--doc docs/solvers.md]
-                                         [--siconos-doc docs/solvers.md]
+                                         [--siconos-doc docs/solvers.md] [--clock cpu]
 
 Two problems, solved with ``solve_contact`` (the time-stepper's call):
 
@@ -23,6 +23,12 @@ ratios to the Siconos medians and their geometric means (all pairs that both
 solve, and those with n >= 12) go between the ``siconos`` markers of
 ``--siconos-doc``. Siconos is not run here: its numbers are the published
 medians, so the ratios compare two machines and say an order of magnitude.
+
+Each call is timed by the process's CPU time (``time.process_time``, ``--clock
+cpu``, the default), which other processes on a shared machine disturb far
+less than the wall clock (``--clock wall``); a call does not wait for anything,
+so the two agree on a quiet machine. The cost of reading the clock (the median
+of two back-to-back readings) is subtracted from each median.
 
 ``--crossover`` prints instead the median time per solve of ``enum`` and
 ``lemke`` on random P-matrix LCPs of n = 2..14 (where ``auto`` switches).
@@ -95,18 +101,32 @@ def siconos_problems() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+CLOCK = {"cpu": time.process_time, "wall": time.perf_counter}
+clock = time.process_time
+_CLOCK_NOTE = {time.process_time: "the process's CPU time", time.perf_counter: "wall time"}
+
+
+def clock_cost(samples: int = 2000) -> float:
+    """Median time between two back-to-back :data:`clock` readings [s] (subtracted from each call's)."""
+    times = []
+    for _ in range(samples):
+        t0 = clock()
+        times.append(clock() - t0)
+    return statistics.median(times)
+
+
 def median_solve(solver, M, q, calls: int) -> tuple[float, bool]:
-    """Median wall time of one ``solve(M, q)`` call [s] and whether it solved."""
+    """Median time of one ``solve(M, q)`` call [s] (:data:`clock`) and whether it solved."""
     result = solver.solve(M, q)
     times = []
     budget = time.perf_counter() + 2.0
     for _ in range(calls):
-        t0 = time.perf_counter()
+        t0 = clock()
         solver.solve(M, q)
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
         if time.perf_counter() > budget and len(times) >= 5:
             break
-    return statistics.median(times), result.ok
+    return statistics.median(times) - clock_cost(), result.ok
 
 
 def siconos_table(calls: int) -> str:
@@ -117,8 +137,8 @@ def siconos_table(calls: int) -> str:
         "",
         f"Median time of one `solve(M, q)` from Python against the published Siconos numerics 4.5 "
         f"median of the same call in C, measured by `python benchmarks/solver_overhead.py --calls "
-        f"{calls}` on {platform.machine()}, Python {platform.python_version()} (2 shared cores; Siconos "
-        "was not run on this machine, so a ratio compares two machines).",
+        f"{calls}` on {platform.machine()}, Python {platform.python_version()} (2 shared cores; "
+        f"{_CLOCK_NOTE[clock]}; Siconos was not run on this machine, so a ratio compares two machines).",
         "",
         "| solver | problem | n | nsdyn [us] | Siconos [us] | ratio |",
         "|---|---|---:|---:|---:|---:|",
@@ -218,15 +238,15 @@ def problems() -> dict[str, ContactProblem]:
 
 
 def median_call(solver, problem: ContactProblem, calls: int) -> float:
-    """Median wall time of one ``solve_contact`` call [s]."""
+    """Median time of one ``solve_contact`` call [s] (:data:`clock`)."""
     for _ in range(20):
         solver.solve_contact(problem)
     times = []
     for _ in range(calls):
-        t0 = time.perf_counter()
+        t0 = clock()
         solver.solve_contact(problem)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        times.append(clock() - t0)
+    return statistics.median(times) - clock_cost()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -237,7 +257,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--crossover", action="store_true", help="only the enum/lemke crossover table (printed)"
     )
+    parser.add_argument("--clock", choices=sorted(CLOCK), default="cpu", help="process CPU time or wall time")
     args = parser.parse_args(argv)
+    global clock
+    clock = CLOCK[args.clock]
     if args.crossover:
         crossover()
         return 0
@@ -262,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
             f"Median of {args.calls} calls of `solve(M, q)` (a 6x6 positive definite LCP) and of "
             f"`solve_contact`, in microseconds, measured by "
             f"`python benchmarks/solver_overhead.py --calls {args.calls}` on {platform.machine()}, "
-            f"Python {platform.python_version()} (2 shared cores: indicative).",
+            f"Python {platform.python_version()} (2 shared cores, {_CLOCK_NOTE[clock]}: indicative).",
             "",
             "| solver | solve 6x6 [us] | solve_contact 1x1 [us] | solve_contact 4x4 [us] |",
             "|---|---:|---:|---:|",
