@@ -116,11 +116,12 @@ def test_compiled_simulation_agrees_with_python_on_random_scenes(name, scene):
     _agree_on(name, scene)
 
 
-@pytest.mark.parametrize("name", SOLVERS)
+@pytest.mark.parametrize("name", [name for name in SOLVERS if name not in FRICTION_SOLVERS])
 @settings(max_examples=8, deadline=None)
 @given(scene=point_mass_scenes(friction=False))
 def test_compiled_simulation_agrees_with_python_on_frictionless_scenes(name, scene):
-    """The same on frictionless scenes, for every solver with a compiled form."""
+    """The same on frictionless scenes, for the compiled solvers the frictional test leaves out
+    (each solver compiles a kernel of its own for each scene structure: a minute on a busy machine)."""
     _agree_on(name, scene)
 
 
