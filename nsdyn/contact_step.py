@@ -38,6 +38,7 @@ from nsdyn.solvers.kernels import (
     rescale,
     scale_lcp,
     to_lcp,
+    usable_start,
 )
 from nsdyn.solvers.lemke import lemke_scaled
 from nsdyn.solvers.newton_kernel import newton_scaled
@@ -227,12 +228,8 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
     z0 = np.empty(0)
     if kind == ENUM:
         kind = ENUM_BY_SIZE
-    if (kind == AUTO or kind == NEWTON) and warm.shape[0] == m:
-        finite = True
-        for i in range(m):
-            finite = finite and np.isfinite(warm[i])
-        if finite:
-            z0 = lcp_unknowns(G, c, nn, bil, mu, nof, bound, sign, v_ref, p_ref, warm)
+    if (kind == AUTO or kind == NEWTON) and usable_start(warm, m):
+        z0 = lcp_unknowns(G, c, nn, bil, mu, nof, bound, sign, v_ref, p_ref, warm)
     z = np.zeros(n)
     code, it, aux, _, _, _ = solve_lcp(kind, opt, M, q, z0, z)
     impulses(nn, mu, nof, bound, sign, X, x0, p_ref, z, imp)

@@ -46,6 +46,7 @@ __all__ = [
     "exact_inverse",
     "finalize_lcp",
     "finalize_scaled",
+    "usable_start",
     "lu_factor",
     "lu_solve",
     "support_solve",
@@ -339,6 +340,17 @@ def finalize_scaled(M, q, Ms, qs, sm, sq, z, code, tol):
             code = NOT_CONVERGED
             flag = FLAG_RESIDUAL
     return code, residual, w, flag
+
+
+@jit
+def usable_start(x, n):
+    """Whether ``x`` can be a starting point of length ``n``: that length, every entry finite."""
+    if x.shape[0] != n:
+        return False
+    for i in range(n):
+        if not math.isfinite(x[i]):
+            return False
+    return True
 
 
 # -- dense solves -----------------------------------------------------------------------

@@ -33,6 +33,7 @@ from .kernels import (
     lu_factor,
     lu_solve,
     refine_scaled,
+    usable_start,
 )
 
 __all__ = [
@@ -99,13 +100,9 @@ def newton_scaled(opt, M, q, z0, z):
     by_min = int(opt[8]) == DIRECTION_MIN
     n = q.shape[0]
     z[:] = 0.0
-    if z0.shape[0] == n:
-        finite = True
+    if usable_start(z0, n):
         for i in range(n):
-            finite = finite and math.isfinite(z0[i])
-        if finite:
-            for i in range(n):
-                z[i] = max(z0[i], 0.0)
+            z[i] = max(z0[i], 0.0)
     w = np.empty(n)
     phi = np.empty(n)
     a = np.empty(n)

@@ -67,6 +67,7 @@ from .kernels import (
     lcp_scales,
     refine,
     refine_contact,
+    usable_start,
 )
 
 #: Sweeps between two polishing attempts, and the residual below which one is tried.
@@ -301,12 +302,8 @@ def pgs_scaled(opt, M, q, z0, z):
     polish = opt[3] != 0.0
     n = q.shape[0]
     z[:] = 0.0
-    if z0.shape[0] == n:
-        finite = True
-        for i in range(n):
-            finite = finite and np.isfinite(z0[i])
-        if finite:
-            z[:] = z0
+    if usable_start(z0, n):
+        z[:] = z0
     sweeps = 0
     while True:
         chunk = min(_CHUNK, max_iter - sweeps)
@@ -350,13 +347,9 @@ def pgs_contact(opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
     for t in range(nt):
         bs[t] = bound[t] / p_ref
     P = np.zeros(m)
-    if warm.shape[0] == m:
-        finite = True
+    if usable_start(warm, m):
         for i in range(m):
-            finite = finite and np.isfinite(warm[i])
-        if finite:
-            for i in range(m):
-                P[i] = warm[i] / p_ref
+            P[i] = warm[i] / p_ref
     order = contact_order(nn, nof)
     sweeps = 0
     while True:

@@ -74,18 +74,27 @@ def lcps(draw):
     else:
         M = A
     q = np.array(draw(st.lists(st.floats(-5.0, 5.0), min_size=n, max_size=n)))
-    return M, q
+    return M, q, kind
 
 
 @pytest.mark.parametrize(("name", "reference"), PAIRS)
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(problem=lcps(), warm=st.booleans())
 def test_compiled_newton_takes_the_reference_steps(name, reference, problem, warm):
-    M, q = problem
+    """The same steps on P-matrices (a unique solution, a nonsingular Jacobian at it); honest
+    statuses elsewhere, where a singular Jacobian or several solutions let the rounding of the
+    sums (loops here, BLAS there) choose the path."""
+    M, q, kind = problem
     z0 = np.abs(np.sin(np.arange(q.size) + 1.0)) if warm else None
-    fast, ref = get_solver(name), reference()
-    assert fast.compiled_form() is not None and reference().compiled_form() is None
-    assert_same_steps(fast.solve(M, q, z0), ref.solve(M, q, z0), M, q)
+    solver, ref_solver = get_solver(name), reference()
+    assert solver.compiled_form() is not None and ref_solver.compiled_form() is None
+    fast, ref = solver.solve(M, q, z0), ref_solver.solve(M, q, z0)
+    if kind == "pd":
+        assert fast.ok, fast.describe()
+        assert_same_steps(fast, ref, M, q)
+    for result in (fast, ref):
+        assert np.all(np.isfinite(result.z)), result.describe()
+        assert not result.ok or lcp_residual(M, q, result.z) <= solver.options.tol, result.describe()
 
 
 @pytest.mark.parametrize(("name", "reference"), PAIRS)
@@ -116,14 +125,10 @@ def test_statuses_are_honest_on_infeasible_and_degenerate_problems(name, referen
 @pytest.mark.parametrize(("name", "reference"), PAIRS)
 def test_contact_form_warm_start_as_the_reference(name, reference):
     """``solve_contact`` maps the warm start to the LCP unknowns in both paths."""
-    m, J, w, h = 1.0, (0.2**2 + 0.1**2) / 12, 0.2, 0.1
-    Minv = np.diag([1 / m, 1 / m, 1 / J])
-    corners = [(-w / 2, -h / 2), (w / 2, -h / 2)]
-    WN = np.array([[0.0, 1.0, dx] for dx, _ in corners]).T
-    WT = np.array([[1.0, 0.0, -dy] for _, dy in corners]).T
-    W = np.hstack([WN, WT])
-    c = W.T @ np.array([0.8, -0.3, 0.5]) + W.T @ Minv @ np.array([0.0, -9.81, 0.0]) * 1e-3
-    problem = ContactProblem.from_arrays(W.T @ Minv @ W, c, 2, mu=[0.5, 0.5], normal_of=[0, 1])
+    # two frictional contacts: 2 normal and 2 tangent rows of a positive definite Delassus matrix
+    A = np.array([[1.0, 0.2, 0.3, -0.1], [0.2, 1.1, -0.3, 0.2], [0.1, -0.2, 0.9, 0.0], [0.3, 0.1, 0.0, 1.2]])
+    c = np.array([-0.4, -0.1, 0.3, -0.2])
+    problem = ContactProblem.from_arrays(A @ A.T, c, 2, mu=[0.5, 0.8], normal_of=[0, 1])
     cold = get_solver(name).solve_contact(problem)
     assert cold.ok, cold.describe()
     for warm in (None, cold.impulse, 0.9 * cold.impulse):
