@@ -16,8 +16,8 @@ The Python classes (:class:`~nsdyn.solvers.base.LCPSolver`,
 generated kernels call the same compiled functions, so the two paths do the
 same arithmetic by construction. Nothing here depends on a BLAS library: the
 sums are plain loops, the factorizations are written out (partial pivoting),
-so a result does not change with the CPU's BLAS kernels; the least-squares solve
-on a singular block (rare) is a written-out Jacobi SVD (:func:`lstsq_min_norm`).
+so a result does not change with the CPU's BLAS kernels; a least-squares solve
+on a singular block (rare) goes through LAPACK and agrees to rounding.
 
 Status codes are :class:`Code`; solver kinds are :class:`Kind`. Compiled code
 reads them as integer constants (``SOLVED`` ...), defined from the enums.
@@ -49,7 +49,6 @@ __all__ = [
     "usable_start",
     "lu_factor",
     "lu_solve",
-    "lstsq_min_norm",
     "support_solve",
     "refine_scaled",
     "refine",
@@ -422,73 +421,6 @@ def block_solve(M, idx, size, rhs):
     return True, x
 
 
-#: Sweeps of the one-sided Jacobi rotations in :func:`lstsq_min_norm` at most.
-JACOBI_SWEEPS = 60
-
-
-@jit
-def lstsq_min_norm(B, r, rcond):
-    """The minimum-norm least-squares solution of ``B x = r``, ``B`` square (n, n).
-
-    One-sided Jacobi SVD (Hestenes): plane rotations of the columns of ``B``
-    until they are orthogonal to working precision, accumulated in ``V``, so
-    that ``B V = U S``; then ``x = sum_j (u_j . r) / s_j v_j`` over the
-    singular values ``s_j > rcond * max(s)`` (the rule of LAPACK's ``gelsd``,
-    whose answer this is to rounding). Written out, so it depends on no LAPACK
-    or BLAS library and compiles in a fraction of numba's ``lstsq``.
-    """
-    n = B.shape[0]
-    U = B.copy()
-    V = np.zeros((n, n))
-    for i in range(n):
-        V[i, i] = 1.0
-    for _ in range(JACOBI_SWEEPS):
-        rotated = False
-        for p in range(n - 1):
-            for k in range(p + 1, n):
-                alpha = 0.0
-                beta = 0.0
-                gamma = 0.0
-                for i in range(n):
-                    alpha += U[i, p] * U[i, p]
-                    beta += U[i, k] * U[i, k]
-                    gamma += U[i, p] * U[i, k]
-                if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha * beta):
-                    continue
-                rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
-                for i in range(n):
-                    up = U[i, p]
-                    U[i, p] = c * up - s * U[i, k]
-                    U[i, k] = s * up + c * U[i, k]
-                    vp = V[i, p]
-                    V[i, p] = c * vp - s * V[i, k]
-                    V[i, k] = s * vp + c * V[i, k]
-        if not rotated:
-            break
-    sigma = np.empty(n)
-    smax = 0.0
-    for j in range(n):
-        s2 = 0.0
-        for i in range(n):
-            s2 += U[i, j] * U[i, j]
-        sigma[j] = math.sqrt(s2)
-        smax = max(smax, sigma[j])
-    x = np.zeros(n)
-    for j in range(n):
-        if sigma[j] > rcond * smax and sigma[j] > 0.0:
-            ur = 0.0
-            for i in range(n):
-                ur += U[i, j] * r[i]
-            coef = ur / (sigma[j] * sigma[j])
-            for i in range(n):
-                x[i] += coef * V[i, j]
-    return x
-
-
 @jit
 def support_solve(M, q, z, w, cand):
     """One support solve of LCP(M, q) at ``z`` (``w = M z + q``), for order-one data.
@@ -522,9 +454,9 @@ def support_solve(M, q, z, w, cand):
                 B[a, b] = M[idx[a], idx[b]]
                 s -= M[idx[a], idx[b]] * z[idx[b]]
             r[a] = s
-        d = lstsq_min_norm(B, r, ns * _EPS)
+        d = np.linalg.lstsq(B, r.reshape(ns, 1), ns * _EPS)[0]
         for a in range(ns):
-            x[a] = z[idx[a]] + d[a]
+            x[a] = z[idx[a]] + d[a, 0]
     for a in range(ns):
         if not math.isfinite(x[a]):
             return False

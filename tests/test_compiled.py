@@ -441,31 +441,3 @@ def test_the_kernels_scalar_helpers_follow_the_shared_rules(x):
         assert sin_positive(x) == (math.sin(x) > 0.0)
         assert sin_positive(-x) == (math.sin(-x) > 0.0)
 
-
-@settings(max_examples=200, deadline=None)
-@given(
-    n=st.integers(1, 7),
-    rank=st.integers(0, 7),
-    scale=st.sampled_from([1e-8, 1.0, 1e8]),
-    seed=st.integers(0, 2**32 - 1),
-)
-def test_the_least_squares_solve_is_the_minimum_norm_one(n, rank, scale, seed):
-    """lstsq_min_norm (the singular support blocks' solve) is LAPACK's gelsd answer to rounding: the
-    least-squares solution of smallest norm, singular values under n eps of the largest dropped."""
-    from nsdyn.solvers.kernels import lstsq_min_norm
-
-    rng = np.random.default_rng(seed)
-    k = min(rank, n)
-    B = scale * (rng.standard_normal((n, k)) @ rng.standard_normal((k, n)))
-    r = rng.standard_normal(n)
-    rcond = n * np.finfo(float).eps
-    x = lstsq_min_norm(B, r, rcond)
-    ref = np.linalg.lstsq(B, r, rcond=rcond)[0]
-    # the product of two Gaussian factors has well separated singular values: the answer is
-    # determined to a small multiple of the condition number of its nonzero part times eps
-    s = np.linalg.svd(B, compute_uv=False)
-    kept = s[s > rcond * s[0]] if s[0] > 0 else s[:0]
-    cond = kept[0] / kept[-1] if kept.size else 1.0
-    tol = 1e3 * cond * np.finfo(float).eps * max(1.0, np.abs(ref).max())
-    np.testing.assert_allclose(x, ref, rtol=0, atol=tol)
-    assert np.all(np.isfinite(x))

@@ -175,7 +175,8 @@ def test_a_killed_sweep_leaves_no_process_and_resumes_to_the_same_bytes(tmp_path
 @linux_only
 def test_ctrl_c_stops_with_one_line_and_keeps_the_checkpoints(tmp_path):
     ckpt, out = tmp_path / "ckpt", tmp_path / "out.csv"
-    argv = sweep_argv(out, "0.8:1.2:0.02", "--jobs", "2", "--checkpoint-dir", str(ckpt))
+    # long enough (101 values a branch) that the interrupt lands mid-sweep however fast a value runs
+    argv = sweep_argv(out, "0.8:1.2:0.004", "--jobs", "2", "--checkpoint-dir", str(ckpt))
     proc = subprocess.Popen([*NSDYN, *argv], start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
