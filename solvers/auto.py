@@ -33,7 +33,7 @@ from nsdyn.errors import ParameterError
 
 from .base import LCPSolver, Status
 from .enumeration import Enumeration, enum_scaled
-from .kernels import SOLVED, Kind, jit
+from .kernels import SOLVED, Kind, jit, lcp_residual
 from .lemke import Lemke, lemke_scaled
 
 __all__ = ["Auto", "auto_scaled"]
@@ -43,6 +43,13 @@ BY_ENUM = 0
 BY_LEMKE = 1
 BY_ENUM_AFTER_LEMKE = 2
 BY_LEMKE_AFTER_ENUM = 3
+
+
+@jit
+def _settled(code, M, q, z, tol):
+    """True if a method claims a solution and its residual (:func:`~nsdyn.solvers.kernels.lcp_residual`,
+    the measure of the check) is within ``tol``."""
+    return code == SOLVED and lcp_residual(M, q, z) <= tol
 
 
 @jit
@@ -57,21 +64,32 @@ def auto_scaled(opt, M, q, z0, z):
     :data:`BY_LEMKE_AFTER_ENUM`.
     """
     n = q.shape[0]
+    tol = opt[0]
     lemke_opt = np.array([opt[0], opt[3], opt[4], opt[5], opt[2]])
     if n <= int(opt[1]):
         code, it, _ = enum_scaled(opt[:3], M, q, z0, z)
-        if code == SOLVED:
+        if _settled(code, M, q, z, tol):
             return code, it, BY_ENUM
+        # no solution, or a claimed one that the check will refuse (a support block singular to
+        # rounding can give a point far out along its null space): Lemke's method next
+        claim = z.copy()
         code2, it2, _ = lemke_scaled(lemke_opt, M, q, z0, z)
-        if code2 == SOLVED:
+        if _settled(code2, M, q, z, tol):
             return code2, it + it2, BY_LEMKE_AFTER_ENUM
-        z[:] = 0.0
+        if code == SOLVED:
+            z[:] = claim  # for the check to refuse, with its residual
+        else:
+            z[:] = 0.0
         return code, it + it2, BY_ENUM
     code, it, aux = lemke_scaled(lemke_opt, M, q, z0, z)
-    if code == SOLVED or n > int(opt[6]):
+    if _settled(code, M, q, z, tol) or n > int(opt[6]):
         return code, it, BY_LEMKE
+    claim = z.copy()
     enum_opt = np.array([opt[0], opt[6], opt[2]])
     code2, it2, _ = enum_scaled(enum_opt, M, q, z0, z)
+    if code == SOLVED and not _settled(code2, M, q, z, tol):
+        z[:] = claim
+        return code, it + it2, BY_LEMKE
     return code2, it + it2, BY_ENUM_AFTER_LEMKE
 
 

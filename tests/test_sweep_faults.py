@@ -175,10 +175,12 @@ def test_a_killed_sweep_leaves_no_process_and_resumes_to_the_same_bytes(tmp_path
 @linux_only
 def test_ctrl_c_stops_with_one_line_and_keeps_the_checkpoints(tmp_path):
     ckpt, out = tmp_path / "ckpt", tmp_path / "out.csv"
-    # long enough (101 values a branch) that the interrupt lands mid-sweep however fast a value runs
-    argv = sweep_argv(out, "0.8:1.2:0.004", "--jobs", "2", "--checkpoint-dir", str(ckpt))
+    argv = sweep_argv(out, "0.8:1.2:0.02", "--jobs", "2", "--checkpoint-dir", str(ckpt))
+    # SIGINT as a terminal delivers it, even where this test runs with SIGINT ignored (a background
+    # job of a non-interactive shell), which the child would inherit and Python then respect
     proc = subprocess.Popen([*NSDYN, *argv], start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
     try:
         assert wait_until(lambda: len(list(ckpt.glob("*.npz"))) == 2, timeout=120)
         os.killpg(proc.pid, signal.SIGINT)  # as a terminal sends it: to the whole group
