@@ -85,6 +85,28 @@ class ContactSolution:
         """True if solved."""
         return self.status.ok
 
+    @classmethod
+    def made(
+        cls, impulse: np.ndarray, status: Status, iterations: int, residual: float, solver: str, message: str
+    ) -> ContactSolution:
+        """The solution with these fields, made without the frozen ``__init__`` (one
+        ``object.__setattr__`` per field, a sixth of a small solve's time from Python);
+        the arguments are taken as they are (the callers' types are the fields')."""
+        result = object.__new__(cls)
+        object.__setattr__(
+            result,
+            "__dict__",
+            {
+                "impulse": impulse,
+                "status": status,
+                "iterations": iterations,
+                "residual": residual,
+                "solver": solver,
+                "message": message,
+            },
+        )
+        return result
+
     def describe(self) -> str:
         """One line for error messages."""
         extra = f" ({self.message})" if self.message else ""

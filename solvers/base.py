@@ -469,15 +469,19 @@ def _result(name, z, w, code, iterations, residual, flag, tol, t_start, message)
     # the fields set directly: a frozen dataclass's __init__ costs one object.__setattr__ per
     # field, a third of a small solve's time from Python
     result = object.__new__(LCPResult)
-    result.__dict__.update(
-        z=z,
-        w=w,
-        status=_STATUS_OF_CODE[int(code)],
-        iterations=int(iterations),
-        residual=float(residual),
-        time_s=time.perf_counter() - t_start,
-        solver=name,
-        message=message,
+    object.__setattr__(
+        result,
+        "__dict__",
+        {
+            "z": z,
+            "w": w,
+            "status": _STATUS_OF_CODE[int(code)],
+            "iterations": int(iterations),
+            "residual": float(residual),
+            "time_s": time.perf_counter() - t_start,
+            "solver": name,
+            "message": message,
+        },
     )
     return result
 
@@ -852,10 +856,7 @@ class LCPSolver:
             message = (message + "; " if message else "") + (
                 f"contact residual {residual:.3g} > tol {opt[0]:.3g}"
             )
-        return step.ContactSolution(
-            impulse=imp, status=status, iterations=int(it), residual=float(residual), solver=self.name,
-            message=message,
-        )
+        return step.ContactSolution.made(imp, status, it, residual, self.name, message)
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in dataclasses.asdict(self.options).items())
