@@ -174,9 +174,11 @@ class Kernel:
         self.source = generated.source
         self.callbacks: tuple = ()
         if generated.callback:
-            from .runtime import contact_step_c
+            from . import runtime
 
-            self.callbacks = (contact_step_c(),)
+            self.callbacks = ({"contact_step": runtime.contact_step_c, "solve_step": runtime.solve_step_c}[
+                generated.callback
+            ](),)
 
     @property
     def path(self):

@@ -51,7 +51,8 @@ turning body, two disks) has no fixed Delassus block: its gaps and the rows of
 ``W`` are evaluated at ``q_M`` in the step (the compiled forms of the gap
 classes, :data:`nsdyn.compiled.emitters.GAPS`, calling :mod:`nsdyn.kinematics`
 as the Python path does), the active set's block is formed there and solved by
-:func:`nsdyn.contact_step.solve_step` (:meth:`_Gen._turning_contacts`).
+:func:`nsdyn.contact_step.solve_step` through a C callback too
+(:func:`nsdyn.compiled.runtime.solve_step_c`, :meth:`_Gen._turning_contacts`).
 """
 
 from __future__ import annotations
@@ -131,9 +132,10 @@ class Generated:
     contact_params: np.ndarray
     n: int
     nc: int
-    #: whether the kernel functions take the contact callback
-    #: :func:`nsdyn.compiled.runtime.contact_step_c` as their last argument ``cv``
-    callback: bool = False
+    #: the C callback the kernel functions take as their last argument ``cv``: ``"contact_step"``
+    #: (:func:`nsdyn.compiled.runtime.contact_step_c`), ``"solve_step"``
+    #: (:func:`nsdyn.compiled.runtime.solve_step_c`) or ``""`` (none)
+    callback: str = ""
 
 
 def _lu(A: np.ndarray):
@@ -609,16 +611,23 @@ class _Gen:
         cols = sorted(set().union(*(self._touches(c.gap, c.name) for c in contacts)))
         outs = [j for j in range(n) if any(Minv[j, k] != 0.0 for k in cols)]
         self.uses_dynamic = True
+        n_opt, n_opt2 = len(self.solver.options), len((self.fallback or self.solver).options)
+        size_f, size_i = RT.step_blocks(n_opt, n_opt2, mmax, len(fr))
+        H = RT.StepHeader
         self.contact_setup = [
             f"tw_W = np.zeros(({mmax}, {n}))",
             f"tw_MW = np.zeros(({mmax}, {n}))",
             f"tw_e = np.zeros({mmax})",
             f"tw_vs = np.zeros({mmax})",
-            f"tw_G = [np.zeros((k, k)) for k in range({mmax + 1})]",
-            *(f"tw_{v} = [np.zeros(k) for k in range({mmax + 1})]" for v in ("c", "w", "imp")),
-            f"tw_bil = [np.zeros(k, dtype=np.bool_) for k in range({nc + 1})]",
-            *(f"tw_{v} = [np.zeros(k) for k in range({len(fr) + 1})]" for v in ("mu", "bd", "sg")),
-            f"tw_nof = [np.zeros(k, dtype=np.int64) for k in range({len(fr) + 1})]",
+            # the blocks of the callback solve_step_c (nsdyn.compiled.runtime.step_views)
+            f"tw_F = np.zeros({size_f})",
+            f"tw_I = np.zeros({size_i}, dtype=np.int64)",
+            f"tw_I[{int(H.KIND)}] = kind1",
+            f"tw_I[{int(H.KIND2)}] = kind2",
+            f"tw_I[{int(H.N_OPT)}] = {n_opt}",
+            f"tw_I[{int(H.N_OPT2)}] = {n_opt2}",
+            f"tw_F[:{n_opt}] = opt",
+            f"tw_F[{n_opt}:{n_opt + n_opt2}] = opt2",
             *(f"rn{i} = 0" for i in range(nc)),
             *(f"rt{i} = 0" for i in fr),
         ]
@@ -661,11 +670,13 @@ class _Gen:
             c = contacts[i]
             row(i, True, c.tangent_restitution, (1.0 + c.tangent_restitution) * c.surface_velocity, "rt")
         L("nt = m - nn")
-        L("G = tw_G[m]; c = tw_c[m]; wst = tw_w[m]; imp = tw_imp[m]")
-        L("bil = tw_bil[nn]; mu = tw_mu[nt]; nof = tw_nof[nt]; bd = tw_bd[nt]; sg = tw_sg[nt]")
+        L(f"tw_I[{int(H.ROWS)}] = m")
+        L(f"tw_I[{int(H.NORMAL_ROWS)}] = nn")
+        L(f"tw_I[{int(H.TANGENT_ROWS)}] = nt")
+        L("_, _, G, c, wst, imp, mu, bd, sg, bil, nof = step_views(tw_F, tw_I)")
         for i, c in enumerate(contacts):
             L(f"if act{i}:")
-            L(f"    bil[rn{i}] = {c.kind is ContactKind.BILATERAL}")
+            L(f"    bil[rn{i}] = {int(c.kind is ContactKind.BILATERAL)}")
             L(f"    wst[rn{i}] = pn{i}")  # the warm start: the last step's impulses
         for i in fr:
             c = contacts[i]
@@ -705,10 +716,7 @@ class _Gen:
         L("    for s in range(m):")
         gs = self.dot(ones, [f"tw_W[r, {k}] * tw_MW[s, {k}]" for k in cols])
         L(f"        G[r, s] = {gs}")
-        L(
-            "st, st_last, st_it, st_r = solve_step(kind1, opt, kind2, opt2, G, c, nn, bil, mu, nof, bd, "
-            "sg, wst, imp, stats)"
-        )
+        L("st = cv(tw_F.ctypes, tw_F.size, tw_I.ctypes, tw_I.size, stats.ctypes)")
         L("if st != 0:")
         L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
         for j in range(n):
@@ -1294,7 +1302,7 @@ class _Gen:
         if self.uses_refine:
             head.append("from nsdyn.solvers.kernels import refine_scaled")
         if self.uses_dynamic:
-            head.append("from nsdyn.contact_step import solve_step")
+            head.append("from nsdyn.compiled.runtime import step_views")
         if any(not g.is_linear for g in scene.gaps.values()):
             head.append("from nsdyn.kinematics import centre_line, rotation_slope, rotation_term")
         if runtime:
@@ -1363,7 +1371,7 @@ class _Gen:
 
     def _periodic(self, B, setup, writeback, step, obs, obs_init, obs_step, obs_end) -> None:
         B(KERNEL_DECORATOR)
-        cv = ", cv" if self.runtime is not None else ""
+        cv = ", cv" if self.callback else ""
         B(
             "def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, "
             f"fail{cv}):"
@@ -1410,7 +1418,7 @@ class _Gen:
         B(KERNEL_DECORATOR)
         B(
             "def trajectory(P, PC, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
-            "rec_imp, stats, fail" + (", cv):" if self.runtime is not None else "):")
+            "rec_imp, stats, fail" + (", cv):" if self.callback else "):")
         )
         B.indent()
         B('"""A plain run of ``n_steps_run`` steps from ``t0``, keeping every ``record_every``-th state."""')
@@ -1459,6 +1467,16 @@ class _Gen:
         for i in range(0 if self.runtime is not None else self.nc):
             B(f"pa{i} = act{i}")
 
+    @property
+    def callback(self) -> str:
+        """The C callback the kernel functions take as their last argument ``cv``: ``"contact_step"``
+        (:func:`~nsdyn.compiled.runtime.contact_step_c`, the run-time active set),
+        ``"solve_step"`` (:func:`~nsdyn.compiled.runtime.solve_step_c`, turning contacts) or
+        ``""`` (none)."""
+        if self.runtime is not None:
+            return "contact_step"
+        return "solve_step" if self.uses_dynamic else ""
+
     def _opt_lines(self) -> list[str]:
         kind2 = -1 if self.fallback is None else int(self.fallback.kind)
         # read from P, not written as literals: numba compiles a callee once per literal
@@ -1506,5 +1524,5 @@ def generate(
         contact_params=np.array(gen.cvalues, dtype=float),
         n=scene.n,
         nc=len(scene.contacts),
-        callback=gen.runtime is not None,
+        callback=gen.callback,
     )

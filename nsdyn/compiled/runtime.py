@@ -11,7 +11,10 @@
   :func:`nsdyn.contact_step.solve_step`, and the velocity jump), as
   :meth:`MoreauMidpoint.step <nsdyn.stepping.MoreauMidpoint.step>` takes it;
   a kernel calls :func:`contact_velocity` through :func:`contact_step_c`, a
-  C callback passed to it as an argument.
+  C callback passed to it as an argument;
+- :func:`solve_step_c` and :func:`step_views`: the callback of the kernels
+  with turning contacts, which form each step's problem themselves and solve
+  it with :func:`nsdyn.contact_step.solve_step` through it.
 
 Why a callback: numba links the code of every compiled function a new
 function calls into that function's module and optimizes the whole again, so
@@ -47,6 +50,10 @@ __all__ = [
     "contact_velocity",
     "contact_step_c",
     "layout",
+    "StepHeader",
+    "step_blocks",
+    "step_views",
+    "solve_step_c",
     "NEGATIVE_NORMAL_FORCE",
     "Header",
 ]
@@ -345,3 +352,88 @@ def contact_step_c():
     ``F``, ``I`` (see :func:`layout`), the statistics vector and the expected signs (shape (nc,));
     its code, and the contact of a negative given normal force in ``I[Header.WHICH]``."""
     return cfunc(CONTACT_STEP_SIGNATURE, cache=True, error_model="numpy")(_contact_step)
+
+
+# -- the callback of the kernels with turning contacts -------------------------------------------
+class StepHeader(enum.IntEnum):
+    """Slots of the head of the integer block ``I`` of :func:`solve_step_c`."""
+
+    KIND = 0
+    KIND2 = 1
+    N_OPT = 2
+    N_OPT2 = 3
+    #: rows of this step's problem, ``m``
+    ROWS = 4
+    #: normal rows among them, ``nn``
+    NORMAL_ROWS = 5
+    #: tangent rows, ``m - nn``
+    TANGENT_ROWS = 6
+    SIZE = 7
+
+
+def step_blocks(n_opt: int, n_opt2: int, rows: int, tangent_rows: int) -> tuple[int, int]:
+    """Sizes of the blocks ``F`` (floats) and ``I`` of :func:`solve_step_c` for problems of at
+    most ``rows`` rows, ``tangent_rows`` of them tangent rows (see :func:`step_views`)."""
+    floats = n_opt + n_opt2 + rows * rows + 3 * rows + 3 * tangent_rows
+    return floats, int(StepHeader.SIZE) + rows + tangent_rows
+
+
+@jit
+def step_views(F, I):
+    """The arguments of :func:`nsdyn.contact_step.solve_step` as views into the blocks ``F``, ``I``.
+
+    ``I`` starts with the :class:`StepHeader`; with ``m`` rows, ``nn`` of them
+    normal and ``nt`` tangent, ``F`` holds ``opt, opt2, G (m x m, by rows), c,
+    warm, imp (m each), mu, bound, sign (nt each)`` and ``I`` after its head
+    ``bilateral (nn, 0 or 1), normal_of (nt)``. Returns ``(opt, opt2, G, c, warm,
+    imp, mu, bound, sign, bilateral, normal_of)``: a kernel writes its problem
+    into them, the callback reads it from them, so the layout is written once.
+    """
+    n1 = I[StepHeader.N_OPT]
+    a = n1 + I[StepHeader.N_OPT2]
+    m = I[StepHeader.ROWS]
+    nn = I[StepHeader.NORMAL_ROWS]
+    nt = I[StepHeader.TANGENT_ROWS]
+    b = a + m * m
+    e = b + 3 * m
+    h = _STEP_HEADER_SIZE
+    return (
+        F[:n1], F[n1:a], F[a:b].reshape((m, m)), F[b : b + m], F[b + m : b + 2 * m],
+        F[b + 2 * m : e], F[e : e + nt], F[e + nt : e + 2 * nt], F[e + 2 * nt : e + 3 * nt],
+        I[h : h + nn], I[h + nn : h + nn + nt],
+    )  # fmt: skip
+
+
+_STEP_HEADER_SIZE = int(StepHeader.SIZE)
+
+#: ``int64(F*, nF, I*, nI, stats*)``: the signature of :func:`solve_step_c`.
+SOLVE_STEP_SIGNATURE = types.int64(
+    types.CPointer(types.float64),
+    types.int64,
+    types.CPointer(types.int64),
+    types.int64,
+    types.CPointer(types.float64),
+)
+
+
+def _solve_step(Fp, nF, Ip, nI, sp):  # pragma: no cover - compiled
+    """The body of :func:`solve_step_c`."""
+    F = carray(Fp, (nF,))
+    Iv = carray(Ip, (nI,))
+    stats = carray(sp, (_N_STATS,))
+    opt, opt2, G, c, warm, imp, mu, bound, sign, bil, nof = step_views(F, Iv)
+    code, _, _, _ = solve_step(
+        Iv[StepHeader.KIND], opt, Iv[StepHeader.KIND2], opt2, G, c, Iv[StepHeader.NORMAL_ROWS], bil != 0,
+        mu, nof, bound, sign, warm, imp, stats,
+    )  # fmt: skip
+    return code
+
+
+@functools.lru_cache(maxsize=1)
+def solve_step_c():
+    """The C callback of the kernels with turning contacts: :func:`nsdyn.contact_step.solve_step`
+    on the problem in the blocks ``F``, ``I`` (:func:`step_views`) with the statistics vector;
+    the impulses in ``imp`` and the expected signs in ``sign`` (views of ``F``), and its code
+    returned. A kernel calls the step solver through it, as the run-time active set calls
+    :func:`contact_step_c`, so that compiling the kernel does not compile the solvers again."""
+    return cfunc(SOLVE_STEP_SIGNATURE, cache=True, error_model="numpy")(_solve_step)
