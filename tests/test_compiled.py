@@ -441,3 +441,31 @@ def test_the_kernels_scalar_helpers_follow_the_shared_rules(x):
         assert sin_positive(x) == (math.sin(x) > 0.0)
         assert sin_positive(-x) == (math.sin(-x) > 0.0)
 
+
+
+def test_the_refinement_callback_is_the_shared_refinement():
+    """The unrolled enumeration polishes a degenerate row through ``runtime.refine_c``: on the
+    block of ``runtime.refine_views`` it does what ``kernels.refine_scaled`` does (the same
+    function, called through the C address), in place."""
+    import ctypes
+
+    from nsdyn.solvers import kernels
+
+    from nsdyn.compiled import runtime
+
+    # an LCP of order one whose start point is not on its solution's support
+    M = np.array([[2.0, 1.0, 0.0], [1.0, 2.0, 1.0], [0.0, 1.0, 2.0]])
+    q = np.array([-1.0, 0.5, -1.0])
+    z = np.array([0.2, 0.0, 0.7])
+    n = q.size
+    block = np.concatenate([M.ravel(), q, z])
+    call = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.POINTER(ctypes.c_double), ctypes.c_int64)(
+        runtime.refine_c().address
+    )
+    improved = call(block.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), n)
+    zr = z.copy()
+    expected = kernels.refine_scaled(M.copy(), q.copy(), zr)
+    assert expected and improved == 1  # a support solve replaced the start point
+    np.testing.assert_array_equal(block[-n:], zr)
+    w = M @ zr + q
+    assert np.max(np.abs(np.minimum(zr, w))) <= 1e-12  # the refined point solves the LCP

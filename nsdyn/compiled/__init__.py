@@ -176,9 +176,12 @@ class Kernel:
         if generated.callback:
             from . import runtime
 
-            self.callbacks = ({"contact_step": runtime.contact_step_c, "solve_step": runtime.solve_step_c}[
-                generated.callback
-            ](),)
+            make = {
+                "contact_step": runtime.contact_step_c,
+                "solve_step": runtime.solve_step_c,
+                "refine": runtime.refine_c,
+            }[generated.callback]
+            self.callbacks = (make(),)
 
     @property
     def path(self):

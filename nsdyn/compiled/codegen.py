@@ -134,7 +134,8 @@ class Generated:
     nc: int
     #: the C callback the kernel functions take as their last argument ``cv``: ``"contact_step"``
     #: (:func:`nsdyn.compiled.runtime.contact_step_c`), ``"solve_step"``
-    #: (:func:`nsdyn.compiled.runtime.solve_step_c`) or ``""`` (none)
+    #: (:func:`nsdyn.compiled.runtime.solve_step_c`), ``"refine"``
+    #: (:func:`nsdyn.compiled.runtime.refine_c`) or ``""`` (none)
     callback: str = ""
 
 
@@ -1200,20 +1201,20 @@ class _Gen:
             L("if ps != fs:")
             L.indent()
             # the shared refinement (nsdyn.solvers.kernels.refine_scaled) on the scaled LCP
+            # through the callback refine_c (the block M, q, z of nsdyn.compiled.runtime.refine_views)
             Ms = M / sm
-            L(f"rM = np.empty(({nl}, {nl}))")
+            nq, nz = nl * nl, nl * nl + nl
+            L(f"rB = np.empty({nz + nl})")
             for i in range(nl):
-                L("; ".join(f"rM[{i}, {j}] = {_lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j])}"
+                L("; ".join(f"rB[{i * nl + j}] = {_lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j])}"
                             for j in range(nl)))  # fmt: skip
-            L(f"rq = np.empty({nl})")
-            L(f"rz = np.empty({nl})")
             for i in range(nl):
-                L(f"rq[{i}] = {qv[i]} / sq")
-                L(f"rz[{i}] = {zw(f'z{i}')} / sq")
-            L("refine_scaled(rM, rq, rz)")
+                L(f"rB[{nq + i}] = {qv[i]} / sq")
+                L(f"rB[{nz + i}] = {zw(f'z{i}')} / sq")
+            L(f"cv(rB.ctypes, {nl})")
             self.uses_refine = True
             for i in range(nl):
-                L(f"z{i} = rz[{i}] * sq * {self.param(1.0 / sm)}")
+                L(f"z{i} = rB[{nz + i}] * sq * {self.param(1.0 / sm)}")
             residual()
             L.dedent()
             L.dedent()
@@ -1299,8 +1300,6 @@ class _Gen:
             "",
             "from nsdyn.compiled.runtime import pow2_bits, pow2_pair, sin_positive",
         ]
-        if self.uses_refine:
-            head.append("from nsdyn.solvers.kernels import refine_scaled")
         if self.uses_dynamic:
             head.append("from nsdyn.compiled.runtime import step_views")
         if any(not g.is_linear for g in scene.gaps.values()):
@@ -1471,11 +1470,14 @@ class _Gen:
     def callback(self) -> str:
         """The C callback the kernel functions take as their last argument ``cv``: ``"contact_step"``
         (:func:`~nsdyn.compiled.runtime.contact_step_c`, the run-time active set),
-        ``"solve_step"`` (:func:`~nsdyn.compiled.runtime.solve_step_c`, turning contacts) or
-        ``""`` (none)."""
+        ``"solve_step"`` (:func:`~nsdyn.compiled.runtime.solve_step_c`, turning contacts),
+        ``"refine"`` (:func:`~nsdyn.compiled.runtime.refine_c`, the unrolled enumeration's
+        polish of a degenerate row) or ``""`` (none)."""
         if self.runtime is not None:
             return "contact_step"
-        return "solve_step" if self.uses_dynamic else ""
+        if self.uses_dynamic:
+            return "solve_step"
+        return "refine" if self.uses_refine else ""
 
     def _opt_lines(self) -> list[str]:
         kind2 = -1 if self.fallback is None else int(self.fallback.kind)

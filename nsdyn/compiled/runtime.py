@@ -40,7 +40,7 @@ from numba import carray, cfunc, types
 from numba.extending import intrinsic
 
 from nsdyn.contact_step import Slot, solve_step
-from nsdyn.solvers.kernels import jit, pow2
+from nsdyn.solvers.kernels import jit, pow2, refine_scaled
 
 __all__ = [
     "pow2_bits",
@@ -437,3 +437,33 @@ def solve_step_c():
     returned. A kernel calls the step solver through it, as the run-time active set calls
     :func:`contact_step_c`, so that compiling the kernel does not compile the solvers again."""
     return cfunc(SOLVE_STEP_SIGNATURE, cache=True, error_model="numpy")(_solve_step)
+
+
+# -- the callback of the unrolled enumeration's refinement -----------------------------------------
+@jit
+def refine_views(B, n):
+    """``(M, q, z)``: the LCP of order one (``M`` shape (n, n) by rows, ``q``, ``z`` shape (n,))
+    in the block ``B`` of :func:`refine_c`, as views."""
+    return B[: n * n].reshape((n, n)), B[n * n : n * n + n], B[n * n + n : n * n + 2 * n]
+
+
+#: ``int64(B*, n)``: the signature of :func:`refine_c`.
+REFINE_SIGNATURE = types.int64(types.CPointer(types.float64), types.int64)
+
+
+def _refine(Bp, n):  # pragma: no cover - compiled
+    """The body of :func:`refine_c`."""
+    M, q, z = refine_views(carray(Bp, (n * n + 2 * n,)), n)
+    return 1 if refine_scaled(M, q, z) else 0
+
+
+@functools.lru_cache(maxsize=1)
+def refine_c():
+    """The C callback of the unrolled enumeration: :func:`nsdyn.solvers.kernels.refine_scaled` on
+    the block ``B`` (:func:`refine_views`) in place, 1 if a support solve replaced ``z``.
+
+    The enumeration polishes a degenerate row (rare) with the shared refinement;
+    through the callback the kernel does not compile it again (with its
+    least-squares solve, about a third of an unrolled kernel's compile time).
+    """
+    return cfunc(REFINE_SIGNATURE, cache=True, error_model="numpy")(_refine)
