@@ -450,6 +450,51 @@ def _keep_checked(model: str, params: Mapping[str, Any], scene: Any) -> None:
     _CHECKED[_scene_key(model, params)] = scene
 
 
+#: Least time [s] between two saves of a branch's checkpoint. The first value and the last are
+#: always saved, and so are the values since the last save when the walk stops on an error (an
+#: interrupt included): each save writes the whole branch, so a save after every value would
+#: cost a sweep of fast values more than its runs (4 ms per save for 400 values of 20 periods).
+CHECKPOINT_INTERVAL = 1.0
+
+
+class _Saver:
+    """Saves a branch's :class:`BranchState` to its checkpoint at most every
+    :data:`CHECKPOINT_INTERVAL` seconds (nothing without a checkpoint path)."""
+
+    def __init__(self, path: Path | None, identity: dict[str, Any], state: BranchState):
+        self.path, self.identity, self.state = path, identity, state
+        self.saved_done = state.done
+        self.last = -math.inf
+        self.warned = False
+
+    def value_done(self, last: bool) -> None:
+        """A value was added to the state: save if it is the last or the interval has passed."""
+        if self.path is not None and (last or time.perf_counter() - self.last >= CHECKPOINT_INTERVAL):
+            self.save()
+
+    def flush(self) -> None:
+        """Save the values added since the last save, if any."""
+        if self.path is not None and self.state.done > self.saved_done:
+            self.save()
+
+    def save(self) -> None:
+        try:
+            self.state.save(self.path, self.identity)
+        except OSError as exc:
+            # the values are still here, and reach the result; only a resume loses them
+            if not self.warned:
+                warnings.warn(
+                    f"checkpoint {str(self.path)!r} could not be saved ({exc.strerror or exc}); "
+                    "the branch goes on without it",
+                    CheckpointWarning,
+                    stacklevel=4,
+                )
+            self.warned = True
+        else:
+            self.saved_done = self.state.done
+        self.last = time.perf_counter()
+
+
 def _run_branch(
     branch: Branch,
     checkpoint_dir: Path | None,
@@ -470,48 +515,38 @@ def _run_branch(
         on_progress(resumed)
     stats = Stats()
     backends: set[str] = set()
-    unsaved = False
-    for value in branch.values[state.done :]:
-        key = None if prepared is None else _prepared_key(branch, value)
-        ready = None if key is None else prepared.get(key)
-        if ready is None:
-            params = branch.parameters(value)
-            scene = _CHECKED.pop(_scene_key(branch.model, params), None) or model.build(**params)
-            ready = prepare(scene, s.solver, s.backend)
-            if key is not None:
-                prepared[key] = ready  # for the other branches of the group
-        start = time.perf_counter()
-        result = ready.run(
-            steps_per_period=s.steps_per_period,
-            transient_periods=s.transient_periods,
-            record_periods=s.record_periods,
-            q0=state.q,
-            u0=state.u,
-            active0=state.active,
-        )
-        state.elapsed.append(time.perf_counter() - start)
-        stats = stats.merge(result.stats)
-        backends.add(str(result.settings.get("backend", s.backend)))
-        state.names, state.units = result.names, result.units
-        state.values.append(result.values)
-        state.q, state.u, state.active = result.q, result.u, result.active
-        state.done += 1
-        if path is not None:
-            try:
-                state.save(path, branch.identity())
-                unsaved = False
-            except OSError as exc:
-                # the values are still here, and reach the result; only a resume loses them
-                if not unsaved:
-                    warnings.warn(
-                        f"checkpoint {str(path)!r} could not be saved ({exc.strerror or exc}); "
-                        "the branch goes on without it",
-                        CheckpointWarning,
-                        stacklevel=2,
-                    )
-                unsaved = True
-        if on_progress is not None:
-            on_progress(1)
+    saver = _Saver(path, branch.identity(), state)
+    try:
+        for value in branch.values[state.done :]:
+            key = None if prepared is None else _prepared_key(branch, value)
+            ready = None if key is None else prepared.get(key)
+            if ready is None:
+                params = branch.parameters(value)
+                scene = _CHECKED.pop(_scene_key(branch.model, params), None) or model.build(**params)
+                ready = prepare(scene, s.solver, s.backend)
+                if key is not None:
+                    prepared[key] = ready  # for the other branches of the group
+            start = time.perf_counter()
+            result = ready.run(
+                steps_per_period=s.steps_per_period,
+                transient_periods=s.transient_periods,
+                record_periods=s.record_periods,
+                q0=state.q,
+                u0=state.u,
+                active0=state.active,
+            )
+            state.elapsed.append(time.perf_counter() - start)
+            stats = stats.merge(result.stats)
+            backends.add(str(result.settings.get("backend", s.backend)))
+            state.names, state.units = result.names, result.units
+            state.values.append(result.values)
+            state.q, state.u, state.active = result.q, result.u, result.active
+            state.done += 1
+            saver.value_done(last=state.done == len(branch.values))
+            if on_progress is not None:
+                on_progress(1)
+    finally:
+        saver.flush()  # the values since the last save, also when the walk stops on an error
     n_obs = len(state.names)
     values = np.array(state.values, dtype=float) if state.values else np.zeros((0, s.record_periods, n_obs))
     return BranchResult(

@@ -242,6 +242,30 @@ def test_a_crashed_branch_resumes_from_its_checkpoint(tmp_path):
     np.testing.assert_array_equal(again.values, whole.values)
 
 
+@pytest.mark.parametrize("interval, saves", [(0.0, 4), (3600.0, 2)])
+def test_checkpoints_are_saved_at_most_once_an_interval(tmp_path, monkeypatch, interval, saves):
+    """The first and the last value are saved, the others only once the interval has passed."""
+    import nsdyn.sweep as sweep_module
+    from nsdyn.checkpoints import BranchState
+
+    (branch,) = make_branches("wrmma", "f_ratio", [0.9, 1.0, 1.1, 1.2], fixed=TETHERED,
+                              settings=SweepSettings(2, 2, 200, backend="python"))  # fmt: skip
+    done = []
+    real_save = BranchState.save
+
+    def counted(self, path, spec):
+        done.append(self.done)
+        real_save(self, path, spec)
+
+    monkeypatch.setattr(BranchState, "save", counted)
+    monkeypatch.setattr(sweep_module, "CHECKPOINT_INTERVAL", interval)
+    result = run_branch(branch, checkpoint_dir=tmp_path)
+    assert len(done) == saves and done[0] == 1 and done[-1] == 4
+    again = run_branch(branch, checkpoint_dir=tmp_path)
+    assert again.resumed == 4 and again.stats.steps == 0
+    np.testing.assert_array_equal(again.values, result.values)
+
+
 def test_a_checkpoint_of_another_branch_is_refused(tmp_path):
     a, b = make_branches("wrmma", "f_ratio", [0.9, 1.0], direction="both", fixed=TETHERED,
                          settings=SweepSettings(1, 1, 200, backend="python"))  # fmt: skip
