@@ -2,7 +2,8 @@
 with n hammers, per compiled solver (a plain script, not a test).
 
     python benchmarks/bench_size.py [--n 1,2,4,8,16,32,64] [--enum-max 8] [--repeats 3]
-                                    [--json out.json] [--plot docs/figures/cost_vs_size.png]
+                                    [--max-enumerated K] [--json out.json]
+                                    [--plot docs/figures/cost_vs_size.png]
 
 Scenes:
 
@@ -19,8 +20,11 @@ by size reaches last, after all the ``2**n - 1`` smaller ones), ``compiled.simul
 run once (compiling the kernel unless it is cached), then for ``S`` and ``S + D`` steps from
 the same state; the cost per step is the difference of the two run times divided by ``D``
 (the call's own cost cancels), the minimum over ``--repeats``. ``D`` is chosen so that the
-difference takes about 0.3 s. CPU time of the process (``time.process_time``) on a shared
-machine: compare the numbers side by side, not with another machine's.
+difference takes about 0.3 s. ``--max-enumerated K`` sets ``codegen.MAX_ENUMERATED`` for the
+run (``1``: the two-hammer WRMMA and the chain of two balls take the run-time active set
+instead of the unrolled enumeration, to compare the two kernels of one scene). CPU time of
+the process (``time.process_time``) on a shared machine: compare the numbers side by side,
+not with another machine's.
 """
 
 from __future__ import annotations
@@ -88,9 +92,17 @@ def main(argv=None) -> int:
     p.add_argument("--solvers", default=None, help="default: every registered solver with a compiled form")
     p.add_argument("--enum-max", type=int, default=8, help="largest n run with enum")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument(
+        "--max-enumerated", type=int, default=None, metavar="K",
+        help="codegen.MAX_ENUMERATED for this run (default: the library's)",
+    )  # fmt: skip
     p.add_argument("--json", metavar="FILE")
     p.add_argument("--plot", metavar="FILE.png")
     args = p.parse_args(argv)
+    if args.max_enumerated is not None:
+        from nsdyn.compiled import codegen
+
+        codegen.MAX_ENUMERATED = args.max_enumerated
     sizes = [int(v) for v in args.n.split(",")]
     solvers = (
         args.solvers.split(",")

@@ -238,13 +238,19 @@ def solve_contact(kind, opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
 
 
 @jit
+def _sign_dependent(bil, nof, t):
+    """Whether tangent row ``t``'s bound is ``mu s Lambda_N`` on a bilateral normal row."""
+    return nof[t] >= 0 and bil[nof[t]]
+
+
+@jit
 def _sign_rows(nn, bil, nof):
     """The tangent rows whose bound is ``mu s Lambda_N`` on a bilateral normal row."""
     nt = nof.shape[0]
     rows = np.empty(nt, dtype=np.int64)
     k = 0
     for t in range(nt):
-        if nof[t] >= 0 and bil[nof[t]]:
+        if _sign_dependent(bil, nof, t):
             rows[k] = t
             k += 1
     return rows[:k]
@@ -253,7 +259,9 @@ def _sign_rows(nn, bil, nof):
 @jit
 def n_sign_candidates(nn, bil, nof):
     """How many sign guesses :func:`sign_candidate` has for a problem (1: the problem as it is)."""
-    k = _sign_rows(nn, bil, nof).shape[0]
+    k = 0  # counted, not listed: every step asks
+    for t in range(nof.shape[0]):
+        k += _sign_dependent(bil, nof, t)
     if k == 0:
         return 1
     if 1 < k <= MAX_SIGN_COMBINATIONS:

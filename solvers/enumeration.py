@@ -33,22 +33,24 @@ import math
 import numpy as np
 
 from .base import LCPSolver, Status, alternatives
-from .kernels import INFEASIBLE, SOLVED, TOO_LARGE, Kind, block_solve, jit, refine_scaled
+from .kernels import INFEASIBLE, SOLVED, TOO_LARGE, Kind, block_solve_into, jit, refine_scaled
 
 __all__ = ["Enumeration", "enum_scaled", "enum_by_size", "enum_search"]
 
 
 @jit
-def _accept(M, q, idx, size, tol, z):
-    """Try the support ``idx[:size]``: True (and ``z``, clipped) if it solves LCP(M, q) within ``tol``."""
+def _accept(M, q, idx, size, tol, z, work, piv, x):
+    """Try the support ``idx[:size]``: True (and ``z``, clipped) if it solves LCP(M, q) within ``tol``.
+
+    ``work`` (``n**2`` floats), ``piv`` and ``x`` (``n`` each) are the search's arrays for
+    the block solve (:func:`~nsdyn.solvers.kernels.block_solve_into`).
+    """
     n = q.shape[0]
     z[:] = 0.0
     if size > 0:
-        rhs = np.empty(size)
         for a in range(size):
-            rhs[a] = -q[idx[a]]
-        ok, x = block_solve(M, idx, size, rhs)
-        if not ok:
+            x[a] = -q[idx[a]]
+        if not block_solve_into(M, idx, size, x, work, piv, x):
             return False
         for a in range(size):
             if not math.isfinite(x[a]):
@@ -187,11 +189,16 @@ def enum_search(opt, M, q, z0, z, guesses):
     z[:] = 0.0
     if n > max_size:
         return TOO_LARGE, 0, 0
-    idx = np.empty(n, dtype=np.int64)
+    ints = np.empty(2 * n, dtype=np.int64)  # the support, and the pivots of its solve
+    idx = ints[:n]
+    piv = ints[n:]
+    work = np.empty(n * n + n)  # the block's factors, and the solution on it
+    x = work[n * n :]
     tried = np.zeros((4, n), dtype=np.bool_)
     mark = np.empty(n, dtype=np.bool_)
     count = 0
     found = False
+    support = 0  # the size of the accepted support (idx[:support])
     # the guesses, before the exhaustive order
     for guess in range(4 if guesses else 0):
         size = -1
@@ -200,12 +207,10 @@ def enum_search(opt, M, q, z0, z, guesses):
                 size = _warm_support(M, q, z0, idx)
         elif guess == 1:
             if n > 0:
-                rhs = np.empty(n)
                 for i in range(n):
                     idx[i] = i
-                    rhs[i] = -q[i]
-                ok, x = block_solve(M, idx, n, rhs)
-                if ok:
+                    x[i] = -q[i]
+                if block_solve_into(M, idx, n, x, work, piv, x):
                     size = _support_of(x, idx)
         elif guess == 2:
             for i in range(n):
@@ -216,12 +221,13 @@ def enum_search(opt, M, q, z0, z, guesses):
         if size < 0 or _seen(tried, count, idx, size, mark):
             continue
         count = _remember(tried, count, idx, size)
-        if _accept(M, q, idx, size, tol, z):
+        if _accept(M, q, idx, size, tol, z, work, piv, x):
             big = 0.0
             for i in range(n):
                 big = max(big, abs(z[i]))
             if big <= _GUESS_LIMIT:
                 found = True
+                support = size
                 break
             # a guess that solves only through a nearly singular block (a solution of 1e16 on
             # data of order one, right to the rounding of its own terms): the exhaustive order
@@ -239,8 +245,9 @@ def enum_search(opt, M, q, z0, z, guesses):
         while True:
             if not _seen(tried, count, idx, size, mark):
                 tries += 1
-                if _accept(M, q, idx, size, tol, z):
+                if _accept(M, q, idx, size, tol, z, work, piv, x):
                     found = True
+                    support = size
                     break
             j = size - 1
             while j >= 0 and idx[j] == n - size + j:
@@ -254,9 +261,32 @@ def enum_search(opt, M, q, z0, z, guesses):
     if not found:
         z[:] = 0.0
         return INFEASIBLE, tries, 0
-    if polish:
+    if polish and not _support_kept(M, q, z, idx, support, mark):
         refine_scaled(M, q, z)
     return SOLVED, tries, 0
+
+
+@jit
+def _support_kept(M, q, z, idx, size, mark):
+    """Whether the polish would keep ``z``, the answer on the support ``idx[:size]``: True when
+    the support of its natural map, ``{i : z_i > w_i}`` (``w = M z + q``), is that one.
+
+    :func:`~nsdyn.solvers.kernels.refine_scaled` solves on that support first, the same
+    block solve on the same indices in the same order (the same bits, clipped at zero as
+    :func:`_accept` clips), and keeps the point; only a support that differs (a row at zero
+    on both sides, rare) can move it.
+    """
+    n = q.shape[0]
+    mark[:] = False
+    for a in range(size):
+        mark[idx[a]] = True
+    for i in range(n):
+        w = q[i]
+        for j in range(n):
+            w += M[i, j] * z[j]
+        if (z[i] > w) != mark[i]:
+            return False
+    return True
 
 
 class Enumeration(LCPSolver):

@@ -49,6 +49,8 @@ __all__ = [
     "usable_start",
     "lu_factor",
     "lu_solve",
+    "block_solve",
+    "block_solve_into",
     "support_solve",
     "refine_scaled",
     "refine",
@@ -318,8 +320,7 @@ def finalize_scaled(M, q, Ms, qs, sm, sq, z, code, tol):
     if n == 0:
         return code, 0.0, w, FLAG_NONE
     zs = rescale(z, sm, sq, np.empty(n))
-    ws = np.empty(n)
-    residual = natural_map(Ms, qs, zs, ws)
+    residual = natural_map(Ms, qs, zs, w)  # w in the scaled units, mapped back below
     z_finite = True
     zs_finite = True
     for i in range(n):
@@ -329,7 +330,7 @@ def finalize_scaled(M, q, Ms, qs, sm, sq, z, code, tol):
         residual = math.inf
     elif math.isfinite(residual):
         residual = max(residual, row_residual_at(M, q, z, zs, sm, sq))
-    rescale(ws, sq, 1.0, w)
+    rescale(w, sq, 1.0, w)
     flag = FLAG_NONE
     if code == SOLVED:
         if not math.isfinite(residual):
@@ -409,16 +410,29 @@ def lu_solve(LU, piv, b):
 @jit
 def block_solve(M, idx, size, rhs):
     """Solve ``M[idx, idx] x = rhs`` (the first ``size`` indices); ``(ok, x)``, ok False if singular."""
-    B = np.empty((size, size))
+    x = np.empty(size)
+    ok = block_solve_into(M, idx, size, rhs, np.empty(size * size), np.empty(size, dtype=np.int64), x)
+    return ok, x
+
+
+@jit
+def block_solve_into(M, idx, size, rhs, work, piv, x):
+    """:func:`block_solve` in the caller's arrays: ``x[:size]`` the solution; False if singular.
+
+    ``work`` (at least ``size**2`` floats) holds the block's factors, ``piv`` (at least
+    ``size``) the pivots: a search over many supports (the enumeration) solves each one
+    in the same arrays, without allocating.
+    """
+    B = work[: size * size].reshape((size, size))
     for a in range(size):
+        x[a] = rhs[a]
         for b in range(size):
             B[a, b] = M[idx[a], idx[b]]
-    piv = np.empty(size, dtype=np.int64)
-    x = rhs[:size].copy()
-    if not lu_factor(B, piv):
-        return False, x
-    lu_solve(B, piv, x)
-    return True, x
+    p = piv[:size]
+    if not lu_factor(B, p):
+        return False
+    lu_solve(B, p, x[:size])
+    return True
 
 
 @jit
@@ -571,6 +585,15 @@ def friction_bound(nn, mu, nof, bound, sign, imp, beta):
 
 
 @jit
+def _row_velocity(G, c, imp, i):
+    """``c_i + sum_j G_ij imp_j`` [m/s], the relative velocity of row ``i`` after the impulses."""
+    s = c[i]
+    for j in range(c.shape[0]):
+        s += G[i, j] * imp[j]
+    return s
+
+
+@jit
 def contact_residual(G, c, nn, bil, mu, nof, bound, sign, imp):
     """Natural-map residual of the contact laws at ``imp`` (dimensionless; ``ContactProblem.residual``).
 
@@ -591,22 +614,18 @@ def contact_residual(G, c, nn, bil, mu, nof, bound, sign, imp):
         for i in range(m):
             r = max(r, abs(imp[i]))
         return r
-    xi = np.empty(m)
-    for i in range(m):
-        s = c[i]
-        for j in range(m):
-            s += G[i, j] * imp[j]
-        xi[i] = s / v_ref
     for i in range(nn):
-        ri = abs(xi[i]) if bil[i] else abs(min(imp[i] / p_ref, xi[i]))
+        xi = _row_velocity(G, c, imp, i) / v_ref
+        ri = abs(xi) if bil[i] else abs(min(imp[i] / p_ref, xi))
         if not math.isfinite(ri):
             return math.inf
         r = max(r, ri)
     for t in range(m - nn):
+        xi = _row_velocity(G, c, imp, nn + t) / v_ref
         beta = (mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]) / p_ref
         lt = imp[nn + t] / p_ref
         b = abs(beta)
-        proj = min(max(lt - xi[nn + t], -b), b)
+        proj = min(max(lt - xi, -b), b)
         rt = max(abs(lt - proj), max(-beta, 0.0))
         if not math.isfinite(rt):
             return math.inf
@@ -676,8 +695,16 @@ def to_lcp(G, c, nn, bil, mu, nof, bound, sign):
         if bil[i]:
             nf += 1
     nk = mf - nf
-    free = np.empty(nf, dtype=np.int64)
-    kept = np.empty(nk, dtype=np.int64)
+    X = np.zeros((mf, nk))
+    x0 = np.zeros(mf)
+    if nf == 0:
+        # nothing eliminated: the standard form is (A, b) itself
+        for i in range(mf):
+            X[i, i] = 1.0
+        return SOLVED, A, b, X, x0, v_ref, p_ref
+    rows = np.empty(mf, dtype=np.int64)
+    free = rows[:nf]
+    kept = rows[nf:]
     a = 0
     k = 0
     for i in range(mf):
@@ -689,25 +716,17 @@ def to_lcp(G, c, nn, bil, mu, nof, bound, sign):
             k += 1
     M = np.empty((nk, nk))
     q = np.empty(nk)
-    X = np.zeros((mf, nk))
-    x0 = np.zeros(mf)
-    if nf == 0:
-        for i in range(mf):
-            q[i] = b[i]
-            X[i, i] = 1.0
-            for j in range(mf):
-                M[i, j] = A[i, j]
-        return SOLVED, M, q, X, x0, v_ref, p_ref
     # Lambda_B = -Aff^-1 (A_fk z + b_f): S = Aff^-1 [A_fk, b_f]
-    LU = np.empty((nf, nf))
+    work = np.empty(nf * nf + nf * (nk + 1) + nf)  # LU, S, col: one allocation
+    LU = work[: nf * nf].reshape((nf, nf))
+    S = work[nf * nf : nf * (nf + nk + 1)].reshape((nf, nk + 1))
+    col = work[nf * (nf + nk + 1) :]
     for i in range(nf):
         for j in range(nf):
             LU[i, j] = A[free[i], free[j]]
     piv = np.empty(nf, dtype=np.int64)
     if not lu_factor(LU, piv):
         return SINGULAR_BILATERAL, M, q, X, x0, v_ref, p_ref
-    S = np.empty((nf, nk + 1))
-    col = np.empty(nf)
     for j in range(nk + 1):
         for i in range(nf):
             col[i] = A[free[i], kept[j]] if j < nk else b[free[i]]

@@ -337,16 +337,18 @@ def pgs_contact(opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
         return code, 0, -1, r
     nt = m - nn
     f = p_ref / v_ref
-    Gs = np.empty((m, m))
-    cs = np.empty(m)
+    work = np.empty(m * m + 2 * m + nt)  # Gs, cs, P, bs: one allocation
+    Gs = work[: m * m].reshape((m, m))
+    cs = work[m * m : m * m + m]
+    P = work[m * m + m : m * m + 2 * m]
+    bs = work[m * m + 2 * m :]
     for i in range(m):
         cs[i] = c[i] / v_ref
+        P[i] = 0.0
         for j in range(m):
             Gs[i, j] = G[i, j] * f
-    bs = np.empty(nt)
     for t in range(nt):
         bs[t] = bound[t] / p_ref
-    P = np.zeros(m)
     if usable_start(warm, m):
         for i in range(m):
             P[i] = warm[i] / p_ref

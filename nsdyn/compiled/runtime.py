@@ -196,10 +196,24 @@ def contact_velocity(
             if frictional[i] != 0:
                 nf += 1
     m = na + nf
-    rows = np.empty(m, dtype=np.int64)
-    pos = np.full(nc, -1, dtype=np.int64)
+    # one block of integers, one of floats, one of flags for the whole step, viewed as the
+    # arrays of the problem (a dozen allocations per step cost more than a small solve)
+    ints = np.empty(m + nc + nf, dtype=np.int64)
+    rows = ints[:m]
+    pos = ints[m : m + nc]
+    nof = ints[m + nc :]
+    floats = np.empty(m * m + 3 * m + 3 * nf)
+    G = floats[: m * m].reshape((m, m))
+    c = floats[m * m : m * m + m]
+    warm = floats[m * m + m : m * m + 2 * m]
+    imp = floats[m * m + 2 * m : m * m + 3 * m]
+    mu_f = floats[m * m + 3 * m : m * m + 3 * m + nf]
+    bound = floats[m * m + 3 * m + nf : m * m + 3 * m + 2 * nf]
+    sign_f = floats[m * m + 3 * m + 2 * nf :]
+    bil = np.empty(na, dtype=np.bool_)
     k = 0
     for i in range(nc):
+        pos[i] = -1
         if act[i]:
             pos[i] = k
             rows[k] = i
@@ -208,27 +222,22 @@ def contact_velocity(
         if act[i] and frictional[i] != 0:
             rows[k] = nc + i
             k += 1
-    c = np.empty(m)
     for r in range(m):
         row = rows[r]
         x = _row_dot(ptr, idx, val, row, uf)
         if eps[row] != 0.0:
             x += eps[row] * _row_dot(ptr, idx, val, row, u)
         c[r] = x - surface[row]
-    bil = np.empty(na, dtype=np.bool_)
-    warm = np.empty(m)
+        imp[r] = 0.0
     for r in range(na):
         bil[r] = bilateral[rows[r]] != 0
         warm[r] = pn[rows[r]]
-    mu_f = np.empty(nf)
-    nof = np.empty(nf, dtype=np.int64)
-    bound = np.zeros(nf)
-    sign_f = np.empty(nf)
     for t in range(nf):
         i = rows[na + t] - nc
         mu_f[t] = mu[i]
         sign_f[t] = sign[i]
         warm[na + t] = pt[i]
+        bound[t] = 0.0
         if given[i] != 0:
             nof[t] = -1
             bound[t] = mu[i] * normal_force[i] * dt
@@ -236,12 +245,10 @@ def contact_velocity(
                 return NEGATIVE_NORMAL_FORCE, i
         else:
             nof[t] = pos[i]
-    G = np.empty((m, m))
     ng = 2 * nc
     for r in range(m):
         for s in range(m):
             G[r, s] = G_all[rows[r] * ng + rows[s]]
-    imp = np.zeros(m)
     code, _, _, _ = solve_step(
         kind, opt, kind2, opt2, G, c, na, bil, mu_f, nof, bound, sign_f, warm, imp, stats
     )
@@ -290,19 +297,37 @@ def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
     ``F``: ``opt, opt2, W values, M^-1 W values, G_all (2 nc x 2 nc), eps (2 nc), surface (2 nc),
     mu, b, tol, normal_force, pn, pt (nc each), u, uf, ue (n each)``; ``I``: the
     :class:`Header`, ``W ptr (2 nc + 1), W idx, M^-1 W ptr, M^-1 W idx, act, frictional, given,
-    bilateral (nc each)``. Returns ``(F offsets (17,), I offsets (10,))``, the last of each the
-    block's size.
+    bilateral (nc each)``. Returns ``(F offsets, I offsets)``, tuples of 17 and 10 integers, the
+    last of each the block's size.
     """
-    f = np.empty(17, dtype=np.int64)
-    sizes_f = (n_opt, n_opt2, nnz_w, nnz_m, 4 * nc * nc, 2 * nc, 2 * nc, nc, nc, nc, nc, nc, nc, n, n, n)
-    f[0] = 0
-    for k in range(16):
-        f[k + 1] = f[k] + sizes_f[k]
-    g = np.empty(10, dtype=np.int64)
-    sizes_i = (_HEADER_SIZE, 2 * nc + 1, nnz_w, 2 * nc + 1, nnz_m, nc, nc, nc, nc)
-    g[0] = 0
-    for k in range(9):
-        g[k + 1] = g[k] + sizes_i[k]
+    # tuples, not arrays: the callback reads them every step, without allocating
+    f1 = n_opt
+    f2 = f1 + n_opt2
+    f3 = f2 + nnz_w
+    f4 = f3 + nnz_m
+    f5 = f4 + 4 * nc * nc
+    f6 = f5 + 2 * nc
+    f7 = f6 + 2 * nc
+    f8 = f7 + nc
+    f9 = f8 + nc
+    f10 = f9 + nc
+    f11 = f10 + nc
+    f12 = f11 + nc
+    f13 = f12 + nc
+    f14 = f13 + n
+    f15 = f14 + n
+    f16 = f15 + n
+    g1 = _HEADER_SIZE
+    g2 = g1 + 2 * nc + 1
+    g3 = g2 + nnz_w
+    g4 = g3 + 2 * nc + 1
+    g5 = g4 + nnz_m
+    g6 = g5 + nc
+    g7 = g6 + nc
+    g8 = g7 + nc
+    g9 = g8 + nc
+    f = (0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, f14, f15, f16)
+    g = (0, g1, g2, g3, g4, g5, g6, g7, g8, g9)
     return f, g
 
 
