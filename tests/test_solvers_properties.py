@@ -299,3 +299,25 @@ def test_declared_classes_use_known_names():
     known = {"any", "P", "symmetric-pd", "symmetric-psd", "monotone", "copositive-plus"}
     for name in SOLVERS:
         assert solver_class(name).exact_for <= known, name
+
+
+@settings(max_examples=30)
+@given(problem=st.one_of(p_matrix_lcps(), psd_feasible_lcps()))
+def test_enumeration_keeps_the_polished_point_without_polishing_it(problem):
+    """``enum`` skips the polish where its support solve would repeat the accepted one
+    (``_support_kept``): the answer is the polished one, to rounding, with the same count."""
+    from nsdyn.solvers.enumeration import enum_search
+    from nsdyn.solvers.kernels import refine_scaled, scale_lcp
+
+    M, q, _ = problem
+    Ms, qs, _, _ = scale_lcp(M, q)
+    n = q.size
+    for guesses in (True, False):
+        polished, plain = np.zeros(n), np.zeros(n)
+        code, tries, _ = enum_search(np.array([1e-10, 16.0, 1.0]), Ms, qs, np.empty(0), polished, guesses)
+        code2, tries2, _ = enum_search(np.array([1e-10, 16.0, 0.0]), Ms, qs, np.empty(0), plain, guesses)
+        assert (code, tries) == (code2, tries2)
+        if code == 0:
+            refine_scaled(Ms, qs, plain)
+        scale = max(1.0, float(np.max(np.abs(plain), initial=0.0)))
+        np.testing.assert_allclose(polished, plain, rtol=0.0, atol=1e-12 * scale)

@@ -814,14 +814,14 @@ class _Gen:
             f"# run-time active set of {nc} contacts",
             # (loops, not slice assignments: numba compiles a slice assignment's shape check for
             # seconds)
-            f"rF = np.zeros({f[16]})",
+            f"rF = np.zeros({f[-1]})",
             f"for j_rt in range({n_opt}):",
             f"    rF[{f[0]} + j_rt] = opt[j_rt]",
             f"for j_rt in range({n_opt2}):",
             f"    rF[{f[1]} + j_rt] = opt2[j_rt]",
             f"for j_rt in range({values.size}):",
             f"    rF[{f[2]} + j_rt] = PC[{start} + j_rt]",
-            f"rI = np.empty({len(ints)}, dtype=np.int64)",
+            f"rI = np.empty({g[-1]}, dtype=np.int64)",
             f"for j_rt in range({len(ints)}):",
             f"    rI[j_rt] = int(PC[{istart} + j_rt])",
             f"rI[{int(RT.Header.KIND)}] = kind1",

@@ -47,6 +47,7 @@ __all__ = [
     "contact_velocity",
     "contact_step_c",
     "layout",
+    "work_sizes",
     "NEGATIVE_NORMAL_FORCE",
     "Header",
 ]
@@ -167,7 +168,7 @@ def active_contacts(ptr, idx, val, b, tol, bilateral, qm, act):
 def contact_velocity(
     kind, opt, kind2, opt2, act, frictional, given, bilateral,
     ptr, idx, val, mptr, midx, mval, G_all, eps, surface, mu, normal_force, dt,
-    sign, pn, pt, u, uf, ue, stats,
+    sign, pn, pt, u, uf, ue, stats, fwork, iwork,
 ):  # fmt: skip
     """The contact part of a step with the active set ``act``: ``(code, contact)``.
 
@@ -186,6 +187,12 @@ def contact_velocity(
     of the normal impulses (bilateral friction), and the code is 0. Otherwise
     the code is the solver's (:class:`~nsdyn.solvers.kernels.Code`), or
     :data:`NEGATIVE_NORMAL_FORCE` with the contact's index.
+
+    ``fwork`` (at least :func:`work_sizes` ``[0]`` floats) and ``iwork`` (``[1]``
+    integers) hold the step's problem (the rows, their Delassus block, right-hand side,
+    warm start, impulses, friction data): allocated once per run, not per step. The
+    kernels pass views of their own blocks, which carry no reference count, so that
+    handing them down the solver's calls costs no atomic operation either.
     """
     nc = act.shape[0]
     na = 0
@@ -196,13 +203,13 @@ def contact_velocity(
             if frictional[i] != 0:
                 nf += 1
     m = na + nf
-    # one block of integers, one of floats, one of flags for the whole step, viewed as the
-    # arrays of the problem (a dozen allocations per step cost more than a small solve)
-    ints = np.empty(m + nc + nf, dtype=np.int64)
+    # the arrays of the problem are views of the workspaces (a dozen allocations and their
+    # reference counts per step cost more than a small solve)
+    ints = iwork[: m + nc + nf]
     rows = ints[:m]
     pos = ints[m : m + nc]
     nof = ints[m + nc :]
-    floats = np.empty(m * m + 3 * m + 3 * nf)
+    floats = fwork[: m * m + 3 * m + 3 * nf]
     G = floats[: m * m].reshape((m, m))
     c = floats[m * m : m * m + m]
     warm = floats[m * m + m : m * m + 2 * m]
@@ -291,13 +298,21 @@ _HEADER_SIZE = int(Header.SIZE)
 
 
 @jit
+def work_sizes(nc):
+    """``(floats, integers)``: the sizes of the workspaces of :func:`contact_velocity` for ``nc``
+    contacts (every contact active and frictional: ``2 nc`` rows)."""
+    return 4 * nc * nc + 9 * nc, 4 * nc
+
+
+@jit
 def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
     """Where each array of the run-time active set starts in the blocks ``F`` (floats) and ``I``.
 
     ``F``: ``opt, opt2, W values, M^-1 W values, G_all (2 nc x 2 nc), eps (2 nc), surface (2 nc),
     mu, b, tol, normal_force, pn, pt (nc each), u, uf, ue (n each)``; ``I``: the
     :class:`Header`, ``W ptr (2 nc + 1), W idx, M^-1 W ptr, M^-1 W idx, act, frictional, given,
-    bilateral (nc each)``. Returns ``(F offsets, I offsets)``, tuples of 17 and 10 integers, the
+    bilateral (nc each)``, and at the end of each the workspace of :func:`contact_velocity`
+    (:func:`work_sizes`). Returns ``(F offsets, I offsets)``, tuples of 18 and 11 integers, the
     last of each the block's size.
     """
     # tuples, not arrays: the callback reads them every step, without allocating
@@ -326,8 +341,11 @@ def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
     g7 = g6 + nc
     g8 = g7 + nc
     g9 = g8 + nc
-    f = (0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, f14, f15, f16)
-    g = (0, g1, g2, g3, g4, g5, g6, g7, g8, g9)
+    work_f, work_i = work_sizes(nc)
+    f17 = f16 + work_f
+    g10 = g9 + work_i
+    f = (0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, f14, f15, f16, f17)
+    g = (0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10)
     return f, g
 
 
@@ -358,6 +376,7 @@ def _contact_step(Fp, nF, Ip, nI, sp, gp, dt):  # pragma: no cover - compiled
         Iv[g[1]:g[2]], Iv[g[2]:g[3]], F[f[2]:f[3]], Iv[g[3]:g[4]], Iv[g[4]:g[5]], F[f[3]:f[4]],
         F[f[4]:f[5]], F[f[5]:f[6]], F[f[6]:f[7]], F[f[7]:f[8]], F[f[10]:f[11]], dt,
         sign, F[f[11]:f[12]], F[f[12]:f[13]], F[f[13]:f[14]], F[f[14]:f[15]], F[f[15]:f[16]], stats,
+        F[f[16]:f[17]], Iv[g[9]:g[10]],
     )  # fmt: skip
     Iv[Header.WHICH] = which
     return code
