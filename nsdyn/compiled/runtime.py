@@ -50,6 +50,7 @@ __all__ = [
     "contact_velocity",
     "contact_step_c",
     "layout",
+    "work_sizes",
     "StepHeader",
     "step_blocks",
     "step_views",
@@ -174,7 +175,7 @@ def active_contacts(ptr, idx, val, b, tol, bilateral, qm, act):
 def contact_velocity(
     kind, opt, kind2, opt2, act, frictional, given, bilateral,
     ptr, idx, val, mptr, midx, mval, G_all, eps, surface, mu, normal_force, dt,
-    sign, pn, pt, u, uf, ue, stats,
+    sign, pn, pt, u, uf, ue, stats, fwork, iwork,
 ):  # fmt: skip
     """The contact part of a step with the active set ``act``: ``(code, contact)``.
 
@@ -193,6 +194,12 @@ def contact_velocity(
     of the normal impulses (bilateral friction), and the code is 0. Otherwise
     the code is the solver's (:class:`~nsdyn.solvers.kernels.Code`), or
     :data:`NEGATIVE_NORMAL_FORCE` with the contact's index.
+
+    ``fwork`` (at least :func:`work_sizes` ``[0]`` floats) and ``iwork`` (``[1]``
+    integers) hold the step's problem (the rows, their Delassus block, right-hand side,
+    warm start, impulses, friction data): allocated once per run, not per step. The
+    kernels pass views of their own blocks, which carry no reference count, so that
+    handing them down the solver's calls costs no atomic operation either.
     """
     nc = act.shape[0]
     na = 0
@@ -203,10 +210,24 @@ def contact_velocity(
             if frictional[i] != 0:
                 nf += 1
     m = na + nf
-    rows = np.empty(m, dtype=np.int64)
-    pos = np.full(nc, -1, dtype=np.int64)
+    # the arrays of the problem are views of the workspaces (a dozen allocations and their
+    # reference counts per step cost more than a small solve)
+    ints = iwork[: m + nc + nf]
+    rows = ints[:m]
+    pos = ints[m : m + nc]
+    nof = ints[m + nc :]
+    floats = fwork[: m * m + 3 * m + 3 * nf]
+    G = floats[: m * m].reshape((m, m))
+    c = floats[m * m : m * m + m]
+    warm = floats[m * m + m : m * m + 2 * m]
+    imp = floats[m * m + 2 * m : m * m + 3 * m]
+    mu_f = floats[m * m + 3 * m : m * m + 3 * m + nf]
+    bound = floats[m * m + 3 * m + nf : m * m + 3 * m + 2 * nf]
+    sign_f = floats[m * m + 3 * m + 2 * nf :]
+    bil = np.empty(na, dtype=np.bool_)
     k = 0
     for i in range(nc):
+        pos[i] = -1
         if act[i]:
             pos[i] = k
             rows[k] = i
@@ -215,27 +236,22 @@ def contact_velocity(
         if act[i] and frictional[i] != 0:
             rows[k] = nc + i
             k += 1
-    c = np.empty(m)
     for r in range(m):
         row = rows[r]
         x = _row_dot(ptr, idx, val, row, uf)
         if eps[row] != 0.0:
             x += eps[row] * _row_dot(ptr, idx, val, row, u)
         c[r] = x - surface[row]
-    bil = np.empty(na, dtype=np.bool_)
-    warm = np.empty(m)
+        imp[r] = 0.0
     for r in range(na):
         bil[r] = bilateral[rows[r]] != 0
         warm[r] = pn[rows[r]]
-    mu_f = np.empty(nf)
-    nof = np.empty(nf, dtype=np.int64)
-    bound = np.zeros(nf)
-    sign_f = np.empty(nf)
     for t in range(nf):
         i = rows[na + t] - nc
         mu_f[t] = mu[i]
         sign_f[t] = sign[i]
         warm[na + t] = pt[i]
+        bound[t] = 0.0
         if given[i] != 0:
             nof[t] = -1
             bound[t] = mu[i] * normal_force[i] * dt
@@ -243,12 +259,10 @@ def contact_velocity(
                 return NEGATIVE_NORMAL_FORCE, i
         else:
             nof[t] = pos[i]
-    G = np.empty((m, m))
     ng = 2 * nc
     for r in range(m):
         for s in range(m):
             G[r, s] = G_all[rows[r] * ng + rows[s]]
-    imp = np.zeros(m)
     code, _, _, _ = solve_step(
         kind, opt, kind2, opt2, G, c, na, bil, mu_f, nof, bound, sign_f, warm, imp, stats
     )
@@ -291,25 +305,54 @@ _HEADER_SIZE = int(Header.SIZE)
 
 
 @jit
+def work_sizes(nc):
+    """``(floats, integers)``: the sizes of the workspaces of :func:`contact_velocity` for ``nc``
+    contacts (every contact active and frictional: ``2 nc`` rows)."""
+    return 4 * nc * nc + 9 * nc, 4 * nc
+
+
+@jit
 def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
     """Where each array of the run-time active set starts in the blocks ``F`` (floats) and ``I``.
 
     ``F``: ``opt, opt2, W values, M^-1 W values, G_all (2 nc x 2 nc), eps (2 nc), surface (2 nc),
     mu, b, tol, normal_force, pn, pt (nc each), u, uf, ue (n each)``; ``I``: the
     :class:`Header`, ``W ptr (2 nc + 1), W idx, M^-1 W ptr, M^-1 W idx, act, frictional, given,
-    bilateral (nc each)``. Returns ``(F offsets (17,), I offsets (10,))``, the last of each the
-    block's size.
+    bilateral (nc each)``, and at the end of each the workspace of :func:`contact_velocity`
+    (:func:`work_sizes`). Returns ``(F offsets, I offsets)``, tuples of 18 and 11 integers, the
+    last of each the block's size.
     """
-    f = np.empty(17, dtype=np.int64)
-    sizes_f = (n_opt, n_opt2, nnz_w, nnz_m, 4 * nc * nc, 2 * nc, 2 * nc, nc, nc, nc, nc, nc, nc, n, n, n)
-    f[0] = 0
-    for k in range(16):
-        f[k + 1] = f[k] + sizes_f[k]
-    g = np.empty(10, dtype=np.int64)
-    sizes_i = (_HEADER_SIZE, 2 * nc + 1, nnz_w, 2 * nc + 1, nnz_m, nc, nc, nc, nc)
-    g[0] = 0
-    for k in range(9):
-        g[k + 1] = g[k] + sizes_i[k]
+    # tuples, not arrays: the callback reads them every step, without allocating
+    f1 = n_opt
+    f2 = f1 + n_opt2
+    f3 = f2 + nnz_w
+    f4 = f3 + nnz_m
+    f5 = f4 + 4 * nc * nc
+    f6 = f5 + 2 * nc
+    f7 = f6 + 2 * nc
+    f8 = f7 + nc
+    f9 = f8 + nc
+    f10 = f9 + nc
+    f11 = f10 + nc
+    f12 = f11 + nc
+    f13 = f12 + nc
+    f14 = f13 + n
+    f15 = f14 + n
+    f16 = f15 + n
+    g1 = _HEADER_SIZE
+    g2 = g1 + 2 * nc + 1
+    g3 = g2 + nnz_w
+    g4 = g3 + 2 * nc + 1
+    g5 = g4 + nnz_m
+    g6 = g5 + nc
+    g7 = g6 + nc
+    g8 = g7 + nc
+    g9 = g8 + nc
+    work_f, work_i = work_sizes(nc)
+    f17 = f16 + work_f
+    g10 = g9 + work_i
+    f = (0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, f14, f15, f16, f17)
+    g = (0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10)
     return f, g
 
 
@@ -340,6 +383,7 @@ def _contact_step(Fp, nF, Ip, nI, sp, gp, dt):  # pragma: no cover - compiled
         Iv[g[1]:g[2]], Iv[g[2]:g[3]], F[f[2]:f[3]], Iv[g[3]:g[4]], Iv[g[4]:g[5]], F[f[3]:f[4]],
         F[f[4]:f[5]], F[f[5]:f[6]], F[f[6]:f[7]], F[f[7]:f[8]], F[f[10]:f[11]], dt,
         sign, F[f[11]:f[12]], F[f[12]:f[13]], F[f[13]:f[14]], F[f[14]:f[15]], F[f[15]:f[16]], stats,
+        F[f[16]:f[17]], Iv[g[9]:g[10]],
     )  # fmt: skip
     Iv[Header.WHICH] = which
     return code
