@@ -55,6 +55,8 @@ __all__ = [
     "step_blocks",
     "step_views",
     "solve_step_c",
+    "refine_views",
+    "refine_c",
     "NEGATIVE_NORMAL_FORCE",
     "Header",
 ]
