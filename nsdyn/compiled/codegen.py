@@ -80,7 +80,10 @@ from .protocol import Fail, fail_lines
 #: Contact code already generated in this process, by the contacts' data (see ``_Gen.contacts``).
 _CONTACT_CODE: dict = {}
 
-__all__ = ["Unsupported", "SolverSpec", "Generated", "generate", "MAX_ENUMERATED", "MAX_STATIC_LCP"]
+__all__ = [
+    "Unsupported", "SolverSpec", "Generated", "generate", "MAX_ENUMERATED", "MAX_STATIC_LCP",
+    "ARRAY_COORDINATES",
+]
 
 #: Most unilateral contacts a kernel enumerates active sets for (2**k sets, each its own block);
 #: a scene with more finds its active set at run time (see the module's docstring). Two: the
@@ -96,6 +99,18 @@ MAX_ENUMERATED = 2
 #: reassociation, no assumptions about NaN or infinities), which shortens the step's chains of
 #: sums; the result agrees with the unfused sums to rounding, the contract between the paths.
 KERNEL_DECORATOR = '@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})'
+
+#: Most coordinates a kernel writes as scalars (``q0``, ``qm0``, ``h0``, ... one statement per
+#: coordinate); a scene with more holds them in arrays (``qs``, ``qm``, ``h``, ...) and its
+#: coordinate-wise steps are loops, so that the kernel's source and compile time do not grow
+#: with the coordinates (see the module docstring). Chosen by measurement
+#: (``benchmarks/bench_compile.py --mode``, docs/performance.md).
+ARRAY_COORDINATES = 8
+#: In array mode, a force along a vector with more nonzero entries than this is a loop over
+#: the vector (a block of ``P``), not a statement per entry.
+ARRAY_ENTRIES = 4
+#: The array of each per-coordinate quantity in array mode (the scalars are its stem and index).
+_ARRAY_NAMES = {"q": "qs", "u": "us", "qm": "qm", "h": "h", "uf": "uf", "ue": "ue"}
 
 #: Largest LCP solved by the unrolled enumeration (2**n supports are written out).
 MAX_STATIC_LCP = 4
@@ -203,6 +218,12 @@ class _Gen:
         self.contact_setup: list[str] = []
         #: set-up lines of the run-time active set (None: the active sets are enumerated)
         self.runtime: list[str] | None = None
+        #: the per-coordinate quantities are arrays (see :data:`ARRAY_COORDINATES`, :meth:`var`)
+        self.arrays = self.n > ARRAY_COORDINATES
+        #: ranges of ``P`` read as array views (:meth:`param_block`), not as scalars
+        self.blocks: list[tuple[int, int]] = []
+        #: set-up lines of those views
+        self.block_setup: list[str] = []
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -211,6 +232,66 @@ class _Gen:
             return f"p{len(self.values) - 1}"
         self.cvalues.append(float(value))
         return f"pc{len(self.cvalues) - 1}"
+
+    def param_block(self, values) -> str:
+        """Put ``values`` into ``P`` as one block; returns the name of its view (set up at the
+        kernel's start), which the generated code indexes."""
+        if self.sink is not self.values:
+            raise AssertionError("parameter blocks are not for the contact code")
+        start = len(self.values)
+        self.values.extend(float(v) for v in values)
+        self.blocks.append((start, len(self.values)))
+        name = f"pb{len(self.blocks) - 1}"
+        self.block_setup.append(f"{name} = P[{start}:{len(self.values)}]")
+        return name
+
+    # -- the per-coordinate quantities ----------------------------------------------------
+    def var(self, stem: str, j: int) -> str:
+        """The name of coordinate ``j`` of a per-coordinate quantity, whichever the kernel's mode.
+
+        ``stem`` is one of ``"q"``, ``"u"`` (the state), ``"qm"`` (the midpoint), ``"h"`` (the
+        forces), ``"uf"`` (the free velocity), ``"ue"`` (the velocity at the step's end). Scalar
+        mode: ``qm3``; array mode (:data:`ARRAY_COORDINATES`): ``qm[3]``. Every emitter names the
+        coordinates through this function.
+        """
+        if self.arrays:
+            return f"{_ARRAY_NAMES[stem]}[{j}]"
+        return f"{stem}{j}"
+
+    def vars(self, stem: str) -> list[str]:
+        """:meth:`var` of every coordinate."""
+        return [self.var(stem, j) for j in range(self.n)]
+
+    def loop(self, L: _Lines, body: list[str], count: int | None = None) -> None:
+        """Emit ``for j_a in range(count)`` (default: the coordinates) over ``body``."""
+        L(f"for j_a in range({self.n if count is None else count}):")
+        for line in body:
+            L("    " + line)
+
+    def dense(self, w) -> bool:
+        """Whether a vector over the coordinates is written as a loop (array mode, more than
+        :data:`ARRAY_ENTRIES` nonzero entries), not as a statement per entry."""
+        return self.arrays and int(np.count_nonzero(w)) > ARRAY_ENTRIES
+
+    def copy_coordinates(self, dst: str, src: str, L: _Lines) -> None:
+        """Emit ``dst = src`` for every coordinate (stems of :meth:`var`)."""
+        if self.arrays:
+            self.loop(L, [f"{_ARRAY_NAMES[dst]}[j_a] = {_ARRAY_NAMES[src]}[j_a]"])
+            return
+        for j in range(self.n):
+            L(f"{dst}{j} = {src}{j}")
+
+    def velocity_jump(self, jumps: list[str | None], L: _Lines) -> None:
+        """Emit ``ue_j = uf_j + jumps[j]`` (``uf_j`` where ``jumps[j]`` is None)."""
+        if not self.arrays:
+            for j, du in enumerate(jumps):
+                L(f"ue{j} = uf{j} + {du}" if du else f"ue{j} = uf{j}")
+            return
+        if any(du is None for du in jumps):
+            self.copy_coordinates("ue", "uf", L)
+        for j, du in enumerate(jumps):
+            if du:
+                L(f"ue[{j}] = uf[{j}] + {du}")
 
     def term(self, value: float, var: str | None) -> Term:
         value = float(value)
@@ -252,8 +333,12 @@ class _Gen:
         for element in self.scene.forces:
             if isinstance(element, ConstantForce):
                 hc += element.force
-        for j in range(n):
-            L(f"h{j} = {_lit(0.0) if hc[j] == 0.0 else self.param(hc[j])}")
+        if self.arrays:  # the constant forces are a block of P, whatever their values
+            blk = self.param_block(hc)
+            self.loop(L, [f"h[j_a] = {blk}[j_a]"])
+        else:
+            for j in range(n):
+                L(f"h{j} = {_lit(0.0) if hc[j] == 0.0 else self.param(hc[j])}")
         for element in self.scene.forces:
             if isinstance(element, ConstantForce):
                 continue
@@ -267,7 +352,7 @@ class _Gen:
 
     def gap_value(self, gap, owner: str, L: _Lines, q: list[str] | None = None) -> str:
         """Emit the value of a gap at ``q`` (names; default the midpoint ``qm``); returns its name."""
-        q = q or [f"qm{j}" for j in range(self.n)]
+        q = q or self.vars("qm")
         if not gap.is_linear:
             return self._gap_form(gap, owner).value(self, gap, q, L)
         d = self.dot(gap.w0, q) or "0.0"
@@ -293,7 +378,7 @@ class _Gen:
     ) -> list[str | None]:
         """Emit the normal (or tangent) direction of a gap at ``q`` (default ``qm``): one expression
         per coordinate, None where it is exactly zero."""
-        q = q or [f"qm{j}" for j in range(self.n)]
+        q = q or self.vars("qm")
         if gap.is_linear:
             w = gap.tangent_w0 if tangent else gap.w0
             return [None if v == 0.0 else self.term(v, "").code for v in w]
@@ -306,19 +391,26 @@ class _Gen:
             return
         for j, e in enumerate(self.gap_direction(gap, L)):
             if e is not None:
-                L(f"h{j} = h{j} {op} {s} * {e}")
+                h = self.var("h", j)
+                L(f"{h} = {h} {op} {s} * {e}")
 
     def add_along(self, w, s: str, op: str, L: _Lines) -> None:
-        """Emit ``h = h op s w`` (``op`` "+" or "-") for the nonzero entries of ``w``."""
+        """Emit ``h = h op s w`` (``op`` "+" or "-") for the nonzero entries of ``w`` (in array mode,
+        a loop over ``w`` as a block of ``P`` where it has more than :data:`ARRAY_ENTRIES` of them)."""
+        if self.dense(w):
+            blk = self.param_block(w)
+            self.loop(L, [f"h[j_a] = h[j_a] {op} {s} * {blk}[j_a]"])
+            return
         for j in range(self.n):
             if w[j] == 0.0:
                 continue
+            h = self.var("h", j)
             if w[j] == 1.0:
-                L(f"h{j} = h{j} {op} {s}")
+                L(f"{h} = {h} {op} {s}")
             elif w[j] == -1.0:
-                L(f"h{j} = h{j} {'+' if op == '-' else '-'} {s}")
+                L(f"{h} = {h} {'+' if op == '-' else '-'} {s}")
             else:
-                L(f"h{j} = h{j} {op} {s} * {self.param(w[j])}")
+                L(f"{h} = {h} {op} {s} * {self.param(w[j])}")
 
     # -- the step -------------------------------------------------------------------------
     def step(self) -> list[str]:
@@ -327,36 +419,70 @@ class _Gen:
         L = _Lines()
         self.signal_cache = {}
         L("tM = t + hdt")
-        for j in range(n):
-            L(f"qm{j} = q{j} + hdt * u{j}")
+        if self.arrays:
+            self.loop(L, ["qm[j_a] = qs[j_a] + hdt * us[j_a]"])
+        else:
+            for j in range(n):
+                L(f"qm{j} = q{j} + hdt * u{j}")
         self.forces(L)
         for i, c in enumerate(scene.contacts):
             if c.frictional and c.normal_force is not None:
                 L(f"# normal force of contact {c.name!r}")
                 L(f"nfs{i} = {self.signal(c.normal_force, L)}")
-        for j in range(n):
-            L(f"xh{j} = h{j} * dt")
-        Minv = scene.inverse_mass
-        for i in range(n):
-            du = self.dot(Minv[i], [f"xh{j}" for j in range(n)])
-            L(f"uf{i} = u{i} + {du}" if du else f"uf{i} = u{i}")
-        contacts = scene.contacts
-        if nc == 0:
+        if self.arrays:
+            self.free_velocity(L)
+        else:
             for j in range(n):
-                L(f"ue{j} = uf{j}")
+                L(f"xh{j} = h{j} * dt")
+            Minv = scene.inverse_mass
+            for i in range(n):
+                du = self.dot(Minv[i], [f"xh{j}" for j in range(n)])
+                L(f"uf{i} = u{i} + {du}" if du else f"uf{i} = u{i}")
+        if nc == 0:
+            self.copy_coordinates("ue", "uf", L)
         else:
             self.contacts(L)
         L("fin = True")
-        for j in range(n):
-            L(f"if not math.isfinite(ue{j}):")
-            L("    fin = False")
+        if self.arrays:
+            self.loop(L, ["if not math.isfinite(ue[j_a]):", "    fin = False"])
+        else:
+            for j in range(n):
+                L(f"if not math.isfinite(ue{j}):")
+                L("    fin = False")
         L("if not fin:")
         L.extend(fail_lines(Fail.NONFINITE_VELOCITY, time="t", active_set="aset"), 1)
-        for j in range(n):
-            L(f"q{j} = qm{j} + hdt * ue{j}")
-            L(f"u{j} = ue{j}")
-        del contacts
+        if self.arrays:
+            self.loop(L, ["qs[j_a] = qm[j_a] + hdt * ue[j_a]", "us[j_a] = ue[j_a]"])
+        else:
+            for j in range(n):
+                L(f"q{j} = qm{j} + hdt * ue{j}")
+                L(f"u{j} = ue{j}")
         return L.lines
+
+    def free_velocity(self, L: _Lines) -> None:
+        """Array mode: ``u_free = u + M^-1 h dt`` as a loop, ``M^-1`` a block of ``P`` (its diagonal,
+        or its compressed rows). The sums are those of the scalar code (``M^-1_ij (h_j dt)``,
+        left to right over the row's nonzero entries)."""
+        Minv = self.scene.inverse_mass
+        n = self.n
+        if not np.any(Minv - np.diag(np.diag(Minv))):
+            mi = self.param_block(np.diag(Minv))
+            self.loop(L, [f"uf[j_a] = us[j_a] + {mi}[j_a] * (h[j_a] * dt)"])
+            return
+        ptr, idx, val = [0], [], []
+        for i in range(n):
+            nz = np.nonzero(Minv[i])[0]
+            idx.extend(int(j) for j in nz)
+            val.extend(float(Minv[i, j]) for j in nz)
+            ptr.append(len(idx))
+        # the integers are exact in P (far below 2**53)
+        mp, mc, mv = self.param_block(ptr), self.param_block(idx), self.param_block(val)
+        self.loop(L, [
+            "dua = 0.0",
+            f"for k_a in range(int({mp}[j_a]), int({mp}[j_a + 1])):",
+            f"    dua += {mv}[k_a] * (h[int({mc}[k_a])] * dt)",
+            "uf[j_a] = us[j_a] + dua",
+        ])  # fmt: skip
 
     def contacts(self, L: _Lines) -> None:
         """The contact part of the step, reused from :data:`_CONTACT_CODE` for equal contacts."""
@@ -388,7 +514,7 @@ class _Gen:
 
     def _contact_key(self):
         scene = self.scene
-        parts = [self.n, self.nc, scene.inverse_mass.tobytes(), self.solver, self.fallback]
+        parts = [self.n, self.nc, self.arrays, scene.inverse_mass.tobytes(), self.solver, self.fallback]
         for c in scene.contacts:
             g = c.gap
             form = GAPS.get(type(g))
@@ -446,7 +572,7 @@ class _Gen:
         contacts = scene.contacts
         WN, b = self.WN, self.b
         bil = [i for i, c in enumerate(contacts) if c.kind is ContactKind.BILATERAL]
-        qm = [f"qm{j}" for j in range(n)]
+        qm = self.vars("qm")
         self.unroll_budget = UNROLL_BUDGET
         L("aset = 0")
         for bit, i in enumerate(uni):
@@ -487,8 +613,7 @@ class _Gen:
                 L(f"pn{i} = 0.0")
                 L(f"pt{i} = 0.0")
         if not a:
-            for j in range(n):
-                L(f"ue{j} = uf{j}")
+            self.copy_coordinates("ue", "uf", L)
             return
         f = [i for i in a if contacts[i].frictional]
         rows = a + [nc + i for i in f]
@@ -500,8 +625,8 @@ class _Gen:
         eps = [contacts[i].restitution for i in a] + [contacts[i].tangent_restitution for i in f]
         names = [contacts[i].name for i in a] + [contacts[i].name for i in f]
         L(f"# active: {', '.join(names[:nn])}" + (f"; friction: {', '.join(names[nn:])}" if nt else ""))
-        ufv = [f"uf{j}" for j in range(n)]
-        uv = [f"u{j}" for j in range(n)]
+        ufv = self.vars("uf")
+        uv = self.vars("u")
         for r in range(m):
             wuf = self.dot(Wsub[:, r], ufv) or "0.0"
             if eps[r] != 0.0:
@@ -579,9 +704,7 @@ class _Gen:
         else:
             raise _RunTime  # this set needs the shared step solver: the kernel's sets are found at run time
         # impulses -> velocity
-        for i in range(n):
-            du = self.dot(self.MinvW[i, rows], [f"imp{r}" for r in range(m)])
-            L(f"ue{i} = uf{i} + {du}" if du else f"ue{i} = uf{i}")
+        self.velocity_jump([self.dot(self.MinvW[i, rows], [f"imp{r}" for r in range(m)]) for i in range(n)], L)
         for k, i in enumerate(a):
             L(f"pn{i} = imp{k}")
         for i in a:
@@ -605,7 +728,7 @@ class _Gen:
         n, nc = self.n, self.nc
         contacts = scene.contacts
         Minv = scene.inverse_mass
-        qm = [f"qm{j}" for j in range(n)]
+        qm = self.vars("qm")
         uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
         fr = [i for i, c in enumerate(contacts) if c.frictional]
         mmax = nc + len(fr)
@@ -709,8 +832,9 @@ class _Gen:
             d = self.dot(Minv[j, cols], [f"tw_W[r, {k}]" for k in cols])
             L(f"tw_MW[r, {j}] = {d}")
         ones = np.ones(len(cols))
-        cu = self.dot(ones, [f"tw_W[r, {k}] * uf{k}" for k in cols])
-        e = f" + tw_e[r] * {self.dot(ones, [f'tw_W[r, {k}] * u{k}' for k in cols])}" if eps_any else ""
+        cu = self.dot(ones, [f"tw_W[r, {k}] * {self.var('uf', k)}" for k in cols])
+        wu = self.dot(ones, [f"tw_W[r, {k}] * {self.var('u', k)}" for k in cols])
+        e = f" + tw_e[r] * {wu}" if eps_any else ""
         L(f"c[r] = {cu}{e}" + (" - tw_vs[r]" if vs_any else ""))
         L.dedent()
         L("for r in range(m):")
@@ -720,7 +844,10 @@ class _Gen:
         L("st = cv(tw_F.ctypes, tw_F.size, tw_I.ctypes, tw_I.size, stats.ctypes)")
         L("if st != 0:")
         L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
-        for j in range(n):
+        if self.arrays:  # tw_MW is zero in the columns outside ``outs``
+            self.loop(L, ["du = 0.0", "for r in range(m):", "    du += tw_MW[r, j_a] * imp[r]",
+                          "ue[j_a] = uf[j_a] + du"])  # fmt: skip
+        for j in () if self.arrays else range(n):
             if j in outs:
                 L("du = 0.0")
                 L("for r in range(m):")
@@ -741,8 +868,7 @@ class _Gen:
         L.dedent()
         L("else:")
         L.indent()
-        for j in range(n):
-            L(f"ue{j} = uf{j}")
+        self.copy_coordinates("ue", "uf", L)
         for i in range(nc):
             L(f"pn{i} = 0.0")
             L(f"pt{i} = 0.0")
@@ -848,7 +974,8 @@ class _Gen:
             f"c_u = {view('rF', f, 13)}",
             f"c_uf = {view('rF', f, 14)}",
             f"c_ue = {view('rF', f, 15)}",
-            f"c_qm = np.empty({n})",
+            # array mode: the midpoint, the free and the final velocity are the callback's arrays
+            *(["c_qm = qm", "uf = c_uf", "ue = c_ue"] if self.arrays else [f"c_qm = np.empty({n})"]),
             # the active set of this step is the argument ``act`` itself (so that a failure
             # reports it), the last step's a copy
             "c_act = act",
@@ -859,9 +986,9 @@ class _Gen:
         for i, gv in enumerate(given):
             if gv:
                 L(f"c_nf[{i}] = nfs{i}")
-        for j in range(n):
+        for j in () if self.arrays else range(n):
             L(f"c_qm[{j}] = qm{j}")
-        for j in range(n):
+        for j in () if self.arrays else range(n):
             L(f"c_uf[{j}] = uf{j}")
         L("n_act = active_contacts(rw_p, rw_i, rw_v, rb, rtol, rbil, c_qm, c_act)")
         L("if n_act == 0:")
@@ -872,7 +999,9 @@ class _Gen:
         L("        c_ue[j_rt] = c_uf[j_rt]")
         L("else:")
         L.indent()
-        for j in range(n):
+        if self.arrays:
+            self.loop(L, ["c_u[j_a] = us[j_a]"])
+        for j in () if self.arrays else range(n):
             L(f"c_u[{j}] = u{j}")
         L(f"for j_rt in range({nc}):")
         L("    r_act[j_rt] = c_act[j_rt]")
@@ -889,7 +1018,7 @@ class _Gen:
         L("if st != 0:")
         L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
         L.dedent()
-        for j in range(n):
+        for j in () if self.arrays else range(n):
             L(f"ue{j} = c_ue[{j}]")
 
     @staticmethod
@@ -1284,7 +1413,9 @@ class _Gen:
             for block in (obs_init, obs_step, obs_end):
                 block.lines[:0] = _contact_aliases(block.lines)
         opt_lines = self._opt_lines() if runtime or self.uses_dynamic else []
-        loads = [f"p{k} = P[{k}]" for k in range(len(self.values))]
+        in_block = {k for a, b in self.blocks for k in range(a, b)}
+        loads = [f"p{k} = P[{k}]" for k in range(len(self.values)) if k not in in_block]
+        loads += self.block_setup
         if not runtime:  # the run-time active set reads its parameters as blocks
             loads += [f"pc{k} = PC[{k}]" for k in range(len(self.cvalues))]
         head = [
@@ -1320,6 +1451,14 @@ class _Gen:
 
         def setup(L: _Lines) -> None:
             L.extend(loads)
+            if self.arrays:  # the state is written back at the end, as the scalars are
+                L("qs = q.copy()")
+                L("us = u.copy()")
+                L(f"qm = np.empty({n})")
+                L(f"h = np.empty({n})")
+                if not runtime:  # (else the run-time active set's arrays)
+                    L(f"uf = np.empty({n})")
+                    L(f"ue = np.empty({n})")
             if opt_lines:
                 L.extend(opt_lines)
             if runtime:
@@ -1328,7 +1467,7 @@ class _Gen:
             if self.user_keys:
                 L(f"qb = np.zeros({n})")
                 L(f"ub = np.zeros({n})")
-            for j in range(n):
+            for j in () if self.arrays else range(n):
                 L(f"q{j} = q[{j}]")
                 L(f"u{j} = u[{j}]")
             for i in range(0 if runtime else nc):
@@ -1347,7 +1486,9 @@ class _Gen:
                 L("aset = 0")
 
         def writeback(L: _Lines) -> None:
-            for j in range(n):
+            if self.arrays:
+                self.loop(L, ["q[j_a] = qs[j_a]", "u[j_a] = us[j_a]"])
+            for j in () if self.arrays else range(n):
                 L(f"q[{j}] = q{j}")
                 L(f"u[{j}] = u{j}")
             # (the run-time active set keeps its state in ``act`` and ``sgn`` themselves)
@@ -1447,7 +1588,9 @@ class _Gen:
         B("if (i + 1) % record_every == 0 or i + 1 == n_steps_run:")
         B.indent()
         B("T[k] = t0 + (i + 1) * dt")
-        for j in range(n):
+        if self.arrays:
+            self.loop(B, ["Q[k, j_a] = qs[j_a]", "U[k, j_a] = us[j_a]"])
+        for j in () if self.arrays else range(n):
             B(f"Q[k, {j}] = q{j}")
             B(f"U[k, {j}] = u{j}")
         B("k += 1")

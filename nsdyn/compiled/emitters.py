@@ -389,9 +389,13 @@ def _signal_force(gen, element: SignalForce, L) -> None:
     sv = _open_signal(gen, element.signal, L)
     if sv is None:
         return
-    for j in range(gen.n):
-        if element.force[j] != 0.0:
-            L(f"h{j} = h{j} + {sv} * {gen.param(element.force[j])}")
+    if gen.dense(element.force):
+        gen.add_along(element.force, sv, "+", L)
+    else:
+        for j in range(gen.n):
+            if element.force[j] != 0.0:
+                h = gen.var("h", j)
+                L(f"{h} = {h} + {sv} * {gen.param(element.force[j])}")
     L.dedent()
 
 
@@ -409,7 +413,7 @@ def _damper(gen, element: Damper, L) -> None:
     if element.c == 0.0:
         return
     gap = element.gap
-    uv = [f"u{j}" for j in range(gen.n)]
+    uv = gen.vars("u")
     if gap.is_linear:
         d = gen.dot(gap.w0, uv) or "0.0"
     else:  # Damper.add_to: w(q) . u along w(q)
@@ -454,7 +458,7 @@ def _function_force(gen, element: FunctionForce, L) -> None:
     gap = element.gap
     g = gen.gap_value(gap, element.name, L)
     w = gen.gap_direction(gap, L)
-    uv = [f"u{j}" for j in range(gen.n)]
+    uv = gen.vars("u")
     v = " + ".join(f"{e} * {uv[j]}" if e != "1.0" else uv[j] for j, e in enumerate(w) if e is not None)
     key, params = _user_function(gen, _FunctionForm(element), 3, f"function force {element.name!r}")
     fv = gen.fresh("ff")
@@ -496,13 +500,20 @@ def _user_force(gen, element: UserForce, L) -> None:
     n = gen.n
     key = gen.user_keys[element.name]
     k = gen.scene.forces.index(element)
-    for j in range(n):
+    fu = gen.fresh("fu")
+    if gen.arrays:  # (copies: the function may write into its arguments)
+        gen.loop(L, ["qb[j_a] = qm[j_a]", "ub[j_a] = us[j_a]"])
+    for j in () if gen.arrays else range(n):
         L(f"qb[{j}] = qm{j}")
         L(f"ub[{j}] = u{j}")
-    fu = gen.fresh("fu")
     L(f"{fu} = {key}(qb, ub, tM)")
     L(f"if {fu}.shape[0] != {n}:")
     L.extend(fail_lines(Fail.USER_SHAPE, time="t", which=str(k), value=f"{fu}.shape[0]"), 1)
+    if gen.arrays:
+        nonfinite = fail_lines(Fail.USER_NONFINITE, time="tM", which=str(k), value="j_a")
+        gen.loop(L, [f"if not math.isfinite({fu}[j_a]):", *("    " + line for line in nonfinite)])
+        gen.loop(L, [f"h[j_a] = h[j_a] + {fu}[j_a]"])
+        return
     for j in range(n):
         L(f"if not math.isfinite({fu}[{j}]):")
         L.extend(fail_lines(Fail.USER_NONFINITE, time="tM", which=str(k), value=str(j)), 1)
@@ -514,8 +525,8 @@ def _user_force(gen, element: UserForce, L) -> None:
 @register(OBSERVABLES, MeanVelocity)
 def _mean_velocity(gen, o: MeanVelocity, k, init, step, end) -> None:
     j = gen.scene.coordinates.index(o.coordinate)
-    init(f"o{k} = q{j}")
-    end(f"values[row, {k}] = (q{j} - o{k}) / period")
+    init(f"o{k} = {gen.var('q', j)}")
+    end(f"values[row, {k}] = ({gen.var('q', j)} - o{k}) / period")
 
 
 @register(OBSERVABLES, GapExtremum)
@@ -523,7 +534,7 @@ def _gap_extremum(gen, o: GapExtremum, k, init, step, end) -> None:
     gap = gen.scene.gaps[o.gap]
     mn = o.which is Extremum.MIN
     init(f"o{k} = {'math.inf' if mn else '-math.inf'}")
-    q = [f"q{j}" for j in range(gen.n)]
+    q = gen.vars("q")
     if gap.is_linear:
         d = gen.dot(gap.w0, q) or "0.0"
         if gap.b0 != 0.0:
@@ -538,11 +549,11 @@ def _gap_extremum(gen, o: GapExtremum, k, init, step, end) -> None:
 
 @register(OBSERVABLES, VelocityExtremum)
 def _velocity_extremum(gen, o: VelocityExtremum, k, init, step, end) -> None:
-    j = gen.scene.coordinates.index(o.coordinate)
+    u = gen.var("u", gen.scene.coordinates.index(o.coordinate))
     value, better, start = {
-        Extremum.MAX_ABS: (f"abs(u{j})", ">", "-math.inf"),
-        Extremum.MAX: (f"u{j}", ">", "-math.inf"),
-        Extremum.MIN: (f"u{j}", "<", "math.inf"),
+        Extremum.MAX_ABS: (f"abs({u})", ">", "-math.inf"),
+        Extremum.MAX: (u, ">", "-math.inf"),
+        Extremum.MIN: (u, "<", "math.inf"),
     }[o.which]
     init(f"o{k} = {start}")
     step(f"if {value} {better} o{k}:")
