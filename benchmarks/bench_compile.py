@@ -1,6 +1,6 @@
 """Cold compile time and peak memory of the kernel of a chain of n balls (a plain script, not a test).
 
-    python benchmarks/bench_compile.py [--n 1-64] [--solver enum] [--markdown] [--json FILE]
+    python benchmarks/bench_compile.py [--n 1-64] [--solver enum] [--mode auto] [--markdown] [--json FILE]
 
 The scene is ``models/ball_chain.py`` with ``n`` balls (``n`` unilateral
 contacts with restitution: the floor and each pair of neighbours). For each
@@ -20,6 +20,13 @@ other processes of a shared machine);
 process, Python, numpy and numba included) and ``compile RSS`` [MB], what
 the generation and the compilation added to it. Targets: compile <= 10 s and
 peak RSS <= 500 MB for every n.
+
+``--mode`` chooses how the kernel holds the coordinates
+(:data:`nsdyn.compiled.codegen.ARRAY_COORDINATES`): ``auto`` as nsdyn does (arrays
+above that many coordinates), ``scalar`` a scalar per coordinate whatever the size,
+``arrays`` arrays whatever the size; the last two compare the two modes at the same
+n (how the threshold was chosen). The load average of the machine is printed before
+and after the run: compare runs made at the same load.
 """
 
 from __future__ import annotations
@@ -33,10 +40,12 @@ import tempfile
 
 CHILD = r"""
 import json, resource, sys, time
-n, solver = int(sys.argv[1]), sys.argv[2]
+n, solver, threshold = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 import nsdyn.compiled as compiled
-from nsdyn.compiled import runtime
+from nsdyn.compiled import codegen, runtime
 from nsdyn.modelfile import load_model
+if threshold != "auto":
+    codegen.ARRAY_COORDINATES = int(threshold)
 
 def rss():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
@@ -67,13 +76,16 @@ def parse_range(text: str) -> list[int]:
     return out
 
 
-def measure(n: int, solver: str) -> dict:
+#: ``--mode`` -> the child's :data:`nsdyn.compiled.codegen.ARRAY_COORDINATES` ("auto": nsdyn's own).
+MODES = {"auto": "auto", "scalar": str(2**62), "arrays": "0"}
+
+
+def measure(n: int, solver: str, mode: str = "auto") -> dict:
     """One fresh process with an empty kernel cache."""
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NSDYN_CACHE_DIR=tmp)
-        out = subprocess.run(
-            [sys.executable, "-c", CHILD, str(n), solver], env=env, capture_output=True, text=True
-        )
+        argv = [sys.executable, "-c", CHILD, str(n), solver, MODES[mode]]
+        out = subprocess.run(argv, env=env, capture_output=True, text=True)
         if out.returncode != 0:
             raise SystemExit(f"n = {n}: the child process failed:\n{out.stderr[-2000:]}")
         return json.loads(out.stdout.strip().splitlines()[-1])
@@ -83,10 +95,15 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="cold compile time and memory of the ball chain's kernel")
     p.add_argument("--n", default="1-64", help="numbers of balls: 1-64 or 1,2,4 (default 1-64)")
     p.add_argument("--solver", default="enum")
+    p.add_argument(
+        "--mode", choices=sorted(MODES), default="auto",
+        help="coordinates as arrays above nsdyn's threshold (auto), never (scalar) or always (arrays)",
+    )  # fmt: skip
     p.add_argument("--markdown", action="store_true", help="print a Markdown table")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     args = p.parse_args(argv)
     measure(8, args.solver)  # untimed: fills numba's cache of the shared functions
+    print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} (mode {args.mode})\n")
     rows = []
     head = (
         "n", "lines", "generate [s]", "compile [s]", "compile CPU [s]", "shared [s]", "peak RSS [MB]",
@@ -98,7 +115,7 @@ def main(argv=None) -> int:
     else:
         print(" ".join(f"{h:>16s}" for h in head))
     for n in parse_range(args.n):
-        r = measure(n, args.solver)
+        r = measure(n, args.solver, args.mode)
         rows.append(r)
         cells = (
             str(r["n"]), str(r["lines"]), f"{r['generate']:.3f}", f"{r['compile']:.2f}",
@@ -111,11 +128,12 @@ def main(argv=None) -> int:
     worst_m = max(r["peak_rss"] for r in rows)
     print(
         f"\nworst compile {worst_t:.2f} s (target <= 10 s), "
-        f"worst peak RSS {worst_m:.0f} MB (target <= 500 MB)"
+        f"worst peak RSS {worst_m:.0f} MB (target <= 500 MB); "
+        f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
     )
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(dict(solver=args.solver, rows=rows), fh, indent=2)
+            json.dump(dict(solver=args.solver, mode=args.mode, rows=rows), fh, indent=2)
     return 0
 
 

@@ -568,7 +568,6 @@ class _Gen:
         """The active sets written out, each solved in closed form or by the unrolled enumeration
         (raises :class:`_RunTime` for a set that needs the shared step solver)."""
         scene = self.scene
-        n = self.n
         contacts = scene.contacts
         WN, b = self.WN, self.b
         bil = [i for i, c in enumerate(contacts) if c.kind is ContactKind.BILATERAL]
@@ -704,7 +703,8 @@ class _Gen:
         else:
             raise _RunTime  # this set needs the shared step solver: the kernel's sets are found at run time
         # impulses -> velocity
-        self.velocity_jump([self.dot(self.MinvW[i, rows], [f"imp{r}" for r in range(m)]) for i in range(n)], L)
+        imp = [f"imp{r}" for r in range(m)]
+        self.velocity_jump([self.dot(self.MinvW[i, rows], imp) for i in range(n)], L)
         for k, i in enumerate(a):
             L(f"pn{i} = imp{k}")
         for i in a:
