@@ -42,9 +42,27 @@ selects the rows of the active contacts and solves their problem with
 :func:`nsdyn.compiled.runtime.contact_velocity`, which calls
 :func:`nsdyn.contact_step.solve_step`, the function the Python stepper calls,
 through a C callback (so that the kernel does not compile the solvers again).
-The generated code of such a kernel has a line per coordinate and per contact
-with a given normal force and loops over arrays, not a block per active set,
-so its size and compile time grow slowly with the number of contacts.
+The generated code of such a kernel has loops over arrays, not a block per
+active set, so its size and compile time grow slowly with the number of contacts.
+
+How the coordinates are held: a scene with at most :data:`ARRAY_COORDINATES`
+coordinates (the WRMMA, the bouncing ball, the rocking block) gets a scalar
+per coordinate and per quantity (``q0``, ``u0``, the midpoint ``qm0``, the
+forces ``h0``, the free velocity ``uf0``, the velocity after the contacts
+``ue0``), each step written out coordinate by coordinate, which LLVM keeps in
+registers: the fastest code for a small scene. A larger scene gets arrays
+(``qs``, ``us``, ``qm``, ``h``, ``uf``, ``ue``; the state is copied in at the
+kernel's start and written back at its end, as the scalars are), and the
+coordinate-wise parts of the step are loops: the midpoint, the constant forces
+(one block of ``P``), the free velocity ``u + M^-1 h dt`` (``M^-1`` a block of
+``P``: its diagonal, or its compressed rows), the velocity jump of the
+contacts, the finiteness test, the update, the recording and the write-back.
+What stays per element (a spring, a damper, a gap force, a signal force on a few
+coordinates, an observable) indexes the arrays (``qm[3]``). Every emitter
+names a coordinate through :meth:`_Gen.var`, which knows the mode. So the
+kernel of a chain of n balls has the same number of lines for every n above
+the threshold, and its compile time no longer grows with n
+(``benchmarks/bench_compile.py``).
 
 A scene whose contact directions depend on the configuration (a point on a
 turning body, two disks) has no fixed Delassus block: its gaps and the rows of

@@ -10,10 +10,13 @@ gets its compiled form by registering an emitter, nothing else.
 
 An emitter writes source lines through the generator ``gen`` (its ``param``
 for a value that goes into the parameter vector, ``fresh`` for a temporary
-name, ``dot`` for a sum of products, ``signal`` for a signal's value):
+name, ``dot`` for a sum of products, ``signal`` for a signal's value, ``var``
+and ``vars`` for the name of a coordinate of the state ``q``, ``u``, the midpoint
+``qm`` or the forces ``h``: ``qm3`` in a kernel with scalar coordinates,
+``qm[3]`` in one with arrays, see :mod:`nsdyn.compiled.codegen`):
 
-- force element: ``emit(gen, element, L)`` adds to the forces ``h0 .. h{n-1}``
-  at the midpoint state ``qm0 ..``, ``u0 ..`` and time ``tM``;
+- force element: ``emit(gen, element, L)`` adds to the forces ``gen.var("h", j)``
+  at the midpoint state ``gen.var("qm", j)``, ``gen.var("u", j)`` and time ``tM``;
 - gap law: ``emit(gen, law, x, L)`` returns the expression of the law at the
   gap ``x``;
 - gap class (:data:`GAPS`, a :class:`GapForm`): the value of a gap at the
