@@ -29,37 +29,40 @@ RTOL = 1e-9
 G = 9.81
 
 
-def max_rel(a, b) -> float:
-    """Largest difference of two arrays of records relative to each column's largest magnitude."""
+def closing_impacts(traj) -> np.ndarray:
+    """Per step and contact: the contact closes with a positive impulse (an impact)."""
+    return traj.active[1:] & ~traj.active[:-1] & (traj.impulse_normal[1:] > 0)
+
+
+def column_error(a, b, floor: float = 0.0) -> float:
+    """Largest difference of two arrays of records (rows) relative to each column's largest
+    magnitude in ``b`` (at least ``floor``; 0 where both are 0)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     assert a.shape == b.shape
-    scale = np.maximum(np.abs(a), np.abs(b)).max(axis=0) if a.ndim > 1 else np.abs(b).max()
-    diff = np.abs(a - b)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.where(scale > 0, diff / scale, 0.0)
-    return float(rel.max()) if rel.size else 0.0
-
-
-def impacts(traj) -> int:
-    """Impacts: a contact that closes with a positive impulse."""
-    return int((traj.active[1:] & ~traj.active[:-1] & (traj.impulse_normal[1:] > 0)).sum())
+    if a.ndim == 1:
+        a, b = a[:, None], b[:, None]
+    scale = np.maximum(np.abs(b).max(axis=0, initial=0.0), floor)
+    diff = np.abs(a - b).max(axis=0, initial=0.0)
+    return float(np.max(np.where(scale > 0, diff / np.where(scale > 0, scale, 1.0), diff), initial=0.0))
 
 
 def assert_agree(scene, solver: str, dt: float, steps: int):
-    """Both paths over ``steps`` steps, the contract; returns ``(compiled, reference)``."""
+    """Both paths over ``steps`` steps, the contract, column by column; returns ``(compiled, reference)``."""
     assert compiled.supports(scene, solver), compiled.explain(scene, solver)
-    fast = compiled.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True)
-    ref = nsdyn.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True)
-    assert fast.settings["path"] == "compiled" and ref.settings["path"] == "python"
+    fast, ref = (
+        run(scene, dt=dt, steps=steps, solver=solver, record_impulses=True)
+        for run in (compiled.simulate, nsdyn.simulate)
+    )
+    assert (fast.settings["path"], ref.settings["path"]) == ("compiled", "python")
     np.testing.assert_array_equal(fast.active, ref.active)
-    assert impacts(fast) == impacts(ref)
-    for field in ("steps", "contact_solves", "failures", "fallbacks"):
-        assert getattr(fast.stats, field) == getattr(ref.stats, field), field
-    # at rest, velocities are round-off: measured against gravity's change in one step
-    u_scale = np.maximum(np.abs(ref.u).max(axis=0), G * dt)
-    assert float(np.max(np.abs(fast.u - ref.u) / u_scale)) <= RTOL
+    np.testing.assert_array_equal(closing_impacts(fast), closing_impacts(ref))
+    assert [getattr(fast.stats, f) for f in ("steps", "contact_solves", "failures", "fallbacks")] == [
+        getattr(ref.stats, f) for f in ("steps", "contact_solves", "failures", "fallbacks")
+    ]
+    # at rest, a velocity is round-off: measured against gravity's change in one step
+    assert column_error(fast.u, ref.u, floor=G * dt) <= RTOL
     for field in ("q", "impulse_normal", "impulse_tangent"):
-        assert max_rel(getattr(fast, field), getattr(ref, field)) <= RTOL, field
+        assert column_error(getattr(fast, field), getattr(ref, field)) <= RTOL, field
     return fast, ref
 
 
@@ -81,12 +84,13 @@ def _chain_source(n: int, kind: str, solver: str = "enum") -> str:
 
 @pytest.mark.parametrize("kind", ["trajectory", "both"])
 def test_the_array_kernel_of_a_chain_does_not_grow_with_the_chain(kind):
+    sizes = (codegen.ARRAY_COORDINATES + 1, 2 * codegen.ARRAY_COORDINATES + 3, 64, 200)
     lines = {}
-    for n in (codegen.ARRAY_COORDINATES + 1, 16, 64):
+    for n in sizes:
         source = _chain_source(n, kind)
         assert is_array_kernel(source), n
         lines[n] = len(source.splitlines())
-    assert lines[64] <= lines[16] + 2 and lines[16] <= lines[codegen.ARRAY_COORDINATES + 1] + 2, lines
+    assert max(lines.values()) <= min(lines.values()) + 2, lines
 
 
 def test_small_scenes_keep_their_scalar_code(models_dir):
@@ -172,7 +176,7 @@ def test_a_large_scene_with_every_force_kind_agrees(solver):
     assert scene.n > codegen.ARRAY_COORDINATES and compiled.explain(scene, solver) == []
     assert is_array_kernel(compiled.build(scene, solver, kind="trajectory").source)
     fast, ref = assert_agree(scene, solver, 1e-4, 800)
-    assert impacts(ref) >= 3  # the floor and neighbours met
+    assert closing_impacts(ref).sum() >= 3  # the floor and neighbours met
     assert np.ptp(ref.q[:, scene.index("b")]) > 1e-3  # the coupled coordinates moved
 
 
@@ -185,8 +189,8 @@ def test_a_large_scene_per_period_agrees():
     hits = ref.names.index("floor_hits")
     np.testing.assert_array_equal(fast.values[:, hits], ref.values[:, hits])
     assert ref.values[:, hits].sum() >= 1
-    assert max_rel(fast.values, ref.values) <= RTOL
-    assert max_rel(fast.q, ref.q) <= RTOL and max_rel(fast.u, ref.u) <= RTOL
+    assert column_error(fast.values, ref.values) <= RTOL
+    assert column_error(fast.q, ref.q) <= RTOL and column_error(fast.u, ref.u) <= RTOL
     np.testing.assert_array_equal(fast.active, ref.active)
 
 

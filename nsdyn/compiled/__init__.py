@@ -33,6 +33,14 @@ matrix and solves through :func:`nsdyn.contact_step.solve_step`, so any
 number of contacts compiles; so do the contacts of turning bodies, whose
 Delassus block is formed in each step. Other solvers (the ``qp:*`` family,
 third-party solvers) run on the Python path only.
+
+Size
+----
+A small scene's kernel holds each coordinate in a scalar of its own (the
+fastest code); a scene with more than
+:data:`~nsdyn.compiled.codegen.ARRAY_COORDINATES` coordinates gets a kernel
+that holds them in arrays and loops over them, so that its source and its
+compile time (a few seconds) do not grow with the number of coordinates.
 """
 
 from __future__ import annotations

@@ -121,9 +121,12 @@ KERNEL_DECORATOR = '@njit(cache=True, nogil=True, error_model="numpy", fastmath=
 #: Most coordinates a kernel writes as scalars (``q0``, ``qm0``, ``h0``, ... one statement per
 #: coordinate); a scene with more holds them in arrays (``qs``, ``qm``, ``h``, ...) and its
 #: coordinate-wise steps are loops, so that the kernel's source and compile time do not grow
-#: with the coordinates (see the module docstring). Chosen by measurement
-#: (``benchmarks/bench_compile.py --mode``, docs/performance.md).
-ARRAY_COORDINATES = 8
+#: with the coordinates (see the module docstring). Chosen by measurement (docs/performance.md,
+#: ``benchmarks/bench_compile.py --mode``): scalar code compiles in about 4 s of CPU at 16
+#: coordinates and 7-9 s at 32 (arrays: 3 s at any size), and it is the faster per step where
+#: the step is short (the unrolled contacts of a spring chain: 20-40 % fewer ns per step; the
+#: same where the run-time active set takes microseconds).
+ARRAY_COORDINATES = 16
 #: In array mode, a force along a vector with more nonzero entries than this is a loop over
 #: the vector (a block of ``P``), not a statement per entry.
 ARRAY_ENTRIES = 4
@@ -345,17 +348,20 @@ class _Gen:
             out = f"({out} + {e})"
         return out
 
-    def forces(self, L: _Lines) -> None:
-        n = self.n
-        hc = np.zeros(n)
+    def constant_forces(self) -> np.ndarray:
+        """The sum of the scene's constant forces, shape (n,)."""
+        hc = np.zeros(self.n)
         for element in self.scene.forces:
             if isinstance(element, ConstantForce):
                 hc += element.force
-        if self.arrays:  # the constant forces are a block of P, whatever their values
-            blk = self.param_block(hc)
-            self.loop(L, [f"h[j_a] = {blk}[j_a]"])
-        else:
-            for j in range(n):
+        return hc
+
+    def forces(self, L: _Lines) -> None:
+        """Emit the forces ``h`` at the midpoint (in array mode, after :meth:`step` has set them to the
+        constant forces)."""
+        if not self.arrays:
+            hc = self.constant_forces()
+            for j in range(self.n):
                 L(f"h{j} = {_lit(0.0) if hc[j] == 0.0 else self.param(hc[j])}")
         for element in self.scene.forces:
             if isinstance(element, ConstantForce):
@@ -437,8 +443,9 @@ class _Gen:
         L = _Lines()
         self.signal_cache = {}
         L("tM = t + hdt")
-        if self.arrays:
-            self.loop(L, ["qm[j_a] = qs[j_a] + hdt * us[j_a]"])
+        if self.arrays:  # the midpoint; the constant forces a block of P, whatever their values
+            hc = self.param_block(self.constant_forces())
+            self.loop(L, ["qm[j_a] = qs[j_a] + hdt * us[j_a]", f"h[j_a] = {hc}[j_a]"])
         else:
             for j in range(n):
                 L(f"qm{j} = q{j} + hdt * u{j}")
@@ -462,16 +469,17 @@ class _Gen:
             self.contacts(L)
         L("fin = True")
         if self.arrays:
-            self.loop(L, ["if not math.isfinite(ue[j_a]):", "    fin = False"])
+            # the update and the test in one pass: a failed step returns before the state
+            # is written back, so the updated ``qs`` of a failed step is never seen
+            self.loop(L, ["if not math.isfinite(ue[j_a]):", "    fin = False",
+                          "qs[j_a] = qm[j_a] + hdt * ue[j_a]", "us[j_a] = ue[j_a]"])  # fmt: skip
         else:
             for j in range(n):
                 L(f"if not math.isfinite(ue{j}):")
                 L("    fin = False")
         L("if not fin:")
         L.extend(fail_lines(Fail.NONFINITE_VELOCITY, time="t", active_set="aset"), 1)
-        if self.arrays:
-            self.loop(L, ["qs[j_a] = qm[j_a] + hdt * ue[j_a]", "us[j_a] = ue[j_a]"])
-        else:
+        if not self.arrays:
             for j in range(n):
                 L(f"q{j} = qm{j} + hdt * ue{j}")
                 L(f"u{j} = ue{j}")
