@@ -1,9 +1,13 @@
 """Cold compile time and peak memory of the kernel of a chain of n balls (a plain script, not a test).
 
-    python benchmarks/bench_compile.py [--n 1-64] [--solver enum] [--mode auto] [--markdown] [--json FILE]
+    python benchmarks/bench_compile.py [--n 1-64] [--scene chain] [--solver enum] [--mode auto]
+                                       [--per-step] [--markdown] [--json FILE]
 
-The scene is ``models/ball_chain.py`` with ``n`` balls (``n`` unilateral
-contacts with restitution: the floor and each pair of neighbours). For each
+The scene (``--scene``) is ``chain``, ``models/ball_chain.py`` with ``n`` balls
+(``n`` unilateral contacts with restitution: the floor and each pair of
+neighbours), or ``springs``, ``n`` masses in a column joined by springs above
+one unilateral floor contact (the contacts enumerated: a step of tens of ns,
+where the kernel's own code is most of the cost). For each
 ``n`` a fresh Python process with an **empty kernel cache** (its own
 ``NSDYN_CACHE_DIR``) builds the scene, generates the kernel's source and
 compiles it (``compiled.simulate`` of one step); numba's cache of nsdyn's
@@ -19,7 +23,10 @@ other processes of a shared machine);
 ``shared`` [s]; ``peak RSS`` of the process [MB] (``ru_maxrss``: the whole
 process, Python, numpy and numba included) and ``compile RSS`` [MB], what
 the generation and the compilation added to it. Targets: compile <= 10 s and
-peak RSS <= 500 MB for every n.
+peak RSS <= 500 MB for every n. With ``--per-step``, also ``ns/step``: the CPU
+time per step of the compiled kernel, the difference of a long and a short run
+divided by the difference of their steps, the least of three (the chain
+started as a resting column, every contact closed; the springs from rest).
 
 ``--mode`` chooses how the kernel holds the coordinates
 (:data:`nsdyn.compiled.codegen.ARRAY_COORDINATES`): ``auto`` as nsdyn does (arrays
@@ -40,17 +47,18 @@ import tempfile
 
 CHILD = r"""
 import json, resource, sys, time
-n, solver, threshold = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+n, name, solver, threshold, steps = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
+sys.path.insert(0, sys.argv[6])
 import nsdyn.compiled as compiled
 from nsdyn.compiled import codegen, runtime
-from nsdyn.modelfile import load_model
+from bench_compile import per_step, scene_for
 if threshold != "auto":
     codegen.ARRAY_COORDINATES = int(threshold)
 
 def rss():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
 
-scene = load_model("ball_chain").build(n=n)
+scene, q0 = scene_for(name, n)
 t = time.perf_counter()
 runtime.contact_step_c()
 compiled._touch(0.0)
@@ -62,9 +70,54 @@ generate = time.perf_counter() - t
 t, c = time.perf_counter(), time.process_time()
 compiled.simulate(scene, dt=1e-4, steps=1, solver=solver)
 compile_s, compile_cpu = time.perf_counter() - t, time.process_time() - c
-print(json.dumps(dict(n=n, lines=len(kernel.source.splitlines()), generate=generate, compile=compile_s,
-                      compile_cpu=compile_cpu, shared=shared, peak_rss=rss(), compile_rss=rss() - before)))
+row = dict(n=n, lines=len(kernel.source.splitlines()), generate=generate, compile=compile_s,
+           compile_cpu=compile_cpu, shared=shared, peak_rss=rss(), compile_rss=rss() - before)
+if steps == "1":
+    row["ns_per_step"] = per_step(scene, q0, solver)
+print(json.dumps(row))
 """
+
+DT = 1e-4  # [s]
+
+
+def scene_for(name: str, n: int):
+    """``(scene, q0)``: the scene ``name`` of size ``n`` and the state its steps are timed from."""
+    import nsdyn
+    from nsdyn.modelfile import load_model
+
+    if name == "chain":
+        scene = load_model("ball_chain").build(n=n)
+        r = scene.parameters["r"]
+        return scene, [r + 2 * r * i for i in range(n)]  # the resting column
+    if name != "springs":
+        raise SystemExit(f"--scene must be chain or springs, got {name!r}")
+    r, m = 0.01, 0.01  # [m], [kg]
+    b = nsdyn.SceneBuilder(f"springs of {n}")
+    masses = [b.point_mass(f"m{i}", mass=m, y=f"y{i}") for i in range(n)]
+    b.constant_force("gravity", {f"y{i}": -m * 9.81 for i in range(n)})
+    b.unilateral("floor", b.gap("floor", b.fixed_point(), masses[0].point(), offset=r), restitution=0.5)
+    for i in range(n - 1):
+        gap = b.gap(f"c{i}", masses[i].point(), masses[i + 1].point(), offset=2 * r)
+        b.spring(f"k{i}", gap, stiffness=40.0, rest=0.002)  # [N/m], [m]
+    b.initial(q={f"y{i}": r + 0.003 + i * (2 * r + 0.002) for i in range(n)})
+    scene = b.build()
+    return scene, scene.q0
+
+
+def per_step(scene, q0, solver: str, short: int = 50) -> float:
+    """CPU ns per step of the compiled kernel from ``q0``: (long - short run) / the steps between."""
+    import time
+
+    from nsdyn import compiled
+
+    def run(steps: int) -> float:
+        t = time.process_time()
+        compiled.simulate(scene, dt=DT, steps=steps, solver=solver, q0=q0, record_every=steps)
+        return time.process_time() - t
+
+    probe = max(run(short + 200) - run(short), 1e-6) / 200
+    extra = int(min(max(0.3 / probe, 200), 200_000))
+    return min((run(short + extra) - run(short)) / extra for _ in range(3)) * 1e9
 
 
 def parse_range(text: str) -> list[int]:
@@ -80,11 +133,12 @@ def parse_range(text: str) -> list[int]:
 MODES = {"auto": "auto", "scalar": str(2**62), "arrays": "0"}
 
 
-def measure(n: int, solver: str, mode: str = "auto") -> dict:
+def measure(n: int, solver: str, mode: str = "auto", scene: str = "chain", steps: bool = False) -> dict:
     """One fresh process with an empty kernel cache."""
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NSDYN_CACHE_DIR=tmp)
-        argv = [sys.executable, "-c", CHILD, str(n), solver, MODES[mode]]
+        here = os.path.dirname(os.path.abspath(__file__))
+        argv = [sys.executable, "-c", CHILD, str(n), scene, solver, MODES[mode], str(int(steps)), here]
         out = subprocess.run(argv, env=env, capture_output=True, text=True)
         if out.returncode != 0:
             raise SystemExit(f"n = {n}: the child process failed:\n{out.stderr[-2000:]}")
@@ -94,7 +148,9 @@ def measure(n: int, solver: str, mode: str = "auto") -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="cold compile time and memory of the ball chain's kernel")
     p.add_argument("--n", default="1-64", help="numbers of balls: 1-64 or 1,2,4 (default 1-64)")
+    p.add_argument("--scene", choices=["chain", "springs"], default="chain")
     p.add_argument("--solver", default="enum")
+    p.add_argument("--per-step", action="store_true", help="also the kernel's CPU ns per step")
     p.add_argument(
         "--mode", choices=sorted(MODES), default="auto",
         help="coordinates as arrays above nsdyn's threshold (auto), never (scalar) or always (arrays)",
@@ -102,26 +158,30 @@ def main(argv=None) -> int:
     p.add_argument("--markdown", action="store_true", help="print a Markdown table")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     args = p.parse_args(argv)
-    measure(8, args.solver)  # untimed: fills numba's cache of the shared functions
+    measure(8, args.solver, scene=args.scene)  # untimed: fills numba's cache of the shared functions
     print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} (mode {args.mode})\n")
     rows = []
     head = (
         "n", "lines", "generate [s]", "compile [s]", "compile CPU [s]", "shared [s]", "peak RSS [MB]",
         "compile RSS [MB]",
     )  # fmt: skip
+    if args.per_step:
+        head += ("ns/step",)
     if args.markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + "---:|" * len(head))
     else:
         print(" ".join(f"{h:>16s}" for h in head))
     for n in parse_range(args.n):
-        r = measure(n, args.solver, args.mode)
+        r = measure(n, args.solver, args.mode, args.scene, args.per_step)
         rows.append(r)
         cells = (
             str(r["n"]), str(r["lines"]), f"{r['generate']:.3f}", f"{r['compile']:.2f}",
             f"{r['compile_cpu']:.2f}", f"{r['shared']:.2f}", f"{r['peak_rss']:.0f}",
             f"{r['compile_rss']:.0f}",
         )  # fmt: skip
+        if args.per_step:
+            cells += (f"{r['ns_per_step']:,.0f}",)
         print("| " + " | ".join(cells) + " |" if args.markdown else " ".join(f"{c:>16s}" for c in cells))
         sys.stdout.flush()
     worst_t = max(r["compile"] for r in rows)
@@ -133,7 +193,7 @@ def main(argv=None) -> int:
     )
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(dict(solver=args.solver, mode=args.mode, rows=rows), fh, indent=2)
+            json.dump(dict(scene=args.scene, solver=args.solver, mode=args.mode, rows=rows), fh, indent=2)
     return 0
 
 
