@@ -122,10 +122,11 @@ KERNEL_DECORATOR = '@njit(cache=True, nogil=True, error_model="numpy", fastmath=
 #: coordinate); a scene with more holds them in arrays (``qs``, ``qm``, ``h``, ...) and its
 #: coordinate-wise steps are loops, so that the kernel's source and compile time do not grow
 #: with the coordinates (see the module docstring). Chosen by measurement (docs/performance.md,
-#: ``benchmarks/bench_compile.py --mode``): scalar code compiles in about 4 s of CPU at 16
-#: coordinates and 7-9 s at 32 (arrays: 3 s at any size), and it is the faster per step where
-#: the step is short (the unrolled contacts of a spring chain: 20-40 % fewer ns per step; the
-#: same where the run-time active set takes microseconds).
+#: ``benchmarks/bench_compile.py --mode``): the scalar kernel of a chain of balls compiles in
+#: about 4 s of CPU at 16 coordinates, 7 s at 32 and 13 s at 64 (the array kernel in 3 s at any
+#: size), and it is the faster per step where the step is short (a spring column over one
+#: enumerated contact: the array kernel takes 10-50 % more ns per step; no difference where the
+#: run-time active set takes microseconds).
 ARRAY_COORDINATES = 16
 #: In array mode, a force along a vector with more nonzero entries than this is a loop over
 #: the vector (a block of ``P``), not a statement per entry.
