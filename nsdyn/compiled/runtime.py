@@ -51,6 +51,8 @@ __all__ = [
     "contact_step_c",
     "layout",
     "work_sizes",
+    "problem_size",
+    "problem_views",
     "StepHeader",
     "step_blocks",
     "step_views",
@@ -218,14 +220,7 @@ def contact_velocity(
     rows = ints[:m]
     pos = ints[m : m + nc]
     nof = ints[m + nc :]
-    floats = fwork[: m * m + 3 * m + 3 * nf]
-    G = floats[: m * m].reshape((m, m))
-    c = floats[m * m : m * m + m]
-    warm = floats[m * m + m : m * m + 2 * m]
-    imp = floats[m * m + 2 * m : m * m + 3 * m]
-    mu_f = floats[m * m + 3 * m : m * m + 3 * m + nf]
-    bound = floats[m * m + 3 * m + nf : m * m + 3 * m + 2 * nf]
-    sign_f = floats[m * m + 3 * m + 2 * nf :]
+    G, c, warm, imp, mu_f, bound, sign_f = problem_views(fwork, 0, m, nf)
     bil = np.empty(na, dtype=np.bool_)
     k = 0
     for i in range(nc):
@@ -307,10 +302,31 @@ _HEADER_SIZE = int(Header.SIZE)
 
 
 @jit
+def problem_size(m, nt):
+    """Floats of one step's problem of ``m`` rows, ``nt`` of them tangent rows, in the layout of
+    :func:`problem_views`."""
+    return m * m + 3 * m + 3 * nt
+
+
+@jit
+def problem_views(F, a, m, nt):
+    """``(G, c, warm, imp, mu, bound, sign)``: one step's problem as views of ``F`` from offset
+    ``a``: ``G`` (m x m, by rows), ``c``, ``warm``, ``imp`` (m each), ``mu``, ``bound``, ``sign``
+    (``nt`` each), the arguments of :func:`nsdyn.contact_step.solve_step`. The one statement of
+    this layout, for the workspace of :func:`contact_velocity` and the blocks of :func:`step_views`."""
+    b = a + m * m
+    e = b + 3 * m
+    return (
+        F[a:b].reshape((m, m)), F[b : b + m], F[b + m : b + 2 * m], F[b + 2 * m : e],
+        F[e : e + nt], F[e + nt : e + 2 * nt], F[e + 2 * nt : e + 3 * nt],
+    )  # fmt: skip
+
+
+@jit
 def work_sizes(nc):
     """``(floats, integers)``: the sizes of the workspaces of :func:`contact_velocity` for ``nc``
     contacts (every contact active and frictional: ``2 nc`` rows)."""
-    return 4 * nc * nc + 9 * nc, 4 * nc
+    return problem_size(2 * nc, nc), 4 * nc
 
 
 @jit
@@ -420,8 +436,7 @@ class StepHeader(enum.IntEnum):
 def step_blocks(n_opt: int, n_opt2: int, rows: int, tangent_rows: int) -> tuple[int, int]:
     """Sizes of the blocks ``F`` (floats) and ``I`` of :func:`solve_step_c` for problems of at
     most ``rows`` rows, ``tangent_rows`` of them tangent rows (see :func:`step_views`)."""
-    floats = n_opt + n_opt2 + rows * rows + 3 * rows + 3 * tangent_rows
-    return floats, int(StepHeader.SIZE) + rows + tangent_rows
+    return n_opt + n_opt2 + problem_size(rows, tangent_rows), int(StepHeader.SIZE) + rows + tangent_rows
 
 
 @jit
@@ -437,17 +452,11 @@ def step_views(F, I):
     """
     n1 = I[StepHeader.N_OPT]
     a = n1 + I[StepHeader.N_OPT2]
-    m = I[StepHeader.ROWS]
     nn = I[StepHeader.NORMAL_ROWS]
     nt = I[StepHeader.TANGENT_ROWS]
-    b = a + m * m
-    e = b + 3 * m
+    G, c, warm, imp, mu, bound, sign = problem_views(F, a, I[StepHeader.ROWS], nt)
     h = _STEP_HEADER_SIZE
-    return (
-        F[:n1], F[n1:a], F[a:b].reshape((m, m)), F[b : b + m], F[b + m : b + 2 * m],
-        F[b + 2 * m : e], F[e : e + nt], F[e + nt : e + 2 * nt], F[e + 2 * nt : e + 3 * nt],
-        I[h : h + nn], I[h + nn : h + nn + nt],
-    )  # fmt: skip
+    return F[:n1], F[n1:a], G, c, warm, imp, mu, bound, sign, I[h : h + nn], I[h + nn : h + nn + nt]
 
 
 _STEP_HEADER_SIZE = int(StepHeader.SIZE)
