@@ -16,8 +16,9 @@ The Python classes (:class:`~nsdyn.solvers.base.LCPSolver`,
 generated kernels call the same compiled functions, so the two paths do the
 same arithmetic by construction. Nothing here depends on a BLAS library: the
 sums are plain loops, the factorizations are written out (partial pivoting),
-so a result does not change with the CPU's BLAS kernels; a least-squares solve
-on a singular block (rare) goes through LAPACK and agrees to rounding.
+so a result does not change with the CPU's BLAS kernels; the least-squares
+solve on a singular block is a one-sided Jacobi SVD written out too
+(:func:`lstsq_min_norm`).
 
 Status codes are :class:`Code`; solver kinds are :class:`Kind`. Compiled code
 reads them as integer constants (``SOLVED`` ...), defined from the enums.
@@ -51,6 +52,7 @@ __all__ = [
     "lu_solve",
     "block_solve",
     "block_solve_into",
+    "lstsq_min_norm",
     "support_solve",
     "refine_scaled",
     "refine",
@@ -113,6 +115,8 @@ FLAG_RESIDUAL = 2
 
 #: Support solves of :func:`refine_scaled` after the first, while each improves the residual.
 REFINE_ROUNDS = 8
+#: Most sweeps of the Jacobi rotations in :func:`lstsq_min_norm` (a few suffice below order 100).
+JACOBI_SWEEPS = 60
 
 _SQRT_HALF = 0.7071067811865476
 _EPS = float(np.finfo(np.float64).eps)
@@ -436,6 +440,81 @@ def block_solve_into(M, idx, size, rhs, work, piv, x):
 
 
 @jit
+def lstsq_min_norm(B, r, rcond, x):
+    """The minimum-norm least-squares solution of ``B x = r`` into ``x``; the rank of ``B``.
+
+    ``B`` is square, shape (n, n), ``r`` and ``x`` shape (n,) (any units:
+    ``x`` is in those of ``r`` over ``B``'s). Singular values at most
+    ``rcond`` times the largest count as zero, as with
+    ``numpy.linalg.lstsq(B, r, rcond)``, whose answer this is to rounding.
+    The singular value decomposition is one-sided Jacobi (Hestenes): plane
+    rotations of the columns of ``B`` until they are orthogonal to working
+    precision, at most :data:`JACOBI_SWEEPS` sweeps, plain loops (no LAPACK:
+    the same arithmetic on every machine, and no LAPACK binding to compile).
+    ``B`` is not changed; a zero ``B`` gives ``x = 0`` and rank 0.
+    """
+    n = B.shape[0]
+    A = B.copy()  # rotated into U diag(s): column j is s_j u_j
+    V = np.zeros((n, n))
+    for i in range(n):
+        V[i, i] = 1.0
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for i in range(n):
+                    alpha += A[i, p] * A[i, p]
+                    beta += A[i, q] * A[i, q]
+                    gamma += A[i, p] * A[i, q]
+                if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if abs(zeta) > 1e150:
+                    t = 0.5 / zeta
+                else:
+                    t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(n):
+                    ap = A[i, p]
+                    aq = A[i, q]
+                    A[i, p] = c * ap - s * aq
+                    A[i, q] = s * ap + c * aq
+                    vp = V[i, p]
+                    vq = V[i, q]
+                    V[i, p] = c * vp - s * vq
+                    V[i, q] = s * vp + c * vq
+        if not rotated:
+            break
+    sig = np.empty(n)
+    smax = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += A[i, j] * A[i, j]
+        sig[j] = math.sqrt(acc)
+        smax = max(smax, sig[j])
+    x[:] = 0.0
+    rank = 0
+    if not smax > 0.0:
+        return rank
+    for j in range(n):
+        if sig[j] > rcond * smax:
+            rank += 1
+            acc = 0.0
+            for i in range(n):
+                acc += A[i, j] * r[i]
+            coef = acc / (sig[j] * sig[j])  # (u_j . r) / s_j
+            for i in range(n):
+                x[i] += coef * V[i, j]
+    return rank
+
+
+@jit
 def support_solve(M, q, z, w, cand):
     """One support solve of LCP(M, q) at ``z`` (``w = M z + q``), for order-one data.
 
@@ -468,9 +547,10 @@ def support_solve(M, q, z, w, cand):
                 B[a, b] = M[idx[a], idx[b]]
                 s -= M[idx[a], idx[b]] * z[idx[b]]
             r[a] = s
-        d = np.linalg.lstsq(B, r.reshape(ns, 1), ns * _EPS)[0]
+        d = np.empty(ns)
+        lstsq_min_norm(B, r, ns * _EPS, d)
         for a in range(ns):
-            x[a] = z[idx[a]] + d[a, 0]
+            x[a] = z[idx[a]] + d[a]
     for a in range(ns):
         if not math.isfinite(x[a]):
             return False

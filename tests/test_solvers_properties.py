@@ -321,3 +321,43 @@ def test_enumeration_keeps_the_polished_point_without_polishing_it(problem):
             refine_scaled(Ms, qs, plain)
         scale = max(1.0, float(np.max(np.abs(plain), initial=0.0)))
         np.testing.assert_allclose(polished, plain, rtol=0.0, atol=1e-12 * scale)
+
+
+@st.composite
+def rank_deficient_systems(draw):
+    """A square ``B`` of order n and rank k <= n (singular values 1 to 1e3 and zeros), and ``r``."""
+    n = draw(st.integers(1, 7))
+    k = draw(st.integers(0, n))
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    U, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    s = np.zeros(n)
+    s[:k] = 10.0 ** rng.uniform(0.0, 3.0, k)
+    scale = 10.0 ** draw(st.integers(-12, 12))
+    return scale * (U * s) @ V.T, scale * rng.standard_normal(n), k
+
+
+@settings(max_examples=40)
+@given(system=rank_deficient_systems())
+def test_the_least_squares_solve_is_the_minimum_norm_solution(system):
+    """``lstsq_min_norm`` (the singular-block solve of the refinement, plain loops) gives the
+    minimum-norm least-squares solution and the rank, as LAPACK's ``gelsd`` does, to rounding."""
+    from nsdyn.solvers.kernels import lstsq_min_norm
+
+    B, r, k = system
+    x = np.full(r.size, np.nan)
+    rank = lstsq_min_norm(B, r, 1e-9, x)
+    ref, _, ref_rank, _ = np.linalg.lstsq(B, r, rcond=1e-9)
+    assert rank == ref_rank == k
+    if k == 0:
+        np.testing.assert_array_equal(x, 0.0)
+        return
+    nB, nr = np.linalg.norm(B, 2), np.linalg.norm(r)
+    # |x| <= |r| / s_min with s_min >= 1e-3 |B| (the drawn spectrum)
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9 * nr / nB)
+    # the normal equations hold
+    np.testing.assert_allclose(B.T @ (B @ x - r), 0.0, atol=1e-9 * nB * nr)
+    B0 = B.copy()
+    lstsq_min_norm(B, r, 1e-9, x)
+    np.testing.assert_array_equal(B, B0)
