@@ -5,9 +5,11 @@
 
 The scene (``--scene``) is ``chain``, ``models/ball_chain.py`` with ``n`` balls
 (``n`` unilateral contacts with restitution: the floor and each pair of
-neighbours), or ``springs``, ``n`` masses in a column joined by springs above
+neighbours), ``springs``, ``n`` masses in a column joined by springs above
 one unilateral floor contact (the contacts enumerated: a step of tens of ns,
-where the kernel's own code is most of the cost). For each
+where the kernel's own code is most of the cost), or ``wrmma``, the WRMMA with
+``n`` hammers on alternate sides (``B = 5 mT``, ``beta = 10``, unclamped, 1000
+steps per period: the kernel of ``nsdyn reproduce hammers_phase`` for n = 2). For each
 ``n`` a fresh Python process with an **empty kernel cache** (its own
 ``NSDYN_CACHE_DIR``) builds the scene, generates the kernel's source and
 compiles it (``compiled.simulate`` of one step); numba's cache of nsdyn's
@@ -58,7 +60,7 @@ if threshold != "auto":
 def rss():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
 
-scene, q0 = scene_for(name, n)
+scene, q0, dt = scene_for(name, n)
 t = time.perf_counter()
 runtime.contact_step_c()
 compiled._touch(0.0)
@@ -68,12 +70,12 @@ t = time.perf_counter()
 kernel = compiled.build(scene, solver, kind="trajectory")
 generate = time.perf_counter() - t
 t, c = time.perf_counter(), time.process_time()
-compiled.simulate(scene, dt=1e-4, steps=1, solver=solver)
+compiled.simulate(scene, dt=dt, steps=1, solver=solver)
 compile_s, compile_cpu = time.perf_counter() - t, time.process_time() - c
 row = dict(n=n, lines=len(kernel.source.splitlines()), generate=generate, compile=compile_s,
            compile_cpu=compile_cpu, shared=shared, peak_rss=rss(), compile_rss=rss() - before)
 if steps == "1":
-    row["ns_per_step"] = per_step(scene, q0, solver)
+    row["ns_per_step"] = per_step(scene, q0, solver, dt)
 print(json.dumps(row))
 """
 
@@ -81,16 +83,23 @@ DT = 1e-4  # [s]
 
 
 def scene_for(name: str, n: int):
-    """``(scene, q0)``: the scene ``name`` of size ``n`` and the state its steps are timed from."""
+    """``(scene, q0, dt)``: the scene ``name`` of size ``n``, the state its steps are timed from
+    and the time step [s]."""
     import nsdyn
     from nsdyn.modelfile import load_model
 
     if name == "chain":
         scene = load_model("ball_chain").build(n=n)
         r = scene.parameters["r"]
-        return scene, [r + 2 * r * i for i in range(n)]  # the resting column
+        return scene, [r + 2 * r * i for i in range(n)], DT  # the resting column
+    if name == "wrmma":
+        # n hammers on alternate sides, the load of `nsdyn reproduce hammers_phase` (B = 5 mT,
+        # beta = 10, unclamped), at the paper's 1000 steps per period
+        sides = tuple(1 if i % 2 == 0 else -1 for i in range(n))
+        scene = load_model("wrmma").build(B=5e-3, beta=10.0, Fc=0.0, n_hammers=n, side=sides)
+        return scene, scene.q0, scene.period / 1000
     if name != "springs":
-        raise SystemExit(f"--scene must be chain or springs, got {name!r}")
+        raise SystemExit(f"--scene must be chain, springs or wrmma, got {name!r}")
     r, m = 0.01, 0.01  # [m], [kg]
     b = nsdyn.SceneBuilder(f"springs of {n}")
     masses = [b.point_mass(f"m{i}", mass=m, y=f"y{i}") for i in range(n)]
@@ -101,10 +110,10 @@ def scene_for(name: str, n: int):
         b.spring(f"k{i}", gap, stiffness=40.0, rest=0.002)  # [N/m], [m]
     b.initial(q={f"y{i}": r + 0.003 + i * (2 * r + 0.002) for i in range(n)})
     scene = b.build()
-    return scene, scene.q0
+    return scene, scene.q0, DT
 
 
-def per_step(scene, q0, solver: str, short: int = 50) -> float:
+def per_step(scene, q0, solver: str, dt: float = DT, short: int = 50) -> float:
     """CPU ns per step of the compiled kernel from ``q0``: (long - short run) / the steps between."""
     import time
 
@@ -112,7 +121,7 @@ def per_step(scene, q0, solver: str, short: int = 50) -> float:
 
     def run(steps: int) -> float:
         t = time.process_time()
-        compiled.simulate(scene, dt=DT, steps=steps, solver=solver, q0=q0, record_every=steps)
+        compiled.simulate(scene, dt=dt, steps=steps, solver=solver, q0=q0, record_every=steps)
         return time.process_time() - t
 
     probe = max(run(short + 200) - run(short), 1e-6) / 200
@@ -148,7 +157,7 @@ def measure(n: int, solver: str, mode: str = "auto", scene: str = "chain", steps
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="cold compile time and memory of the ball chain's kernel")
     p.add_argument("--n", default="1-64", help="numbers of balls: 1-64 or 1,2,4 (default 1-64)")
-    p.add_argument("--scene", choices=["chain", "springs"], default="chain")
+    p.add_argument("--scene", choices=["chain", "springs", "wrmma"], default="chain")
     p.add_argument("--solver", default="enum")
     p.add_argument("--per-step", action="store_true", help="also the kernel's CPU ns per step")
     p.add_argument(

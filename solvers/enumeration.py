@@ -35,7 +35,7 @@ import numpy as np
 from .base import LCPSolver, Status, alternatives
 from .kernels import INFEASIBLE, SOLVED, TOO_LARGE, Kind, block_solve_into, jit, refine_scaled
 
-__all__ = ["Enumeration", "enum_scaled", "enum_by_size", "enum_search"]
+__all__ = ["Enumeration", "enum_scaled", "enum_by_size", "enum_search", "enum_search_into"]
 
 
 @jit
@@ -182,6 +182,22 @@ def enum_search(opt, M, q, z0, z, guesses):
     At most :math:`2^n` supports (each a solve of order at most ``n``), which
     is the cost of an infeasible problem.
     """
+    n = q.shape[0]
+    return enum_search_into(
+        opt, M, q, z0, z, guesses,
+        np.empty(2 * n, dtype=np.int64), np.empty(n * n + n), np.empty(5 * n, dtype=np.bool_),
+    )  # fmt: skip
+
+
+@jit
+def enum_search_into(opt, M, q, z0, z, guesses, iw, fw, bw):
+    """:func:`enum_search` in the caller's arrays, which it allocates nothing beside.
+
+    ``iw`` (int64, at least ``2 n``: a support and the pivots of its solve), ``fw``
+    (float, at least ``n**2 + n``: the block's factors and the solution on it) and ``bw``
+    (bool, at least ``5 n``: the guesses tried and a mask). A kernel that solves the same
+    active set every step makes them once and calls this function.
+    """
     tol = opt[0]
     max_size = int(opt[1])
     polish = opt[2] != 0.0
@@ -189,13 +205,12 @@ def enum_search(opt, M, q, z0, z, guesses):
     z[:] = 0.0
     if n > max_size:
         return TOO_LARGE, 0, 0
-    ints = np.empty(2 * n, dtype=np.int64)  # the support, and the pivots of its solve
-    idx = ints[:n]
-    piv = ints[n:]
-    work = np.empty(n * n + n)  # the block's factors, and the solution on it
+    idx = iw[:n]
+    piv = iw[n : 2 * n]
+    work = fw[: n * n + n]
     x = work[n * n :]
-    tried = np.zeros((4, n), dtype=np.bool_)
-    mark = np.empty(n, dtype=np.bool_)
+    tried = bw[: 4 * n].reshape((4, n))  # rows read only once written (count)
+    mark = bw[4 * n : 5 * n]
     count = 0
     found = False
     support = 0  # the size of the accepted support (idx[:support])
@@ -274,19 +289,24 @@ def _support_kept(M, q, z, idx, size, mark):
     :func:`~nsdyn.solvers.kernels.refine_scaled` solves on that support first, the same
     block solve on the same indices in the same order (the same bits, clipped at zero as
     :func:`_accept` clips), and keeps the point; only a support that differs (a row at zero
-    on both sides, rare) can move it.
+    on both sides, rare) can move it. A point whose residual ``max |min(z, w)|`` is zero
+    is kept too, as :func:`~nsdyn.solvers.kernels.refine_scaled` keeps it.
     """
     n = q.shape[0]
     mark[:] = False
     for a in range(size):
         mark[idx[a]] = True
+    same = True
+    residual = 0.0
     for i in range(n):
         w = q[i]
         for j in range(n):
             w += M[i, j] * z[j]
         if (z[i] > w) != mark[i]:
-            return False
-    return True
+            same = False
+        residual = max(residual, abs(min(z[i], w)))
+    # refine_scaled keeps a point of residual zero as it is (nothing to improve)
+    return same or residual == 0.0
 
 
 class Enumeration(LCPSolver):

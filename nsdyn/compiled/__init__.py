@@ -56,7 +56,7 @@ from nsdyn.forces import UserForce
 from nsdyn.geometry import DiskDiskGap
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
-from nsdyn.solvers import LCPSolver, available, get_solver
+from nsdyn.solvers import LCPSolver, available, get_solver, solver_class
 from nsdyn.solvers.kernels import Code, jit
 from nsdyn.stability import check_step
 from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
@@ -87,6 +87,10 @@ __all__ = [
     "supports",
 ]
 
+#: solver_spec of a name, by (name, registered class): a sweep asks for it at every value.
+_SPECS: dict[tuple[str, type], SolverSpec] = {}
+
+
 def solver_spec(solver: str | LCPSolver) -> SolverSpec:
     """The compiled counterpart of a solver name or object (its ``compiled_form``).
 
@@ -95,6 +99,16 @@ def solver_spec(solver: str | LCPSolver) -> SolverSpec:
     Unsupported
         For a solver that runs only on the Python path.
     """
+    if isinstance(solver, str):
+        key = (solver, solver_class(solver))
+        spec = _SPECS.get(key)
+        if spec is None:
+            spec = _SPECS[key] = _solver_spec(solver)
+        return spec
+    return _solver_spec(solver)
+
+
+def _solver_spec(solver: str | LCPSolver) -> SolverSpec:
     obj = get_solver(solver)
     form = obj.compiled_form()
     if form is None:
@@ -184,12 +198,7 @@ class Kernel:
         if generated.callback:
             from . import runtime
 
-            make = {
-                "contact_step": runtime.contact_step_c,
-                "solve_step": runtime.solve_step_c,
-                "refine": runtime.refine_c,
-            }[generated.callback]
-            self.callbacks = (make(),)
+            self.callbacks = (runtime.callback(generated.callback),)
 
     @property
     def path(self):

@@ -27,14 +27,17 @@ first two ways):
   returns for a one-row LCP;
 - ``enum`` on an LCP whose matrix is fixed for the active set (no friction bound
   that depends on the sign of a bilateral impulse, LCP size <= 4): the
-  standard form and the enumeration unrolled, with the LCP matrix, its
-  principal blocks' LU factors (:func:`nsdyn.solvers.kernels.lu_factor`) and
-  the elimination of bilateral rows computed once, when the kernel is built;
-  the rare polish that changes the support calls
-  :func:`nsdyn.solvers.kernels.refine_scaled`;
+  standard form written out, with the LCP matrix and the elimination of
+  bilateral rows computed once, when the kernel is built; then, for the small
+  LCPs (:data:`MAX_UNROLLED_LCP`, :data:`UNROLL_BUDGET`), the enumeration
+  unrolled, with its principal blocks' LU factors
+  (:func:`nsdyn.solvers.kernels.lu_factor`), the rare polish that changes the
+  support calling :func:`nsdyn.solvers.kernels.refine_scaled`; for the larger
+  ones, a call of the search the Python stepper's ``enum`` runs
+  (:func:`nsdyn.solvers.enumeration.enum_search_into`);
 Otherwise (more unilateral contacts, ``lemke``, ``pgs``, ``auto``, a fallback
-solver, sign-dependent bounds, an LCP too large to unroll within
-:data:`UNROLL_BUDGET`) the kernel finds its active set at run time
+solver, sign-dependent bounds, an LCP of more than :data:`MAX_STATIC_LCP` rows)
+the kernel finds its active set at run time
 (:func:`nsdyn.compiled.runtime.active_contacts`): the contacts' gap
 gradients, ``M^-1 W`` and the Delassus matrix of all rows (constant for gaps
 linear in ``q``) are arrays read from the parameter vector, and each step
@@ -100,7 +103,7 @@ _CONTACT_CODE: dict = {}
 
 __all__ = [
     "Unsupported", "SolverSpec", "Generated", "generate", "MAX_ENUMERATED", "MAX_STATIC_LCP",
-    "ARRAY_COORDINATES",
+    "MAX_UNROLLED_LCP", "ARRAY_COORDINATES",
 ]
 
 #: Most unilateral contacts a kernel enumerates active sets for (2**k sets, each its own block);
@@ -134,12 +137,24 @@ ARRAY_ENTRIES = 4
 #: The array of each per-coordinate quantity in array mode (the scalars are its stem and index).
 _ARRAY_NAMES = {"q": "qs", "u": "us", "qm": "qm", "h": "h", "uf": "uf", "ue": "ue"}
 
-#: Largest LCP solved by the unrolled enumeration (2**n supports are written out).
+#: Largest LCP of an active set with a fixed matrix that a kernel solves without the run-time
+#: active set: by the unrolled enumeration up to :data:`MAX_UNROLLED_LCP`, by a call of the
+#: shared search above it (:meth:`_Gen._enum_call`).
 MAX_STATIC_LCP = 4
-#: Most supports unrolled in one kernel, over all its active sets (taken in the order of the
-#: active sets, smallest first; the WRMMA with one hammer unrolls 12); a kernel that would unroll
-#: more finds its active sets at run time, so that it compiles in seconds, not minutes.
-UNROLL_BUDGET = 48
+#: Largest LCP whose 2**n supports are written out. numba's compile time grows faster than the
+#: kernel's source (about as its 1.7th power, with the number of branches): the 16 unrolled
+#: supports of a four-row LCP were half the compile time of the WRMMA with two hammers, where a
+#: call of :func:`nsdyn.solvers.enumeration.enum_by_size` costs some 0.1 us in the steps that
+#: have that active set. Three rows (eight supports) stay unrolled: the WRMMA's own sets.
+MAX_UNROLLED_LCP = 3
+#: Most supports unrolled in one kernel, over all its active sets, whole sizes at a time
+#: (:meth:`_Gen._unrolled_size`): the WRMMA with one hammer unrolls its 4 + 8. The sets above
+#: are solved by a call of the shared search (:meth:`_Gen._enum_call`). The WRMMA with two
+#: hammers (sets of 2, 3, 3 and 4 rows) unrolls the first only: its kernel compiles in about
+#: 15 s of CPU instead of 33 s with every support written out, and its steps cost the same
+#: within the machine's noise, because its hammers touch in few steps; a call costs about 1 us
+#: more than unrolled supports in a step that has its set (``benchmarks/bench_compile.py``).
+UNROLL_BUDGET = 12
 
 
 class _RunTime(Exception):
@@ -234,6 +249,8 @@ class _Gen:
         self.user_functions: dict[str, str] = {}
         self.tmp = 0
         self.uses_refine = False
+        #: an active set's enumeration calls nsdyn.solvers.enumeration.enum_search_into
+        self.uses_enum = False
         #: the turning contacts' step calls nsdyn.contact_step.solve_step
         self.uses_dynamic = False
         #: lines of the kernel's start that the turning contacts need (their arrays)
@@ -527,12 +544,13 @@ class _Gen:
                 self.sink = self.values
                 self.tmp = tmp
             hit = (sub.lines, list(self.cvalues), self.uses_dynamic, self.uses_refine, self.runtime,
-                   list(self.contact_setup))  # fmt: skip
+                   list(self.contact_setup), self.uses_enum)  # fmt: skip
             if len(_CONTACT_CODE) > 256:
                 _CONTACT_CODE.clear()
             _CONTACT_CODE[key] = hit
-        lines, cvalues, dynamic, refines, runtime, setup = hit
+        lines, cvalues, dynamic, refines, runtime, setup, enum_calls = hit
         self.contact_setup = list(setup)
+        self.uses_enum = self.uses_enum or enum_calls
         self.uses_dynamic = self.uses_dynamic or dynamic
         L.extend(lines)
         self.cvalues = list(cvalues)
@@ -579,13 +597,15 @@ class _Gen:
         uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
         if len(uni) <= MAX_ENUMERATED:
             sub = _Lines()
-            saved = len(self.cvalues), self.tmp
+            saved = len(self.cvalues), self.tmp, len(self.contact_setup)
             try:
                 self._enumerated(sub, uni)
             except _RunTime:
                 del self.cvalues[saved[0] :]
                 self.tmp = saved[1]
+                del self.contact_setup[saved[2] :]
                 self.uses_refine = False
+                self.uses_enum = False
             else:
                 L.extend(sub.lines)
                 return
@@ -599,7 +619,7 @@ class _Gen:
         WN, b = self.WN, self.b
         bil = [i for i, c in enumerate(contacts) if c.kind is ContactKind.BILATERAL]
         qm = self.vars("qm")
-        self.unroll_budget = UNROLL_BUDGET
+        self.unrolled_size = self._unrolled_size(uni, bil)
         L("aset = 0")
         for bit, i in enumerate(uni):
             g = self.dot(WN[:, i], qm)
@@ -629,6 +649,23 @@ class _Gen:
             L.indent()
             self.active_set(a, L)
             L.dedent()
+
+    def _unrolled_size(self, uni: list[int], bil: list[int]) -> int:
+        """The largest LCP whose supports the kernel writes out: the largest ``s`` <=
+        :data:`MAX_UNROLLED_LCP` for which the supports of all active sets with an LCP of at
+        most ``s`` rows fit in :data:`UNROLL_BUDGET` (sets of one size are treated alike, so that
+        two equal contacts cost the same per step)."""
+        contacts = self.scene.contacts
+        sizes = []
+        for mask in range(1 << len(uni)):
+            a = bil + [i for bit, i in enumerate(uni) if mask >> bit & 1]
+            nt = sum(1 for i in a if contacts[i].frictional)
+            sizes.append(len(a) + 2 * nt - len(bil))  # the bilateral normal rows are eliminated
+        best = 0
+        for size in range(1, MAX_UNROLLED_LCP + 1):
+            if sum(2**k for k in sizes if k <= size) <= UNROLL_BUDGET:
+                best = size
+        return best
 
     def active_set(self, a: list[int], L: _Lines) -> None:
         scene = self.scene
@@ -712,6 +749,7 @@ class _Gen:
             names=tuple(names),
         )
         lcp = None
+        self.enum_call = False
         if static and not closed:
             try:
                 lcp = ContactLCP.from_problem(prob)
@@ -719,10 +757,8 @@ class _Gen:
                 static = False
             if lcp is not None and (lcp.q.size > MAX_STATIC_LCP or lcp.q.size > spec.options[1]):
                 static = False
-            if static and 2**lcp.q.size > self.unroll_budget:
-                static = False  # the kernel's unrolled supports are bounded: the rest solve at run time
-            if static:
-                self.unroll_budget -= 2**lcp.q.size
+            if static and lcp.q.size > self.unrolled_size:
+                self.enum_call = True  # beyond the unrolled supports' bounds: a call of the shared search
         if closed:
             self.closed_form(G, a, L)
         elif static:
@@ -1158,7 +1194,10 @@ class _Gen:
         if nl:
             # LCPSolver.solve scales the LCP by powers of two, which changes no bit: solve
             # with M and the v_ref-scaled q, test with the tolerances of the scaled problem
-            self._enum(Mst, qv, tol, L)
+            if self.enum_call:
+                self._enum_call(Mst, qv, tol, L)
+            else:
+                self._enum(Mst, qv, tol, L)
         else:
             L("it = 0")  # an empty LCP: solved without an iteration
         # x = X z + x0, impulses
@@ -1255,6 +1294,60 @@ class _Gen:
         else:
             L(f"{name} = {target} - {pivot} * {self.param(coeff)}")
         return name
+
+    def _enum_call(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
+        """The enumeration of an active set's fixed LCP by a call of
+        :func:`nsdyn.solvers.enumeration.enum_search_into` (as
+        :func:`~nsdyn.solvers.enumeration.enum_by_size`, in arrays made once at the kernel's
+        start), the search (and polish) the Python
+        stepper's ``enum`` runs, on the LCP scaled to order one by powers of two as
+        ``LCPSolver.solve`` scales it; then ``finalize``'s residual test, written out as in
+        :meth:`_enum`. For a set whose supports are not unrolled (see :data:`MAX_UNROLLED_LCP`):
+        its code is a few lines whatever the LCP's size, and the search's compiled code is
+        shared by every kernel, while each unrolled support costs compile time.
+        """
+        nl = len(qv)
+        sm = float(K.pow2(float(np.max(np.abs(M)))))
+        name = self.fresh("en")
+        # the scaled matrix (exact: sm is a power of two) and the options (tol, max_size, polish),
+        # in arrays made once at the kernel's start
+        ms = M / sm
+        opts = [float(v) for v in self.solver.options[:3]]
+        self.contact_setup.append(f"{name}M = np.empty(({nl}, {nl}))")
+        for i in range(nl):
+            self.contact_setup.append(
+                "; ".join(f"{name}M[{i}, {j}] = {_lit(0.0) if ms[i, j] == 0.0 else self.param(ms[i, j])}"
+                          for j in range(nl))
+            )  # fmt: skip
+        self.contact_setup.append(f"{name}O = np.array([{', '.join(self.param(v) for v in opts)}])")
+        self.contact_setup.append(f"{name}Q = np.empty({nl})")
+        self.contact_setup.append(f"{name}Z = np.empty({nl})")
+        self.contact_setup.append(f"{name}W = np.empty(0)")  # no warm start: the order by size
+        self.contact_setup.append(f"{name}I = np.empty({2 * nl}, dtype=np.int64)")  # the search's arrays
+        self.contact_setup.append(f"{name}F = np.empty({nl * nl + nl})")
+        self.contact_setup.append(f"{name}B = np.empty({5 * nl}, dtype=np.bool_)")
+        self.uses_enum = True
+        L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
+        L("sq = pow2_bits(sqm)")
+        L(f"tola = {self.param(tol)} * sq")
+        for j in range(nl):
+            L(f"{name}Q[{j}] = {qv[j]} / sq")
+        L(f"ecode, it, _ = enum_search_into({name}O, {name}M, {name}Q, {name}W, {name}Z, False, "
+          f"{name}I, {name}F, {name}B)")
+        L(f"if ecode != {int(Code.SOLVED)}:")
+        L.extend(self._contact_failure(Code.INFEASIBLE), 1)
+        izs = self.param(1.0 / sm)
+        zs = self.param(sm)
+        for j in range(nl):
+            L(f"z{j} = {name}Z[{j}] * sq * {izs}")
+        parts = []
+        for i in range(nl):
+            d = self.dot(M[i], [f"z{j}" for j in range(nl)])
+            L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
+            parts.append(f"abs(min(z{i} * {zs}, w{i}))")
+        L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
+        L("if not lres <= tola:")
+        L.extend(self._contact_failure(Code.NOT_CONVERGED), 1)
 
     def _enum(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
         """``Enumeration._solve`` and ``finalize`` on a fixed matrix, written out.
@@ -1464,6 +1557,8 @@ class _Gen:
             head.append("from nsdyn.kinematics import centre_line, rotation_slope, rotation_term")
         if runtime:
             head.append("from nsdyn.compiled.runtime import active_contacts")
+        if self.uses_enum:
+            head.append("from nsdyn.solvers.enumeration import enum_search_into")
         head.append("")
         if self.user_keys or self.user_functions:
             head.append("from nsdyn.compiled.user import lookup")

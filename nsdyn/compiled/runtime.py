@@ -37,7 +37,8 @@ import math
 import numpy as np
 from llvmlite import ir
 from numba import carray, cfunc, types
-from numba.extending import intrinsic
+from numba.core.types import FunctionType, WrapperAddressProtocol
+from numba.extending import intrinsic, typeof_impl
 
 from nsdyn.contact_step import Slot, solve_step
 from nsdyn.solvers.kernels import jit, pow2, refine_scaled
@@ -522,3 +523,37 @@ def refine_c():
     least-squares solve, about a third of an unrolled kernel's compile time).
     """
     return cfunc(REFINE_SIGNATURE, cache=True, error_model="numpy")(_refine)
+
+
+# -- callbacks as kernel arguments ---------------------------------------------------------------
+class Callback(WrapperAddressProtocol):
+    """A C callback (:func:`contact_step_c`, :func:`solve_step_c`, :func:`refine_c`) as a
+    kernel's argument, with its numba type made once.
+
+    numba types a ``cfunc`` argument on every call by building its function type again
+    (about 50 us, as much as a short run's loop); this wrapper carries the type, so a
+    sweep's many short kernel calls do not pay it. It is called through the same address.
+    """
+
+    def __init__(self, function):
+        self.function = function
+        self.numba_type = FunctionType(function._sig)
+
+    def __wrapper_address__(self):
+        return self.function.address
+
+    def signature(self):
+        return self.function._sig
+
+
+@typeof_impl.register(Callback)
+def _typeof_callback(val, c):
+    return val.numba_type
+
+
+@functools.cache
+def callback(name: str) -> Callback:
+    """The callback ``name`` (``"contact_step"``, ``"solve_step"`` or ``"refine"``) as a kernel's
+    argument (:class:`Callback`), made once per process."""
+    make = {"contact_step": contact_step_c, "solve_step": solve_step_c, "refine": refine_c}[name]
+    return Callback(make())
