@@ -62,15 +62,9 @@ from nsdyn.stability import check_step
 from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
 
 from . import emitters
-from .cache import cache_dir, counters, library_hash, load_source
+from .cache import cache_dir, compile_lock, counters, library_hash, load_source
 from .codegen import SolverSpec, Unsupported, generate
 from .protocol import FAIL_SIZE, Fail, FailSlot
-
-# The rare refinement step of an unrolled enumeration runs in object mode, holding the GIL
-# inside a nogil kernel; numba remarks on it whenever it compiles that block (at compile time,
-# or at the block's first run when the kernel came from numba's cache). One filter for the
-# process: warnings.catch_warnings around each call would not be safe in threads.
-warnings.filterwarnings("ignore", message=".*Code running in object mode won't allow parallel")
 
 __all__ = [
     "CompiledFallbackWarning",
@@ -426,11 +420,10 @@ def _first_call(key: str, function, args: tuple) -> None:
     The first call of a kernel in a process compiles it (1-12 s) or loads its
     machine code from numba's cache (milliseconds). Workers of a sweep that
     need the same kernel at the same time would each compile it; with the
-    lock (``fcntl.flock`` on a file ``.<key>.lock`` in :func:`cache_dir`) the
+    lock (:func:`~nsdyn.compiled.cache.compile_lock` named by the key) the
     first compiles and the others wait for it, then load. Only the
     compilation is locked, not the run; numba's own set-up is done before the
-    lock is taken. Later calls in the process do nothing; where ``fcntl`` is
-    missing, the function is compiled without a lock.
+    lock is taken. Later calls in the process do nothing.
 
     Parameters
     ----------
@@ -447,18 +440,13 @@ def _first_call(key: str, function, args: tuple) -> None:
 
     _touch(0.0)  # numba's typing and target set-up, outside the lock
     signature = tuple(numba.typeof(a) for a in args)
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
+    with compile_lock(key):
         function.compile(signature)
-    else:
-        with open(cache_dir() / f".{key}.lock", "a") as fh:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-            try:
-                function.compile(signature)
-            finally:
-                fcntl.flock(fh, fcntl.LOCK_UN)
     _CALLED.add((key, id(function)))
+
+
+#: Whether this process has generated a kernel (see :func:`_build`).
+_GENERATED = False
 
 
 def _build(scene, solver, fallback, kind) -> Kernel:
@@ -470,7 +458,16 @@ def _build(scene, solver, fallback, kind) -> Kernel:
         kind = "periodic" if scene.period is not None else "trajectory"
     if kind not in ("periodic", "trajectory", "both"):
         raise ParameterError(f"`kind` must be 'periodic', 'trajectory' or 'both', got {kind!r}")
-    generated = generate(scene, spec, fb, dict(keys), kind=kind)
+    global _GENERATED
+    if _GENERATED:
+        generated = generate(scene, spec, fb, dict(keys), kind=kind)
+    else:
+        # the first generation in a process compiles (or loads) the shared functions the
+        # generator calls (the standard form, the LU factors: seconds from an empty cache), the
+        # same in every process: one process at a time, the others load what it compiled
+        with compile_lock("generator"):
+            generated = generate(scene, spec, fb, dict(keys), kind=kind)
+        _GENERATED = True
     source = f"# nsdyn library {library_hash()}\n" + generated.source
     generated.source = source
     module, key = _load(source)

@@ -40,7 +40,7 @@ from types import ModuleType
 from nsdyn.checkpoints import probe_writable
 from nsdyn.numba_cache import KernelCacheWarning, warn_once
 
-__all__ = ["KernelCacheWarning", "cache_dir", "load_source", "library_hash", "counters"]
+__all__ = ["KernelCacheWarning", "cache_dir", "load_source", "library_hash", "counters", "compile_lock"]
 
 
 _warn_once = warn_once
@@ -64,6 +64,28 @@ def cache_dir() -> Path:
     """
     base = os.environ.get("NSDYN_CACHE_DIR")
     return _made(Path(base) if base else Path.home() / ".cache" / "nsdyn")
+
+
+@contextlib.contextmanager
+def compile_lock(name: str):
+    """Hold an exclusive lock shared by all processes, around a compilation: ``fcntl.flock`` on
+    the file ``.<name>.lock`` in :func:`cache_dir`.
+
+    Processes that start at once (a sweep's workers) and need the same compiled code would each
+    compile it; with the lock the first compiles and writes numba's cache, the others wait and
+    then load it (milliseconds). Where ``fcntl`` is missing, nothing is locked.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(cache_dir() / f".{name}.lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 @functools.lru_cache(maxsize=16)

@@ -555,5 +555,8 @@ def _typeof_callback(val, c):
 def callback(name: str) -> Callback:
     """The callback ``name`` (``"contact_step"``, ``"solve_step"`` or ``"refine"``) as a kernel's
     argument (:class:`Callback`), made once per process."""
+    from .cache import compile_lock
+
     make = {"contact_step": contact_step_c, "solve_step": solve_step_c, "refine": refine_c}[name]
-    return Callback(make())
+    with compile_lock(f"callback-{name}"):  # compiled by one process at a time, loaded by the rest
+        return Callback(make())
