@@ -12,6 +12,10 @@ kernels call these same functions; a solver is chosen by its
 :class:`~nsdyn.solvers.kernels.Kind` and its option vector
 (``LCPSolver.kernel``).
 
+:func:`sticking` is the stick test of static friction after a step's solve
+(which contacts use their static coefficient in the next step), for both
+paths too.
+
 The statistics vector ``stats`` has the slots :class:`Slot`.
 """
 
@@ -32,6 +36,7 @@ from nsdyn.solvers.kernels import (
     finalize_contact,
     finalize_lcp,
     finalize_scaled,
+    friction_bound,
     impulses,
     jit,
     lcp_unknowns,
@@ -53,6 +58,8 @@ __all__ = [
     "solve_step",
     "sign_candidate",
     "n_sign_candidates",
+    "sticking",
+    "STICK_MARGIN",
 ]
 
 ENUM = int(Kind.ENUM)
@@ -69,6 +76,9 @@ BAD_Q = 2
 
 #: Most bilateral frictional contacts whose sign combinations are all tried.
 MAX_SIGN_COMBINATIONS = 4
+
+#: A tangential impulse below ``(1 - STICK_MARGIN)`` times its bound counts as sticking.
+STICK_MARGIN = 1e-9
 
 
 class Slot(enum.IntEnum):
@@ -329,3 +339,23 @@ def solve_step(kind, opt, kind2, opt2, G, c, nn, bil, mu, nof, bound, sign, warm
             stats[_FAIL] += 1.0
             last, last_it, last_r = code, it, r
     return last, last, last_it, last_r
+
+
+@jit
+def sticking(nn, mu, nof, bound, sign, imp, beta, stuck):
+    """Which tangent rows of a solved step problem stick: ``stuck`` (bool, shape (nt,)), returned.
+
+    A row sticks when its tangential impulse is strictly inside its bound,
+    :math:`|\\Lambda_T| < (1 - \\text{STICK_MARGIN})\\,|\\beta|` (slip sits on
+    the bound), with :math:`\\beta` the bound of
+    :func:`~nsdyn.solvers.kernels.friction_bound` [N s] (``mu s Lambda_N``,
+    or the given ``bound``) at the impulses ``imp`` [N s] and the expected
+    signs ``sign`` that solved the problem; ``beta`` (shape (nt,)) is scratch.
+    A contact with static friction uses its static coefficient in the step
+    after one in which it stuck (:class:`~nsdyn.stepping.MoreauMidpoint`, the
+    compiled kernels).
+    """
+    friction_bound(nn, mu, nof, bound, sign, imp, beta)
+    for t in range(mu.shape[0]):
+        stuck[t] = abs(imp[nn + t]) < (1.0 - STICK_MARGIN) * abs(beta[t])
+    return stuck

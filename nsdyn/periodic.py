@@ -47,6 +47,9 @@ class PeriodicResult:
     stats : Stats
     settings : dict
         dt [s], steps per period, solver, backend.
+    stuck : ndarray of bool, shape (n_contacts,) or None
+        Static friction: the contacts that stuck in the last step (a continued
+        run's ``stuck0``); None for scenes without static friction.
     """
 
     names: tuple[str, ...]
@@ -57,6 +60,7 @@ class PeriodicResult:
     active: np.ndarray
     stats: Stats
     settings: dict[str, Any]
+    stuck: np.ndarray | None = None
 
 
 def check_periods(steps_per_period: Any, transient_periods: Any, record_periods: Any) -> tuple[int, int, int]:
@@ -83,6 +87,7 @@ def run_periodic(
     solver: str | LCPSolver = DEFAULT_SOLVER,
     backend: str = "auto",
     theta: float | None = None,
+    stuck0: np.ndarray | None = None,
 ) -> PeriodicResult:
     """Integrate whole forcing periods and record the scene's observables per period.
 
@@ -105,6 +110,10 @@ def run_periodic(
     theta : float, optional
         Moreau-Jean's theta method for the linear springs and dampers
         (:mod:`nsdyn.stability`); Python path only (``"auto"`` takes it).
+    stuck0 : ndarray of bool, shape (n_contacts,), optional
+        Static friction: the contacts that stuck in the step before the run
+        (an earlier run's ``stuck``, to continue it); default: the contacts at
+        rest at ``q0``, ``u0`` (:func:`nsdyn.stability.initially_stuck`).
 
     Returns
     -------
@@ -126,6 +135,7 @@ def run_periodic(
         q0=q0,
         u0=u0,
         active0=active0,
+        stuck0=stuck0,
     )
 
 
@@ -165,6 +175,7 @@ class PreparedScene:
         q0: Any = None,
         u0: Any = None,
         active0: np.ndarray | None = None,
+        stuck0: np.ndarray | None = None,
     ) -> PeriodicResult:
         """:func:`run_periodic` of the prepared scene (same arguments and result)."""
         steps_per_period, transient_periods, record_periods = check_periods(
@@ -178,6 +189,7 @@ class PreparedScene:
                 q0=q0,
                 u0=u0,
                 active0=active0,
+                stuck0=stuck0,
             )
         else:
             result = _run_python(
@@ -190,6 +202,7 @@ class PreparedScene:
                 active0,
                 self.solver,
                 self.theta,
+                stuck0,
             )
         return with_aggregates(self.scene, result)
 
@@ -265,11 +278,15 @@ def prepare(
     return PreparedScene(scene, solver, None, theta)
 
 
-def _run_python(scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver, theta):
+def _run_python(
+    scene, steps_per_period, transient_periods, record_periods, q0, u0, active0, solver, theta, stuck0
+):
     period = scene.period
     stepper = MoreauMidpoint(scene, period / steps_per_period, solver=solver, theta=theta)
     q = scene._state(q0, scene.q0, "q0")
     u = scene._state(u0, scene.u0, "u0")
+    # the stick state: stuck0 into the first run (else its first step sets it from q, u), then carried
+    traj = stepper.run(0, 0.0, q, u, stuck0=stuck0)
     nc = len(scene.contacts)
     active = np.zeros(nc, dtype=bool) if active0 is None else np.asarray(active0, dtype=bool).copy()
     stats = Stats()
@@ -297,6 +314,7 @@ def _run_python(scene, steps_per_period, transient_periods, record_periods, q0, 
         u=u.copy(),
         active=active,
         stats=stats,
+        stuck=traj.stuck_end,
         settings={
             "dt": period / steps_per_period,
             "steps_per_period": steps_per_period,

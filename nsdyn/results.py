@@ -76,6 +76,13 @@ class Trajectory:
     stats : Stats
     settings : dict
         dt [s], solver, model parameters: what produced the run.
+    stuck : ndarray of bool, shape (K - 1, n_contacts) or None
+        Static friction: the contacts that stuck in each step (their tangential
+        impulse strictly inside its bound; they use their static coefficient in
+        the next step); recorded with the impulses, for scenes with static friction.
+    stuck_end : ndarray of bool, shape (n_contacts,) or None
+        Static friction: the stick state after the last step, which a continued
+        run takes as ``stuck0`` (None for scenes without static friction).
     """
 
     t: np.ndarray
@@ -88,6 +95,8 @@ class Trajectory:
     active: np.ndarray | None
     stats: Stats
     settings: dict[str, Any]
+    stuck: np.ndarray | None = None
+    stuck_end: np.ndarray | None = None
 
     def coordinate(self, name: str) -> np.ndarray:
         """The time series of coordinate ``name``, shape (K,)."""

@@ -126,6 +126,12 @@ class Contact:
         """True if the contact has a tangential (friction) part."""
         return self.friction > 0.0 or bool(self.static_friction)
 
+    @property
+    def static_coefficient(self) -> float:
+        """The friction coefficient of a step after one in which the contact stuck: ``static_friction``,
+        or ``friction`` where none is given [-]."""
+        return self.friction if self.static_friction is None else self.static_friction
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Scene:
@@ -227,6 +233,12 @@ class Scene:
     def is_linear(self) -> bool:
         """True if every contact gap is affine (constant contact directions)."""
         return all(c.gap.is_linear for c in self.contacts)
+
+    @property
+    def has_static_friction(self) -> bool:
+        """True if a contact's static coefficient differs from its kinetic one (the steppers keep
+        which contacts stuck)."""
+        return any(c.static_coefficient != c.friction for c in self.contacts)
 
     def kinetic_energy(self, u: np.ndarray) -> float:
         """``u^T M u / 2`` [J]."""

@@ -54,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from nsdyn.contact_step import STICK_MARGIN  # noqa: F401 - the stick test's margin (defined with the test)
 from nsdyn.errors import ParameterError, UnstableStep
 from nsdyn.forces import Damper, ForceElement, Spring
 from nsdyn.scene import ContactKind, Scene
@@ -62,8 +63,6 @@ __all__ = ["ThetaSprings", "check_step", "check_theta", "amplification", "spring
 
 #: Spectral radius above one by more than this counts as unstable (rounding of the eigenvalues).
 RADIUS_TOL = 1e-6
-#: A tangential impulse below ``(1 - STICK_MARGIN)`` times its bound counts as sticking.
-STICK_MARGIN = 1e-9
 
 
 def check_theta(theta: Any) -> float | None:

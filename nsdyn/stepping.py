@@ -28,16 +28,16 @@ from typing import Any
 import numpy as np
 
 from nsdyn.contact_problem import ContactProblem, ContactSolution
-from nsdyn.contact_step import Slot, n_sign_candidates, sign_candidate, solve_step
+from nsdyn.contact_step import Slot, n_sign_candidates, sign_candidate, solve_step, sticking
 from nsdyn.errors import ParameterError, StepFailure
 from nsdyn.forces import ConstantForce
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, Status, get_solver
-from nsdyn.solvers.kernels import Code, friction_bound
-from nsdyn.stability import STICK_MARGIN, ThetaSprings, check_step, initially_stuck
+from nsdyn.solvers.kernels import Code
+from nsdyn.stability import ThetaSprings, check_step, initially_stuck
 
-__all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER"]
+__all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER", "check_stuck"]
 
 #: The solver used when none is named.
 DEFAULT_SOLVER = "enum"
@@ -197,12 +197,11 @@ class MoreauMidpoint:
         self._surface_velocity = np.array([c.surface_velocity for c in contacts])
         self._activation = np.array([c.activation_tolerance for c in contacts])
         # static friction: mu_s in a step after one in which the contact stuck (None: set by run)
-        self._mu_s = np.array(
-            [c.friction if c.static_friction is None else c.static_friction for c in contacts]
-        )
-        self._has_static = bool(np.any(self._mu_s != self._mu))
-        # carried from step to step and run to run (as the warm start); from the scene's initial state
-        self._stuck = initially_stuck(scene, scene.q0, scene.u0) if self._has_static else None
+        self._mu_s = np.array([c.static_coefficient for c in contacts])
+        self._has_static = scene.has_static_friction
+        # carried from step to step and run to run (as the warm start); None until the first step,
+        # which sets it from its own state (initially_stuck), or a run's `stuck0`
+        self._stuck: np.ndarray | None = None
         # expected sign of the normal impulse of bilateral frictional contacts
         self._sign = np.ones(nc)
         self._linear = scene.is_linear
@@ -255,6 +254,8 @@ class MoreauMidpoint:
             active = np.zeros(0, dtype=bool)
         info.active[:] = active
         if self._has_static:
+            if self._stuck is None:  # the first step: a contact at rest starts stuck
+                self._stuck = initially_stuck(self.scene, q, u)
             self._stuck &= active  # an open contact has nothing to stick to
         if active.any():
             u_free = u_free + self._contact_velocity(t, tM, qM, u, u_free, active)
@@ -266,6 +267,10 @@ class MoreauMidpoint:
                 tuple(n for n, a in zip(self._names, active, strict=True) if a),
             )
         return qM + 0.5 * dt * u_free, u_free
+
+    def _stuck_state(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The stick state the next step starts from (a copy; from ``q``, ``u`` before any step)."""
+        return (initially_stuck(self.scene, q, u) if self._stuck is None else self._stuck).copy()
 
     def _active_set(self, active: np.ndarray) -> _ActiveSet:
         """What a step with this active set needs, computed once per set (linear gaps: everything
@@ -353,11 +358,11 @@ class MoreauMidpoint:
         self.info.impulse_tangent[f] = impulse[a.size :]
         if self._has_static:
             # stuck: the tangential impulse strictly inside its bound (slip sits on it)
-            beta = np.abs(
-                friction_bound(a.size, mu_f, normal_of, bound, self._sign[f], impulse, np.empty(f.size))
-            )
             self._stuck[:] = False
-            self._stuck[f] = np.abs(impulse[a.size :]) < (1.0 - STICK_MARGIN) * beta
+            self._stuck[f] = sticking(
+                a.size, mu_f, normal_of, bound, self._sign[f], impulse, np.empty(f.size),
+                np.empty(f.size, dtype=np.bool_),
+            )  # fmt: skip
         return MinvW @ impulse
 
     def _solve_compiled(self, G, c, s: _ActiveSet, mu, bound, t, warm) -> np.ndarray:
@@ -451,6 +456,7 @@ class MoreauMidpoint:
         u0: Any = None,
         record_every: int = 1,
         record_impulses: bool = False,
+        stuck0: Any = None,
     ) -> Trajectory:
         """Take ``n_steps`` steps and return the :class:`~nsdyn.results.Trajectory`.
 
@@ -466,11 +472,18 @@ class MoreauMidpoint:
             Keep every k-th state (the last state is always kept).
         record_impulses : bool
             Also keep per-step impulses and active sets (``record_every`` must be 1).
+        stuck0 : array_like of bool, shape (n_contacts,), optional
+            Static friction: the contacts that stuck in the step before the run
+            (a run's ``Trajectory.stuck_end``, to continue it). Default: what this
+            stepper's last run left, or for its first run the contacts at rest
+            (:func:`nsdyn.stability.initially_stuck` at ``q0``, ``u0``).
         """
         n_steps, t0, record_every = check_recording(n_steps, t0, record_every, record_impulses)
         scene = self.scene
         q = scene._state(q0, scene.q0, "q0")
         u = scene._state(u0, scene.u0, "u0")
+        if stuck0 is not None:
+            self._stuck = check_stuck(stuck0, len(scene.contacts))
         self.stats = Stats()
         keep = list(range(0, n_steps + 1, record_every))
         if keep[-1] != n_steps:
@@ -483,6 +496,8 @@ class MoreauMidpoint:
         PN = np.zeros((n_steps, nc)) if record_impulses else None
         PT = np.zeros((n_steps, nc)) if record_impulses else None
         ACT = np.zeros((n_steps, nc), dtype=bool) if record_impulses else None
+        static = self._has_static
+        STK = np.zeros((n_steps, nc), dtype=bool) if record_impulses and static else None
         T[0], Q[0], U[0] = t0, q, u
         k = 1
         dt = self.dt
@@ -493,6 +508,8 @@ class MoreauMidpoint:
                 PN[i] = self.info.impulse_normal
                 PT[i] = self.info.impulse_tangent
                 ACT[i] = self.info.active
+                if static:
+                    STK[i] = self._stuck
             if k < K and keep[k] == i + 1:
                 T[k], Q[k], U[k] = t0 + (i + 1) * dt, q, u
                 k += 1
@@ -506,6 +523,8 @@ class MoreauMidpoint:
             impulse_tangent=PT,
             active=ACT,
             stats=self.stats,
+            stuck=STK,
+            stuck_end=None if not static else self._stuck_state(q, u),
             settings={
                 "dt": dt,
                 "solver": self.solver.name,
@@ -516,6 +535,20 @@ class MoreauMidpoint:
                 **({} if self._theta is None else {"theta": self._theta}),
             },
         )
+
+
+def check_stuck(stuck0: Any, n_contacts: int) -> np.ndarray:
+    """Validate a stick state (``stuck0``: bool, shape (n_contacts,)); returns a copy.
+
+    Shared by :meth:`MoreauMidpoint.run`, :func:`simulate` and the compiled path.
+    """
+    arr = np.asarray(stuck0)
+    if arr.shape != (n_contacts,) or arr.dtype != np.bool_:
+        raise ParameterError(
+            f"`stuck0` must be an array of bool of shape ({n_contacts},), got "
+            f"{getattr(arr, 'dtype', type(stuck0))} of shape {arr.shape}"
+        )
+    return arr.copy()
 
 
 def simulate(
@@ -532,6 +565,7 @@ def simulate(
     record_every: int = 1,
     record_impulses: bool = False,
     theta: float | None = None,
+    stuck0: Any = None,
 ) -> Trajectory:
     """Integrate a scene with Moreau's midpoint scheme.
 
@@ -557,6 +591,11 @@ def simulate(
     theta : float, optional
         Moreau-Jean's theta method for the linear springs and dampers (see
         :class:`MoreauMidpoint`); None: explicit, checked for stability first.
+    stuck0 : array_like of bool, shape (n_contacts,), optional
+        Static friction: the contacts that stuck in the step before the run (a
+        run's ``Trajectory.stuck_end``: with its end state as ``q0``, ``u0``, the
+        run continues that one exactly). Default: the contacts at rest at
+        ``q0``, ``u0`` (:func:`nsdyn.stability.initially_stuck`).
 
     Returns
     -------
@@ -570,4 +609,6 @@ def simulate(
     """
     dt, steps = check_duration(dt, t_end, steps, t0)
     stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback, theta=theta)
-    return stepper.run(steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses)
+    return stepper.run(
+        steps, t0=t0, q0=q0, u0=u0, record_every=record_every, record_impulses=record_impulses, stuck0=stuck0
+    )

@@ -58,8 +58,8 @@ from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, available, get_solver
 from nsdyn.solvers.kernels import Code, jit
-from nsdyn.stability import check_step
-from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
+from nsdyn.stability import check_step, initially_stuck
+from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording, check_stuck
 
 from . import emitters
 from .cache import cache_dir, counters, library_hash, load_source
@@ -118,11 +118,6 @@ def explain(
     reasons = []
     if theta is not None:
         reasons.append(f"the theta method for springs and dampers (theta = {theta!r}) has no compiled form")
-    for c in scene.contacts:
-        if c.static_friction is not None:
-            reasons.append(
-                f"contact {c.name!r}: static friction (mu_s = {c.static_friction}) has no compiled form"
-            )
     for s in (solver, fallback):
         if s is None:
             continue
@@ -205,6 +200,7 @@ class Kernel:
         q0: Any = None,
         u0: Any = None,
         active0: np.ndarray | None = None,
+        stuck0: np.ndarray | None = None,
     ):
         """Run the scene this kernel was built for (see :func:`nsdyn.periodic.run_periodic`).
 
@@ -218,6 +214,9 @@ class Kernel:
             Initial coordinates [m, rad] and velocities, shape (n,) (default: the scene's).
         active0 : ndarray of bool, shape (n_contacts,), optional
             Active set of the step before the run (default: none active).
+        stuck0 : ndarray of bool, shape (n_contacts,), optional
+            Static friction: the contacts that stuck in the step before the run
+            (default: the contacts at rest, :func:`nsdyn.stability.initially_stuck`).
 
         Returns
         -------
@@ -242,6 +241,7 @@ class Kernel:
         if act.shape != (nc,):
             raise ParameterError(f"`active0` has shape {act.shape}, expected ({nc},)")
         sgn = np.ones(max(nc, 1))
+        stk = _stuck0(scene, q, u, stuck0)
         observables = scene.observables
         values = np.empty((record, len(observables)))
         stats = np.zeros(len(Slot))
@@ -253,6 +253,7 @@ class Kernel:
             u,
             act,
             sgn,
+            stk,
             transient,
             record,
             spp,
@@ -275,6 +276,7 @@ class Kernel:
             u=u,
             active=act,
             stats=_stats(stats),
+            stuck=stk if scene.has_static_friction else None,
             settings={
                 "dt": dt,
                 "steps_per_period": spp,
@@ -347,6 +349,20 @@ class Kernel:
                 f"expected ({scene.n},)"
             )
         raise ValueError(f"user force {force.name!r} returned a non-finite value at t={t}")
+
+
+def _stuck0(scene: Scene, q: np.ndarray, u: np.ndarray, stuck0: Any) -> np.ndarray:
+    """The kernel's argument ``stk``: the stick state a run starts from, shape (n_contacts,).
+
+    As :class:`~nsdyn.stepping.MoreauMidpoint` sets it: ``stuck0`` if given, else the contacts
+    at rest at ``(q, u)`` (scenes without static friction: none, and the kernel ignores it).
+    """
+    nc = len(scene.contacts)
+    if stuck0 is not None:
+        return check_stuck(stuck0, nc)
+    if scene.has_static_friction:
+        return np.ascontiguousarray(initially_stuck(scene, q, u), dtype=np.bool_)
+    return np.zeros(nc, dtype=np.bool_)
 
 
 def _user_keys(scene: Scene) -> dict[str, str]:
@@ -489,6 +505,7 @@ def run_periodic(
     u0: Any = None,
     active0: np.ndarray | None = None,
     solver: str | LCPSolver = DEFAULT_SOLVER,
+    stuck0: np.ndarray | None = None,
 ):
     """:func:`nsdyn.periodic.run_periodic` on the compiled kernel (same arguments, same result).
 
@@ -511,6 +528,7 @@ def run_periodic(
         q0=q0,
         u0=u0,
         active0=active0,
+        stuck0=stuck0,
     )
 
 
@@ -543,6 +561,7 @@ def simulate(
     u0: Any = None,
     record_every: int = 1,
     record_impulses: bool = False,
+    stuck0: np.ndarray | None = None,
 ) -> Trajectory:
     """:func:`nsdyn.stepping.simulate` on the compiled kernel (same arguments, same :class:`Trajectory`).
 
@@ -564,8 +583,11 @@ def simulate(
     PN = np.zeros((rows, nc))
     PT = np.zeros((rows, nc))
     ACT = np.zeros((rows, nc), dtype=np.bool_)
+    static = scene.has_static_friction
+    STK = np.zeros((rows if static else 0, nc), dtype=np.bool_)
     act = np.zeros(nc, dtype=np.bool_)
     sgn = np.ones(max(nc, 1))
+    stk = _stuck0(scene, q, u, stuck0)
     stats = np.zeros(len(Slot))
     fail = np.zeros(FAIL_SIZE)
     args = (
@@ -575,6 +597,7 @@ def simulate(
         u,
         act,
         sgn,
+        stk,
         n_steps,
         float(t0),
         dt,
@@ -585,6 +608,7 @@ def simulate(
         PN,
         PT,
         ACT,
+        STK,
         bool(record_impulses),
         stats,
         fail,
@@ -604,6 +628,8 @@ def simulate(
         impulse_tangent=PT if record_impulses else None,
         active=ACT if record_impulses else None,
         stats=_stats(stats),
+        stuck=STK if record_impulses and static else None,
+        stuck_end=stk if static else None,
         settings={
             "dt": dt,
             "solver": kernel.spec.name,

@@ -246,6 +246,8 @@ class _Gen:
         self.blocks: list[tuple[int, int]] = []
         #: set-up lines of those views
         self.block_setup: list[str] = []
+        #: a contact has static friction: the kernel keeps which contacts stuck (argument ``stk``)
+        self.static = scene.has_static_friction
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -559,6 +561,7 @@ class _Gen:
                     c.normal_force is None,
                     c.surface_velocity,
                     c.activation_tolerance,
+                    c.static_friction,
                 )
             )
         return tuple(parts)
@@ -577,7 +580,9 @@ class _Gen:
         G_all = W.T @ MinvW
         self.WN, self.WT, self.MinvW, self.G_all, self.b = WN, WT, MinvW, G_all, b
         uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
-        if len(uni) <= MAX_ENUMERATED:
+        # static friction: the coefficient of a frictional row, in the LCP matrix of the unrolled
+        # enumeration, changes with the stick state; its sets are solved at run time, where it is data
+        if len(uni) <= MAX_ENUMERATED and not self.static:
             sub = _Lines()
             saved = len(self.cvalues), self.tmp
             try:
@@ -782,6 +787,11 @@ class _Gen:
             *(f"rn{i} = 0" for i in range(nc)),
             *(f"rt{i} = 0" for i in fr),
         ]
+        if self.static:
+            self.contact_setup += [
+                f"tw_beta = np.zeros({len(fr)})",
+                f"tw_stuck = np.zeros({len(fr)}, dtype=np.bool_)",
+            ]
         L("aset = 0")
         for bit, i in enumerate(uni):
             g = self.gap_value(contacts[i].gap, contacts[i].name, L, qm)
@@ -834,13 +844,16 @@ class _Gen:
             L(f"if act{i}:")
             L.indent()
             L(f"kf = rt{i} - nn")
-            L(f"mu[kf] = {self.param(c.friction)}")
+            if c.static_friction is not None:  # the static coefficient after a step that stuck
+                L(f"mu[kf] = {self.param(c.static_friction)} if sk{i} else {self.param(c.friction)}")
+            else:
+                L(f"mu[kf] = {self.param(c.friction)}")
             if c.normal_force is None:
                 L(f"nof[kf] = rn{i}")
                 L("bd[kf] = 0.0")
             else:
                 L("nof[kf] = -1")
-                L(f"bd[kf] = {self.param(c.friction)} * nfs{i} * dt")
+                L(f"bd[kf] = mu[kf] * nfs{i} * dt")
                 L("if bd[kf] < 0.0:")
                 L.extend(
                     fail_lines(
@@ -871,6 +884,11 @@ class _Gen:
         L("st = cv(tw_F.ctypes, tw_F.size, tw_I.ctypes, tw_I.size, stats.ctypes)")
         L("if st != 0:")
         L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
+        if self.static:
+            # which contacts stuck (nsdyn.contact_step.sticking, the Python stepper's test)
+            L("sticking(nn, mu, nof, bd, sg, imp, tw_beta[:nt], tw_stuck[:nt])")
+            for i in range(nc):
+                L(f"sk{i} = act{i} and tw_stuck[rt{i} - nn]" if i in fr else f"sk{i} = False")
         if self.arrays:  # tw_MW is zero in the columns outside ``outs``
             self.loop(L, ["du = 0.0", "for r in range(m):", "    du += tw_MW[r, j_a] * imp[r]",
                           "ue[j_a] = uf[j_a] + du"])  # fmt: skip
@@ -899,6 +917,8 @@ class _Gen:
         for i in range(nc):
             L(f"pn{i} = 0.0")
             L(f"pt{i} = 0.0")
+            if self.static:  # an open contact has nothing to stick to
+                L(f"sk{i} = False")
         L.dedent()
 
     # -- the run-time active set ----------------------------------------------------------
@@ -948,9 +968,10 @@ class _Gen:
         ]
         values = np.concatenate(
             [w_val, m_val, self.G_all.ravel(), eps, surface, [c.friction for c in contacts],
-             [c.gap.b0 for c in contacts], [c.activation_tolerance for c in contacts]]
+             [c.gap.b0 for c in contacts], [c.activation_tolerance for c in contacts],
+             [c.static_coefficient for c in contacts]]
         )  # fmt: skip
-        assert values.size == f[10] - f[2]
+        assert values.size == f[11] - f[2]
         start = len(self.cvalues)
         self.cvalues.extend(float(v) for v in values)
         head = [0] * int(RT.Header.SIZE)
@@ -960,6 +981,7 @@ class _Gen:
         head[RT.Header.N_OPT2] = n_opt2
         head[RT.Header.NNZ_W] = len(w_val)
         head[RT.Header.NNZ_MINV_W] = len(m_val)
+        head[RT.Header.STATIC] = int(self.static)
         ints = head + w_ptr + w_idx + m_ptr + m_idx + [0] * nc + [int(v) for v in frictional] + [
             int(v) for v in given
         ] + [int(c.kind is ContactKind.BILATERAL) for c in contacts]
@@ -995,12 +1017,12 @@ class _Gen:
             f"rb = {view('rF', f, 8)}",
             f"rtol = {view('rF', f, 9)}",
             f"r_act = {view('rI', g, 5)}",
-            f"c_nf = {view('rF', f, 10)}",
-            f"c_pn = {view('rF', f, 11)}",
-            f"c_pt = {view('rF', f, 12)}",
-            f"c_u = {view('rF', f, 13)}",
-            f"c_uf = {view('rF', f, 14)}",
-            f"c_ue = {view('rF', f, 15)}",
+            f"c_nf = {view('rF', f, 11)}",
+            f"c_pn = {view('rF', f, 12)}",
+            f"c_pt = {view('rF', f, 13)}",
+            f"c_u = {view('rF', f, 14)}",
+            f"c_uf = {view('rF', f, 15)}",
+            f"c_ue = {view('rF', f, 16)}",
             # array mode: the midpoint, the free and the final velocity are the callback's arrays
             *(["c_qm = qm", "uf = c_uf", "ue = c_ue"] if self.arrays else [f"c_qm = np.empty({n})"]),
             # the active set of this step is the argument ``act`` itself (so that a failure
@@ -1010,6 +1032,12 @@ class _Gen:
             "c_sg = sgn",
             "aset = -1",
         ]
+        if self.static:  # the stick state, kept in rI from the argument ``stk`` (written back at the end)
+            self.runtime += [
+                f"c_sk = {view('rI', g, 9)}",
+                f"for j_rt in range({nc}):",
+                "    c_sk[j_rt] = stk[j_rt]",
+            ]
         for i, gv in enumerate(given):
             if gv:
                 L(f"c_nf[{i}] = nfs{i}")
@@ -1022,6 +1050,8 @@ class _Gen:
         L(f"    for j_rt in range({nc}):")
         L("        c_pn[j_rt] = 0.0")
         L("        c_pt[j_rt] = 0.0")
+        if self.static:  # an open contact has nothing to stick to
+            L("        c_sk[j_rt] = 0")
         L(f"    for j_rt in range({n}):")
         L("        c_ue[j_rt] = c_uf[j_rt]")
         L("else:")
@@ -1460,6 +1490,8 @@ class _Gen:
         ]
         if self.uses_dynamic:
             head.append("from nsdyn.compiled.runtime import step_views")
+            if self.static:
+                head.append("from nsdyn.contact_step import sticking")
         if any(not g.is_linear for g in scene.gaps.values()):
             head.append("from nsdyn.kinematics import centre_line, rotation_slope, rotation_term")
         if runtime:
@@ -1504,6 +1536,8 @@ class _Gen:
                 L(f"pt{i} = 0.0")
             for i in () if runtime else frictional:
                 L(f"sg{i} = sgn[{i}]")
+            for i in range(nc) if self.static and not runtime else ():
+                L(f"sk{i} = stk[{i}]")
             L("hdt = 0.5 * dt")
             L("n_steps = 0")
             L("n_solves = 0")
@@ -1523,6 +1557,11 @@ class _Gen:
                 L(f"act[{i}] = pa{i}")
             for i in () if runtime else frictional:
                 L(f"sgn[{i}] = sg{i}")
+            if self.static and runtime:
+                L(f"for j_rt in range({nc}):")
+                L("    stk[j_rt] = c_sk[j_rt] != 0")
+            for i in range(nc) if self.static and not runtime else ():
+                L(f"stk[{i}] = sk{i}")
             L(f"stats[{int(Slot.STEPS)}] += n_steps")
             L(f"stats[{int(Slot.CONTACT_SOLVES)}] += n_solves")
             L(f"stats[{int(Slot.ITERATIONS)}] += n_iter")
@@ -1540,7 +1579,7 @@ class _Gen:
         B(KERNEL_DECORATOR)
         cv = ", cv" if self.callback else ""
         B(
-            "def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, "
+            "def periodic(P, PC, q, u, act, sgn, stk, n_transient, n_record, spp, period, dt, values, stats, "
             f"fail{cv}):"
         )
         B.indent()
@@ -1584,8 +1623,8 @@ class _Gen:
         n, nc = self.n, self.nc
         B(KERNEL_DECORATOR)
         B(
-            "def trajectory(P, PC, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
-            "rec_imp, stats, fail" + (", cv):" if self.callback else "):")
+            "def trajectory(P, PC, q, u, act, sgn, stk, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, "
+            "ACT, STK, rec_imp, stats, fail" + (", cv):" if self.callback else "):")
         )
         B.indent()
         B('"""A plain run of ``n_steps_run`` steps from ``t0``, keeping every ``record_every``-th state."""')
@@ -1604,11 +1643,15 @@ class _Gen:
             B("    PN[i, j_rt] = c_pn[j_rt]")
             B("    PT[i, j_rt] = c_pt[j_rt]")
             B("    ACT[i, j_rt] = c_act[j_rt]")
+            if self.static:
+                B("    STK[i, j_rt] = c_sk[j_rt] != 0")
         elif nc:
             for i in range(nc):
                 B(f"PN[i, {i}] = pn{i}")
                 B(f"PT[i, {i}] = pt{i}")
                 B(f"ACT[i, {i}] = act{i}")
+                if self.static:
+                    B(f"STK[i, {i}] = sk{i}")
         else:
             B("pass")
         B.dedent()

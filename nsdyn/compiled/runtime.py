@@ -39,7 +39,7 @@ from llvmlite import ir
 from numba import carray, cfunc, types
 from numba.extending import intrinsic
 
-from nsdyn.contact_step import Slot, solve_step
+from nsdyn.contact_step import Slot, solve_step, sticking
 from nsdyn.solvers.kernels import jit, pow2, refine_scaled
 
 __all__ = [
@@ -179,7 +179,7 @@ def active_contacts(ptr, idx, val, b, tol, bilateral, qm, act):
 def contact_velocity(
     kind, opt, kind2, opt2, act, frictional, given, bilateral,
     ptr, idx, val, mptr, midx, mval, G_all, eps, surface, mu, normal_force, dt,
-    sign, pn, pt, u, uf, ue, stats, fwork, iwork,
+    sign, pn, pt, u, uf, ue, stats, fwork, iwork, static, mu_s, stuck,
 ):  # fmt: skip
     """The contact part of a step with the active set ``act``: ``(code, contact)``.
 
@@ -198,6 +198,13 @@ def contact_velocity(
     of the normal impulses (bilateral friction), and the code is 0. Otherwise
     the code is the solver's (:class:`~nsdyn.solvers.kernels.Code`), or
     :data:`NEGATIVE_NORMAL_FORCE` with the contact's index.
+
+    Static friction (``static`` nonzero): a frictional contact that stuck in
+    the last step (``stuck``, shape (nc,), 0 or 1) has the coefficient
+    ``mu_s`` (shape (nc,)) in this step's bound, the others ``mu``; on success
+    ``stuck`` holds the contacts that stuck in this step
+    (:func:`nsdyn.contact_step.sticking`, as the Python stepper tests them), 0
+    for the others.
 
     ``fwork`` (at least :func:`work_sizes` ``[0]`` floats) and ``iwork`` (``[1]``
     integers) hold the step's problem (the rows, their Delassus block, right-hand side,
@@ -245,13 +252,13 @@ def contact_velocity(
         warm[r] = pn[rows[r]]
     for t in range(nf):
         i = rows[na + t] - nc
-        mu_f[t] = mu[i]
+        mu_f[t] = mu_s[i] if static != 0 and stuck[i] != 0 else mu[i]
         sign_f[t] = sign[i]
         warm[na + t] = pt[i]
         bound[t] = 0.0
         if given[i] != 0:
             nof[t] = -1
-            bound[t] = mu[i] * normal_force[i] * dt
+            bound[t] = mu_f[t] * normal_force[i] * dt
             if bound[t] < 0.0:
                 return NEGATIVE_NORMAL_FORCE, i
         else:
@@ -265,6 +272,11 @@ def contact_velocity(
     )
     if code != 0:
         return code, -1
+    if static != 0:
+        flags = sticking(na, mu_f, nof, bound, sign_f, imp, np.empty(nf), np.empty(nf, dtype=np.bool_))
+        stuck[:] = 0
+        for t in range(nf):
+            stuck[rows[na + t] - nc] = flags[t]
     pn[:] = 0.0
     pt[:] = 0.0
     ue[:] = uf
@@ -294,7 +306,9 @@ class Header(enum.IntEnum):
     NNZ_MINV_W = 7
     #: out: the contact of a negative given normal force
     WHICH = 8
-    SIZE = 9
+    #: 1 if a contact has static friction (the stick state is kept), else 0
+    STATIC = 9
+    SIZE = 10
 
 
 _N_STATS = len(Slot)
@@ -334,10 +348,10 @@ def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
     """Where each array of the run-time active set starts in the blocks ``F`` (floats) and ``I``.
 
     ``F``: ``opt, opt2, W values, M^-1 W values, G_all (2 nc x 2 nc), eps (2 nc), surface (2 nc),
-    mu, b, tol, normal_force, pn, pt (nc each), u, uf, ue (n each)``; ``I``: the
+    mu, b, tol, mu_s, normal_force, pn, pt (nc each), u, uf, ue (n each)``; ``I``: the
     :class:`Header`, ``W ptr (2 nc + 1), W idx, M^-1 W ptr, M^-1 W idx, act, frictional, given,
-    bilateral (nc each)``, and at the end of each the workspace of :func:`contact_velocity`
-    (:func:`work_sizes`). Returns ``(F offsets, I offsets)``, tuples of 18 and 11 integers, the
+    bilateral, stuck (nc each)``, and at the end of each the workspace of :func:`contact_velocity`
+    (:func:`work_sizes`). Returns ``(F offsets, I offsets)``, tuples of 19 and 12 integers, the
     last of each the block's size.
     """
     # tuples, not arrays: the callback reads them every step, without allocating
@@ -354,9 +368,10 @@ def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
     f11 = f10 + nc
     f12 = f11 + nc
     f13 = f12 + nc
-    f14 = f13 + n
+    f14 = f13 + nc
     f15 = f14 + n
     f16 = f15 + n
+    f17 = f16 + n
     g1 = _HEADER_SIZE
     g2 = g1 + 2 * nc + 1
     g3 = g2 + nnz_w
@@ -366,11 +381,12 @@ def layout(nc, n, n_opt, n_opt2, nnz_w, nnz_m):
     g7 = g6 + nc
     g8 = g7 + nc
     g9 = g8 + nc
+    g10 = g9 + nc
     work_f, work_i = work_sizes(nc)
-    f17 = f16 + work_f
-    g10 = g9 + work_i
-    f = (0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, f14, f15, f16, f17)
-    g = (0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10)
+    f18 = f17 + work_f
+    g11 = g10 + work_i
+    f = (0, f1, f2, f3, f4, f5, f6, f7, f8, f9, f10, f11, f12, f13, f14, f15, f16, f17, f18)
+    g = (0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11)
     return f, g
 
 
@@ -399,9 +415,9 @@ def _contact_step(Fp, nF, Ip, nI, sp, gp, dt):  # pragma: no cover - compiled
         Iv[Header.KIND], F[f[0]:f[1]], Iv[Header.KIND2], F[f[1]:f[2]],
         Iv[g[5]:g[6]], Iv[g[6]:g[7]], Iv[g[7]:g[8]], Iv[g[8]:g[9]],
         Iv[g[1]:g[2]], Iv[g[2]:g[3]], F[f[2]:f[3]], Iv[g[3]:g[4]], Iv[g[4]:g[5]], F[f[3]:f[4]],
-        F[f[4]:f[5]], F[f[5]:f[6]], F[f[6]:f[7]], F[f[7]:f[8]], F[f[10]:f[11]], dt,
-        sign, F[f[11]:f[12]], F[f[12]:f[13]], F[f[13]:f[14]], F[f[14]:f[15]], F[f[15]:f[16]], stats,
-        F[f[16]:f[17]], Iv[g[9]:g[10]],
+        F[f[4]:f[5]], F[f[5]:f[6]], F[f[6]:f[7]], F[f[7]:f[8]], F[f[11]:f[12]], dt,
+        sign, F[f[12]:f[13]], F[f[13]:f[14]], F[f[14]:f[15]], F[f[15]:f[16]], F[f[16]:f[17]], stats,
+        F[f[17]:f[18]], Iv[g[10]:g[11]], Iv[Header.STATIC], F[f[10]:f[11]], Iv[g[9]:g[10]],
     )  # fmt: skip
     Iv[Header.WHICH] = which
     return code
