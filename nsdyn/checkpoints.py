@@ -212,11 +212,13 @@ class Claim:
 
 
 _ARRAYS = ("spec", "done", "names", "units", "values", "elapsed", "q", "u", "active")
+#: Arrays a checkpoint holds only for some scenes (the stick state of static friction).
+_OPTIONAL = ("stuck",)
 
 
 def _digest(arrays: dict[str, np.ndarray]) -> str:
     h = hashlib.sha256()
-    for name in _ARRAYS:
+    for name in (*_ARRAYS, *(k for k in _OPTIONAL if k in arrays)):
         a = np.ascontiguousarray(arrays[name])
         h.update(f"{name}:{a.dtype.str}:{a.shape};".encode())
         h.update(a.tobytes())
@@ -244,6 +246,9 @@ class BranchState:
         Coordinates [m or rad] and velocities after the last value (None before the first).
     active : ndarray of bool, or None
         The active set after the last value.
+    stuck : ndarray of bool, or None
+        Static friction: the contacts that stuck in the last step (None for
+        scenes without static friction, and before the first value).
     """
 
     done: int
@@ -254,6 +259,7 @@ class BranchState:
     q: np.ndarray | None
     u: np.ndarray | None
     active: np.ndarray | None
+    stuck: np.ndarray | None = None
 
     @classmethod
     def empty(cls) -> BranchState:
@@ -273,6 +279,8 @@ class BranchState:
             "u": np.asarray(self.u, dtype=float),
             "active": np.asarray(self.active, dtype=bool),
         }
+        if self.stuck is not None:
+            arrays["stuck"] = np.asarray(self.stuck, dtype=bool)
         arrays["checksum"] = np.array(_digest(arrays))
         atomic_write(path, lambda fh: np.savez(fh, **arrays), binary=True, sync=False)
 
@@ -325,7 +333,7 @@ class BranchState:
                 missing = [k for k in (*_ARRAYS, "checksum") if k not in data.files]
                 if missing:
                     raise _Corrupt(f"no {', '.join(missing)} in it")
-                arrays = {k: data[k] for k in _ARRAYS}
+                arrays = {k: data[k] for k in (*_ARRAYS, *(k for k in _OPTIONAL if k in data.files))}
                 checksum = str(data["checksum"])
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile) as exc:
             if isinstance(exc, OSError) and exc.errno in (errno.EACCES, errno.EPERM):
@@ -358,6 +366,9 @@ class BranchState:
             problems.append(f"{len(names)} observables but {len(units)} units")
         if q.ndim != 1 or q.shape != u.shape or active.ndim != 1:
             problems.append(f"states of shapes {q.shape}, {u.shape}, {active.shape}")
+        stuck = arrays.get("stuck")
+        if stuck is not None and stuck.shape != active.shape:
+            problems.append(f"a stick state of shape {stuck.shape}, the active set's {active.shape}")
         if values.size and not np.all(np.isfinite(values)):
             problems.append("non-finite observables")
         if problems:
@@ -371,6 +382,7 @@ class BranchState:
             q=q.copy(),
             u=u.copy(),
             active=active.astype(bool),
+            stuck=None if stuck is None else stuck.astype(bool),
         )
         return state, spec
 

@@ -461,10 +461,12 @@ def run_time_history(
         from nsdyn import compiled
 
         steps = settings.steps_per_period
-        traj = compiled.simulate(scene, dt=dt, steps=steps, solver=settings.solver, q0=pre.q, u0=pre.u)
+        traj = compiled.simulate(
+            scene, dt=dt, steps=steps, solver=settings.solver, q0=pre.q, u0=pre.u, stuck0=pre.stuck
+        )
     else:
         stepper = MoreauMidpoint(scene, dt, solver=settings.solver)
-        traj = stepper.run(settings.steps_per_period, 0.0, pre.q, pre.u)
+        traj = stepper.run(settings.steps_per_period, 0.0, pre.q, pre.u, stuck0=pre.stuck)
     elapsed = time.perf_counter() - start
     cols: dict[str, np.ndarray] = {"t": traj.t, "t_over_T": traj.t / period}
     for name in scene.coordinates:

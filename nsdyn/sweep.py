@@ -534,6 +534,7 @@ def _run_branch(
                 q0=state.q,
                 u0=state.u,
                 active0=state.active,
+                stuck0=state.stuck,
             )
             state.elapsed.append(time.perf_counter() - start)
             stats = stats.merge(result.stats)
@@ -541,6 +542,7 @@ def _run_branch(
             state.names, state.units = result.names, result.units
             state.values.append(result.values)
             state.q, state.u, state.active = result.q, result.u, result.active
+            state.stuck = result.stuck  # static friction: the stick state goes on too
             state.done += 1
             saver.value_done(last=state.done == len(branch.values))
             if on_progress is not None:

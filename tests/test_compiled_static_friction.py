@@ -295,3 +295,64 @@ def test_stuck0_is_checked():
             run(scene, dt=1e-3, steps=2, stuck0=np.zeros(2, dtype=bool))
         with pytest.raises(nsdyn.ParameterError, match="stuck0"):
             run(scene, dt=1e-3, steps=2, stuck0=[1.0])
+
+
+PUSHED_MASS = '''
+"""A mass on a belt with static friction, held by a spring, optionally pushed by a sine (for sweeps).
+
+Parameters: a [N] push amplitude, v [m/s] belt velocity.
+"""
+import nsdyn
+from nsdyn.observables import MeanVelocity
+
+
+def build(a: float = 0.0, v: float = 0.1):
+    b = nsdyn.SceneBuilder("pushed mass")
+    mass = b.point_mass("mass", mass=1.0, x="x", y="y")
+    b.unilateral("belt", b.gap("belt", b.fixed_point(), mass.point()), friction=0.3, static_friction=0.4,
+                 surface_velocity=v)
+    b.spring("spring", b.gap("spring", b.fixed_point(), mass.point(), normal=(1.0, 0.0)), stiffness=100.0)
+    b.constant_force("gravity", {"y": -9.81})
+    b.signal_force("push", {"x": a}, nsdyn.Sine(1.0, 2.0))
+    b.period = 0.5
+    b.observable(MeanVelocity("v", "x"))
+    return b.build()
+'''
+
+
+def test_sweep_carries_the_stick_state(tmp_path):
+    """A continuation sweep hands each value's stick state to the next (and keeps it in its
+    checkpoints): the values of both backends equal the chain of runs with ``stuck0``."""
+    from nsdyn.checkpoints import BranchState
+    from nsdyn.sweep import sweep
+
+    path = tmp_path / "pushed_mass.py"
+    path.write_text(PUSHED_MASS)
+    values = [0.05, 0.06, 0.07]  # belt velocities [m/s]
+    settings = dict(steps_per_period=100, transient_periods=1, record_periods=2)
+    model = load_model(str(path))
+
+    def chain(carry: bool):
+        q = u = active = stuck = None
+        out = []
+        for v in values:
+            scene = model.build(v=v)
+            start = stuck if carry else None
+            r = run_periodic(scene, q0=q, u0=u, active0=active, stuck0=start, backend="python", **settings)
+            q, u, active, stuck = r.q, r.u, r.active, r.stuck
+            out.append(r.values)
+        return np.array(out), stuck
+
+    expected, stuck = chain(True)
+    assert stuck is not None
+    # the state matters: a mass stuck to the old belt slides on the new one, with mu_s in its first step
+    assert np.max(np.abs(chain(False)[0] - expected)) > 1e-3
+    for backend in ("compiled", "python"):
+        where = tmp_path / backend
+        result = sweep(str(path), "v", values, backend=backend, checkpoint_dir=where, **settings)
+        got = result.branch("up")
+        assert got.backend == backend
+        np.testing.assert_allclose(got.values, expected, rtol=RTOL, atol=1e-12)
+        (saved,) = where.glob("*.npz")
+        state = BranchState.load(saved, got.branch.identity(), settings["record_periods"], len(values))
+        np.testing.assert_array_equal(state.stuck, stuck)

@@ -623,11 +623,11 @@ def test_rocking_block_housner_ratio(name):
     assert traj.impulse_normal[k, 1] == 0.0  # the old corner lifts
 
 
-def test_new_parts_fall_back_from_the_compiled_path():
-    """compiled.explain names static friction (auto takes Python); disk-line and disk-disk gaps run."""
+def test_new_parts_run_on_the_compiled_path():
+    """Static friction, disk-line and disk-disk gaps run in the kernels (the paths compared in
+    tests/test_compiled_static_friction.py)."""
     compiled = pytest.importorskip("nsdyn.compiled")
-    reasons = compiled.explain(stick_slip_oscillator.build(), "enum")
-    assert any("static friction" in r for r in reasons)
+    assert compiled.explain(stick_slip_oscillator.build(), "enum") == []
     b = nsdyn.SceneBuilder("two_disks")
     a = b.point_mass("a", 1.0, x="xa", y="ya")
     c = b.point_mass("c", 1.0, x="xc", y="yc")
