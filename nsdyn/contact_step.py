@@ -59,6 +59,7 @@ __all__ = [
     "sign_candidate",
     "n_sign_candidates",
     "sticking",
+    "sticks",
     "STICK_MARGIN",
 ]
 
@@ -357,5 +358,12 @@ def sticking(nn, mu, nof, bound, sign, imp, beta, stuck):
     """
     friction_bound(nn, mu, nof, bound, sign, imp, beta)
     for t in range(mu.shape[0]):
-        stuck[t] = abs(imp[nn + t]) < (1.0 - STICK_MARGIN) * abs(beta[t])
+        stuck[t] = sticks(imp[nn + t], beta[t])
     return stuck
+
+
+@jit
+def sticks(tangent, beta):
+    """The stick test of one tangent row: its impulse ``tangent`` strictly inside its bound ``beta``
+    [N s] (:func:`~nsdyn.solvers.kernels.row_bound`), by the relative margin :data:`STICK_MARGIN`."""
+    return abs(tangent) < (1.0 - STICK_MARGIN) * abs(beta)

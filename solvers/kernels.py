@@ -56,6 +56,7 @@ __all__ = [
     "refine",
     "contact_scales",
     "friction_bound",
+    "row_bound",
     "contact_residual",
     "standard_matrix",
     "to_lcp",
@@ -577,10 +578,18 @@ def contact_scales(G, c, nn, bound):
 
 
 @jit
+def row_bound(mu, sign, normal, nof, bound):
+    """One tangent row's bound [N s]: ``mu s Lambda_N`` (``normal`` the impulse of its normal row
+    ``nof`` >= 0), or the given ``bound`` (``nof`` < 0)."""
+    return mu * sign * normal if nof >= 0 else bound
+
+
+@jit
 def friction_bound(nn, mu, nof, bound, sign, imp, beta):
-    """The bound of each tangent row into ``beta`` [N s]: ``mu s Lambda_N``, or the given ``bound``."""
+    """The bound of each tangent row into ``beta`` [N s]: ``mu s Lambda_N``, or the given ``bound``
+    (:func:`row_bound`)."""
     for t in range(mu.shape[0]):
-        beta[t] = mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]
+        beta[t] = row_bound(mu[t], sign[t], imp[nof[t]] if nof[t] >= 0 else 0.0, nof[t], bound[t])
     return beta
 
 

@@ -580,9 +580,7 @@ class _Gen:
         G_all = W.T @ MinvW
         self.WN, self.WT, self.MinvW, self.G_all, self.b = WN, WT, MinvW, G_all, b
         uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
-        # static friction: the coefficient of a frictional row, in the LCP matrix of the unrolled
-        # enumeration, changes with the stick state; its sets are solved at run time, where it is data
-        if len(uni) <= MAX_ENUMERATED and not self.static:
+        if len(uni) <= MAX_ENUMERATED:
             sub = _Lines()
             saved = len(self.cvalues), self.tmp
             try:
@@ -645,8 +643,13 @@ class _Gen:
                 L(f"pt{i} = 0.0")
         if not a:
             self.copy_coordinates("ue", "uf", L)
-            return
         f = [i for i in a if contacts[i].frictional]
+        if self.static:  # an open (or frictionless) contact has nothing to stick to
+            for i in range(nc):
+                if i not in f:
+                    L(f"sk{i} = False")
+        if not a:
+            return
         rows = a + [nc + i for i in f]
         m = len(rows)
         nn = len(a)
@@ -669,11 +672,16 @@ class _Gen:
             vs = contacts[i].surface_velocity
             if vs != 0.0:
                 L(f"c{nn + t} = c{nn + t} - {self.param((1.0 + contacts[i].tangent_restitution) * vs)}")
-        # friction bounds
+        # friction bounds (static friction: the coefficient ``mf`` of a row is mu_s after a step
+        # in which its contact stuck, ``sk``)
         pos = {i: k for k, i in enumerate(a)}
         normal_of = []
         given = []
         for t, i in enumerate(f):
+            if self.static:
+                mu_k = self.param(contacts[i].friction)
+                ms = contacts[i].static_friction
+                L(f"mf{t} = {self.param(ms)} if sk{i} else {mu_k}" if ms is not None else f"mf{t} = {mu_k}")
             nf = contacts[i].normal_force
             if nf is None:
                 normal_of.append(pos[i])
@@ -683,7 +691,8 @@ class _Gen:
                 normal_of.append(-1)
                 given.append(True)
                 L(f"nf{t} = nfs{i}")
-                L(f"bd{t} = {self.param(contacts[i].friction)} * nf{t} * dt")
+                mf = f"mf{t}" if self.static else self.param(contacts[i].friction)
+                L(f"bd{t} = {mf} * nf{t} * dt")
                 L(f"if bd{t} < 0.0:")
                 L.extend(
                     fail_lines(
@@ -705,33 +714,51 @@ class _Gen:
         )
         sign_dep = self.sign_dependent and any(k >= 0 for k in normal_of)
         static = spec.kind == Kind.ENUM and self.fallback is None and not sign_dep
-        prob = ContactProblem(
-            G=G,
-            c=np.ones(m),
-            n_normal=nn,
-            bilateral=np.array(bilateral, dtype=bool),
-            mu=np.array(mu, dtype=float),
-            normal_of=np.array(normal_of, dtype=np.int64),
-            bound=np.ones(nt),
-            sign=np.ones(nt),
-            names=tuple(names),
-        )
-        lcp = None
-        if static and not closed:
-            try:
-                lcp = ContactLCP.from_problem(prob)
-            except Exception:
-                static = False
-            if lcp is not None and (lcp.q.size > MAX_STATIC_LCP or lcp.q.size > spec.options[1]):
-                static = False
-            if static and 2**lcp.q.size > self.unroll_budget:
-                static = False  # the kernel's unrolled supports are bounded: the rest solve at run time
-            if static:
-                self.unroll_budget -= 2**lcp.q.size
+        # static friction: a frictional row's coefficient, in the LCP matrix (through mu Lambda_N),
+        # is mu or mu_s as its contact stuck or not: one unrolled block per combination
+        sticky = [t for t, i in enumerate(f) if contacts[i].static_friction is not None]
+        variants = []
+        for combo in range(1 << len(sticky)):
+            mu_v = list(mu)
+            for bit, t in enumerate(sticky):
+                if combo >> bit & 1:
+                    mu_v[t] = contacts[f[t]].static_friction
+            prob = ContactProblem(
+                G=G,
+                c=np.ones(m),
+                n_normal=nn,
+                bilateral=np.array(bilateral, dtype=bool),
+                mu=np.array(mu_v, dtype=float),
+                normal_of=np.array(normal_of, dtype=np.int64),
+                bound=np.ones(nt),
+                sign=np.ones(nt),
+                names=tuple(names),
+            )
+            lcp = None
+            if static and not closed:
+                try:
+                    lcp = ContactLCP.from_problem(prob)
+                except Exception:
+                    static = False
+                if lcp is not None and (lcp.q.size > MAX_STATIC_LCP or lcp.q.size > spec.options[1]):
+                    static = False
+                if static and 2**lcp.q.size > self.unroll_budget:
+                    static = False  # the kernel's unrolled supports are bounded: the rest solve at run time
+                if static:
+                    self.unroll_budget -= 2**lcp.q.size
+            variants.append((prob, lcp))
         if closed:
             self.closed_form(G, a, L)
+        elif static and len(variants) == 1:
+            self.static_enum(variants[0][0], variants[0][1], given, L)
         elif static:
-            self.static_enum(prob, lcp, given, L)
+            L("sv = " + " | ".join(f"({int(1 << bit)} if sk{f[t]} else 0)" for bit, t in enumerate(sticky)))
+            for combo, (prob, lcp) in enumerate(variants):
+                last = combo == len(variants) - 1
+                L("if sv == 0:" if combo == 0 else "else:" if last else f"elif sv == {combo}:")
+                L.indent()
+                self.static_enum(prob, lcp, given, L)
+                L.dedent()
         else:
             raise _RunTime  # this set needs the shared step solver: the kernel's sets are found at run time
         # impulses -> velocity
@@ -744,6 +771,11 @@ class _Gen:
                 L(f"pt{i} = 0.0")
         for t, i in enumerate(f):
             L(f"pt{i} = imp{nn + t}")
+        if self.static:  # which contacts stuck: the Python stepper's test (nsdyn.contact_step.sticks)
+            for t, i in enumerate(f):
+                k = normal_of[t]
+                normal = f"imp{k}" if k >= 0 else "0.0"
+                L(f"sk{i} = sticks(imp{nn + t}, row_bound(mf{t}, 1.0, {normal}, {k}, bd{t}))")
 
     def _turning_contacts(self, L: _Lines) -> None:
         """Contacts whose directions depend on the configuration (a turning body, two disks).
@@ -1492,6 +1524,9 @@ class _Gen:
             head.append("from nsdyn.compiled.runtime import step_views")
             if self.static:
                 head.append("from nsdyn.contact_step import sticking")
+        if self.static and not runtime and not self.uses_dynamic:
+            head.append("from nsdyn.contact_step import sticks")
+            head.append("from nsdyn.solvers.kernels import row_bound")
         if any(not g.is_linear for g in scene.gaps.values()):
             head.append("from nsdyn.kinematics import centre_line, rotation_slope, rotation_term")
         if runtime:
