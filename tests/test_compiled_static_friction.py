@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from nsdyn.models import incline, stick_slip_oscillator
 from nsdyn.solvers import available, get_solver
+from test_hard_dynamics import assert_stick_slip_cycle
 
 import nsdyn
 import nsdyn.compiled as compiled
@@ -57,6 +58,14 @@ def assert_agree(scene, solver: str, dt: float, steps: int, **kw):
     return fast, ref
 
 
+def contact_step(scene, solver: str) -> str:
+    """How the scene's kernel solves its contacts: "unrolled", "run-time" or "turning"."""
+    source = compiled.build(scene, solver, kind="trajectory").source
+    if "active_contacts(" in source:
+        return "run-time"
+    return "turning" if "step_views(" in source else "unrolled"
+
+
 def test_every_bundled_model_compiles(models_dir):
     """``compiled.supports`` for every bundled model (defaults), and the incline with mu_s."""
     names = sorted(p.stem for p in models_dir.glob("*.py") if p.stem != "__init__")
@@ -81,23 +90,13 @@ def test_stick_slip_oscillator_limit_cycle(solver):
     v_b, mu_s, mu_k, k, m, dt = 0.1, 0.4, 0.3, 100.0, 1.0, 2e-3
     scene = stick_slip_oscillator.build(v_belt=v_b, mu_s=mu_s, mu_k=mu_k, k=k, m=m, g=G)
     fast, ref = assert_agree(scene, solver, dt, 1100)
-    x, v = fast.q[:, 0], fast.u[:, 0]
-    x_s, x_k = mu_s * m * G / k, mu_k * m * G / k
-    omega = math.sqrt(k / m)
-    A = math.hypot(x_s - x_k, v_b / omega)
-    tol = (v_b + omega * A) * dt
-    late = fast.t > 1.0  # past the first slip from rest
-    assert x[late].max() == pytest.approx(x_k + A, abs=tol)
-    assert x[late].min() == pytest.approx(x_k - A, abs=tol)
-    # the stick phases: the stick state and the belt's velocity say the same
-    stuck = fast.stuck[:, 0]
-    np.testing.assert_array_equal(stuck[5:], np.abs(v[6:] - v_b) <= 1e3 * get_solver(solver).options.tol)
-    edges = np.diff(np.concatenate([[0], stuck.astype(int), [0]]))
-    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    whole = (fast.t[starts] > 1.0) & (ends < len(stuck))
-    durations = (ends - starts)[whole] * dt
-    assert durations.size >= 1
-    np.testing.assert_allclose(durations, 2 * (x_s - x_k) / v_b, rtol=0, atol=3 * dt)
+    # enum: a block per coefficient (mu_k, mu_s) unrolled; the others: the run-time active set
+    assert contact_step(scene, solver) == ("unrolled" if solver == "enum" else "run-time")
+    # the stick phases: the stick state (after each step) and the belt's velocity say the same
+    stuck = np.concatenate([[False], fast.stuck[:, 0]])
+    v = fast.u[:, 0]
+    np.testing.assert_array_equal(stuck[6:], np.abs(v[6:] - v_b) <= 1e3 * get_solver(solver).options.tol)
+    assert_stick_slip_cycle(fast, stuck)
 
 
 def test_one_coefficient_against_two():
@@ -189,6 +188,7 @@ def test_two_blocks(solver):
     """Several contacts with static friction, a belt, a given normal force and bilateral friction."""
     scene = two_blocks()
     fast, ref = assert_agree(scene, solver, 1e-3, 1500)
+    assert contact_step(scene, solver) == "run-time"
     assert fast.stuck[:, :2].any(axis=0).all() and not fast.stuck[:, :2].all(axis=0).any()  # stick and slip
 
 
@@ -236,6 +236,7 @@ def test_turning_contacts():
     scene = pushed_box()
     assert not scene.is_linear
     fast, _ = assert_agree(scene, "enum", 1e-3, 800)
+    assert contact_step(scene, "enum") == "turning"
     stuck = fast.stuck
     assert stuck[0].any()  # at rest: mu_s from the first step (the load on either corner is degenerate)
     held = stuck.any(axis=1)

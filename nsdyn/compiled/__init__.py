@@ -34,6 +34,18 @@ number of contacts compiles; so do the contacts of turning bodies, whose
 Delassus block is formed in each step. Other solvers (the ``qp:*`` family,
 third-party solvers) run on the Python path only.
 
+Static friction
+---------------
+A contact with ``static_friction`` (mu_s) has mu_s in the bound of a step
+after one in which it stuck, on every kind of kernel (the unrolled blocks, one
+per coefficient; the run-time active set and the turning contacts, where the
+coefficient is data). Which contacts stuck is carried from step to step and,
+like the state, from run to run: :func:`simulate` and :func:`run_periodic`
+take ``stuck0`` and return it (``Trajectory.stuck_end``,
+``PeriodicResult.stuck``), so that a continued run is the one long run, as on
+the Python path; without ``stuck0`` a run starts from the contacts at rest
+(:func:`nsdyn.stability.initially_stuck`).
+
 Size
 ----
 A small scene's kernel holds each coordinate in a scalar of its own (the

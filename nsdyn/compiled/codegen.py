@@ -31,7 +31,10 @@ first two ways):
   principal blocks' LU factors (:func:`nsdyn.solvers.kernels.lu_factor`) and
   the elimination of bilateral rows computed once, when the kernel is built;
   the rare polish that changes the support calls
-  :func:`nsdyn.solvers.kernels.refine_scaled`;
+  :func:`nsdyn.solvers.kernels.refine_scaled`; a frictional row with static
+  friction has one such block per coefficient (``mu`` and ``mu_s`` enter the
+  LCP matrix through the bound ``mu Lambda_N``), chosen by whether its
+  contact stuck in the last step;
 Otherwise (more unilateral contacts, ``lemke``, ``pgs``, ``auto``, a fallback
 solver, sign-dependent bounds, an LCP too large to unroll within
 :data:`UNROLL_BUDGET`) the kernel finds its active set at run time
@@ -71,6 +74,16 @@ classes, :data:`nsdyn.compiled.emitters.GAPS`, calling :mod:`nsdyn.kinematics`
 as the Python path does), the active set's block is formed there and solved by
 :func:`nsdyn.contact_step.solve_step` through a C callback too
 (:func:`nsdyn.compiled.runtime.solve_step_c`, :meth:`_Gen._turning_contacts`).
+
+Static friction (``Contact.static_friction``): the kernel keeps which contacts
+stuck in the last step (the argument ``stk``, read at entry and written back,
+as the Python stepper keeps it between runs), uses ``mu_s`` in the bound of a
+contact that stuck, and after each solve tests which stuck with the Python
+stepper's test (:func:`nsdyn.contact_step.sticks` on
+:func:`nsdyn.solvers.kernels.row_bound` in unrolled code,
+:func:`nsdyn.contact_step.sticking` on the problem's arrays elsewhere). An
+open contact's state is reset. The trajectory kernel records the state of
+each step (``STK``) with the impulses.
 """
 
 from __future__ import annotations
