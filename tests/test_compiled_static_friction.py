@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 from nsdyn.models import incline, stick_slip_oscillator
 from nsdyn.solvers import available, get_solver
-from test_hard_dynamics import assert_stick_slip_cycle
 
 import nsdyn
 import nsdyn.compiled as compiled
@@ -81,7 +80,7 @@ def test_every_bundled_model_compiles(models_dir):
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_stick_slip_oscillator_limit_cycle(solver):
+def test_stick_slip_oscillator_limit_cycle(solver, stick_slip_cycle):
     """Both paths agree, and the compiled run has the exact limit cycle of the model's docstring.
 
     x_k +- A, A = sqrt((x_s - x_k)^2 + (v_b/omega)^2), stuck for 2 (x_s - x_k) / v_b; tolerances
@@ -96,7 +95,7 @@ def test_stick_slip_oscillator_limit_cycle(solver):
     stuck = np.concatenate([[False], fast.stuck[:, 0]])
     v = fast.u[:, 0]
     np.testing.assert_array_equal(stuck[6:], np.abs(v[6:] - v_b) <= 1e3 * get_solver(solver).options.tol)
-    assert_stick_slip_cycle(fast, stuck)
+    stick_slip_cycle(fast, stuck)
 
 
 def test_one_coefficient_against_two():

@@ -551,7 +551,7 @@ def test_disk_gap_kinematics():
 # -- stick-slip ----------------------------------------------------------------------------------
 
 
-def test_stick_slip_with_static_and_kinetic_friction():
+def test_stick_slip_with_static_and_kinetic_friction(stick_slip_cycle):
     """mu_s > mu_k: the limit cycle x_k +- A, A = sqrt((x_s - x_k)^2 + (v_b/omega)^2), sticking 2 (x_s -
     x_k)/v_b.
 
@@ -559,28 +559,7 @@ def test_stick_slip_with_static_and_kinetic_friction():
     """
     v_b, dt = 0.1, 2e-3
     traj = nsdyn.simulate(stick_slip_oscillator.build(v_belt=v_b), dt=dt, t_end=2.2)
-    assert_stick_slip_cycle(traj, np.abs(traj.u[:, 0] - v_b) <= 1e-9)
-
-
-def assert_stick_slip_cycle(traj, stuck):
-    """The stick-slip oscillator's exact limit cycle (its docstring) in ``traj``, a run of the scene
-    ``traj.settings["parameters"]`` describes, with ``stuck`` the states in which it sticks."""
-    p, dt = traj.settings["parameters"], traj.settings["dt"]
-    v_b, mu_s, mu_k, k, m, g = (p[name] for name in ("v_belt", "mu_s", "mu_k", "k", "m", "g"))
-    x = traj.q[:, 0]
-    x_s, x_k = mu_s * m * g / k, mu_k * m * g / k
-    omega = math.sqrt(k / m)
-    A = math.hypot(x_s - x_k, v_b / omega)
-    tol = (v_b + omega * A) * dt
-    late = traj.t > 1.0  # past the first slip from rest
-    assert x[late].max() == pytest.approx(x_k + A, abs=tol)
-    assert x[late].min() == pytest.approx(x_k - A, abs=tol)
-    edges = np.diff(np.concatenate([[0], stuck.astype(int), [0]]))
-    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    whole = (traj.t[starts] > 1.0) & (ends < len(stuck))  # runs inside the window, not cut by its end
-    durations = (ends - starts)[whole] * dt
-    assert durations.size >= 1
-    np.testing.assert_allclose(durations, 2 * (x_s - x_k) / v_b, rtol=0, atol=3 * dt)
+    stick_slip_cycle(traj, np.abs(traj.u[:, 0] - v_b) <= 1e-9)
 
 
 @pytest.mark.parametrize("name", available())
