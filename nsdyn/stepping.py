@@ -196,7 +196,7 @@ class MoreauMidpoint:
         self._normal_force = [c.normal_force for c in contacts]
         self._surface_velocity = np.array([c.surface_velocity for c in contacts])
         self._activation = np.array([c.activation_tolerance for c in contacts])
-        # static friction: mu_s in a step after one in which the contact stuck (None: set by run)
+        # static friction: mu_s in a step after one in which the contact stuck
         self._mu_s = np.array([c.static_coefficient for c in contacts])
         self._has_static = scene.has_static_friction
         # carried from step to step and run to run (as the warm start); None until the first step,

@@ -356,3 +356,22 @@ def test_sweep_carries_the_stick_state(tmp_path):
         (saved,) = where.glob("*.npz")
         state = BranchState.load(saved, got.branch.identity(), settings["record_periods"], len(values))
         np.testing.assert_array_equal(state.stuck, stuck)
+
+
+def test_bilateral_contact_with_static_friction():
+    """Static friction on a bilateral contact (the bound mu_s |Lambda_N|, the sign retry): made with
+    ``dataclasses.replace`` (the builder offers ``static_friction`` on unilateral contacts only); the
+    mass on the lifted rail slows down, stops and is held."""
+    import dataclasses
+
+    from nsdyn.models import rail
+
+    scene = rail.build(lift=20.0, push=3.0, v0=0.5)
+    sticky = dataclasses.replace(scene.contacts[0], static_friction=0.6)
+    scene = dataclasses.replace(scene, contacts=(sticky,))
+    assert scene.has_static_friction
+    fast, ref = assert_agree(scene, "enum", 1e-3, 800)
+    assert ref.stats.failures > 0  # the sign retry happened
+    held = fast.stuck[:, 0]
+    first = int(np.argmax(held))
+    assert 0 < first and held[first:].all()
