@@ -551,30 +551,15 @@ def test_disk_gap_kinematics():
 # -- stick-slip ----------------------------------------------------------------------------------
 
 
-def test_stick_slip_with_static_and_kinetic_friction():
+def test_stick_slip_with_static_and_kinetic_friction(stick_slip_cycle):
     """mu_s > mu_k: the limit cycle x_k +- A, A = sqrt((x_s - x_k)^2 + (v_b/omega)^2), sticking 2 (x_s -
     x_k)/v_b.
 
     Tolerances: one step of belt travel and one step of slip motion, ``(v_b + omega A) dt``.
     """
-    v_b, mu_s, mu_k, k, m, g, dt = 0.1, 0.4, 0.3, 100.0, 1.0, 9.81, 2e-3
-    scene = stick_slip_oscillator.build(v_belt=v_b, mu_s=mu_s, mu_k=mu_k, k=k, m=m, g=g)
-    traj = nsdyn.simulate(scene, dt=dt, t_end=2.2)
-    x, v = traj.q[:, 0], traj.u[:, 0]
-    x_s, x_k = mu_s * m * g / k, mu_k * m * g / k
-    omega = math.sqrt(k / m)
-    A = math.hypot(x_s - x_k, v_b / omega)
-    tol = (v_b + omega * A) * dt
-    late = traj.t > 1.0  # past the first slip from rest
-    assert x[late].max() == pytest.approx(x_k + A, abs=tol)
-    assert x[late].min() == pytest.approx(x_k - A, abs=tol)
-    stuck = np.abs(v - v_b) <= 1e-9
-    edges = np.diff(np.concatenate([[0], stuck.astype(int), [0]]))
-    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    whole = (traj.t[starts] > 1.0) & (ends < len(stuck))  # runs inside the window, not cut by its end
-    durations = (ends - starts)[whole] * dt
-    assert durations.size >= 1
-    np.testing.assert_allclose(durations, 2 * (x_s - x_k) / v_b, rtol=0, atol=3 * dt)
+    v_b, dt = 0.1, 2e-3
+    traj = nsdyn.simulate(stick_slip_oscillator.build(v_belt=v_b), dt=dt, t_end=2.2)
+    stick_slip_cycle(traj, np.abs(traj.u[:, 0] - v_b) <= 1e-9)
 
 
 @pytest.mark.parametrize("name", available())
@@ -623,11 +608,11 @@ def test_rocking_block_housner_ratio(name):
     assert traj.impulse_normal[k, 1] == 0.0  # the old corner lifts
 
 
-def test_new_parts_fall_back_from_the_compiled_path():
-    """compiled.explain names static friction (auto takes Python); disk-line and disk-disk gaps run."""
+def test_new_parts_run_on_the_compiled_path():
+    """Static friction, disk-line and disk-disk gaps run in the kernels (the paths compared in
+    tests/test_compiled_static_friction.py)."""
     compiled = pytest.importorskip("nsdyn.compiled")
-    reasons = compiled.explain(stick_slip_oscillator.build(), "enum")
-    assert any("static friction" in r for r in reasons)
+    assert compiled.explain(stick_slip_oscillator.build(), "enum") == []
     b = nsdyn.SceneBuilder("two_disks")
     a = b.point_mass("a", 1.0, x="xa", y="ya")
     c = b.point_mass("c", 1.0, x="xc", y="yc")

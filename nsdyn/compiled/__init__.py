@@ -34,6 +34,18 @@ number of contacts compiles; so do the contacts of turning bodies, whose
 Delassus block is formed in each step. Other solvers (the ``qp:*`` family,
 third-party solvers) run on the Python path only.
 
+Static friction
+---------------
+A contact with ``static_friction`` (mu_s) has mu_s in the bound of a step
+after one in which it stuck, on every kind of kernel (the unrolled blocks, one
+per coefficient; the run-time active set and the turning contacts, where the
+coefficient is data). Which contacts stuck is carried from step to step and,
+like the state, from run to run: :func:`simulate` and :func:`run_periodic`
+take ``stuck0`` and return it (``Trajectory.stuck_end``,
+``PeriodicResult.stuck``), so that a continued run is the one long run, as on
+the Python path; without ``stuck0`` a run starts from the contacts at rest
+(:func:`nsdyn.stability.initially_stuck`).
+
 Size
 ----
 A small scene's kernel holds each coordinate in a scalar of its own (the
@@ -58,8 +70,8 @@ from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, available, get_solver, solver_class
 from nsdyn.solvers.kernels import Code, jit
-from nsdyn.stability import check_step
-from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording
+from nsdyn.stability import check_step, initially_stuck
+from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording, check_stuck
 
 from . import emitters
 from .cache import cache_dir, compile_lock, counters, library_hash, load_source
@@ -126,11 +138,6 @@ def explain(
     reasons = []
     if theta is not None:
         reasons.append(f"the theta method for springs and dampers (theta = {theta!r}) has no compiled form")
-    for c in scene.contacts:
-        if c.static_friction is not None:
-            reasons.append(
-                f"contact {c.name!r}: static friction (mu_s = {c.static_friction}) has no compiled form"
-            )
     for s in (solver, fallback):
         if s is None:
             continue
@@ -208,6 +215,7 @@ class Kernel:
         q0: Any = None,
         u0: Any = None,
         active0: np.ndarray | None = None,
+        stuck0: np.ndarray | None = None,
     ):
         """Run the scene this kernel was built for (see :func:`nsdyn.periodic.run_periodic`).
 
@@ -221,6 +229,9 @@ class Kernel:
             Initial coordinates [m, rad] and velocities, shape (n,) (default: the scene's).
         active0 : ndarray of bool, shape (n_contacts,), optional
             Active set of the step before the run (default: none active).
+        stuck0 : ndarray of bool, shape (n_contacts,), optional
+            Static friction: the contacts that stuck in the step before the run
+            (default: the contacts at rest, :func:`nsdyn.stability.initially_stuck`).
 
         Returns
         -------
@@ -245,6 +256,7 @@ class Kernel:
         if act.shape != (nc,):
             raise ParameterError(f"`active0` has shape {act.shape}, expected ({nc},)")
         sgn = np.ones(max(nc, 1))
+        stk = _stuck0(scene, q, u, stuck0)
         observables = scene.observables
         values = np.empty((record, len(observables)))
         stats = np.zeros(len(Slot))
@@ -256,6 +268,7 @@ class Kernel:
             u,
             act,
             sgn,
+            stk,
             transient,
             record,
             spp,
@@ -278,6 +291,7 @@ class Kernel:
             u=u,
             active=act,
             stats=_stats(stats),
+            stuck=stk if scene.has_static_friction else None,
             settings={
                 "dt": dt,
                 "steps_per_period": spp,
@@ -350,6 +364,20 @@ class Kernel:
                 f"expected ({scene.n},)"
             )
         raise ValueError(f"user force {force.name!r} returned a non-finite value at t={t}")
+
+
+def _stuck0(scene: Scene, q: np.ndarray, u: np.ndarray, stuck0: Any) -> np.ndarray:
+    """The kernel's argument ``stk``: the stick state a run starts from, shape (n_contacts,).
+
+    As :class:`~nsdyn.stepping.MoreauMidpoint` sets it: ``stuck0`` if given, else the contacts
+    at rest at ``(q, u)`` (scenes without static friction: none, and the kernel ignores it).
+    """
+    nc = len(scene.contacts)
+    if stuck0 is not None:
+        return check_stuck(stuck0, nc)
+    if scene.has_static_friction:
+        return np.ascontiguousarray(initially_stuck(scene, q, u), dtype=np.bool_)
+    return np.zeros(nc, dtype=np.bool_)
 
 
 def _user_keys(scene: Scene) -> dict[str, str]:
@@ -495,6 +523,7 @@ def run_periodic(
     u0: Any = None,
     active0: np.ndarray | None = None,
     solver: str | LCPSolver = DEFAULT_SOLVER,
+    stuck0: np.ndarray | None = None,
 ):
     """:func:`nsdyn.periodic.run_periodic` on the compiled kernel (same arguments, same result).
 
@@ -517,6 +546,7 @@ def run_periodic(
         q0=q0,
         u0=u0,
         active0=active0,
+        stuck0=stuck0,
     )
 
 
@@ -549,6 +579,7 @@ def simulate(
     u0: Any = None,
     record_every: int = 1,
     record_impulses: bool = False,
+    stuck0: np.ndarray | None = None,
 ) -> Trajectory:
     """:func:`nsdyn.stepping.simulate` on the compiled kernel (same arguments, same :class:`Trajectory`).
 
@@ -570,8 +601,11 @@ def simulate(
     PN = np.zeros((rows, nc))
     PT = np.zeros((rows, nc))
     ACT = np.zeros((rows, nc), dtype=np.bool_)
+    static = scene.has_static_friction
+    STK = np.zeros((rows if static else 0, nc), dtype=np.bool_)
     act = np.zeros(nc, dtype=np.bool_)
     sgn = np.ones(max(nc, 1))
+    stk = _stuck0(scene, q, u, stuck0)
     stats = np.zeros(len(Slot))
     fail = np.zeros(FAIL_SIZE)
     args = (
@@ -581,6 +615,7 @@ def simulate(
         u,
         act,
         sgn,
+        stk,
         n_steps,
         float(t0),
         dt,
@@ -591,6 +626,7 @@ def simulate(
         PN,
         PT,
         ACT,
+        STK,
         bool(record_impulses),
         stats,
         fail,
@@ -610,6 +646,8 @@ def simulate(
         impulse_tangent=PT if record_impulses else None,
         active=ACT if record_impulses else None,
         stats=_stats(stats),
+        stuck=STK if record_impulses and static else None,
+        stuck_end=stk if static else None,
         settings={
             "dt": dt,
             "solver": kernel.spec.name,

@@ -34,7 +34,10 @@ first two ways):
   (:func:`nsdyn.solvers.kernels.lu_factor`), the rare polish that changes the
   support calling :func:`nsdyn.solvers.kernels.refine_scaled`; for the larger
   ones, a call of the search the Python stepper's ``enum`` runs
-  (:func:`nsdyn.solvers.enumeration.enum_search_into`);
+  (:func:`nsdyn.solvers.enumeration.enum_search_into`); a frictional row with
+  static friction has one such block per coefficient (``mu`` and ``mu_s``
+  enter the LCP matrix through the bound ``mu Lambda_N``), chosen by whether
+  its contact stuck in the last step;
 Otherwise (more unilateral contacts, ``lemke``, ``pgs``, ``auto``, a fallback
 solver, sign-dependent bounds, an LCP of more than :data:`MAX_STATIC_LCP` rows)
 the kernel finds its active set at run time
@@ -74,6 +77,16 @@ classes, :data:`nsdyn.compiled.emitters.GAPS`, calling :mod:`nsdyn.kinematics`
 as the Python path does), the active set's block is formed there and solved by
 :func:`nsdyn.contact_step.solve_step` through a C callback too
 (:func:`nsdyn.compiled.runtime.solve_step_c`, :meth:`_Gen._turning_contacts`).
+
+Static friction (``Contact.static_friction``): the kernel keeps which contacts
+stuck in the last step (the argument ``stk``, read at entry and written back,
+as the Python stepper keeps it between runs), uses ``mu_s`` in the bound of a
+contact that stuck, and after each solve tests which stuck with the Python
+stepper's test (:func:`nsdyn.contact_step.sticks` on
+:func:`nsdyn.solvers.kernels.row_bound` in unrolled code,
+:func:`nsdyn.contact_step.sticking` on the problem's arrays elsewhere). An
+open contact's state is reset. The trajectory kernel records the state of
+each step (``STK``) with the impulses.
 """
 
 from __future__ import annotations
@@ -148,13 +161,14 @@ MAX_STATIC_LCP = 4
 #: have that active set. Three rows (eight supports) stay unrolled: the WRMMA's own sets.
 MAX_UNROLLED_LCP = 3
 #: Most supports unrolled in one kernel, over all its active sets, whole sizes at a time
-#: (:meth:`_Gen._unrolled_size`): the WRMMA with one hammer unrolls its 4 + 8. The sets above
+#: (:meth:`_Gen._unrolled_size`): the WRMMA with one hammer unrolls its 4 + 8, a frictional
+#: contact with static friction (the stick-slip oscillator) its 2 x 8. The sets above
 #: are solved by a call of the shared search (:meth:`_Gen._enum_call`). The WRMMA with two
 #: hammers (sets of 2, 3, 3 and 4 rows) unrolls the first only: its kernel compiles in about
 #: 15 s of CPU instead of 33 s with every support written out, and its steps cost the same
 #: within the machine's noise, because its hammers touch in few steps; a call costs about 1 us
 #: more than unrolled supports in a step that has its set (``benchmarks/bench_compile.py``).
-UNROLL_BUDGET = 12
+UNROLL_BUDGET = 16
 
 
 class _RunTime(Exception):
@@ -263,6 +277,8 @@ class _Gen:
         self.blocks: list[tuple[int, int]] = []
         #: set-up lines of those views
         self.block_setup: list[str] = []
+        #: a contact has static friction: the kernel keeps which contacts stuck (argument ``stk``)
+        self.static = scene.has_static_friction
 
     # -- parameters and terms -------------------------------------------------------------
     def param(self, value: float) -> str:
@@ -577,6 +593,7 @@ class _Gen:
                     c.normal_force is None,
                     c.surface_velocity,
                     c.activation_tolerance,
+                    c.static_friction,
                 )
             )
         return tuple(parts)
@@ -656,14 +673,15 @@ class _Gen:
         most ``s`` rows fit in :data:`UNROLL_BUDGET` (sets of one size are treated alike, so that
         two equal contacts cost the same per step)."""
         contacts = self.scene.contacts
-        sizes = []
+        sets = []  # (LCP size, blocks: one per combination of static coefficients)
         for mask in range(1 << len(uni)):
             a = bil + [i for bit, i in enumerate(uni) if mask >> bit & 1]
             nt = sum(1 for i in a if contacts[i].frictional)
-            sizes.append(len(a) + 2 * nt - len(bil))  # the bilateral normal rows are eliminated
+            sticky = sum(1 for i in a if contacts[i].frictional and contacts[i].static_friction is not None)
+            sets.append((len(a) + 2 * nt - len(bil), 2**sticky))  # the bilateral normal rows are eliminated
         best = 0
         for size in range(1, MAX_UNROLLED_LCP + 1):
-            if sum(2**k for k in sizes if k <= size) <= UNROLL_BUDGET:
+            if sum(blocks * 2**k for k, blocks in sets if 0 < k <= size) <= UNROLL_BUDGET:
                 best = size
         return best
 
@@ -677,8 +695,13 @@ class _Gen:
                 L(f"pt{i} = 0.0")
         if not a:
             self.copy_coordinates("ue", "uf", L)
-            return
         f = [i for i in a if contacts[i].frictional]
+        if self.static:  # an open (or frictionless) contact has nothing to stick to
+            for i in range(nc):
+                if i not in f:
+                    L(f"sk{i} = False")
+        if not a:
+            return
         rows = a + [nc + i for i in f]
         m = len(rows)
         nn = len(a)
@@ -701,11 +724,16 @@ class _Gen:
             vs = contacts[i].surface_velocity
             if vs != 0.0:
                 L(f"c{nn + t} = c{nn + t} - {self.param((1.0 + contacts[i].tangent_restitution) * vs)}")
-        # friction bounds
+        # friction bounds (static friction: the coefficient ``mf`` of a row is mu_s after a step
+        # in which its contact stuck, ``sk``)
         pos = {i: k for k, i in enumerate(a)}
         normal_of = []
         given = []
         for t, i in enumerate(f):
+            if self.static:
+                mu_k = self.param(contacts[i].friction)
+                ms = contacts[i].static_friction
+                L(f"mf{t} = {self.param(ms)} if sk{i} else {mu_k}" if ms is not None else f"mf{t} = {mu_k}")
             nf = contacts[i].normal_force
             if nf is None:
                 normal_of.append(pos[i])
@@ -715,7 +743,8 @@ class _Gen:
                 normal_of.append(-1)
                 given.append(True)
                 L(f"nf{t} = nfs{i}")
-                L(f"bd{t} = {self.param(contacts[i].friction)} * nf{t} * dt")
+                mf = f"mf{t}" if self.static else self.param(contacts[i].friction)
+                L(f"bd{t} = {mf} * nf{t} * dt")
                 L(f"if bd{t} < 0.0:")
                 L.extend(
                     fail_lines(
@@ -737,32 +766,50 @@ class _Gen:
         )
         sign_dep = self.sign_dependent and any(k >= 0 for k in normal_of)
         static = spec.kind == Kind.ENUM and self.fallback is None and not sign_dep
-        prob = ContactProblem(
-            G=G,
-            c=np.ones(m),
-            n_normal=nn,
-            bilateral=np.array(bilateral, dtype=bool),
-            mu=np.array(mu, dtype=float),
-            normal_of=np.array(normal_of, dtype=np.int64),
-            bound=np.ones(nt),
-            sign=np.ones(nt),
-            names=tuple(names),
-        )
-        lcp = None
+        # static friction: a frictional row's coefficient, in the LCP matrix (through mu Lambda_N),
+        # is mu or mu_s as its contact stuck or not: one block per combination
+        sticky = [t for t, i in enumerate(f) if contacts[i].static_friction is not None]
+        variants = []
         self.enum_call = False
-        if static and not closed:
-            try:
-                lcp = ContactLCP.from_problem(prob)
-            except Exception:
-                static = False
-            if lcp is not None and (lcp.q.size > MAX_STATIC_LCP or lcp.q.size > spec.options[1]):
-                static = False
-            if static and lcp.q.size > self.unrolled_size:
-                self.enum_call = True  # beyond the unrolled supports' bounds: a call of the shared search
+        for combo in range(1 << len(sticky)):
+            mu_v = list(mu)
+            for bit, t in enumerate(sticky):
+                if combo >> bit & 1:
+                    mu_v[t] = contacts[f[t]].static_friction
+            prob = ContactProblem(
+                G=G,
+                c=np.ones(m),
+                n_normal=nn,
+                bilateral=np.array(bilateral, dtype=bool),
+                mu=np.array(mu_v, dtype=float),
+                normal_of=np.array(normal_of, dtype=np.int64),
+                bound=np.ones(nt),
+                sign=np.ones(nt),
+                names=tuple(names),
+            )
+            lcp = None
+            if static and not closed:
+                try:
+                    lcp = ContactLCP.from_problem(prob)
+                except Exception:
+                    static = False
+                if lcp is not None and (lcp.q.size > MAX_STATIC_LCP or lcp.q.size > spec.options[1]):
+                    static = False
+                if static and lcp.q.size > self.unrolled_size:
+                    self.enum_call = True  # beyond the unrolled supports' bounds: a call of the shared search
+            variants.append((prob, lcp))
         if closed:
             self.closed_form(G, a, L)
+        elif static and len(variants) == 1:
+            self.static_enum(variants[0][0], variants[0][1], given, L)
         elif static:
-            self.static_enum(prob, lcp, given, L)
+            L("sv = " + " | ".join(f"({int(1 << bit)} if sk{f[t]} else 0)" for bit, t in enumerate(sticky)))
+            for combo, (prob, lcp) in enumerate(variants):
+                last = combo == len(variants) - 1
+                L("if sv == 0:" if combo == 0 else "else:" if last else f"elif sv == {combo}:")
+                L.indent()
+                self.static_enum(prob, lcp, given, L)
+                L.dedent()
         else:
             raise _RunTime  # this set needs the shared step solver: the kernel's sets are found at run time
         # impulses -> velocity
@@ -775,6 +822,11 @@ class _Gen:
                 L(f"pt{i} = 0.0")
         for t, i in enumerate(f):
             L(f"pt{i} = imp{nn + t}")
+        if self.static:  # which contacts stuck: the Python stepper's test (nsdyn.contact_step.sticks)
+            for t, i in enumerate(f):
+                k = normal_of[t]
+                normal = f"imp{k}" if k >= 0 else "0.0"
+                L(f"sk{i} = sticks(imp{nn + t}, row_bound(mf{t}, 1.0, {normal}, {k}, bd{t}))")
 
     def _turning_contacts(self, L: _Lines) -> None:
         """Contacts whose directions depend on the configuration (a turning body, two disks).
@@ -818,6 +870,11 @@ class _Gen:
             *(f"rn{i} = 0" for i in range(nc)),
             *(f"rt{i} = 0" for i in fr),
         ]
+        if self.static:
+            self.contact_setup += [
+                f"tw_beta = np.zeros({len(fr)})",
+                f"tw_stuck = np.zeros({len(fr)}, dtype=np.bool_)",
+            ]
         L("aset = 0")
         for bit, i in enumerate(uni):
             g = self.gap_value(contacts[i].gap, contacts[i].name, L, qm)
@@ -870,13 +927,16 @@ class _Gen:
             L(f"if act{i}:")
             L.indent()
             L(f"kf = rt{i} - nn")
-            L(f"mu[kf] = {self.param(c.friction)}")
+            if c.static_friction is not None:  # the static coefficient after a step that stuck
+                L(f"mu[kf] = {self.param(c.static_friction)} if sk{i} else {self.param(c.friction)}")
+            else:
+                L(f"mu[kf] = {self.param(c.friction)}")
             if c.normal_force is None:
                 L(f"nof[kf] = rn{i}")
                 L("bd[kf] = 0.0")
             else:
                 L("nof[kf] = -1")
-                L(f"bd[kf] = {self.param(c.friction)} * nfs{i} * dt")
+                L(f"bd[kf] = mu[kf] * nfs{i} * dt")
                 L("if bd[kf] < 0.0:")
                 L.extend(
                     fail_lines(
@@ -907,6 +967,11 @@ class _Gen:
         L("st = cv(tw_F.ctypes, tw_F.size, tw_I.ctypes, tw_I.size, stats.ctypes)")
         L("if st != 0:")
         L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
+        if self.static:
+            # which contacts stuck (nsdyn.contact_step.sticking, the Python stepper's test)
+            L("sticking(nn, mu, nof, bd, sg, imp, tw_beta[:nt], tw_stuck[:nt])")
+            for i in range(nc):
+                L(f"sk{i} = act{i} and tw_stuck[rt{i} - nn]" if i in fr else f"sk{i} = False")
         if self.arrays:  # tw_MW is zero in the columns outside ``outs``
             self.loop(L, ["du = 0.0", "for r in range(m):", "    du += tw_MW[r, j_a] * imp[r]",
                           "ue[j_a] = uf[j_a] + du"])  # fmt: skip
@@ -935,6 +1000,8 @@ class _Gen:
         for i in range(nc):
             L(f"pn{i} = 0.0")
             L(f"pt{i} = 0.0")
+            if self.static:  # an open contact has nothing to stick to
+                L(f"sk{i} = False")
         L.dedent()
 
     # -- the run-time active set ----------------------------------------------------------
@@ -984,9 +1051,10 @@ class _Gen:
         ]
         values = np.concatenate(
             [w_val, m_val, self.G_all.ravel(), eps, surface, [c.friction for c in contacts],
-             [c.gap.b0 for c in contacts], [c.activation_tolerance for c in contacts]]
+             [c.gap.b0 for c in contacts], [c.activation_tolerance for c in contacts],
+             [c.static_coefficient for c in contacts]]
         )  # fmt: skip
-        assert values.size == f[10] - f[2]
+        assert values.size == f[11] - f[2]
         start = len(self.cvalues)
         self.cvalues.extend(float(v) for v in values)
         head = [0] * int(RT.Header.SIZE)
@@ -996,6 +1064,7 @@ class _Gen:
         head[RT.Header.N_OPT2] = n_opt2
         head[RT.Header.NNZ_W] = len(w_val)
         head[RT.Header.NNZ_MINV_W] = len(m_val)
+        head[RT.Header.STATIC] = int(self.static)
         ints = head + w_ptr + w_idx + m_ptr + m_idx + [0] * nc + [int(v) for v in frictional] + [
             int(v) for v in given
         ] + [int(c.kind is ContactKind.BILATERAL) for c in contacts]
@@ -1031,12 +1100,12 @@ class _Gen:
             f"rb = {view('rF', f, 8)}",
             f"rtol = {view('rF', f, 9)}",
             f"r_act = {view('rI', g, 5)}",
-            f"c_nf = {view('rF', f, 10)}",
-            f"c_pn = {view('rF', f, 11)}",
-            f"c_pt = {view('rF', f, 12)}",
-            f"c_u = {view('rF', f, 13)}",
-            f"c_uf = {view('rF', f, 14)}",
-            f"c_ue = {view('rF', f, 15)}",
+            f"c_nf = {view('rF', f, 11)}",
+            f"c_pn = {view('rF', f, 12)}",
+            f"c_pt = {view('rF', f, 13)}",
+            f"c_u = {view('rF', f, 14)}",
+            f"c_uf = {view('rF', f, 15)}",
+            f"c_ue = {view('rF', f, 16)}",
             # array mode: the midpoint, the free and the final velocity are the callback's arrays
             *(["c_qm = qm", "uf = c_uf", "ue = c_ue"] if self.arrays else [f"c_qm = np.empty({n})"]),
             # the active set of this step is the argument ``act`` itself (so that a failure
@@ -1046,6 +1115,12 @@ class _Gen:
             "c_sg = sgn",
             "aset = -1",
         ]
+        if self.static:  # the stick state, kept in rI from the argument ``stk`` (written back at the end)
+            self.runtime += [
+                f"c_sk = {view('rI', g, 9)}",
+                f"for j_rt in range({nc}):",
+                "    c_sk[j_rt] = stk[j_rt]",
+            ]
         for i, gv in enumerate(given):
             if gv:
                 L(f"c_nf[{i}] = nfs{i}")
@@ -1058,6 +1133,8 @@ class _Gen:
         L(f"    for j_rt in range({nc}):")
         L("        c_pn[j_rt] = 0.0")
         L("        c_pt[j_rt] = 0.0")
+        if self.static:  # an open contact has nothing to stick to
+            L("        c_sk[j_rt] = 0")
         L(f"    for j_rt in range({n}):")
         L("        c_ue[j_rt] = c_uf[j_rt]")
         L("else:")
@@ -1553,6 +1630,11 @@ class _Gen:
         ]
         if self.uses_dynamic:
             head.append("from nsdyn.compiled.runtime import step_views")
+            if self.static:
+                head.append("from nsdyn.contact_step import sticking")
+        if self.static and not runtime and not self.uses_dynamic:
+            head.append("from nsdyn.contact_step import sticks")
+            head.append("from nsdyn.solvers.kernels import row_bound")
         if any(not g.is_linear for g in scene.gaps.values()):
             head.append("from nsdyn.kinematics import centre_line, rotation_slope, rotation_term")
         if runtime:
@@ -1599,6 +1681,8 @@ class _Gen:
                 L(f"pt{i} = 0.0")
             for i in () if runtime else frictional:
                 L(f"sg{i} = sgn[{i}]")
+            for i in range(nc) if self.static and not runtime else ():
+                L(f"sk{i} = stk[{i}]")
             L("hdt = 0.5 * dt")
             L("n_steps = 0")
             L("n_solves = 0")
@@ -1618,6 +1702,11 @@ class _Gen:
                 L(f"act[{i}] = pa{i}")
             for i in () if runtime else frictional:
                 L(f"sgn[{i}] = sg{i}")
+            if self.static and runtime:
+                L(f"for j_rt in range({nc}):")
+                L("    stk[j_rt] = c_sk[j_rt] != 0")
+            for i in range(nc) if self.static and not runtime else ():
+                L(f"stk[{i}] = sk{i}")
             L(f"stats[{int(Slot.STEPS)}] += n_steps")
             L(f"stats[{int(Slot.CONTACT_SOLVES)}] += n_solves")
             L(f"stats[{int(Slot.ITERATIONS)}] += n_iter")
@@ -1635,7 +1724,7 @@ class _Gen:
         B(KERNEL_DECORATOR)
         cv = ", cv" if self.callback else ""
         B(
-            "def periodic(P, PC, q, u, act, sgn, n_transient, n_record, spp, period, dt, values, stats, "
+            "def periodic(P, PC, q, u, act, sgn, stk, n_transient, n_record, spp, period, dt, values, stats, "
             f"fail{cv}):"
         )
         B.indent()
@@ -1679,8 +1768,8 @@ class _Gen:
         n, nc = self.n, self.nc
         B(KERNEL_DECORATOR)
         B(
-            "def trajectory(P, PC, q, u, act, sgn, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, ACT, "
-            "rec_imp, stats, fail" + (", cv):" if self.callback else "):")
+            "def trajectory(P, PC, q, u, act, sgn, stk, n_steps_run, t0, dt, record_every, T, Q, U, PN, PT, "
+            "ACT, STK, rec_imp, stats, fail" + (", cv):" if self.callback else "):")
         )
         B.indent()
         B('"""A plain run of ``n_steps_run`` steps from ``t0``, keeping every ``record_every``-th state."""')
@@ -1699,11 +1788,15 @@ class _Gen:
             B("    PN[i, j_rt] = c_pn[j_rt]")
             B("    PT[i, j_rt] = c_pt[j_rt]")
             B("    ACT[i, j_rt] = c_act[j_rt]")
+            if self.static:
+                B("    STK[i, j_rt] = c_sk[j_rt] != 0")
         elif nc:
             for i in range(nc):
                 B(f"PN[i, {i}] = pn{i}")
                 B(f"PT[i, {i}] = pt{i}")
                 B(f"ACT[i, {i}] = act{i}")
+                if self.static:
+                    B(f"STK[i, {i}] = sk{i}")
         else:
             B("pass")
         B.dedent()
