@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args._run(args) or 0)
     except NsdynError as exc:
-        print(f"nsdyn {args.command}: error: {exc}", file=sys.stderr)
+        notes = "".join(f" ({note})" for note in getattr(exc, "__notes__", ()))
+        print(f"nsdyn {args.command}: error: {exc}{notes}", file=sys.stderr)
         return 2
 
 

@@ -112,3 +112,48 @@ def test_compiled_backend_refuses_what_it_cannot_run(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "--backend compiled" in err and "qp:osqp" in err
+
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+@pytest.mark.parametrize("model", ["wrmma", "stick_slip_oscillator"])
+def test_a_streamed_run_is_the_one_long_run(tmp_path, backend, model):
+    """Chunks of 7 rows continue each other (the state, and the stick state of static friction):
+    the file equals one chunk's to rounding, and every 5th row is what --record-every 5 writes."""
+    from nsdyn.modelfile import load_model
+    from nsdyn.streaming import simulate_to_csv
+
+    scene = load_model(model).build()
+    dt = scene.period / 200 if scene.period else 1e-3
+    one, many, thin = (tmp_path / f"{k}.csv" for k in ("one", "many", "thin"))
+    a = simulate_to_csv(scene, one, dt=dt, steps=300, solver="enum", backend=backend)
+    b = simulate_to_csv(scene, many, dt=dt, steps=300, solver="enum", backend=backend, chunk_rows=7)
+    c = simulate_to_csv(scene, thin, dt=dt, steps=300, solver="enum", backend=backend, chunk_rows=7,
+                        record_every=5)  # fmt: skip
+    assert (a.chunks, b.chunks, a.rows, b.rows, c.rows) == (1, 43, 301, 301, 61)
+    assert a.settings["path"] == b.settings["path"] == ("compiled" if backend == "compiled" else "python")
+    assert a.stats.steps == b.stats.steps == c.stats.steps == 300
+    (ha, da), (hb, db), (hc, dc) = (read_csv(p) for p in (one, many, thin))
+    assert ha == hb == hc
+    scale = np.maximum(np.max(np.abs(da), axis=0), 1e-300)
+    assert np.all(np.abs(da - db) <= 1e-12 * scale)
+    assert np.all(np.abs(da[::5] - dc) <= 1e-12 * scale)
+
+
+def test_a_failing_streamed_run_keeps_the_rows_before_it(tmp_path, capsys):
+    """A step that fails (a force that turns non-finite after t = 0.05 s) ends the run with one
+    clear error; the chunks written before it stay in the file."""
+    import nsdyn
+    from nsdyn.streaming import simulate_to_csv
+
+    b = nsdyn.SceneBuilder("failing")
+    b.point_mass("m", mass=1.0, y="y")
+    b.user_force("push", lambda q, u, t: np.array([np.nan if t > 0.05 else -9.81]), acts_on=["y"])
+    scene = b.build()
+    out = tmp_path / "partial.csv"
+    with pytest.raises(ValueError, match="user force 'push' returned a non-finite value") as info:
+        simulate_to_csv(scene, out, dt=1e-3, steps=1000, backend="python", chunk_rows=10)
+    assert info.value.__notes__ == [f"the 51 rows to t = 0.05 s are in {str(out)!r}"]
+    header, data = read_csv(out)
+    assert header == ["t", "y", "u_y"]
+    assert len(data) == 51 and data[-1, 0] == pytest.approx(0.05)  # chunks of 10 steps up to t = 0.05 s
+    assert np.all(np.isfinite(data))

@@ -2,10 +2,13 @@
 
     nsdyn simulate MODEL [--set NAME=VALUE ...] (--t-end SECONDS | --periods N)
                    [--dt SECONDS | --steps-per-period N] [--solver NAME] [--theta THETA]
-                   --out FILE.csv
+                   [--record-every K] --out FILE.csv
 
 The CSV has a header row: ``t``, every generalized coordinate under its name,
-then every generalized velocity as ``u_<name>``.
+then every generalized velocity as ``u_<name>``; one row every ``K`` steps (and
+the last). It is written as the run goes, in chunks
+(:func:`nsdyn.streaming.simulate_to_csv`): a run of any length holds one
+chunk in memory, and a run that fails leaves the rows before it in the file.
 """
 
 from __future__ import annotations
@@ -14,7 +17,8 @@ import argparse
 
 from nsdyn.errors import ParameterError
 from nsdyn.modelfile import load_model, parse_assignments
-from nsdyn.stepping import DEFAULT_SOLVER, simulate
+from nsdyn.stepping import DEFAULT_SOLVER
+from nsdyn.streaming import simulate_to_csv
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -54,6 +58,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="Moreau-Jean's theta method for linear springs and dampers, in [0, 1] "
         "(0.5 keeps their energy and is stable for any step; Python path)",
     )
+    p.add_argument(
+        "--record-every",
+        type=int,
+        default=1,
+        metavar="K",
+        help="write every K-th state (and the last; default 1: every step)",
+    )
     p.add_argument("--out", required=True, metavar="FILE.csv", help="output CSV file")
     return p
 
@@ -84,33 +95,18 @@ def run(args: argparse.Namespace) -> int:
         if dt is None:
             raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
     solver = args.solver or DEFAULT_SOLVER
-    run = _simulator(scene, solver, args.backend, args.theta)
-    extra = {} if args.theta is None else {"theta": args.theta}
-    if args.periods is not None:
-        steps = args.periods * (args.steps_per_period or int(round(period / dt)))
-        traj = run(scene, dt=dt, steps=steps, solver=solver, fallback=args.fallback, **extra)
-    else:
-        traj = run(scene, dt=dt, t_end=args.t_end, solver=solver, fallback=args.fallback, **extra)
-    traj.to_csv(args.out)
-    s = traj.stats
+    duration = (
+        {"steps": args.periods * (args.steps_per_period or int(round(period / dt)))}
+        if args.periods is not None
+        else {"t_end": args.t_end}
+    )
+    done = simulate_to_csv(
+        scene, args.out, dt=dt, solver=solver, fallback=args.fallback, backend=args.backend,
+        theta=args.theta, record_every=args.record_every, **duration,
+    )  # fmt: skip
+    s = done.stats
     print(
         f"{model.name}: {s.steps} steps of {dt:.6g} s, {s.contact_solves} contact solves "
-        f"({traj.settings['solver']}, {traj.settings['path']} path), written to {args.out}"
+        f"({done.settings['solver']}, {done.settings['path']} path), {done.rows} rows written to {args.out}"
     )
     return 0
-
-
-def _simulator(scene, solver: str, backend: str, theta: float | None = None):
-    """``nsdyn.simulate`` or its compiled twin, as ``--backend`` asks."""
-    if backend == "python":
-        return simulate
-    from nsdyn import compiled
-
-    if compiled.supports(scene, solver, theta=theta):
-        return compiled.simulate
-    if backend == "compiled":
-        raise ParameterError(
-            f"--backend compiled: the compiled kernel does not run this scene with solver {solver!r}: "
-            + "; ".join(compiled.explain(scene, solver, theta=theta))
-        )
-    return simulate

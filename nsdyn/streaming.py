@@ -1,0 +1,197 @@
+"""Long runs written as they go: a trajectory streamed to a CSV file in chunks.
+
+:func:`simulate_to_csv` integrates a scene as :func:`nsdyn.simulate` does, but
+in chunks of at most ``chunk_rows`` recorded rows: each chunk's rows are
+appended to the file (and flushed) before the next chunk runs, and the next
+chunk continues from the last one's end state. The memory a run needs is then
+that of one chunk, whatever its length, and a run that fails, or is stopped,
+leaves every row computed before in the file. ``nsdyn simulate`` writes its
+CSV this way.
+
+The chunks continue one run: the state, the stick state of static friction
+(``stuck0``) and, on the reference path, everything the stepper carries from
+step to step (one :class:`~nsdyn.stepping.MoreauMidpoint` takes every chunk).
+On the compiled path each chunk is a call of the kernel, which restarts an
+iterative solver's warm start and the expected sign of a bilateral contact's
+friction impulse at the chunk's first step; the states agree with one long
+run to the solver's tolerance (exactly, for ``enum`` on scenes without
+sign-dependent friction bounds). The times of a chunk are ``t0 + k dt`` from
+the chunk's start, which can differ from one long run's in the last bit.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nsdyn.errors import ParameterError
+from nsdyn.results import Stats
+from nsdyn.scene import Scene
+from nsdyn.solvers import LCPSolver
+from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count, check_duration
+
+__all__ = ["CHUNK_ROWS", "StreamedRun", "simulator", "simulate_to_csv"]
+
+#: Recorded rows per chunk by default (a chunk holds them in memory: 64k rows of a 3-coordinate
+#: scene are 3.6 MB).
+CHUNK_ROWS = 65536
+
+
+@dataclasses.dataclass(frozen=True)
+class StreamedRun:
+    """What :func:`simulate_to_csv` wrote.
+
+    Attributes
+    ----------
+    path : Path
+        The CSV file.
+    rows : int
+        Data rows written (the header not counted).
+    chunks : int
+        Runs the steps were taken in.
+    stats : Stats
+        Of all the steps.
+    settings : dict
+        The last chunk's ``Trajectory.settings`` (``dt`` [s], ``solver``, ``path``: ``"compiled"``
+        or ``"python"``, ...).
+    """
+
+    path: Path
+    rows: int
+    chunks: int
+    stats: Stats
+    settings: dict[str, Any]
+
+
+def simulator(scene: Scene, solver: str | LCPSolver, backend: str, theta: float | None = None):
+    """The run function ``backend`` asks for: :func:`nsdyn.compiled.simulate` (``"compiled"``, or
+    ``"auto"`` where the kernels run the scene), else :func:`nsdyn.stepping.simulate`.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown ``backend``, or ``"compiled"`` with a scene or solver the kernels do not
+        run (the message says why).
+    """
+    from nsdyn.stepping import simulate
+
+    if backend not in ("auto", "python", "compiled"):
+        raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
+    if backend == "python":
+        return simulate
+    from nsdyn import compiled
+
+    if compiled.supports(scene, solver, theta=theta):
+        return compiled.simulate
+    if backend == "compiled":
+        raise ParameterError(
+            f"backend 'compiled' (--backend compiled): the compiled kernel does not run this scene "
+            f"with solver {solver!r}: "
+            + "; ".join(compiled.explain(scene, solver, theta=theta))
+        )
+    return simulate
+
+
+def simulate_to_csv(
+    scene: Scene,
+    path: str | Path,
+    *,
+    dt: float,
+    t_end: float | None = None,
+    steps: int | None = None,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+    fallback: str | LCPSolver | None = None,
+    backend: str = "auto",
+    theta: float | None = None,
+    t0: float = 0.0,
+    q0: Any = None,
+    u0: Any = None,
+    record_every: int = 1,
+    chunk_rows: int = CHUNK_ROWS,
+) -> StreamedRun:
+    """Integrate ``scene`` and write its trajectory to ``path`` as it goes (module docstring).
+
+    The CSV is that of :meth:`nsdyn.results.Trajectory.to_csv`: a header row (``t``, each
+    coordinate, ``u_`` and each coordinate), then one row per recorded state [SI units].
+
+    Parameters
+    ----------
+    scene : Scene
+    path : str or Path
+        The CSV file (written over; its directory is made).
+    dt, t_end, steps, solver, fallback, theta, t0, q0, u0, record_every
+        As for :func:`nsdyn.simulate`: the time step [s], the end time [s] or the number of
+        steps, the solvers, the theta method (reference path), the initial time [s] and state,
+        and every how many steps a state is written (the last one always is).
+    backend : {"auto", "python", "compiled"}
+        As for ``nsdyn simulate`` (:func:`simulator`).
+    chunk_rows : int
+        Recorded rows per chunk, >= 1: the rows held in memory at once.
+
+    Returns
+    -------
+    StreamedRun
+
+    Raises
+    ------
+    ParameterError
+        For bad arguments (naming them), before any step.
+    StepFailure
+        As :func:`nsdyn.simulate` does; the rows of the steps before the failing chunk are in
+        the file (a note on the exception says how many, to which time).
+    """
+    dt, steps = check_duration(dt, t_end, steps, t0)
+    record_every = check_count("record_every", record_every, 1)
+    chunk_rows = check_count("chunk_rows", chunk_rows, 1)
+    run = simulator(scene, solver, backend, theta)
+    from nsdyn import compiled
+
+    if run is compiled.simulate:
+
+        def chunk(n, t, q, u, stuck):
+            return compiled.simulate(
+                scene, dt=dt, steps=n, solver=solver, fallback=fallback, t0=t, q0=q, u0=u,
+                record_every=record_every, stuck0=stuck,
+            )  # fmt: skip
+
+    else:
+        stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback, theta=theta)
+
+        def chunk(n, t, q, u, stuck):
+            return stepper.run(n, t0=t, q0=q, u0=u, record_every=record_every, stuck0=stuck)
+
+    per_chunk = record_every * chunk_rows
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    q, u, stuck = q0, u0, None
+    done = rows = chunks = 0
+    t_last = t0
+    stats = Stats()
+    settings: dict[str, Any] = {}
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        while chunks == 0 or done < steps:
+            n = min(per_chunk, steps - done)
+            try:
+                traj = chunk(n, t0 + done * dt, q, u, stuck)
+            except Exception as exc:
+                if rows:
+                    exc.add_note(f"the {rows} rows to t = {t_last:.9g} s are in {str(path)!r}")
+                raise
+            if chunks == 0:
+                writer.writerow(traj.header)
+            data = np.column_stack([traj.t, traj.q, traj.u])
+            # a chunk's first row is the last one's end state, written already
+            writer.writerows([repr(float(v)) for v in row] for row in (data if chunks == 0 else data[1:]))
+            fh.flush()
+            rows += len(data) - (chunks > 0)
+            chunks += 1
+            done += n
+            q, u, stuck, t_last = traj.q[-1], traj.u[-1], traj.stuck_end, float(traj.t[-1])
+            stats = stats.merge(traj.stats)
+            settings = traj.settings
+    return StreamedRun(path=path, rows=rows, chunks=chunks, stats=stats, settings=settings)
