@@ -166,14 +166,13 @@ def simulate_to_csv(
 
     per_chunk = record_every * chunk_rows
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     q, u, stuck = q0, u0, None
     done = rows = chunks = 0
     t_last = t0
     stats = Stats()
     settings: dict[str, Any] = {}
-    with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
+    fh = writer = None  # the file is made once the first chunk is computed: a refused run leaves none
+    try:
         while chunks == 0 or done < steps:
             n = min(per_chunk, steps - done)
             try:
@@ -182,9 +181,12 @@ def simulate_to_csv(
                 if rows:
                     exc.add_note(f"the {rows} rows to t = {t_last:.9g} s are in {str(path)!r}")
                 raise
-            if chunks == 0:
-                writer.writerow(traj.header)
             data = np.column_stack([traj.t, traj.q, traj.u])
+            if fh is None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fh = path.open("w", newline="")
+                writer = csv.writer(fh)
+                writer.writerow(traj.header)
             # a chunk's first row is the last one's end state, written already
             writer.writerows([repr(float(v)) for v in row] for row in (data if chunks == 0 else data[1:]))
             fh.flush()
@@ -194,4 +196,7 @@ def simulate_to_csv(
             q, u, stuck, t_last = traj.q[-1], traj.u[-1], traj.stuck_end, float(traj.t[-1])
             stats = stats.merge(traj.stats)
             settings = traj.settings
+    finally:
+        if fh is not None:
+            fh.close()
     return StreamedRun(path=path, rows=rows, chunks=chunks, stats=stats, settings=settings)

@@ -95,6 +95,9 @@ def run(args: argparse.Namespace) -> int:
         if dt is None:
             raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
     solver = args.solver or DEFAULT_SOLVER
+    from nsdyn.sweep import check_output
+
+    check_output(args.out, inputs=[args.model])  # before the run, not after it
     duration = (
         {"steps": args.periods * (args.steps_per_period or int(round(period / dt)))}
         if args.periods is not None
