@@ -157,8 +157,9 @@ MAX_STATIC_LCP = 4
 #: Largest LCP whose 2**n supports are written out. numba's compile time grows faster than the
 #: kernel's source (about as its 1.7th power, with the number of branches): the 16 unrolled
 #: supports of a four-row LCP were half the compile time of the WRMMA with two hammers, where a
-#: call of :func:`nsdyn.solvers.enumeration.enum_by_size` costs some 0.1 us in the steps that
-#: have that active set. Three rows (eight supports) stay unrolled: the WRMMA's own sets.
+#: call of the shared search (:func:`nsdyn.solvers.enumeration.enum_search_into`) costs about
+#: 1 us in the steps that have that active set. Three rows (eight supports) stay unrolled: the
+#: WRMMA's own sets.
 MAX_UNROLLED_LCP = 3
 #: Most supports unrolled in one kernel, over all its active sets, whole sizes at a time
 #: (:meth:`_Gen._unrolled_size`): the WRMMA with one hammer unrolls its 4 + 8, a frictional
