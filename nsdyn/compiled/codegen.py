@@ -1373,6 +1373,24 @@ class _Gen:
             L(f"{name} = {target} - {pivot} * {self.param(coeff)}")
         return name
 
+    def _lcp_tolerance(self, qv: list[str], tol: float, L: _Lines) -> None:
+        """Emit ``sq``, the power of two of ``max |q|`` that scales the LCP to order one, and
+        ``tola = tol sq``, the tolerance on ``w`` in the kernel's units."""
+        tp = self.param(tol)
+        L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if len(qv) > 1 else f"abs({qv[0]})"))
+        L("sq = pow2_bits(sqm)")
+        L(f"tola = {tp} * sq")
+
+    def _lcp_residual(self, M: np.ndarray, qv: list[str], zs: str, L: _Lines) -> None:
+        """Emit ``w = M z + q`` (``w0``, ...) and ``lres = max |min(z zs, w)|``, finalize's residual
+        of LCP(M, q) at ``z0``, ... (``zs`` the factor that puts ``z`` in the units of ``w``)."""
+        parts = []
+        for i in range(len(qv)):
+            d = self.dot(M[i], [f"z{j}" for j in range(len(qv))])
+            L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
+            parts.append(f"abs(min(z{i} * {zs}, w{i}))")
+        L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
+
     def _enum_call(self, M: np.ndarray, qv: list[str], tol: float, L: _Lines) -> None:
         """The enumeration of an active set's fixed LCP by a call of
         :func:`nsdyn.solvers.enumeration.enum_search_into` (as
@@ -1405,9 +1423,7 @@ class _Gen:
         self.contact_setup.append(f"{name}F = np.empty({nl * nl + nl})")
         self.contact_setup.append(f"{name}B = np.empty({5 * nl}, dtype=np.bool_)")
         self.uses_enum = True
-        L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
-        L("sq = pow2_bits(sqm)")
-        L(f"tola = {self.param(tol)} * sq")
+        self._lcp_tolerance(qv, tol, L)
         for j in range(nl):
             L(f"{name}Q[{j}] = {qv[j]} / sq")
         L(f"ecode, it, _ = enum_search_into({name}O, {name}M, {name}Q, {name}W, {name}Z, False, "
@@ -1418,12 +1434,7 @@ class _Gen:
         zs = self.param(sm)
         for j in range(nl):
             L(f"z{j} = {name}Z[{j}] * sq * {izs}")
-        parts = []
-        for i in range(nl):
-            d = self.dot(M[i], [f"z{j}" for j in range(nl)])
-            L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
-            parts.append(f"abs(min(z{i} * {zs}, w{i}))")
-        L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
+        self._lcp_residual(M, qv, zs, L)
         L("if not lres <= tola:")
         L.extend(self._contact_failure(Code.NOT_CONVERGED), 1)
 
@@ -1436,11 +1447,8 @@ class _Gen:
         ``tol s_q / s_M`` on ``z``.
         """
         nl = len(qv)
-        tp = self.param(tol)
+        self._lcp_tolerance(qv, tol, L)
         sm = float(K.pow2(float(np.max(np.abs(M)))))
-        L("sqm = " + (f"max({', '.join(f'abs({q})' for q in qv)})" if nl > 1 else f"abs({qv[0]})"))
-        L("sq = pow2_bits(sqm)")
-        L(f"tola = {tp} * sq")
         L(f"tolz = tola * {self.param(1.0 / sm)}")
         zs = self.param(sm)  # the factor that puts z in the units of w
 
@@ -1502,15 +1510,8 @@ class _Gen:
         L.extend(self._contact_failure(Code.INFEASIBLE), 1)
         # polish (Enumeration option `polish`: refine_on_support on the scaled LCP), then
         # finalize: the residual of the clipped z
-        zv = [f"z{j}" for j in range(nl)]
-
         def residual() -> None:
-            parts = []
-            for i in range(nl):
-                d = self.dot(M[i], zv)
-                L(f"w{i} = {d} + {qv[i]}" if d else f"w{i} = {qv[i]}")
-                parts.append(f"abs(min({zw(f'z{i}')}, w{i}))")
-            L("lres = " + (f"max({', '.join(parts)})" if len(parts) > 1 else parts[0]))
+            self._lcp_residual(M, qv, zs, L)
 
         residual()
         if self.solver.options[2] != 0.0:
