@@ -32,7 +32,7 @@ from nsdyn.errors import ParameterError
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
-from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count, check_duration
+from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count, check_duration, simulate
 
 __all__ = ["CHUNK_ROWS", "StreamedRun", "simulator", "simulate_to_csv"]
 
@@ -77,14 +77,16 @@ def simulator(scene: Scene, solver: str | LCPSolver, backend: str, theta: float 
         For an unknown ``backend``, or ``"compiled"`` with a scene or solver the kernels do not
         run (the message says why).
     """
-    from nsdyn.stepping import simulate
-
     if backend not in ("auto", "python", "compiled"):
         raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
     if backend == "python":
         return simulate
-    from nsdyn import compiled
-
+    try:
+        from nsdyn import compiled
+    except ImportError:  # numba missing: the reference path only
+        if backend == "compiled":
+            raise ParameterError("backend 'compiled' (--backend compiled): numba is missing") from None
+        return simulate
     if compiled.supports(scene, solver, theta=theta):
         return compiled.simulate
     if backend == "compiled":
@@ -148,17 +150,15 @@ def simulate_to_csv(
     record_every = check_count("record_every", record_every, 1)
     chunk_rows = check_count("chunk_rows", chunk_rows, 1)
     run = simulator(scene, solver, backend, theta)
-    from nsdyn import compiled
-
-    if run is compiled.simulate:
+    if run is not simulate:  # the compiled kernel: a call per chunk
 
         def chunk(n, t, q, u, stuck):
-            return compiled.simulate(
+            return run(
                 scene, dt=dt, steps=n, solver=solver, fallback=fallback, t0=t, q0=q, u0=u,
                 record_every=record_every, stuck0=stuck,
             )  # fmt: skip
 
-    else:
+    else:  # one stepper for every chunk: it carries its state from one to the next
         stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback, theta=theta)
 
         def chunk(n, t, q, u, stuck):
