@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from nsdyn.backends import compiled_backend
 from nsdyn.errors import ParameterError
 from nsdyn.observables import PeriodRecord
 from nsdyn.results import Stats
@@ -256,25 +257,10 @@ def prepare(
     """
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
-    if backend not in ("auto", "python", "compiled"):
-        raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
-    if backend != "python":
-        try:
-            from nsdyn import compiled
-        except ImportError:
-            compiled = None
-        if compiled is not None and compiled.supports(scene, solver, theta=theta):
-            # supports() made the checks: build (or find) the kernel without repeating them
-            return PreparedScene(scene, solver, compiled.periodic_kernel(scene, solver))
-        if backend == "compiled":
-            why = (
-                "; ".join(compiled.explain(scene, solver, theta=theta))
-                if compiled is not None
-                else "numba is missing"
-            )
-            raise ParameterError(
-                f"the compiled backend does not support scene {scene.name!r} with solver {solver!r}: {why}"
-            )
+    compiled = compiled_backend(scene, solver, backend, theta)
+    if compiled is not None:
+        # compiled_backend made the checks: build (or find) the kernel without repeating them
+        return PreparedScene(scene, solver, compiled.periodic_kernel(scene, solver))
     return PreparedScene(scene, solver, None, theta)
 
 

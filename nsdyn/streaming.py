@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from nsdyn.errors import ParameterError
+from nsdyn.backends import compiled_backend
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
@@ -77,25 +77,8 @@ def simulator(scene: Scene, solver: str | LCPSolver, backend: str, theta: float 
         For an unknown ``backend``, or ``"compiled"`` with a scene or solver the kernels do not
         run (the message says why).
     """
-    if backend not in ("auto", "python", "compiled"):
-        raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
-    if backend == "python":
-        return simulate
-    try:
-        from nsdyn import compiled
-    except ImportError:  # numba missing: the reference path only
-        if backend == "compiled":
-            raise ParameterError("backend 'compiled' (--backend compiled): numba is missing") from None
-        return simulate
-    if compiled.supports(scene, solver, theta=theta):
-        return compiled.simulate
-    if backend == "compiled":
-        raise ParameterError(
-            f"backend 'compiled' (--backend compiled): the compiled kernel does not run this scene "
-            f"with solver {solver!r}: "
-            + "; ".join(compiled.explain(scene, solver, theta=theta))
-        )
-    return simulate
+    compiled = compiled_backend(scene, solver, backend, theta)
+    return simulate if compiled is None else compiled.simulate
 
 
 def simulate_to_csv(

@@ -59,7 +59,7 @@ def test_prepare_refuses_what_run_periodic_refuses():
     scene = load_model("wrmma").build(tethered=True)
     with pytest.raises(ParameterError, match="`backend` must be"):
         prepare(scene, "enum", "fast")
-    with pytest.raises(ParameterError, match="compiled backend does not support"):
+    with pytest.raises(ParameterError, match=r"compiled backend \(--backend compiled\) does not support"):
         prepare(scene, "qp:osqp", "compiled")
     assert prepare(scene, "qp:osqp", "auto").backend == "python"
     with pytest.raises(ParameterError, match="`record_periods` must be an integer >= 0, got -1"):

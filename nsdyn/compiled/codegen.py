@@ -1532,17 +1532,22 @@ class _Gen:
             # through the callback refine_c (the block M, q, z of nsdyn.compiled.runtime.refine_views)
             Ms = M / sm
             nq, nz = nl * nl, nl * nl + nl
-            L(f"rB = np.empty({nz + nl})")
+            # one buffer per block size, made once at the kernel's start (not at each polish: an
+            # allocation and a reference count per call)
+            rb = f"rB{nl}"
+            made = f"{rb} = np.empty({nz + nl})"
+            if made not in self.contact_setup:
+                self.contact_setup.append(made)
             for i in range(nl):
-                L("; ".join(f"rB[{i * nl + j}] = {_lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j])}"
+                L("; ".join(f"{rb}[{i * nl + j}] = {_lit(0.0) if Ms[i, j] == 0.0 else self.param(Ms[i, j])}"
                             for j in range(nl)))  # fmt: skip
             for i in range(nl):
-                L(f"rB[{nq + i}] = {qv[i]} / sq")
-                L(f"rB[{nz + i}] = {zw(f'z{i}')} / sq")
-            L(f"cv(rB.ctypes, {nl})")
+                L(f"{rb}[{nq + i}] = {qv[i]} / sq")
+                L(f"{rb}[{nz + i}] = {zw(f'z{i}')} / sq")
+            L(f"cv({rb}.ctypes, {nl})")
             self.uses_refine = True
             for i in range(nl):
-                L(f"z{i} = rB[{nz + i}] * sq * {self.param(1.0 / sm)}")
+                L(f"z{i} = {rb}[{nz + i}] * sq * {self.param(1.0 / sm)}")
             residual()
             L.dedent()
             L.dedent()

@@ -1,0 +1,65 @@
+"""The choice between the compiled kernels and the reference path, made in one place.
+
+:func:`nsdyn.periodic.prepare` (periodic runs, sweeps, reproductions) and
+:func:`nsdyn.streaming.simulator` (plain runs, ``nsdyn simulate``) both ask
+:func:`compiled_backend`, so that ``backend="auto"`` means the same for every
+kind of run: the kernel where :func:`nsdyn.compiled.supports` accepts the scene
+and the solver, the reference path otherwise (and where numba is missing).
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from nsdyn.errors import ParameterError
+from nsdyn.scene import Scene
+from nsdyn.solvers import LCPSolver
+
+#: The values of every ``backend`` argument.
+BACKENDS = ("auto", "python", "compiled")
+
+
+def compiled_backend(
+    scene: Scene, solver: str | LCPSolver, backend: str, theta: float | None = None
+) -> ModuleType | None:
+    """The :mod:`nsdyn.compiled` package if ``backend`` runs ``scene`` with ``solver`` on the
+    kernels, ``None`` for the reference path.
+
+    Parameters
+    ----------
+    scene : Scene
+    solver : str or LCPSolver
+    backend : {"auto", "python", "compiled"}
+        ``"auto"``: the kernels where they run the scene (what they do not do,
+        :func:`nsdyn.compiled.explain` names), else the reference path;
+        ``"compiled"``: the kernels or an error; ``"python"``: the reference path.
+    theta : float, optional
+        The midpoint rule's ``theta`` (the kernels run only the midpoint, 0.5).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown ``backend``, or ``"compiled"`` where the kernels do not run
+        the scene with the solver or numba is missing (naming why).
+    """
+    if backend not in BACKENDS:
+        raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
+    if backend == "python":
+        return None
+    try:
+        from nsdyn import compiled
+    except ImportError:  # numba missing: the reference path only
+        compiled = None
+    if compiled is not None and compiled.supports(scene, solver, theta=theta):
+        return compiled
+    if backend == "compiled":
+        why = (
+            "numba is missing"
+            if compiled is None
+            else "; ".join(compiled.explain(scene, solver, theta=theta))
+        )
+        raise ParameterError(
+            f"the compiled backend (--backend compiled) does not support scene {scene.name!r} "
+            f"with solver {solver!r}: {why}"
+        )
+    return None
