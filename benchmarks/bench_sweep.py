@@ -4,7 +4,18 @@ The scene is the untethered, unclamped WRMMA (``Fc = 0``, ``beta = 10``,
 ``B = 5 mT``) at the paper's numerics (1000 steps per period, 30 transient and
 20 recorded periods per value), swept upwards in ``f~``. Three numbers, each
 the difference of a long and a short run divided by the difference of their
-steps, so that start-up, imports, compilation and file opening cancel:
+steps, so that start-up, imports, compilation and file opening cancel, measured
+two ways:
+
+- *more values*: the long sweep has more values (``--long`` against
+  ``--short``), each of 30 + 20 periods, so the per-value work (the model's
+  build, the kernel's parameters, the run's set-up) is in the number, at its
+  weight for 50,000 steps a value;
+- *longer values*: the same ``--short`` values, the long sweep with
+  ``--extra-periods`` more transient periods per value, so the per-value work
+  cancels and the number is the cost of a step inside a sweep.
+
+For each:
 
 - ``nsdyn sweep`` as a user runs it (a subprocess with ``--jobs 1``; the CPU
   time of the child process, everything per value included: the model's
@@ -18,7 +29,7 @@ steps, so that start-up, imports, compilation and file opening cancel:
 
 Usage::
 
-    python benchmarks/bench_sweep.py [--short 11] [--long 401] [--repeats 3]
+    python benchmarks/bench_sweep.py [--short 11] [--long 401] [--extra-periods 400] [--repeats 3]
 
 The minimum over the repeats is reported (the machine is shared: the minimum
 is the least disturbed run).
@@ -50,11 +61,11 @@ def _values(n: int) -> np.ndarray:
     return np.linspace(START, STOP, n)
 
 
-def _steps(n: int) -> int:
-    return n * (TRANSIENT + RECORD) * SPP
+def _steps(n: int, transient: int = TRANSIENT) -> int:
+    return n * (transient + RECORD) * SPP
 
 
-def cli_sweep_cpu(n: int) -> float:
+def cli_sweep_cpu(n: int, transient: int = TRANSIENT) -> float:
     """CPU seconds of ``nsdyn sweep`` over ``n`` values of ``f~`` (one worker), in a child process."""
     step = (STOP - START) / (n - 1)
     sets = [a for k, v in SCENE.items() for a in ("--set", f"{k}={v!r}")]
@@ -74,7 +85,7 @@ def cli_sweep_cpu(n: int) -> float:
             "--steps-per-period",
             str(SPP),
             "--transient-periods",
-            str(TRANSIENT),
+            str(transient),
             "--record-periods",
             str(RECORD),
             "--out",
@@ -87,7 +98,7 @@ def cli_sweep_cpu(n: int) -> float:
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def generated_cpu(n: int) -> float:
+def generated_cpu(n: int, transient: int = TRANSIENT) -> float:
     """CPU seconds of the generated kernel's runs over ``n`` values, continued from value to value."""
     from nsdyn.modelfile import load_model
     from nsdyn.periodic import prepare
@@ -99,14 +110,14 @@ def generated_cpu(n: int) -> float:
     for r in ready:
         t = time.process_time()
         res = r.run(
-            steps_per_period=SPP, transient_periods=TRANSIENT, record_periods=RECORD, q0=q, u0=u, active0=act
+            steps_per_period=SPP, transient_periods=transient, record_periods=RECORD, q0=q, u0=u, active0=act
         )
         total += time.process_time() - t
         q, u, act = res.q, res.u, res.active
     return total
 
 
-def handwritten_cpu(n: int) -> float:
+def handwritten_cpu(n: int, transient: int = TRANSIENT) -> float:
     """CPU seconds of :func:`run_tight` over ``n`` values (its parameters made outside the clock)."""
     from nsdyn.modelfile import load_model
 
@@ -118,38 +129,53 @@ def handwritten_cpu(n: int) -> float:
     total = 0.0
     for s, p in zip(scenes, pars, strict=True):
         t = time.process_time()
-        run_tight(q, u, p, TRANSIENT, RECORD, SPP, s.period, s.period / SPP, values)
+        run_tight(q, u, p, transient, RECORD, SPP, s.period, s.period / SPP, values)
         total += time.process_time() - t
     return total
 
 
-def per_step(measure, short: int, long: int, repeats: int) -> float:
-    """Minimum over ``repeats`` of (cost(long) - cost(short)) / (steps(long) - steps(short)) [ns]."""
-    measure(short)  # compile and warm the caches
+def per_step(measure, short: tuple[int, int], long: tuple[int, int], repeats: int) -> float:
+    """Minimum over ``repeats`` of (cost(long) - cost(short)) / (steps(long) - steps(short)) [ns];
+    ``short`` and ``long`` are (values, transient periods)."""
+    measure(*short)  # compile and warm the caches
     best = np.inf
     for _ in range(repeats):
-        a = measure(short)
-        b = measure(long)
-        best = min(best, (b - a) / (_steps(long) - _steps(short)) * 1e9)
+        a = measure(*short)
+        b = measure(*long)
+        best = min(best, (b - a) / (_steps(*long) - _steps(*short)) * 1e9)
     return best
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--short", type=int, default=11, help="values of the short sweep")
-    ap.add_argument("--long", type=int, default=401, help="values of the long sweep")
+    ap.add_argument("--long", type=int, default=401, help="values of the long sweep (more values)")
+    ap.add_argument(
+        "--extra-periods", type=int, default=400, help="transient periods added per value (longer values)"
+    )
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     if not 2 <= args.short < args.long:
         ap.error(f"need 2 <= --short < --long, got {args.short}, {args.long}")
+    if args.extra_periods < 1:
+        ap.error(f"need --extra-periods >= 1, got {args.extra_periods}")
     load = os.getloadavg()[0]
-    print(f"load average {load:.2f}; {args.short} and {args.long} values, {SPP} steps per period")
-    hand = per_step(handwritten_cpu, args.short, args.long, args.repeats)
-    gen = per_step(generated_cpu, args.short, args.long, args.repeats)
-    cli = per_step(cli_sweep_cpu, args.short, args.long, args.repeats)
-    print(f"hand-written (tightest)     {hand:7.1f} ns/step")
-    print(f"generated kernel alone      {gen:7.1f} ns/step   {gen / hand:5.2f} x hand-written")
-    print(f"nsdyn sweep, end to end     {cli:7.1f} ns/step   {cli / hand:5.2f} x hand-written")
+    print(
+        f"load average {load:.2f}; {SPP} steps per period; more values: {args.short} and {args.long} "
+        f"values; longer values: {args.short} values, {args.extra_periods} more periods each"
+    )
+    ways = {
+        "more values": ((args.short, TRANSIENT), (args.long, TRANSIENT)),
+        "longer values": ((args.short, TRANSIENT), (args.short, TRANSIENT + args.extra_periods)),
+    }
+    for way, (short, long) in ways.items():
+        hand = per_step(handwritten_cpu, short, long, args.repeats)
+        gen = per_step(generated_cpu, short, long, args.repeats)
+        cli = per_step(cli_sweep_cpu, short, long, args.repeats)
+        print(f"{way}:")
+        print(f"  hand-written (tightest)     {hand:7.1f} ns/step")
+        print(f"  generated kernel alone      {gen:7.1f} ns/step   {gen / hand:5.2f} x hand-written")
+        print(f"  nsdyn sweep, end to end     {cli:7.1f} ns/step   {cli / hand:5.2f} x hand-written")
     return 0
 
 

@@ -385,6 +385,35 @@ def test_kernel_source_does_not_depend_on_what_was_generated_before(wrmma):
     assert first == second
 
 
+def test_module_text_made_once_is_the_text_made_afresh(wrmma):
+    """The module text that ``codegen`` keeps (made once for scenes that differ only in their
+    parameters) is, for every scene, the text of a generation from empty caches, in any order."""
+    from nsdyn.compiled import codegen
+    from nsdyn.modelfile import load_model
+
+    scenes = [wrmma.build(Fc=0.0, beta=10.0, B=5e-3, f_ratio=f) for f in (0.9, 1.1)]
+    scenes += [wrmma.build(beta=10.0, B=5e-3, f_ratio=1.1), wrmma.build(tethered=True)]
+    scenes += [wrmma.build(n_hammers=2, side=(1, -1), phase_step=0.3)]
+    scenes += [load_model(name).build() for name in ("stick_slip_oscillator", "woodpecker", "rocking_block")]
+    spec = compiled.solver_spec("enum")
+
+    def fresh(scene):
+        codegen._CONTACT_CODE.clear()
+        codegen._ASSEMBLED.clear()
+        g = codegen.generate(scene, spec, kind="both")
+        return g.source, g.params.tolist(), g.contact_params.tolist()
+
+    alone = [fresh(s) for s in scenes]
+    for order in (scenes, scenes[::-1]):
+        codegen._CONTACT_CODE.clear()
+        codegen._ASSEMBLED.clear()
+        made = {id(s): codegen.generate(s, spec, kind="both") for s in order}
+        got = [made[id(s)] for s in scenes]
+        got = [(g.source, g.params.tolist(), g.contact_params.tolist()) for g in got]
+        assert got == alone
+    assert len({a[0] for a in alone}) == len(scenes) - 1  # the two unclamped values: one text
+
+
 def two_rails(lift: float, mu: float = 0.4, m: float = 1.0, g: float = 9.81) -> nsdyn.Scene:
     """Two point masses on frictional rails, pushed along them; mass ``a`` is lifted by ``lift`` [N].
 

@@ -363,6 +363,8 @@ class _Gen:
     def dot(self, coeffs, vars_) -> str | None:
         """Source of the sum of products ``coeffs . vars_`` (left to right, zeros dropped, units
         folded); ``None`` if it is exactly zero."""
+        if isinstance(coeffs, np.ndarray):
+            coeffs = coeffs.tolist()  # (the same values; Python floats compare faster)
         return emit_linear([self.term(a, v) for a, v in zip(coeffs, vars_, strict=True) if a != 0.0])
 
     # -- signals and forces (the emitters of nsdyn.compiled.emitters) ----------------------
@@ -1599,7 +1601,6 @@ class _Gen:
     def module(self, kind: str = "both") -> str:
         """The module source with the kernel function ``kind`` ("periodic", "trajectory" or "both")."""
         scene = self.scene
-        n, nc = self.n, self.nc
         step = self.step()
         # observables
         obs = scene.observables if kind != "trajectory" else ()
@@ -1617,6 +1618,52 @@ class _Gen:
             for block in (obs_init, obs_step, obs_end):
                 block.lines[:0] = _contact_aliases(block.lines)
         opt_lines = self._opt_lines() if runtime or self.uses_dynamic else []
+        # Everything below writes text from what the lines above made, and adds no parameter: a
+        # sweep's values, whose scenes differ only in their parameters, give the same inputs
+        # here, so the text is made once (the parameters above are still made for each value).
+        frame = (
+            kind,
+            tuple(step),
+            tuple(obs_init.lines),
+            tuple(obs_step.lines),
+            tuple(obs_end.lines),
+            bool(obs),
+            tuple(opt_lines),
+            None if self.runtime is None else tuple(self.runtime),
+            tuple(self.contact_setup),
+            len(self.values),
+            tuple(self.blocks),
+            tuple(self.block_setup),
+            len(self.cvalues),
+            scene.name,
+            tuple(scene.coordinates),
+            tuple(c.name for c in scene.contacts),
+            tuple(frictional),
+            self.solver.name,
+            None if self.fallback is None else self.fallback.name,
+            self.uses_dynamic,
+            self.uses_enum,
+            self.static,
+            self.arrays,
+            self.callback,
+            any(not g.is_linear for g in scene.gaps.values()),
+            tuple(self.user_keys.items()),
+            tuple(self.user_functions.items()),
+        )
+        text = _ASSEMBLED.get(frame)
+        if text is None:
+            text = self._assemble(kind, step, obs, obs_init, obs_step, obs_end, opt_lines, frictional)
+            if len(_ASSEMBLED) >= 64:
+                _ASSEMBLED.pop(next(iter(_ASSEMBLED)))  # the oldest
+            _ASSEMBLED[frame] = text
+        return text
+
+    def _assemble(self, kind, step, obs, obs_init, obs_step, obs_end, opt_lines, frictional) -> str:
+        """The module's text around the step's lines (see :meth:`module`: it reads only what
+        ``module`` keys :data:`_ASSEMBLED` with)."""
+        scene = self.scene
+        n, nc = self.n, self.nc
+        runtime = self.runtime is not None
         in_block = {k for a, b in self.blocks for k in range(a, b)}
         loads = [f"p{k} = P[{k}]" for k in range(len(self.values)) if k not in in_block]
         loads += self.block_setup
@@ -1855,6 +1902,9 @@ class _Gen:
                 out.append(f"{name}[{k}] = {self.param(v)}")
         return out
 
+
+#: The module texts :meth:`_Gen.module` assembled, by everything they are made from.
+_ASSEMBLED: dict[tuple, str] = {}
 
 _CONTACT_NAME = re.compile(r"\b(act|pa|pn|pt)(\d+)\b")
 _CONTACT_ARRAY = {"act": "c_act", "pa": "c_pa", "pn": "c_pn", "pt": "c_pt"}
