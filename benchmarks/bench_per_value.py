@@ -1,0 +1,60 @@
+"""The Python work per value of a sweep: the model's build, ``prepare`` (the kernel's source and
+parameters, the kernel looked up), and a run's set-up.
+
+The scene is the untethered, unclamped WRMMA (``Fc = 0``, ``beta = 10``,
+``B = 5 mT``) at ``--values`` values of ``f~``. Each round builds every value's
+scene, prepares each, and runs each for 10 steps (so the run is almost all
+set-up); the minimum over ``--rounds`` rounds is reported, in microseconds per
+value.
+
+Usage::
+
+    python benchmarks/bench_per_value.py [--values 200] [--rounds 5]
+
+On a shared machine pin it to one core (``taskset -c 1 python ...``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from nsdyn.modelfile import load_model
+from nsdyn.periodic import prepare
+
+SCENE = {"Fc": 0.0, "beta": 10.0, "B": 5e-3}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--values", type=int, default=200)
+    ap.add_argument("--rounds", type=int, default=5)
+    args = ap.parse_args(argv)
+    if args.values < 1 or args.rounds < 1:
+        ap.error(f"need --values >= 1 and --rounds >= 1, got {args.values}, {args.rounds}")
+    model = load_model("wrmma")
+    first = prepare(model.build(f_ratio=1.0, **SCENE), "enum", "compiled")
+    first.run(steps_per_period=10, transient_periods=0, record_periods=1)  # compile or load
+    values = np.linspace(0.8, 1.3, args.values)
+    best = [np.inf] * 3
+    for _ in range(args.rounds):
+        t = time.perf_counter()
+        scenes = [model.build(f_ratio=float(f), **SCENE) for f in values]
+        t_build = time.perf_counter() - t
+        t = time.perf_counter()
+        ready = [prepare(s, "enum", "compiled") for s in scenes]
+        t_prepare = time.perf_counter() - t
+        t = time.perf_counter()
+        for r in ready:
+            r.run(steps_per_period=10, transient_periods=0, record_periods=1)
+        t_run = time.perf_counter() - t
+        best = [min(b, x / len(values) * 1e6) for b, x in zip(best, (t_build, t_prepare, t_run), strict=True)]
+    b, p, r = best
+    print(f"build {b:.0f} us, prepare {p:.0f} us, run of 10 steps {r:.0f} us (per value)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
