@@ -12,7 +12,7 @@ two ways:
   build, the kernel's parameters, the run's set-up) is in the number, at its
   weight for 50,000 steps a value;
 - *longer values*: the same ``--short`` values, the long sweep with
-  ``--extra-periods`` more transient periods per value, so the per-value work
+  ``--extra-periods`` (4000) more transient periods per value, so the per-value work
   cancels and the number is the cost of a step inside a sweep.
 
 For each:
@@ -29,7 +29,7 @@ For each:
 
 Usage::
 
-    python benchmarks/bench_sweep.py [--short 11] [--long 401] [--extra-periods 400] [--repeats 3]
+    python benchmarks/bench_sweep.py [--short 11] [--long 401] [--extra-periods 4000] [--repeats 3]
 
 The minimum over the repeats is reported (the machine is shared: the minimum
 is the least disturbed run).
@@ -151,7 +151,7 @@ def main(argv=None) -> int:
     ap.add_argument("--short", type=int, default=11, help="values of the short sweep")
     ap.add_argument("--long", type=int, default=401, help="values of the long sweep (more values)")
     ap.add_argument(
-        "--extra-periods", type=int, default=400, help="transient periods added per value (longer values)"
+        "--extra-periods", type=int, default=4000, help="transient periods added per value (longer values)"
     )
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
