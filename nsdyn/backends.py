@@ -19,6 +19,19 @@ from nsdyn.solvers import LCPSolver
 BACKENDS = ("auto", "python", "compiled")
 
 
+def check_backend(backend: str) -> str:
+    """``backend``, checked to be one of :data:`BACKENDS`.
+
+    Raises
+    ------
+    ParameterError
+        Naming the value.
+    """
+    if backend not in BACKENDS:
+        raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
+    return backend
+
+
 def compiled_backend(
     scene: Scene, solver: str | LCPSolver, backend: str, theta: float | None = None
 ) -> ModuleType | None:
@@ -42,8 +55,7 @@ def compiled_backend(
         For an unknown ``backend``, or ``"compiled"`` where the kernels do not run
         the scene with the solver or numba is missing (naming why).
     """
-    if backend not in BACKENDS:
-        raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {backend!r}")
+    check_backend(backend)
     if backend == "python":
         return None
     try:

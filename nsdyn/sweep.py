@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 
 from nsdyn import checkpoints
+from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
 from nsdyn.errors import OutputError, ParameterError
 from nsdyn.modelfile import Model, load_model
@@ -143,8 +144,7 @@ class SweepSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
                 raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
-        if self.backend not in ("auto", "python", "compiled"):
-            raise ParameterError(f"`backend` must be 'auto', 'python' or 'compiled', got {self.backend!r}")
+        check_backend(self.backend)
         get_solver(self.solver)  # an unknown solver is an error now, not in a worker later
 
     @property

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from nsdyn.backends import BACKENDS
 from nsdyn.checkpoints import check_writable_dir
 from nsdyn.commands import running
 from nsdyn.errors import OutputError, ParameterError
@@ -50,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     # reduced runs for tests and quick looks: fewer values and periods
     p.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)
     p.add_argument(
-        "--backend", choices=("auto", "python", "compiled"), default="auto", help=argparse.SUPPRESS
+        "--backend", choices=BACKENDS, default="auto", help=argparse.SUPPRESS
     )
     return p
 

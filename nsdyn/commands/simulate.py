@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 
+from nsdyn.backends import BACKENDS
 from nsdyn.errors import ParameterError
 from nsdyn.modelfile import load_model, parse_assignments
 from nsdyn.stepping import DEFAULT_SOLVER
@@ -44,7 +45,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--backend",
-        choices=("python", "compiled", "auto"),
+        choices=BACKENDS,
         default="auto",
         help="auto (default): the scene's compiled kernel when it supports the scene and the solver, "
         "else the reference stepper; python: the reference stepper; compiled: the compiled kernel "

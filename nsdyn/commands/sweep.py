@@ -26,6 +26,7 @@ import sys
 import time
 from pathlib import Path
 
+from nsdyn.backends import BACKENDS
 from nsdyn.checkpoints import check_writable_dir
 from nsdyn.commands import running
 from nsdyn.errors import ParameterError
@@ -63,7 +64,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--steps-per-period", type=int, default=1000, metavar="N", help="time steps per period")
     p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="NAME", help="contact solver")
     p.add_argument(
-        "--backend", choices=("auto", "python", "compiled"), default="auto", help=argparse.SUPPRESS
+        "--backend", choices=BACKENDS, default="auto", help=argparse.SUPPRESS
     )
     running.add_executor_options(p, default_jobs=1)
     p.add_argument(
