@@ -1512,10 +1512,7 @@ class _Gen:
         L.extend(self._contact_failure(Code.INFEASIBLE), 1)
         # polish (Enumeration option `polish`: refine_on_support on the scaled LCP), then
         # finalize: the residual of the clipped z
-        def residual() -> None:
-            self._lcp_residual(M, qv, zs, L)
-
-        residual()
+        self._lcp_residual(M, qv, zs, L)
         if self.solver.options[2] != 0.0:
             # In the units of scale_lcp, z' = z s_M / s_q and w' = w / s_q (exact). The first
             # support solve of refine_on_support is on {z' > w'}; when that is the support
@@ -1550,7 +1547,7 @@ class _Gen:
             self.uses_refine = True
             for i in range(nl):
                 L(f"z{i} = {rb}[{nz + i}] * sq * {self.param(1.0 / sm)}")
-            residual()
+            self._lcp_residual(M, qv, zs, L)
             L.dedent()
             L.dedent()
         L("if not lres <= tola:")
