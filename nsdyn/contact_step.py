@@ -33,6 +33,7 @@ from nsdyn.solvers.kernels import (
     SINGULAR_BILATERAL,
     SOLVED,
     Kind,
+    copy_into,
     finalize_contact,
     finalize_lcp,
     finalize_scaled,
@@ -190,7 +191,7 @@ def solve_lcp_batch(kind, opt, M, q, z0, Z, W, codes, its, auxs, res, flags):
     for b in range(k):
         start = z0[b] if z0.shape[0] == k else none
         code, it, aux, r, w, flag = solve_lcp(kind, opt, M[b], q[b], start, Z[b])
-        W[b, :] = w
+        copy_into(W[b], w)
         codes[b] = code
         its[b] = it
         auxs[b] = aux
@@ -291,7 +292,7 @@ def sign_candidate(index, nn, bil, nof, sign, out):
     :data:`MAX_SIGN_COMBINATIONS` such rows) the guesses after it flip every
     other combination of them. Rows of given bounds keep their sign.
     """
-    out[:] = sign
+    copy_into(out, sign)
     if index == 0:
         return out
     rows = _sign_rows(nn, bil, nof)
@@ -332,7 +333,7 @@ def solve_step(kind, opt, kind2, opt2, G, c, nn, bil, mu, nof, bound, sign, warm
             if code == BAD_DATA or code == SINGULAR_BILATERAL:
                 return code, code, it, r
             if code == SOLVED:
-                sign[:] = trial
+                copy_into(sign, trial)
                 if attempt == 1:
                     stats[_FALLBACKS] += 1.0
                 stats[_MAXRES] = max(stats[_MAXRES], r)

@@ -33,7 +33,7 @@ from nsdyn.errors import ParameterError
 
 from .base import LCPSolver, Status
 from .enumeration import Enumeration, enum_scaled
-from .kernels import SOLVED, Kind, jit, lcp_residual
+from .kernels import SOLVED, Kind, copy_into, jit, lcp_residual
 from .lemke import Lemke, lemke_scaled
 
 __all__ = ["Auto", "auto_scaled"]
@@ -77,7 +77,7 @@ def auto_scaled(opt, M, q, z0, z):
         if _settled(code2, M, q, z, tol):
             return code2, it + it2, BY_LEMKE_AFTER_ENUM
         if code == SOLVED:
-            z[:] = claim  # for the check to refuse, with its residual
+            copy_into(z, claim)  # for the check to refuse, with its residual
         else:
             z[:] = 0.0
         return code, it + it2, BY_ENUM
@@ -88,7 +88,7 @@ def auto_scaled(opt, M, q, z0, z):
     enum_opt = np.array([opt[0], opt[6], opt[2]])
     code2, it2, _ = enum_scaled(enum_opt, M, q, z0, z)
     if code == SOLVED and not _settled(code2, M, q, z, tol):
-        z[:] = claim
+        copy_into(z, claim)
         return code, it + it2, BY_LEMKE
     return code2, it + it2, BY_ENUM_AFTER_LEMKE
 

@@ -128,6 +128,14 @@ jit = cached_njit(error_model="numpy")
 
 # -- scales -----------------------------------------------------------------------------
 @jit
+def copy_into(dst, src):
+    """``dst[:] = src`` for two arrays of the same length, as a loop: numba's slice assignment
+    checks the shapes with an error message whose formatting took seconds to compile."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@jit
 def pow2(x):
     """The power of two nearest to ``x`` > 0 (1 for zero, a negative or a non-finite ``x``).
 
@@ -601,14 +609,14 @@ def refine_scaled(M, q, z):
             break
         if not (r < best_r or (rounds == 0 and r <= best_r)):
             break
-        best[:] = cand
-        w[:] = wc
+        copy_into(best, cand)
+        copy_into(w, wc)
         best_r = r
         improved = True
         if best_r == 0.0:
             break
     if improved:
-        z[:] = best
+        copy_into(z, best)
     return improved
 
 

@@ -47,6 +47,7 @@ from .kernels import (
     RAY_TERMINATION,
     SOLVED,
     Kind,
+    copy_into,
     jit,
     lcp_residual,
     refine_scaled,
@@ -329,7 +330,7 @@ def lemke_scaled(opt, M, q, z0, z):
             if qmin >= -tol * qmax and lcp_residual(M, q, cand) <= tol:
                 code = SOLVED
                 aux = RAY_ZERO_SOLVES
-                z[:] = cand
+                copy_into(z, cand)
     elif kcode == LEMKE_MAX_ITER:
         code = MAX_ITERATIONS
     else:

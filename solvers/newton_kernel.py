@@ -28,6 +28,7 @@ from .kernels import (
     NOT_CONVERGED,
     NUMERICAL_FAILURE,
     SOLVED,
+    copy_into,
     jit,
     lcp_residual,
     lu_factor,
@@ -147,9 +148,9 @@ def newton_scaled(opt, M, q, z0, z):
                 support[i] = z[i] > w[i]
             if not same:
                 tried = True
-                cand[:] = z
+                copy_into(cand, z)
                 if refine_scaled(M, q, cand) and lcp_residual(M, q, cand) <= tol:
-                    z[:] = cand
+                    copy_into(z, cand)
                     return SOLVED, k, SOLVED_BY_SUPPORT
         # the element H = D_a + D_b M of the generalized Jacobian, with (1, (M y)_i) in place
         # of (z_i, w_i) at a degenerate index (y the indicator of the degenerate set)
@@ -224,5 +225,5 @@ def newton_scaled(opt, M, q, z0, z):
             t *= backtrack
             if t < min_step:
                 return NOT_CONVERGED, k, LINE_SEARCH_FAILED
-        z[:] = trial
+        copy_into(z, trial)
     return MAX_ITERATIONS, max_iter, gradient_steps

@@ -61,6 +61,7 @@ from .kernels import (
     Kind,
     contact_residual,
     contact_scales,
+    copy_into,
     finalize_contact,
     jit,
     lcp_residual,
@@ -303,7 +304,7 @@ def pgs_scaled(opt, M, q, z0, z):
     n = q.shape[0]
     z[:] = 0.0
     if usable_start(z0, n):
-        z[:] = z0
+        copy_into(z, z0)
     sweeps = 0
     while True:
         chunk = min(_CHUNK, max_iter - sweeps)
@@ -314,7 +315,7 @@ def pgs_scaled(opt, M, q, z0, z):
         if polish and lcp_residual(M, q, z) <= _POLISH_BELOW:
             refined, improved = refine(M, q, z)
             if improved and lcp_residual(M, q, refined) <= tol:
-                z[:] = refined
+                copy_into(z, refined)
                 return SOLVED, sweeps, SOLVED_BY_SUPPORT
     return _code(kcode), sweeps, index
 
@@ -369,7 +370,7 @@ def pgs_contact(opt, G, c, nn, bil, mu, nof, bound, sign, warm, imp):
                 refined = refine_contact(G, c, nn, bil, mu, nof, bound, sign, imp)
                 r = contact_residual(G, c, nn, bil, mu, nof, bound, sign, refined)
                 if r <= tol:
-                    imp[:] = refined
+                    copy_into(imp, refined)
                     return SOLVED, sweeps, SOLVED_BY_SUPPORT, r
     for i in range(m):
         imp[i] = P[i] * p_ref

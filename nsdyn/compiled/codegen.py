@@ -868,8 +868,11 @@ class _Gen:
             f"tw_I[{int(H.KIND2)}] = kind2",
             f"tw_I[{int(H.N_OPT)}] = {n_opt}",
             f"tw_I[{int(H.N_OPT2)}] = {n_opt2}",
-            f"tw_F[:{n_opt}] = opt",
-            f"tw_F[{n_opt}:{n_opt + n_opt2}] = opt2",
+            # loops, not slice assignments, whose shape check numba compiles with its error message
+            f"for j_o in range({n_opt}):",
+            "    tw_F[j_o] = opt[j_o]",
+            f"for j_o in range({n_opt2}):",
+            f"    tw_F[{n_opt} + j_o] = opt2[j_o]",
             *(f"rn{i} = 0" for i in range(nc)),
             *(f"rt{i} = 0" for i in fr),
         ]

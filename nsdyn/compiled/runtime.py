@@ -41,7 +41,7 @@ from numba.core.types import FunctionType, WrapperAddressProtocol
 from numba.extending import intrinsic, typeof_impl
 
 from nsdyn.contact_step import Slot, solve_step, sticking
-from nsdyn.solvers.kernels import jit, pow2, refine_scaled
+from nsdyn.solvers.kernels import copy_into, jit, pow2, refine_scaled
 
 __all__ = [
     "pow2_bits",
@@ -280,7 +280,7 @@ def contact_velocity(
             stuck[rows[na + t] - nc] = flags[t]
     pn[:] = 0.0
     pt[:] = 0.0
-    ue[:] = uf
+    copy_into(ue, uf)
     for r in range(m):
         row = rows[r]
         if r < na:
