@@ -27,7 +27,7 @@ import warnings
 
 from numba import njit
 
-__all__ = ["KernelCacheWarning", "cached_njit", "guard", "warn_once"]
+__all__ = ["KernelCacheWarning", "cached_njit", "guard", "unliteral_calls", "warn_once"]
 
 
 class KernelCacheWarning(UserWarning):
@@ -92,20 +92,45 @@ def _install_locators() -> None:
 
 def cached_njit(**options):
     """``numba.njit(cache=True, **options)`` as a decorator; without the disk cache where numba
-    finds no writable location for it (one warning)."""
+    finds no writable location for it (one warning). Calls from compiled code are typed without
+    literals (:func:`unliteral_calls`)."""
 
     def decorate(func):
         try:
-            return njit(cache=True, **options)(func)
+            dispatcher = njit(cache=True, **options)(func)
         except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available"
             warn_once(
                 "numba-locator",
                 f"numba finds no writable place for its cache ({exc}); nsdyn's compiled functions are "
                 "compiled in memory in every process (set NUMBA_CACHE_DIR to a writable directory)",
             )
-            return njit(**options)(func)
+            dispatcher = njit(**options)(func)
+        return unliteral_calls(dispatcher)
 
     return decorate
+
+
+def unliteral_calls(dispatcher):
+    """Type the calls of ``dispatcher`` from compiled code by their arguments' plain types.
+
+    numba types a constant argument (``solve(0, ...)``, or a variable only ever
+    assigned a constant) as a literal, ``Literal[int](0)``, and compiles the
+    callee again for it, and every function below it that the literal reaches:
+    the run-time contact step's callback compiled ``solve_step`` and the solvers
+    under it twice, once for ``int64`` and once for ``Literal[int](0)``. nsdyn's
+    compiled functions never need a literal, so their calls are typed with
+    ``numba.core.types.unliteral`` of each argument: one machine code per
+    function and plain argument types. Returns ``dispatcher``.
+    """
+    from numba.core import types
+
+    typed = dispatcher.get_call_template
+
+    def get_call_template(args, kws):
+        return typed(tuple(types.unliteral(a) for a in args), {k: types.unliteral(v) for k, v in kws.items()})
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
 
 
 def guard() -> None:

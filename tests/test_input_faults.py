@@ -220,3 +220,42 @@ def test_no_writable_place_for_numbas_cache_compiles_in_memory(monkeypatch):
         warnings.simplefilter("error")
         g = numba_cache.cached_njit()(lambda x: x + 1.0)  # one warning per process
     assert g(1.0) == 2.0
+
+
+def test_a_constant_argument_does_not_compile_the_callee_again():
+    """numba types a constant argument as a literal and compiles the callee (and what it calls)
+    once more for it; the calls of nsdyn's compiled functions are typed by plain types."""
+    import numba
+
+    f = numba_cache.unliteral_calls(numba.njit(lambda a, k: a + k))
+
+    @numba.njit
+    def g(a):
+        z = 0
+        return f(a, 0) + f(a, 1) + f(a, z)
+
+    assert g(1.0) == 4.0
+    assert [[str(t) for t in sig] for sig in f.signatures] == [["float64", "int64"]]
+
+
+def test_every_compiled_function_of_nsdyn_types_its_calls_without_literals():
+    import importlib
+    import pkgutil
+    import sys
+
+    from numba.core.registry import CPUDispatcher
+
+    import nsdyn.compiled.runtime  # noqa: F401 - imports the contact step and the solvers' kernels
+    import nsdyn.solvers
+
+    for info in pkgutil.iter_modules(nsdyn.solvers.__path__):
+        importlib.import_module(f"nsdyn.solvers.{info.name}")
+    found = [
+        (name, key, value)
+        for name, module in list(sys.modules.items())
+        if name.startswith("nsdyn.")
+        for key, value in vars(module).items()
+        if isinstance(value, CPUDispatcher) and value.py_func.__module__ == name
+    ]
+    assert len(found) > 50  # the solvers, the contact step, the runtime
+    assert [f"{name}.{key}" for name, key, d in found if "get_call_template" not in vars(d)] == []
