@@ -130,9 +130,8 @@ class Model:
                     raise ValueError(text)
                 return value
         except ValueError:
-            raise ParameterError(
-                f"parameter `{name}` of model {self.name!r} expects a {kind.__name__}, got {text!r}"
-            ) from None
+            what = {bool: "true or false", int: "an integer", float: "a finite float"}.get(kind, "a string")
+            raise ParameterError(f"parameter `{name}` of model {self.name!r} expects {what}, got {text!r}") from None
         return text
 
 

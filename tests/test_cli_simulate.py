@@ -42,7 +42,7 @@ def test_model_file_by_path_with_parameters(tmp_path, models_dir):
     ("args", "needle"),
     [
         (["--set", "nope=1"], "unknown parameter 'nope' for model 'bouncing_ball'"),
-        (["--set", "e=high"], "parameter `e` of model 'bouncing_ball' expects a float, got 'high'"),
+        (["--set", "e=high"], "parameter `e` of model 'bouncing_ball' expects a finite float, got 'high'"),
         (["--dt", "-1"], "`dt` must be a finite number > 0 [s], got -1.0"),
         (["--solver", "nope"], "no solver named 'nope'"),
         (["--set", "e=1.5"], "`restitution` must be in [0, 1], got 1.5"),

@@ -105,8 +105,10 @@ def test_unknown_model_parameter():
     model = load_model("bouncing_ball")
     with pytest.raises(ParameterError, match=r"unknown parameter\(s\) \['hh'\] for model 'bouncing_ball'"):
         model.build(hh=1.0)
-    with pytest.raises(ParameterError, match="expects a float, got 'abc'"):
+    with pytest.raises(ParameterError, match="expects a finite float, got 'abc'"):
         model.convert("h0", "abc")
+    with pytest.raises(ParameterError, match="`h0` of model 'bouncing_ball' expects a finite float, got 'nan'"):
+        model.convert("h0", "nan")
 
 
 def test_unknown_solver_lists_the_registered_ones():
