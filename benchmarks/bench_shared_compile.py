@@ -66,7 +66,9 @@ def main(argv=None) -> int:
     known = ("refine", "contact_step", "solve_step")
     bad = [c for c in names if c not in known]
     if bad or args.repeats < 1:
-        ap.error(f"--callbacks takes {', '.join(known)} and --repeats >= 1, got {args.callbacks!r}, {args.repeats}")
+        ap.error(
+            f"--callbacks takes {', '.join(known)} and --repeats >= 1, got {args.callbacks!r}, {args.repeats}"
+        )
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     if args.markdown:
         print("| callback | compile CPU [s] | functions | specializations |")
@@ -78,7 +80,8 @@ def main(argv=None) -> int:
         if args.markdown:
             print(f"| `{name}` | {cpu} | {r['functions']} | {r['specializations']} |")
         else:
-            print(f"{name:14s} compile CPU {cpu} s, {r['functions']} functions, {r['specializations']} specializations")
+            counts = f"{r['functions']} functions, {r['specializations']} specializations"
+            print(f"{name:14s} compile CPU {cpu} s, {counts}")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 

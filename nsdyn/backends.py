@@ -33,10 +33,14 @@ def check_backend(backend: str) -> str:
 
 
 def compiled_backend(
-    scene: Scene, solver: str | LCPSolver, backend: str, theta: float | None = None
+    scene: Scene,
+    solver: str | LCPSolver,
+    backend: str,
+    theta: float | None = None,
+    fallback: str | LCPSolver | None = None,
 ) -> ModuleType | None:
-    """The :mod:`nsdyn.compiled` package if ``backend`` runs ``scene`` with ``solver`` on the
-    kernels, ``None`` for the reference path.
+    """The :mod:`nsdyn.compiled` package if ``backend`` runs ``scene`` with ``solver`` (and its
+    ``fallback``) on the kernels, ``None`` for the reference path.
 
     Parameters
     ----------
@@ -48,6 +52,9 @@ def compiled_backend(
         ``"compiled"``: the kernels or an error; ``"python"``: the reference path.
     theta : float, optional
         The midpoint rule's ``theta`` (the kernels run only the midpoint, 0.5).
+    fallback : str or LCPSolver, optional
+        The solver of a step the first one fails (a plain run's ``fallback``): the
+        kernels run only where both solvers have a compiled form.
 
     Raises
     ------
@@ -62,16 +69,17 @@ def compiled_backend(
         from nsdyn import compiled
     except ImportError:  # numba missing: the reference path only
         compiled = None
-    if compiled is not None and compiled.supports(scene, solver, theta=theta):
+    if compiled is not None and compiled.supports(scene, solver, theta=theta, fallback=fallback):
         return compiled
     if backend == "compiled":
         why = (
             "numba is missing"
             if compiled is None
-            else "; ".join(compiled.explain(scene, solver, theta=theta))
+            else "; ".join(compiled.explain(scene, solver, fallback=fallback, theta=theta))
         )
+        with_fallback = "" if fallback is None else f" and fallback {fallback!r}"
         raise ParameterError(
             f"the compiled backend (--backend compiled) does not support scene {scene.name!r} "
-            f"with solver {solver!r}: {why}"
+            f"with solver {solver!r}{with_fallback}: {why}"
         )
     return None

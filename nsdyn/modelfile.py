@@ -131,7 +131,9 @@ class Model:
                 return value
         except ValueError:
             what = {bool: "true or false", int: "an integer", float: "a finite float"}.get(kind, "a string")
-            raise ParameterError(f"parameter `{name}` of model {self.name!r} expects {what}, got {text!r}") from None
+            raise ParameterError(
+                f"parameter `{name}` of model {self.name!r} expects {what}, got {text!r}"
+            ) from None
         return text
 
 

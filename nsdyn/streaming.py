@@ -21,6 +21,7 @@ the chunk's start, which can differ from one long run's in the last bit.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 from pathlib import Path
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from nsdyn.backends import compiled_backend
+from nsdyn.errors import StepFailure
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
@@ -67,9 +69,16 @@ class StreamedRun:
     settings: dict[str, Any]
 
 
-def simulator(scene: Scene, solver: str | LCPSolver, backend: str, theta: float | None = None):
+def simulator(
+    scene: Scene,
+    solver: str | LCPSolver,
+    backend: str,
+    theta: float | None = None,
+    fallback: str | LCPSolver | None = None,
+):
     """The run function ``backend`` asks for: :func:`nsdyn.compiled.simulate` (``"compiled"``, or
-    ``"auto"`` where the kernels run the scene), else :func:`nsdyn.stepping.simulate`.
+    ``"auto"`` where the kernels run the scene with ``solver`` and ``fallback``), else
+    :func:`nsdyn.stepping.simulate`.
 
     Raises
     ------
@@ -77,7 +86,7 @@ def simulator(scene: Scene, solver: str | LCPSolver, backend: str, theta: float 
         For an unknown ``backend``, or ``"compiled"`` with a scene or solver the kernels do not
         run (the message says why).
     """
-    compiled = compiled_backend(scene, solver, backend, theta)
+    compiled = compiled_backend(scene, solver, backend, theta, fallback)
     return simulate if compiled is None else compiled.simulate
 
 
@@ -126,13 +135,13 @@ def simulate_to_csv(
     ParameterError
         For bad arguments (naming them), before any step.
     StepFailure
-        As :func:`nsdyn.simulate` does; the rows of the steps before the failing chunk are in
+        As :func:`nsdyn.simulate` does; the rows of every step before the failing one are in
         the file (a note on the exception says how many, to which time).
     """
     dt, steps = check_duration(dt, t_end, steps, t0)
     record_every = check_count("record_every", record_every, 1)
     chunk_rows = check_count("chunk_rows", chunk_rows, 1)
-    run = simulator(scene, solver, backend, theta)
+    run = simulator(scene, solver, backend, theta, fallback)
     if run is not simulate:  # the compiled kernel: a call per chunk
 
         def chunk(n, t, q, u, stuck):
@@ -155,31 +164,52 @@ def simulate_to_csv(
     stats = Stats()
     settings: dict[str, Any] = {}
     fh = writer = None  # the file is made once the first chunk is computed: a refused run leaves none
+
+    def write(traj) -> None:
+        nonlocal fh, writer, rows, t_last
+        data = np.column_stack([traj.t, traj.q, traj.u])
+        if fh is None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fh = path.open("w", newline="")
+            writer = csv.writer(fh)
+            writer.writerow(traj.header)
+        # a chunk's first row is the last one's end state, written already
+        writer.writerows([repr(float(v)) for v in row] for row in (data if chunks == 0 else data[1:]))
+        fh.flush()
+        rows += len(data) - (chunks > 0)
+        t_last = float(traj.t[-1])
+
     try:
         while chunks == 0 or done < steps:
             n = min(per_chunk, steps - done)
+            start = t0 + done * dt
             try:
-                traj = chunk(n, t0 + done * dt, q, u, stuck)
+                traj = chunk(n, start, q, u, stuck)
+            except StepFailure as exc:
+                # the chunk's steps before the failing one are run again and written, so that the
+                # file holds every step computed (and not an earlier run's rows)
+                ok = int(round((exc.t - start) / dt))
+                if 0 <= ok < n:
+                    with contextlib.suppress(Exception):
+                        write(chunk(ok, start, q, u, stuck))
+                if fh is not None:
+                    exc.add_note(f"the {_rows(rows)} to t = {t_last:.9g} s are in {str(path)!r}")
+                raise
             except Exception as exc:
                 if rows:
-                    exc.add_note(f"the {rows} rows to t = {t_last:.9g} s are in {str(path)!r}")
+                    exc.add_note(f"the {_rows(rows)} to t = {t_last:.9g} s are in {str(path)!r}")
                 raise
-            data = np.column_stack([traj.t, traj.q, traj.u])
-            if fh is None:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                fh = path.open("w", newline="")
-                writer = csv.writer(fh)
-                writer.writerow(traj.header)
-            # a chunk's first row is the last one's end state, written already
-            writer.writerows([repr(float(v)) for v in row] for row in (data if chunks == 0 else data[1:]))
-            fh.flush()
-            rows += len(data) - (chunks > 0)
+            write(traj)
             chunks += 1
             done += n
-            q, u, stuck, t_last = traj.q[-1], traj.u[-1], traj.stuck_end, float(traj.t[-1])
+            q, u, stuck = traj.q[-1], traj.u[-1], traj.stuck_end
             stats = stats.merge(traj.stats)
             settings = traj.settings
     finally:
         if fh is not None:
             fh.close()
     return StreamedRun(path=path, rows=rows, chunks=chunks, stats=stats, settings=settings)
+
+
+def _rows(n: int) -> str:
+    return "1 row" if n == 1 else f"{n} rows"

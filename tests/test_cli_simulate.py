@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import subprocess
 import sys
 
@@ -157,3 +158,52 @@ def test_a_failing_streamed_run_keeps_the_rows_before_it(tmp_path, capsys):
     assert header == ["t", "y", "u_y"]
     assert len(data) == 51 and data[-1, 0] == pytest.approx(0.05)  # chunks of 10 steps up to t = 0.05 s
     assert np.all(np.isfinite(data))
+
+
+def _late_nan(g, v, t, t_bad):
+    return math.nan if t > t_bad else 0.0
+
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_a_step_failing_in_the_first_chunk_leaves_every_step_before_it(tmp_path, backend):
+    """A failing step inside a chunk: the steps before it are in the file (on either path), not
+    an earlier run's rows that were there before."""
+    import nsdyn
+    from nsdyn.errors import StepFailure
+    from nsdyn.streaming import simulate_to_csv
+
+    b = nsdyn.SceneBuilder("late_nan")
+    ball = b.point_mass("ball", mass=1.0, y="y")
+    floor = b.gap("floor", b.fixed_point(), ball.point())
+    b.constant_force("gravity", {"y": -9.81})
+    b.function_force("bad", floor, _late_nan, (0.05,))
+    b.unilateral("floor", floor, restitution=0.5)
+    b.initial(q={"y": 1.0})
+    scene = b.build()
+    out = tmp_path / "run.csv"
+    out.write_text("t,x,u_x\n0.0,1.0,2.0\n0.5,1.0,2.0\n")  # an earlier run of another scene
+    with pytest.raises(StepFailure, match="at t = 0.05 s") as info:
+        simulate_to_csv(scene, out, dt=1e-3, steps=1000, backend=backend)
+    assert info.value.__notes__ == [f"the 51 rows to t = 0.05 s are in {str(out)!r}"]
+    header, data = read_csv(out)
+    assert header == ["t", "y", "u_y"]
+    assert len(data) == 51 and data[-1, 0] == pytest.approx(0.05)
+    t = data[:, 0]
+    assert np.allclose(data[:, 1], 1.0 - 0.5 * 9.81 * t**2, rtol=1e-12)  # the midpoint rule falls exactly
+
+
+def test_auto_runs_on_the_python_path_where_the_fallback_has_no_compiled_form(tmp_path):
+    pytest.importorskip("qpsolvers")
+    pytest.importorskip("osqp")
+    from nsdyn.errors import ParameterError
+    from nsdyn.modelfile import load_model
+    from nsdyn.streaming import simulate_to_csv
+
+    scene = load_model("bouncing_ball").build()
+    run = simulate_to_csv(scene, tmp_path / "a.csv", dt=1e-3, steps=100, solver="lemke", fallback="qp:osqp")
+    assert run.settings["path"] == "python"
+    with pytest.raises(ParameterError, match="with solver 'lemke' and fallback 'qp:osqp': .*qp:osqp"):
+        simulate_to_csv(scene, tmp_path / "c.csv", dt=1e-3, steps=100, solver="lemke", fallback="qp:osqp",
+                        backend="compiled")  # fmt: skip
+    assert main(["simulate", "bouncing_ball", "--t-end", "0.1", "--solver", "lemke", "--fallback", "qp:osqp",
+                 "--out", str(tmp_path / "cli.csv")]) == 0  # fmt: skip

@@ -243,10 +243,10 @@ def test_every_compiled_function_of_nsdyn_types_its_calls_without_literals():
     import pkgutil
     import sys
 
+    import nsdyn.solvers
     from numba.core.registry import CPUDispatcher
 
     import nsdyn.compiled.runtime  # noqa: F401 - imports the contact step and the solvers' kernels
-    import nsdyn.solvers
 
     for info in pkgutil.iter_modules(nsdyn.solvers.__path__):
         importlib.import_module(f"nsdyn.solvers.{info.name}")

@@ -158,7 +158,7 @@ def test_set_takes_comma_separated_lists(wrmma):
     assert got == {"n_hammers": 2, "k": (2.0, 1.5), "side": (1, -1), "m_hammer": 1e-8, "tethered": True}
     assert parse_assignments(wrmma, ["m_hammer=1e-8,2e-8", "m_hammer=none"]) == {"m_hammer": None}
     assert parse_assignments(wrmma, ["m_hammer=1e-8, 2e-8"]) == {"m_hammer": (1e-8, 2e-8)}
-    with pytest.raises(ParameterError, match=r"parameter `side` of model 'wrmma' expects an integer, got '1.5'"):
+    with pytest.raises(ParameterError, match=r"`side` of model 'wrmma' expects an integer, got '1.5'"):
         parse_assignments(wrmma, ["side=1,1.5"])
     with pytest.raises(ParameterError, match=r"parameter `k`: empty item in the list '2,'"):
         parse_assignments(wrmma, ["k=2,"])

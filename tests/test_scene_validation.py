@@ -107,7 +107,7 @@ def test_unknown_model_parameter():
         model.build(hh=1.0)
     with pytest.raises(ParameterError, match="expects a finite float, got 'abc'"):
         model.convert("h0", "abc")
-    with pytest.raises(ParameterError, match="`h0` of model 'bouncing_ball' expects a finite float, got 'nan'"):
+    with pytest.raises(ParameterError, match="model 'bouncing_ball' expects a finite float, got 'nan'"):
         model.convert("h0", "nan")
 
 

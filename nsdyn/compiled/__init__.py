@@ -153,8 +153,10 @@ class CompiledFallbackWarning(UserWarning):
     gap or observable, typically a researcher's own class or function) has no compiled form."""
 
 
-def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: float | None = None) -> bool:
-    """True if a compiled kernel runs ``scene`` with ``solver`` (see :func:`explain`).
+def supports(
+    scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: float | None = None, fallback=None
+) -> bool:
+    """True if a compiled kernel runs ``scene`` with ``solver`` and ``fallback`` (see :func:`explain`).
 
     When a part of the scene has no compiled form (a class defined outside
     nsdyn without ``compiled_form``, a function numba cannot compile), a
@@ -162,7 +164,7 @@ def supports(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, theta: floa
     (about a thousand times slower) Python path.
     """
     try:
-        reasons = explain(scene, solver, theta=theta)
+        reasons = explain(scene, solver, fallback=fallback, theta=theta)
     except Exception:
         return False
     parts = set(emitters.reasons(scene)) if reasons else set()
