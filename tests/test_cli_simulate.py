@@ -207,3 +207,30 @@ def test_auto_runs_on_the_python_path_where_the_fallback_has_no_compiled_form(tm
                         backend="compiled")  # fmt: skip
     assert main(["simulate", "bouncing_ball", "--t-end", "0.1", "--solver", "lemke", "--fallback", "qp:osqp",
                  "--out", str(tmp_path / "cli.csv")]) == 0  # fmt: skip
+
+
+def test_default_dt_is_the_step_of_a_periodic_model_too(tmp_path):
+    """``DEFAULT_DT`` is used without --dt and --steps-per-period, also where the model declares
+    a forcing period (which otherwise gives period / 1000)."""
+    model = tmp_path / "driven.py"
+    model.write_text(
+        "import nsdyn\n"
+        "DEFAULT_DT = 2e-4\n"
+        "def build(f: float = 10.0) -> nsdyn.Scene:\n"
+        "    b = nsdyn.SceneBuilder('driven')\n"
+        "    b.point_mass('m', mass=1.0, x='x')\n"
+        "    b.spring('k', b.linear_gap('s', {'x': 1.0}), stiffness=100.0)\n"
+        "    b.period = 1.0 / f\n"
+        "    return b.build()\n"
+    )
+    out = tmp_path / "a.csv"
+    assert main(["simulate", str(model), "--t-end", "0.01", "--out", str(out)]) == 0
+    _, data = read_csv(out)
+    assert len(data) == 51 and np.allclose(np.diff(data[:, 0]), 2e-4, rtol=1e-9)
+    assert main(["simulate", str(model), "--periods", "1", "--out", str(out)]) == 0
+    _, data = read_csv(out)
+    assert len(data) == 501  # 0.1 s of steps of 2e-4 s
+    model.write_text(model.read_text().replace("DEFAULT_DT = 2e-4\n", ""))
+    assert main(["simulate", str(model), "--periods", "1", "--out", str(out)]) == 0
+    _, data = read_csv(out)
+    assert len(data) == 1001  # period / 1000

@@ -89,12 +89,12 @@ def run(args: argparse.Namespace) -> int:
         dt = period / args.steps_per_period
     elif args.dt is not None:
         dt = args.dt
+    elif getattr(model.module, "DEFAULT_DT", None) is not None:
+        dt = model.module.DEFAULT_DT
     elif period is not None:
         dt = period / 1000
     else:
-        dt = getattr(model.module, "DEFAULT_DT", None)
-        if dt is None:
-            raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
+        raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
     solver = args.solver or DEFAULT_SOLVER
     from nsdyn.sweep import check_output
 
