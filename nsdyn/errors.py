@@ -129,3 +129,14 @@ class StepFailure(SolverFailure):
         super().__init__(message, result)
         self.t = t
         self.active = active
+
+    @classmethod
+    def non_finite_contact_data(cls, t: float, active: tuple[str, ...]) -> StepFailure:
+        """The failure of a step whose contact problem holds a NaN or an infinity: a force or
+        the state blew up before the contacts were solved (both paths raise this one)."""
+        return cls(
+            f"non-finite velocity before the contact problem of the step at t = {t:.9g} s "
+            f"(active contacts: {', '.join(active)}): a force or the state is not finite",
+            t,
+            tuple(active),
+        )

@@ -320,6 +320,8 @@ class MoreauMidpoint:
             Wt = np.ascontiguousarray(W.T)
             G = np.ascontiguousarray(Wt @ MinvW)
         c = Wt @ u_free + s.eps * (Wt @ u)
+        if not np.isfinite(c).all():
+            raise StepFailure.non_finite_contact_data(t, s.names[: a.size])
         if s.surface is not None:
             # moving counter-surface: gamma_T = w_T^T u - v_s, at both ends of the step
             c[a.size :] -= s.surface

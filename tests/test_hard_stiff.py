@@ -245,3 +245,29 @@ def test_bilateral_constraint_does_not_drift_in_ten_million_steps():
     E = 0.5 * np.sum(traj.u**2, axis=1) + 0.5 * 100.0 * traj.q[:, 0] ** 2
     omega_dt = math.sqrt(100.0 / 2.0) * 1e-4
     assert np.all(E <= E[0] / (1 - (omega_dt / 2) ** 2) * (1 + 1e-6))
+
+
+def _stiff_law(g, v, t, k):
+    return -k * g
+
+
+def test_a_law_stiffer_than_the_step_fails_at_its_step_against_a_contact():
+    """A force law the stability check cannot see (a function of the gap) blows up against a
+    closed contact: the step that meets it fails with its time, the same on both paths, instead
+    of the contact solver refusing its data."""
+    from nsdyn import compiled
+    from nsdyn.errors import StepFailure
+
+    b = nsdyn.SceneBuilder("stiff law")
+    b.point_mass("p", mass=1e-3, x="x")
+    b.function_force("spring", b.linear_gap("anchor", {"x": 1.0}), _stiff_law, (1e9,))
+    b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-6), restitution=0.5)
+    b.initial(q={"x": 0.0}, u={"x": 1.0})
+    scene = b.build()
+    failures = []
+    for run in (nsdyn.simulate, compiled.simulate):
+        with pytest.raises(StepFailure, match=r"non-finite velocity before the contact problem") as info:
+            run(scene, dt=1e-5, t_end=1e-2)
+        failures.append((str(info.value), info.value.t, info.value.active))
+    assert failures[0] == failures[1]
+    assert 0.0 < failures[0][1] < 1e-2 and failures[0][2] == ("stop",)

@@ -331,7 +331,7 @@ class Kernel:
         if code is Fail.NONFINITE_VELOCITY:
             raise StepFailure(f"non-finite velocity after the step at t = {t:.9g} s", t, active)
         if code is Fail.BAD_DATA or (code is Fail.CONTACT and status == Code.BAD_DATA):
-            raise ParameterError("`q` holds a NaN or an infinity")
+            raise StepFailure.non_finite_contact_data(t, active)
         if code is Fail.CONTACT and status == Code.SINGULAR_BILATERAL:
             raise ModelError(
                 "the bilateral constraints are redundant or inconsistent (their Delassus block is singular)"
