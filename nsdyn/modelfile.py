@@ -176,7 +176,11 @@ def load_model(model: str | Path | ModuleType | Model) -> Model:
             if spec is None or spec.loader is None:
                 raise ModelError(f"cannot load model file {text!r}")
             module = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(module)
+            try:
+                spec.loader.exec_module(module)
+            except SyntaxError as exc:
+                where = f"{exc.msg} (line {exc.lineno})"
+                raise ModelError(f"model file {text!r} does not parse: {where}") from None
         else:
             if text not in bundled_models():
                 raise ModelError(

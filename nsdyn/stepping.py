@@ -29,7 +29,7 @@ import numpy as np
 
 from nsdyn.contact_problem import ContactProblem, ContactSolution
 from nsdyn.contact_step import Slot, n_sign_candidates, sign_candidate, solve_step, sticking
-from nsdyn.errors import ParameterError, StepFailure
+from nsdyn.errors import NsdynError, ParameterError, StepFailure
 from nsdyn.forces import ConstantForce
 from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
@@ -223,7 +223,18 @@ class MoreauMidpoint:
         """``h(q, u, t)`` [N], shape (n,)."""
         h = self._h_const.copy()
         for element in self._dynamic:
-            element.add_to(h, q, u, t)
+            try:
+                element.add_to(h, q, u, t)
+            except NsdynError:
+                raise
+            except Exception as exc:  # a researcher's law raised: name it and the step
+                start = t - 0.5 * self.dt  # t is the step's midpoint
+                raise StepFailure(
+                    f"force element {element.name!r} failed in the step at t = {start:.9g} s: "
+                    f"{type(exc).__name__}: {exc}",
+                    start,
+                    (),
+                ) from exc
         return h
 
     def gaps(self, q: np.ndarray) -> np.ndarray:

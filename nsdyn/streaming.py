@@ -193,11 +193,11 @@ def simulate_to_csv(
                     with contextlib.suppress(Exception):
                         write(chunk(ok, start, q, u, stuck))
                 if fh is not None:
-                    exc.add_note(f"the {_rows(rows)} to t = {t_last:.9g} s are in {str(path)!r}")
+                    exc.add_note(_kept(rows, t_last, path))
                 raise
             except Exception as exc:
                 if rows:
-                    exc.add_note(f"the {_rows(rows)} to t = {t_last:.9g} s are in {str(path)!r}")
+                    exc.add_note(_kept(rows, t_last, path))
                 raise
             write(traj)
             chunks += 1
@@ -211,5 +211,7 @@ def simulate_to_csv(
     return StreamedRun(path=path, rows=rows, chunks=chunks, stats=stats, settings=settings)
 
 
-def _rows(n: int) -> str:
-    return "1 row" if n == 1 else f"{n} rows"
+def _kept(rows: int, t_last: float, path: Path) -> str:
+    """The note on a failed run's exception: what its file holds."""
+    what = "1 row" if rows == 1 else f"{rows} rows"
+    return f"{str(path)!r} holds the {what} to t = {t_last:.9g} s"

@@ -144,6 +144,7 @@ def test_a_failing_streamed_run_keeps_the_rows_before_it(tmp_path, capsys):
     """A step that fails (a force that turns non-finite after t = 0.05 s) ends the run with one
     clear error; the chunks written before it stay in the file."""
     import nsdyn
+    from nsdyn.errors import StepFailure
     from nsdyn.streaming import simulate_to_csv
 
     b = nsdyn.SceneBuilder("failing")
@@ -151,9 +152,9 @@ def test_a_failing_streamed_run_keeps_the_rows_before_it(tmp_path, capsys):
     b.user_force("push", lambda q, u, t: np.array([np.nan if t > 0.05 else -9.81]), acts_on=["y"])
     scene = b.build()
     out = tmp_path / "partial.csv"
-    with pytest.raises(ValueError, match="user force 'push' returned a non-finite value") as info:
+    with pytest.raises(StepFailure, match="'push' failed .* user force 'push' returned a non-finite") as info:
         simulate_to_csv(scene, out, dt=1e-3, steps=1000, backend="python", chunk_rows=10)
-    assert info.value.__notes__ == [f"the 51 rows to t = 0.05 s are in {str(out)!r}"]
+    assert info.value.__notes__ == [f"{str(out)!r} holds the 51 rows to t = 0.05 s"]
     header, data = read_csv(out)
     assert header == ["t", "y", "u_y"]
     assert len(data) == 51 and data[-1, 0] == pytest.approx(0.05)  # chunks of 10 steps up to t = 0.05 s
@@ -184,7 +185,7 @@ def test_a_step_failing_in_the_first_chunk_leaves_every_step_before_it(tmp_path,
     out.write_text("t,x,u_x\n0.0,1.0,2.0\n0.5,1.0,2.0\n")  # an earlier run of another scene
     with pytest.raises(StepFailure, match="at t = 0.05 s") as info:
         simulate_to_csv(scene, out, dt=1e-3, steps=1000, backend=backend)
-    assert info.value.__notes__ == [f"the 51 rows to t = 0.05 s are in {str(out)!r}"]
+    assert info.value.__notes__ == [f"{str(out)!r} holds the 51 rows to t = 0.05 s"]
     header, data = read_csv(out)
     assert header == ["t", "y", "u_y"]
     assert len(data) == 51 and data[-1, 0] == pytest.approx(0.05)
@@ -234,3 +235,81 @@ def test_default_dt_is_the_step_of_a_periodic_model_too(tmp_path):
     assert main(["simulate", str(model), "--periods", "1", "--out", str(out)]) == 0
     _, data = read_csv(out)
     assert len(data) == 1001  # period / 1000
+
+
+def _root_law(g, v, t, k):
+    return k * math.sqrt(g - 1.0)  # math domain error below g = 1
+
+
+def _pole_law(g, v, t, k, g_pole):
+    return k / (g - g_pole)
+
+
+def _ball_with(name, law, params, y0=0.5):
+    import nsdyn
+
+    b = nsdyn.SceneBuilder("ball")
+    ball = b.point_mass("ball", mass=1.0, y="y")
+    floor = b.gap("floor", b.fixed_point(), ball.point())
+    b.constant_force("gravity", {"y": -9.81})
+    b.function_force(name, floor, law, params)
+    b.unilateral("floor", floor, restitution=0.5)
+    b.initial(q={"y": y0})
+    return b.build()
+
+
+def test_a_law_that_raises_is_named_with_its_step():
+    import nsdyn
+    from nsdyn.errors import StepFailure
+
+    scene = _ball_with("root", _root_law, (1.0,))
+    with pytest.raises(StepFailure, match=r"element 'root' failed in the step at t = 0 s: ValueError: math"):
+        nsdyn.simulate(scene, dt=1e-3, steps=10)
+
+
+def test_a_division_by_zero_in_a_law_is_the_same_failure_on_both_paths():
+    """A plain function is compiled with numpy's arithmetic, as the reference path runs it:
+    1/0 is inf, and the step that meets it fails as non-finite on both paths."""
+    import nsdyn
+    from nsdyn import compiled
+    from nsdyn.errors import StepFailure
+
+    scene = _ball_with("pole", _pole_law, (1.0, 0.5))
+    times = []
+    for run in (nsdyn.simulate, compiled.simulate):
+        with (
+            pytest.raises(StepFailure, match=r"non-finite velocity after the step at t = 0 s") as info,
+            np.errstate(divide="ignore"),
+        ):
+            run(scene, dt=1e-3, steps=10)
+        times.append(info.value.t)
+    assert times == [0.0, 0.0]
+
+
+def _guarded_law(g, v, t, g_min):
+    if g < g_min:
+        raise ValueError("the gap is below the law's range")
+    return 0.0
+
+
+def test_an_exception_in_a_compiled_function_is_one_error():
+    """A researcher's function that raises ends the compiled run with a ModelError naming the
+    scene (the reference path names the part and the step), not numba's bare exception."""
+    import nsdyn
+    from nsdyn import compiled
+    from nsdyn.errors import ModelError, StepFailure
+
+    scene = _ball_with("guard", _guarded_law, (0.4,))
+    with pytest.raises(ModelError, match=r"scene 'ball' raised ValueError: the gap is below the law's range"):
+        compiled.simulate(scene, dt=1e-3, steps=1000)
+    with pytest.raises(StepFailure, match=r"element 'guard' failed in the step at t = 0.143 s"):
+        nsdyn.simulate(scene, dt=1e-3, steps=1000)
+
+
+def test_a_model_file_that_does_not_parse_is_one_line(tmp_path, capsys):
+    model = tmp_path / "broken.py"
+    model.write_text("import nsdyn\ndef build(:\n")
+    out = str(tmp_path / "o.csv")
+    assert main(["simulate", str(model), "--t-end", "0.1", "--dt", "1e-3", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "broken.py' does not parse: invalid syntax (line 2)" in err

@@ -307,9 +307,9 @@ def test_user_force_wrong_shape_is_reported():
     b.point_mass("m", mass=1.0, x="x", y="y")
     b.user_force("drag", lambda q, u, t: np.zeros(3), acts_on=["x"])
     scene = b.build()
-    with pytest.raises(ValueError, match="user force 'drag' returned shape"):
+    with pytest.raises(nsdyn.StepFailure, match="user force 'drag' returned shape"):
         nsdyn.simulate(scene, dt=1e-3, steps=2)
-    with pytest.raises(ValueError, match="user force 'drag' returned shape"):
+    with pytest.raises(nsdyn.StepFailure, match="user force 'drag' returned shape"):
         compiled.simulate(scene, dt=1e-3, steps=2)
 
 
@@ -361,10 +361,12 @@ def test_failures_raise_like_the_python_path():
     b.point_mass("m", mass=1.0, x="x")
     b.user_force("spring", lambda q, u, t: np.array([1e300 * q[0] + 1e300]), acts_on=["x"])
     scene = b.build()
-    with pytest.raises((nsdyn.StepFailure, ValueError)):
-        nsdyn.simulate(scene, dt=1.0, steps=5)
-    with pytest.raises((nsdyn.StepFailure, ValueError)):
-        compiled.simulate(scene, dt=1.0, steps=5)
+    failed = []
+    for run in (nsdyn.simulate, compiled.simulate):
+        with pytest.raises(nsdyn.StepFailure, match="element 'spring' failed in the step at t = ") as info:
+            run(scene, dt=1.0, steps=5)
+        failed.append(info.value.t)
+    assert failed[0] == failed[1]
 
 
 def test_kernel_source_does_not_depend_on_what_was_generated_before(wrmma):

@@ -200,7 +200,7 @@ def test_a_user_force_failure_names_the_force_in_array_mode():
         b.point_mass(f"m{i}", mass=1.0, x=f"x{i}")
     b.user_force("burst", burst, acts_on=["x3"])
     scene = b.build()
-    with pytest.raises(ValueError, match="user force 'burst' returned a non-finite value"):
+    with pytest.raises(nsdyn.StepFailure, match="user force 'burst' returned a non-finite value"):
         compiled.simulate(scene, dt=1e-3, steps=5)
 
 

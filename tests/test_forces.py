@@ -61,7 +61,7 @@ def test_bad_user_force_is_reported():
     b = nsdyn.SceneBuilder()
     b.point_mass("mass", mass=1.0, x="x")
     b.user_force("bad", lambda q, u, t: np.array([np.nan]), acts_on=["x"])
-    with pytest.raises(ValueError, match="user force 'bad' returned a non-finite value"):
+    with pytest.raises(nsdyn.StepFailure, match="user force 'bad' returned a non-finite value"):
         nsdyn.simulate(b.build(), dt=1e-3, steps=1)
 
 

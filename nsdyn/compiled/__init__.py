@@ -281,10 +281,7 @@ class Kernel:
             fail,
             *self.callbacks,
         )
-        _first_call(self.key, self.module.periodic, args)
-        code = self.module.periodic(*args)
-        if code:
-            self.raise_failure(int(code), fail, nc, act)
+        self.call(self.module.periodic, args, fail, nc, act)
         return PeriodicResult(
             names=tuple(o.name for o in observables),
             units=tuple(o.unit for o in observables),
@@ -304,6 +301,30 @@ class Kernel:
                 "kernel": self.key,
             },
         )
+
+    def call(self, function, args: tuple, fail: np.ndarray, n_contacts: int, active: np.ndarray) -> None:
+        """Call the kernel function ``function`` (``module.periodic`` or ``module.trajectory``)
+        with ``args``, compiled or loaded first (:func:`_first_call`); a failure it reports is
+        raised (:meth:`raise_failure`).
+
+        Raises
+        ------
+        ModelError
+            If a researcher's compiled function raised (numba's own exceptions, such as
+            ``ZeroDivisionError``, carry no time: the reference path names the step).
+        """
+        _first_call(self.key, function, args)
+        try:
+            code = function(*args)
+        except MemoryError:
+            raise
+        except Exception as exc:  # nsdyn's compiled code returns codes: this came from a user's
+            raise ModelError(
+                f"a compiled function of scene {self.scene.name!r} raised {type(exc).__name__}: {exc} "
+                "(the reference path, --backend python, names the part and the step)"
+            ) from exc
+        if code:
+            self.raise_failure(int(code), fail, n_contacts, active)
 
     def raise_failure(
         self, code: int, fail: np.ndarray, n_contacts: int, active_flags: np.ndarray | None = None
@@ -361,11 +382,15 @@ class Kernel:
             )
         force = scene.forces[int(fail[FailSlot.WHICH])]
         if code is Fail.USER_SHAPE:
-            raise ValueError(
-                f"user force {force.name!r} returned shape ({int(fail[FailSlot.VALUE])},), "
-                f"expected ({scene.n},)"
-            )
-        raise ValueError(f"user force {force.name!r} returned a non-finite value at t={t}")
+            what = f"returned shape ({int(fail[FailSlot.VALUE])},), expected ({scene.n},)"
+        else:
+            what = "returned a non-finite value"
+        raise StepFailure(
+            f"force element {force.name!r} failed in the step at t = {t:.9g} s: ValueError: "
+            f"user force {force.name!r} {what}",
+            t,
+            active,
+        )
 
 
 def _stuck0(scene: Scene, q: np.ndarray, u: np.ndarray, stuck0: Any) -> np.ndarray:
@@ -634,10 +659,7 @@ def simulate(
         fail,
         *kernel.callbacks,
     )
-    _first_call(kernel.key, kernel.module.trajectory, args)
-    code = kernel.module.trajectory(*args)
-    if code:
-        kernel.raise_failure(int(code), fail, nc, act)
+    kernel.call(kernel.module.trajectory, args, fail, nc, act)
     return Trajectory(
         t=T,
         q=Q,

@@ -115,12 +115,13 @@ def library_hash() -> str:
     from nsdyn import contact_step, kinematics
     from nsdyn.solvers import enumeration, kernels, lemke, pgs
 
-    from . import codegen, protocol, runtime
+    from . import codegen, protocol, runtime, user
 
     h = hashlib.sha256()
     # the shared compiled functions too: numba does not notice when a function called by a
-    # cached function changes
-    for module in (runtime, codegen, protocol, contact_step, kinematics, kernels, enumeration, lemke, pgs):
+    # cached function changes (and how a researcher's functions are compiled, user.py)
+    modules = (runtime, codegen, protocol, user, contact_step, kinematics, kernels, enumeration, lemke, pgs)
+    for module in modules:
         h.update(Path(module.__file__).read_bytes())
     try:
         import numba

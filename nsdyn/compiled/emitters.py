@@ -513,13 +513,13 @@ def _user_force(gen, element: UserForce, L) -> None:
     L(f"if {fu}.shape[0] != {n}:")
     L.extend(fail_lines(Fail.USER_SHAPE, time="t", which=str(k), value=f"{fu}.shape[0]"), 1)
     if gen.arrays:
-        nonfinite = fail_lines(Fail.USER_NONFINITE, time="tM", which=str(k), value="j_a")
+        nonfinite = fail_lines(Fail.USER_NONFINITE, time="t", which=str(k), value="j_a")
         gen.loop(L, [f"if not math.isfinite({fu}[j_a]):", *("    " + line for line in nonfinite)])
         gen.loop(L, [f"h[j_a] = h[j_a] + {fu}[j_a]"])
         return
     for j in range(n):
         L(f"if not math.isfinite({fu}[{j}]):")
-        L.extend(fail_lines(Fail.USER_NONFINITE, time="tM", which=str(k), value=str(j)), 1)
+        L.extend(fail_lines(Fail.USER_NONFINITE, time="t", which=str(k), value=str(j)), 1)
     for j in range(n):
         L(f"h{j} = h{j} + {fu}[{j}]")
 

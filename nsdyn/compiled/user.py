@@ -72,7 +72,9 @@ def _dispatcher(func, owner: str, signature: tuple):
     else:
         py = func
         try:
-            disp = numba.njit(func)
+            # numpy's arithmetic, as on the reference path: 1/0 is inf (then the step's
+            # non-finite check names the step), not a ZeroDivisionError without a time
+            disp = numba.njit(func, error_model="numpy")
         except Exception as exc:  # pragma: no cover - njit itself rarely fails
             raise Unsupported(f"{owner}: numba cannot wrap {name}: {exc}") from None
     try:
