@@ -39,10 +39,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``nsdyn`` command; returns the exit status."""
+    from nsdyn.commands.running import INTERRUPTED, one_line_warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args._run(args) or 0)
+        with one_line_warnings(args.command):
+            return int(args._run(args) or 0)
+    except KeyboardInterrupt:  # sweep and reproduce say what their checkpoints kept
+        print(f"nsdyn {args.command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
     except NsdynError as exc:
         notes = "".join(f" ({note})" for note in getattr(exc, "__notes__", ()))
         print(f"nsdyn {args.command}: error: {exc}{notes}", file=sys.stderr)

@@ -27,7 +27,7 @@ import warnings
 
 from numba import njit
 
-__all__ = ["KernelCacheWarning", "cached_njit", "guard", "unliteral_calls", "warn_once"]
+__all__ = ["KernelCacheWarning", "cached_cfunc", "cached_njit", "guard", "unliteral_calls", "warn_once"]
 
 
 class KernelCacheWarning(UserWarning):
@@ -108,6 +108,23 @@ def cached_njit(**options):
         return unliteral_calls(dispatcher)
 
     return decorate
+
+
+def cached_cfunc(signature, func):
+    """``numba.cfunc(signature, cache=True, error_model="numpy")(func)``: a C callback with its
+    machine code cached on disk; compiled in memory where numba finds no writable place for
+    its cache (one warning, as :func:`cached_njit`)."""
+    from numba import cfunc
+
+    try:
+        return cfunc(signature, cache=True, error_model="numpy")(func)
+    except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available"
+        warn_once(
+            "numba-locator",
+            f"numba finds no writable place for its cache ({exc}); nsdyn's compiled functions are "
+            "compiled in memory in every process (set NUMBA_CACHE_DIR to a writable directory)",
+        )
+        return cfunc(signature, error_model="numpy")(func)
 
 
 def unliteral_calls(dispatcher):

@@ -85,7 +85,7 @@ def check_duration(dt: Any, t_end: Any, steps: Any, t0: Any) -> tuple[float, int
         if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
             raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
         steps = int(round((t_end - t0) / dt))
-    return dt, steps
+    return dt, check_count("steps", steps, 0)
 
 
 @dataclasses.dataclass

@@ -136,9 +136,12 @@ def get_solver(solver: str | LCPSolver | type[LCPSolver], **options: Any) -> LCP
         raise SolverNotFound(f"`solver` must be a name, an LCPSolver or an LCPSolver class, got {solver!r}")
     cls = solver_class(solver)
     if not cls.available():
+        needs = [p.strip() for p in (cls.requires or "").split(",") if p.strip()]
+        # the qp extra holds qpsolvers, OSQP and Clarabel; other backends are installed by name
+        hint = "nsdyn[qp]" if set(needs) <= {"qpsolvers", "osqp", "clarabel"} else " ".join(needs)
         raise SolverNotFound(
             f"solver {solver!r} is registered but its backend is not installed "
-            f"(needs {cls.requires or 'an optional package'}; try `pip install nsdyn[qp]`); "
+            f"(needs {cls.requires or 'an optional package'}; try `pip install {hint}`); "
             f"available solvers: {', '.join(available())}"
         )
     return cls(**options)

@@ -259,3 +259,22 @@ def test_every_compiled_function_of_nsdyn_types_its_calls_without_literals():
     ]
     assert len(found) > 50  # the solvers, the contact step, the runtime
     assert [f"{name}.{key}" for name, key, d in found if "get_call_template" not in vars(d)] == []
+
+
+def test_no_writable_place_for_numbas_cache_compiles_callbacks_in_memory(monkeypatch):
+    """The kernels' C callbacks too: compiled in memory, with the one warning, instead of numba's
+    "no locator available" error ending the run."""
+    import numba
+
+    real = numba.cfunc
+
+    def cfunc(signature, cache=False, **options):
+        if cache:
+            raise RuntimeError("cannot cache function '_refine': no locator available for file 'runtime.py'")
+        return real(signature, **options)
+
+    monkeypatch.setattr(numba, "cfunc", cfunc)
+    monkeypatch.setattr(numba_cache, "_WARNED", set())
+    with pytest.warns(KernelCacheWarning, match="no writable place"):
+        callback = numba_cache.cached_cfunc("float64(float64)", lambda x: 2.0 * x)
+    assert callback.ctypes(1.5) == 3.0

@@ -36,11 +36,12 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba import carray, cfunc, types
+from numba import carray, types
 from numba.core.types import FunctionType, WrapperAddressProtocol
 from numba.extending import intrinsic, typeof_impl
 
 from nsdyn.contact_step import Slot, solve_step, sticking
+from nsdyn.numba_cache import cached_cfunc
 from nsdyn.solvers.kernels import copy_into, jit, pow2, refine_scaled
 
 __all__ = [
@@ -430,7 +431,7 @@ def contact_step_c():
     cache, at the first call; ``import`` stays cheap): :func:`contact_velocity` on the blocks
     ``F``, ``I`` (see :func:`layout`), the statistics vector and the expected signs (shape (nc,));
     its code, and the contact of a negative given normal force in ``I[Header.WHICH]``."""
-    return cfunc(CONTACT_STEP_SIGNATURE, cache=True, error_model="numpy")(_contact_step)
+    return cached_cfunc(CONTACT_STEP_SIGNATURE, _contact_step)
 
 
 # -- the callback of the kernels with turning contacts -------------------------------------------
@@ -508,7 +509,7 @@ def solve_step_c():
     the impulses in ``imp`` and the expected signs in ``sign`` (views of ``F``), and its code
     returned. A kernel calls the step solver through it, as the run-time active set calls
     :func:`contact_step_c`, so that compiling the kernel does not compile the solvers again."""
-    return cfunc(SOLVE_STEP_SIGNATURE, cache=True, error_model="numpy")(_solve_step)
+    return cached_cfunc(SOLVE_STEP_SIGNATURE, _solve_step)
 
 
 # -- the callback of the unrolled enumeration's refinement -----------------------------------------
@@ -538,7 +539,7 @@ def refine_c():
     through the callback the kernel does not compile it again (with its
     least-squares solve, about a third of an unrolled kernel's compile time).
     """
-    return cfunc(REFINE_SIGNATURE, cache=True, error_model="numpy")(_refine)
+    return cached_cfunc(REFINE_SIGNATURE, _refine)
 
 
 # -- callbacks as kernel arguments ---------------------------------------------------------------
