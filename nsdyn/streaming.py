@@ -24,13 +24,14 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from nsdyn.backends import compiled_backend
-from nsdyn.errors import StepFailure
+from nsdyn.errors import OutputError, StepFailure
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
@@ -164,18 +165,32 @@ def simulate_to_csv(
     stats = Stats()
     settings: dict[str, Any] = {}
     fh = writer = None  # the file is made once the first chunk is computed: a refused run leaves none
+    whole = 0  # the file's length after the last chunk written whole [bytes]
 
     def write(traj) -> None:
-        nonlocal fh, writer, rows, t_last
+        nonlocal fh, writer, rows, t_last, whole
         data = np.column_stack([traj.t, traj.q, traj.u])
-        if fh is None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fh = path.open("w", newline="")
-            writer = csv.writer(fh)
-            writer.writerow(traj.header)
-        # a chunk's first row is the last one's end state, written already
-        writer.writerows([repr(float(v)) for v in row] for row in (data if chunks == 0 else data[1:]))
-        fh.flush()
+        try:
+            if fh is None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fh = path.open("w", newline="")
+                writer = csv.writer(fh)
+                writer.writerow(traj.header)
+            # a chunk's first row is the last one's end state, written already
+            writer.writerows([repr(float(v)) for v in row] for row in (data if chunks == 0 else data[1:]))
+            fh.flush()
+        except OSError as exc:  # a full disk, a file system gone: stop with what the file holds
+            if fh is not None:
+                with contextlib.suppress(OSError):
+                    fh.close()
+                with contextlib.suppress(OSError):
+                    os.truncate(path, whole)  # no row cut in the middle
+            held = f"it holds the {_rows(rows)} to t = {t_last:.9g} s" if rows else "it holds no rows"
+            raise OutputError(
+                f"cannot write {str(path)!r} ({exc.strerror or exc}); the run stopped at "
+                f"t = {float(traj.t[0]):.9g} s and {held}"
+            ) from None
+        whole = fh.tell()
         rows += len(data) - (chunks > 0)
         t_last = float(traj.t[-1])
 
@@ -206,12 +221,15 @@ def simulate_to_csv(
             stats = stats.merge(traj.stats)
             settings = traj.settings
     finally:
-        if fh is not None:
+        if fh is not None and not fh.closed:
             fh.close()
     return StreamedRun(path=path, rows=rows, chunks=chunks, stats=stats, settings=settings)
 
 
+def _rows(n: int) -> str:
+    return "1 row" if n == 1 else f"{n} rows"
+
+
 def _kept(rows: int, t_last: float, path: Path) -> str:
     """The note on a failed run's exception: what its file holds."""
-    what = "1 row" if rows == 1 else f"{rows} rows"
-    return f"{str(path)!r} holds the {what} to t = {t_last:.9g} s"
+    return f"{str(path)!r} holds the {_rows(rows)} to t = {t_last:.9g} s"

@@ -313,3 +313,38 @@ def test_a_model_file_that_does_not_parse_is_one_line(tmp_path, capsys):
     assert main(["simulate", str(model), "--t-end", "0.1", "--dt", "1e-3", "--out", out]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "broken.py' does not parse: invalid syntax (line 2)" in err
+
+
+def test_a_full_disk_stops_a_streamed_run_with_whole_rows(tmp_path, monkeypatch):
+    """A write that fails (a full disk) stops the run with one OutputError saying what the file
+    holds; the file ends with the last chunk written whole, not in the middle of a row."""
+    import errno
+
+    import nsdyn.streaming as streaming
+    from nsdyn.errors import OutputError
+    from nsdyn.modelfile import load_model
+
+    real = streaming.csv.writer
+
+    class Writer:
+        def __init__(self, fh):
+            self.inner, self.fh, self.calls = real(fh), fh, 0
+
+        def writerow(self, row):
+            self.inner.writerow(row)
+
+        def writerows(self, rows):
+            self.calls += 1
+            if self.calls == 3:
+                self.fh.write("0.0,1.")  # part of a row, then the disk is full
+                raise OSError(errno.ENOSPC, "No space left on device")
+            self.inner.writerows(rows)
+
+    monkeypatch.setattr(streaming.csv, "writer", Writer)
+    out = tmp_path / "ball.csv"
+    scene = load_model("bouncing_ball").build()
+    stopped = r"left on device\); the run stopped at t = 0.02 s and it holds the 21 rows to t = 0.02 s"
+    with pytest.raises(OutputError, match=stopped):
+        streaming.simulate_to_csv(scene, out, dt=1e-3, steps=100, backend="python", chunk_rows=10)
+    header, data = read_csv(out)
+    assert header == ["t", "y", "u_y"] and len(data) == 21 and data[-1, 0] == pytest.approx(0.02)
