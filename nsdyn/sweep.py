@@ -177,6 +177,26 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def model_digest(model: str) -> str:
+    """SHA-256 (16 hex digits) of the source file of ``model`` (a model file's path or a bundled
+    model's name); ``""`` where it has none that can be read."""
+    path = Path(model)
+    if not (model.endswith(".py") or path.exists()):
+        import importlib.util
+
+        try:
+            spec = importlib.util.find_spec(f"nsdyn.models.{model}")
+        except (ImportError, ValueError):
+            spec = None
+        if spec is None or not spec.origin:
+            return ""
+        path = Path(spec.origin)
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    except OSError:
+        return ""
+
+
 @dataclasses.dataclass(frozen=True)
 class Branch:
     """One direction of one grid combination of a sweep: the unit of (parallel) work.
@@ -222,13 +242,17 @@ class Branch:
         }
 
     def identity(self) -> dict[str, Any]:
-        """What determines the branch's results: :meth:`to_dict` without the backend.
+        """What determines the branch's results: :meth:`to_dict` without the backend, with the
+        hash of the model's source file (:func:`model_digest`).
 
         The backend (Python or compiled) computes the same values up to
         rounding, so a checkpoint written by one can be resumed by the other.
+        An edit of the model file (its defaults, its physics) gives another
+        identity: its checkpoints are not resumed with the edited model.
         """
         spec = self.to_dict()
         del spec["settings"]["backend"]
+        spec["model_source"] = model_digest(self.model)
         return spec
 
     @property

@@ -494,3 +494,29 @@ def test_to_xarray_without_xarray_names_the_extra(tmp_path, monkeypatch, no_run,
         result.to_xarray()
     assert main(sweep_argv(tmp_path / "a.nc", "0.9:1.0:0.1")) == 2  # before the run
     assert "nsdyn[xarray]" in capsys.readouterr().err
+
+
+def test_an_edited_model_file_is_not_resumed_from_its_old_checkpoints(tmp_path):
+    """A checkpoint belongs to the model's source: after an edit of the model file (here its
+    default field B) the branch is computed again, with the edited model."""
+    import shutil
+
+    import nsdyn.models
+
+    model = tmp_path / "my_wrmma.py"
+    shutil.copy(Path(nsdyn.models.__file__).parent / "wrmma.py", model)
+    settings = SweepSettings(1, 2, 200, backend="python")
+
+    def branch():
+        (b,) = make_branches(str(model), "f_ratio", (0.9, 1.0), fixed=TETHERED, settings=settings)
+        return b
+
+    first = run_branch(branch(), tmp_path / "ck")
+    assert run_branch(branch(), tmp_path / "ck").resumed == 2  # unchanged: resumed
+    text = model.read_text()
+    assert text.count("    B: float = 5e-3,") == 1
+    model.write_text(text.replace("    B: float = 5e-3,", "    B: float = 2e-3,"))
+    edited = run_branch(branch(), tmp_path / "ck")
+    assert edited.resumed == 0
+    np.testing.assert_array_equal(edited.values, run_branch(branch()).values)
+    assert not np.array_equal(edited.values, first.values)
