@@ -161,32 +161,40 @@ class Claim:
             import fcntl
         except ImportError:  # pragma: no cover - not POSIX
             return True
-        fh = open(self.path, "a+")  # noqa: SIM115 - held until release()
+        try:
+            fh = open(self.path, "a+")  # noqa: SIM115 - held until release()
+        except OSError as exc:  # a full disk or a directory that cannot take the lock file
+            self._unlocked(f"the lock file {self.path.name!r} cannot be made ({exc.strerror or exc})")
+            return True
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | (0 if block else fcntl.LOCK_NB))
         except BlockingIOError:
             fh.close()
             return False
         except OSError as exc:  # a file system without locks (ENOLCK, EOPNOTSUPP)
-            if str(self.path.parent) not in _UNLOCKED:
-                _UNLOCKED.add(str(self.path.parent))
-                warnings.warn(
-                    f"{str(self.path.parent)!r} does not support file locks ({exc.strerror or exc}); "
-                    "processes sharing it do not coordinate their branches",
-                    CheckpointWarning,
-                    stacklevel=2,
-                )
+            self._unlocked(f"file locks are not supported ({exc.strerror or exc})")
             self._fh = fh
             return True
         except BaseException:
             fh.close()
             raise
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"{socket.gethostname()} {os.getpid()}\n")
-        fh.flush()
+        with contextlib.suppress(OSError):  # the holder's name only informs (a full disk)
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"{socket.gethostname()} {os.getpid()}\n")
+            fh.flush()
         self._fh = fh
         return True
+
+    def _unlocked(self, why: str) -> None:
+        """Warn, once per directory, that its claims cannot be taken (``why``)."""
+        if str(self.path.parent) not in _UNLOCKED:
+            _UNLOCKED.add(str(self.path.parent))
+            warnings.warn(
+                f"{str(self.path.parent)!r}: {why}; processes sharing it do not coordinate their branches",
+                CheckpointWarning,
+                stacklevel=3,
+            )
 
     def holder(self) -> str:
         """``host pid`` of the last process that took the claim (empty if unknown)."""
@@ -198,7 +206,8 @@ class Claim:
     def release(self) -> None:
         """Give the claim up (closing the lock file drops the lock)."""
         if self._fh is not None:
-            self._fh.close()
+            with contextlib.suppress(OSError):  # a holder line left unwritten (a full disk)
+                self._fh.close()
             self._fh = None
 
     def __enter__(self) -> Claim:

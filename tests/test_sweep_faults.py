@@ -520,3 +520,20 @@ def test_an_edited_model_file_is_not_resumed_from_its_old_checkpoints(tmp_path):
     assert edited.resumed == 0
     np.testing.assert_array_equal(edited.values, run_branch(branch()).values)
     assert not np.array_equal(edited.values, first.values)
+
+
+def test_a_lock_file_that_cannot_be_made_does_not_stop_the_branch(tmp_path, monkeypatch):
+    """A full disk can refuse the claim's lock file: one warning, and the branch runs (unclaimed)."""
+    real = open
+
+    def full_disk_open(path, *args, **kwargs):
+        if str(path).endswith(".lock"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(checkpoints, "open", full_disk_open, raising=False)
+    monkeypatch.setattr(checkpoints, "_UNLOCKED", set())
+    (branch,) = quick_branch()
+    with pytest.warns(CheckpointWarning, match=r"lock file .* cannot be made \(No space left on device\)"):
+        result = run_branch(branch, tmp_path)
+    np.testing.assert_array_equal(result.values, run_branch(branch).values)
