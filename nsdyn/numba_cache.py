@@ -99,11 +99,7 @@ def cached_njit(**options):
         try:
             dispatcher = njit(cache=True, **options)(func)
         except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available"
-            warn_once(
-                "numba-locator",
-                f"numba finds no writable place for its cache ({exc}); nsdyn's compiled functions are "
-                "compiled in memory in every process (set NUMBA_CACHE_DIR to a writable directory)",
-            )
+            _no_locator(exc)
             dispatcher = njit(**options)(func)
         return unliteral_calls(dispatcher)
 
@@ -119,12 +115,16 @@ def cached_cfunc(signature, func):
     try:
         return cfunc(signature, cache=True, error_model="numpy")(func)
     except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available"
-        warn_once(
-            "numba-locator",
-            f"numba finds no writable place for its cache ({exc}); nsdyn's compiled functions are "
-            "compiled in memory in every process (set NUMBA_CACHE_DIR to a writable directory)",
-        )
+        _no_locator(exc)
         return cfunc(signature, error_model="numpy")(func)
+
+
+def _no_locator(exc: RuntimeError) -> None:
+    warn_once(
+        "numba-locator",
+        f"numba finds no writable place for its cache ({exc}); nsdyn's compiled functions are "
+        "compiled in memory in every process (set NUMBA_CACHE_DIR to a writable directory)",
+    )
 
 
 def unliteral_calls(dispatcher):
