@@ -152,6 +152,24 @@ def bundled_models() -> list[str]:
     return sorted(p.stem for p in Path(pkg.__file__).parent.glob("*.py") if not p.stem.startswith("_"))
 
 
+def is_model_file(text: str) -> bool:
+    """Whether ``text`` names a model file (a ``.py`` path, or a path that exists), not a
+    bundled model's name: the rule :func:`load_model` reads a model by."""
+    return text.endswith(".py") or Path(text).exists()
+
+
+def source_file(model: str) -> Path | None:
+    """The source file of ``model`` (a model file's path or a bundled model's name); None for a
+    name that is not bundled."""
+    if is_model_file(model):
+        return Path(model)
+    if model not in bundled_models():
+        return None
+    import nsdyn.models as pkg
+
+    return Path(pkg.__file__).parent / f"{model}.py"
+
+
 def load_model(model: str | Path | ModuleType | Model) -> Model:
     """Load a model by file path, bundled name, module or :class:`Model`.
 
@@ -168,7 +186,7 @@ def load_model(model: str | Path | ModuleType | Model) -> Model:
     else:
         text = str(model)
         path = Path(text)
-        if text.endswith(".py") or path.exists():
+        if is_model_file(text):
             if not path.is_file():
                 raise ModelError(f"model file {text!r} does not exist")
             name = path.stem

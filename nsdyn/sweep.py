@@ -68,7 +68,7 @@ from nsdyn import checkpoints
 from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
 from nsdyn.errors import OutputError, ParameterError
-from nsdyn.modelfile import Model, load_model
+from nsdyn.modelfile import Model, load_model, source_file
 from nsdyn.periodic import prepare
 from nsdyn.results import Stats
 from nsdyn.solvers import LCPSolver, get_solver
@@ -180,19 +180,9 @@ def _plain(value: Any) -> Any:
 def model_digest(model: str) -> str:
     """SHA-256 (16 hex digits) of the source file of ``model`` (a model file's path or a bundled
     model's name); ``""`` where it has none that can be read."""
-    path = Path(model)
-    if not (model.endswith(".py") or path.exists()):
-        import importlib.util
-
-        try:
-            spec = importlib.util.find_spec(f"nsdyn.models.{model}")
-        except (ImportError, ValueError):
-            spec = None
-        if spec is None or not spec.origin:
-            return ""
-        path = Path(spec.origin)
+    path = source_file(model)
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        return "" if path is None else hashlib.sha256(path.read_bytes()).hexdigest()[:16]
     except OSError:
         return ""
 
