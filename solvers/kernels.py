@@ -460,13 +460,28 @@ def lstsq_min_norm(B, r, rcond, x):
     rotations of the columns of ``B`` until they are orthogonal to working
     precision, at most :data:`JACOBI_SWEEPS` sweeps, plain loops (no LAPACK:
     the same arithmetic on every machine, and no LAPACK binding to compile).
+    A column whose norm falls to round-off of the largest column's
+    (``eps`` times it) is not rotated again: it spans the null space, and its
+    singular value counts as zero (callers pass ``rcond >= eps``). A
+    singular block then converges in a few sweeps like a regular one.
     ``B`` is not changed; a zero ``B`` gives ``x = 0`` and rank 0.
     """
     n = B.shape[0]
-    A = B.copy()  # rotated into U diag(s): column j is s_j u_j
+    # row j of A is column j of B, rotated into s_j u_j; row j of V is column j of V (rows:
+    # the inner loops run along memory)
+    A = B.T.copy()
     V = np.zeros((n, n))
     for i in range(n):
         V[i, i] = 1.0
+    # a column shrunk to round-off of the largest is a null direction: rotating it against
+    # the others only turns round-off, and kept a singular block sweeping up to the cap
+    big = 0.0
+    for j in range(n):
+        acc = 0.0
+        for i in range(n):
+            acc += A[j, i] * A[j, i]
+        big = max(big, acc)
+    negligible = _EPS * _EPS * big
     for _ in range(JACOBI_SWEEPS):
         rotated = False
         for p in range(n - 1):
@@ -475,10 +490,12 @@ def lstsq_min_norm(B, r, rcond, x):
                 beta = 0.0
                 gamma = 0.0
                 for i in range(n):
-                    alpha += A[i, p] * A[i, p]
-                    beta += A[i, q] * A[i, q]
-                    gamma += A[i, p] * A[i, q]
+                    alpha += A[p, i] * A[p, i]
+                    beta += A[q, i] * A[q, i]
+                    gamma += A[p, i] * A[q, i]
                 if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha * beta):
+                    continue
+                if min(alpha, beta) <= negligible:
                     continue
                 rotated = True
                 zeta = (beta - alpha) / (2.0 * gamma)
@@ -489,14 +506,14 @@ def lstsq_min_norm(B, r, rcond, x):
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 s = c * t
                 for i in range(n):
-                    ap = A[i, p]
-                    aq = A[i, q]
-                    A[i, p] = c * ap - s * aq
-                    A[i, q] = s * ap + c * aq
-                    vp = V[i, p]
-                    vq = V[i, q]
-                    V[i, p] = c * vp - s * vq
-                    V[i, q] = s * vp + c * vq
+                    ap = A[p, i]
+                    aq = A[q, i]
+                    A[p, i] = c * ap - s * aq
+                    A[q, i] = s * ap + c * aq
+                    vp = V[p, i]
+                    vq = V[q, i]
+                    V[p, i] = c * vp - s * vq
+                    V[q, i] = s * vp + c * vq
         if not rotated:
             break
     sig = np.empty(n)
@@ -504,13 +521,23 @@ def lstsq_min_norm(B, r, rcond, x):
     for j in range(n):
         acc = 0.0
         for i in range(n):
-            acc += A[i, j] * A[i, j]
+            acc += A[j, i] * A[j, i]
         sig[j] = math.sqrt(acc)
         smax = max(smax, sig[j])
     x[:] = 0.0
     rank = 0
     if not smax > 0.0:
         return rank
+    for j in range(n):
+        if sig[j] > rcond * smax:
+            rank += 1
+            acc = 0.0
+            for i in range(n):
+                acc += A[j, i] * r[i]
+            coef = acc / (sig[j] * sig[j])  # (u_j . r) / s_j
+            for i in range(n):
+                x[i] += coef * V[j, i]
+    return rank
     for j in range(n):
         if sig[j] > rcond * smax:
             rank += 1
