@@ -3,8 +3,11 @@
 :func:`nsdyn.periodic.prepare` (periodic runs, sweeps, reproductions) and
 :func:`nsdyn.streaming.simulator` (plain runs, ``nsdyn simulate``) both ask
 :func:`compiled_backend`, so that ``backend="auto"`` means the same for every
-kind of run: the kernel where :func:`nsdyn.compiled.supports` accepts the scene
-and the solver, the reference path otherwise (and where numba is missing).
+kind of run: the kernel where :func:`nsdyn.compiled.explain` finds nothing that
+stops it from running the scene and the solver, the reference path otherwise
+(and where numba is missing). A run that falls back because a part of the scene
+has no compiled form warns (:class:`~nsdyn.compiled.CompiledFallbackWarning`,
+naming the part); asking :func:`nsdyn.compiled.supports` warns nothing.
 """
 
 from __future__ import annotations
@@ -48,7 +51,9 @@ def compiled_backend(
     solver : str or LCPSolver
     backend : {"auto", "python", "compiled"}
         ``"auto"``: the kernels where they run the scene (what they do not do,
-        :func:`nsdyn.compiled.explain` names), else the reference path;
+        :func:`nsdyn.compiled.explain` names), else the reference path, with a
+        :class:`~nsdyn.compiled.CompiledFallbackWarning` where a part of the scene
+        has no compiled form;
         ``"compiled"``: the kernels or an error; ``"python"``: the reference path.
     theta : float, optional
         The midpoint rule's ``theta`` (the kernels run only the midpoint, 0.5).
@@ -69,17 +74,18 @@ def compiled_backend(
         from nsdyn import compiled
     except ImportError:  # numba missing: the reference path only
         compiled = None
-    if compiled is not None and compiled.supports(scene, solver, theta=theta, fallback=fallback):
+    # a run that falls back (auto) warns, naming the parts of the scene without a compiled form
+    reasons = (
+        ["numba is missing"]
+        if compiled is None
+        else compiled.explain(scene, solver, fallback=fallback, theta=theta, warn=backend == "auto")
+    )
+    if not reasons:
         return compiled
     if backend == "compiled":
-        why = (
-            "numba is missing"
-            if compiled is None
-            else "; ".join(compiled.explain(scene, solver, fallback=fallback, theta=theta))
-        )
         with_fallback = "" if fallback is None else f" and fallback {fallback!r}"
         raise ParameterError(
             f"the compiled backend (--backend compiled) does not support scene {scene.name!r} "
-            f"with solver {solver!r}{with_fallback}: {why}"
+            f"with solver {solver!r}{with_fallback}: {'; '.join(reasons)}"
         )
     return None

@@ -138,12 +138,14 @@ class Case:
         raise NotImplementedError
 
     def supports_compiled(self, solver: LCPSolver) -> bool:
-        """True if the compiled kernels run this case with ``solver``."""
+        """True if the compiled kernels run this case with ``solver``; else its runs take the
+        Python path, and a :class:`~nsdyn.compiled.CompiledFallbackWarning` names the part of
+        the scene that has no compiled form (if that is the reason)."""
         try:
             from nsdyn import compiled
         except ImportError:  # pragma: no cover - numba missing
             return False
-        return compiled.supports(self.scene(), solver)
+        return not compiled.explain(self.scene(), solver, warn=True)
 
     def steps(self, N: int) -> int:
         """Time steps of one run at ``N`` steps per time scale."""

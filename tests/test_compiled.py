@@ -280,7 +280,8 @@ def test_user_force_compiled_equals_python():
 
 def test_user_force_numba_cannot_compile():
     scene = _drag_scene(opaque_drag)
-    with pytest.warns(compiled.CompiledFallbackWarning, match="'drag'"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a query warns nothing
         assert not compiled.supports(scene, "enum")
     reasons = compiled.explain(scene, "enum")
     assert len(reasons) == 1 and "user force 'drag'" in reasons[0] and "opaque_drag" in reasons[0]
@@ -294,12 +295,32 @@ def test_user_force_numba_cannot_compile():
     b.observable(nsdyn.observables.MeanVelocity("v", "x"))
     b.initial(u={"x": 1.0})
     periodic_scene = b.build()
+    runs = dict(steps_per_period=10, transient_periods=0, record_periods=1)
+    with pytest.warns(compiled.CompiledFallbackWarning, match="on the Python path: user force 'drag'") as rec:
+        result = run_periodic(periodic_scene, **runs)
+    assert result.settings["backend"] == "python"
+    assert len(fallback_warnings(rec)) == 1  # the run warns once
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", compiled.CompiledFallbackWarning)
-        result = run_periodic(periodic_scene, steps_per_period=10, transient_periods=0, record_periods=1)
-        assert result.settings["backend"] == "python"
+        warnings.simplefilter("error")  # the Python path asked for, or the kernels insisted on: no warning
+        run_periodic(periodic_scene, **runs, backend="python")
         with pytest.raises(ParameterError, match="user force 'drag'"):
-            run_periodic(periodic_scene, steps_per_period=10, record_periods=1, backend="compiled")
+            run_periodic(periodic_scene, **runs, backend="compiled")
+
+
+def fallback_warnings(record) -> list:
+    """The CompiledFallbackWarnings of a ``pytest.warns`` record."""
+    return [w for w in record if issubclass(w.category, compiled.CompiledFallbackWarning)]
+
+
+def test_a_plain_run_that_falls_back_warns_once(tmp_path):
+    """simulate_to_csv (``nsdyn simulate``) with backend="auto": one warning naming the force."""
+    from nsdyn.streaming import simulate_to_csv
+
+    scene = _drag_scene(opaque_drag)
+    with pytest.warns(compiled.CompiledFallbackWarning, match="user force 'drag'") as rec:
+        run = simulate_to_csv(scene, tmp_path / "drag.csv", dt=1e-3, steps=30, chunk_rows=10)
+    assert run.settings["path"] == "python"
+    assert len(fallback_warnings(rec)) == 1
 
 
 def test_user_force_wrong_shape_is_reported():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from nsdyn.solvers import available, get_solver
 
 import nsdyn
 import nsdyn.compiled as compiled
+from nsdyn.backends import compiled_backend
 
 #: The registered solvers that declare a compiled form.
 SOLVERS = [name for name in available() if get_solver(name).compiled_form() is not None]
@@ -229,8 +231,12 @@ def test_a_researchers_laws_compile_and_agree():
 
 def test_a_law_without_compiled_form_falls_back_with_its_name():
     scene = user_scene(PythonOnly(1e3))
-    with pytest.warns(compiled.CompiledFallbackWarning, match="PythonOnly"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a query warns nothing
         assert not compiled.supports(scene, "enum")
+    with pytest.warns(compiled.CompiledFallbackWarning, match="PythonOnly") as rec:
+        assert compiled_backend(scene, "enum", "auto") is None  # the run's choice warns
+    assert len(rec) == 1
     reasons = compiled.explain(scene, "enum")
     assert len(reasons) == 1 and "'wall'" in reasons[0] and "PythonOnly" in reasons[0]
     with pytest.raises(compiled.Unsupported, match="PythonOnly"):
@@ -254,7 +260,8 @@ def test_a_function_numba_cannot_compile_is_named():
     b.point_mass("m", 1.0, x="x")
     b.signal_force("push", {"x": 1.0}, nsdyn.FunctionSignal(opaque))
     scene = b.build()
-    with pytest.warns(compiled.CompiledFallbackWarning, match="opaque"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a query warns nothing
         assert not compiled.supports(scene, "enum")
     assert any("opaque" in r for r in compiled.explain(scene, "enum"))
 

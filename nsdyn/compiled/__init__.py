@@ -128,12 +128,31 @@ def _solver_spec(solver: str | LCPSolver) -> SolverSpec:
 
 
 def explain(
-    scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER, fallback=None, theta: float | None = None
+    scene: Scene,
+    solver: str | LCPSolver = DEFAULT_SOLVER,
+    fallback=None,
+    theta: float | None = None,
+    warn: bool = False,
 ) -> list[str]:
     """Why the kernels cannot run ``scene`` with ``solver``: one line per reason (empty if they can).
 
-    ``theta`` is the stepper's theta method for springs and dampers
-    (:mod:`nsdyn.stability`), which the kernels do not implement.
+    Parameters
+    ----------
+    scene : Scene
+    solver, fallback : str or LCPSolver
+        The solver of the steps, and the one tried where it fails (optional).
+    theta : float, optional
+        The stepper's theta method for springs and dampers (:mod:`nsdyn.stability`),
+        which the kernels do not implement.
+    warn : bool
+        For a run that falls back to the Python path (``backend="auto"``): a
+        :class:`CompiledFallbackWarning` names the parts of the scene that have no
+        compiled form (a force element, gap law, signal, gap or observable), if any.
+        A query (the default, and :func:`supports`) warns nothing.
+
+    Returns
+    -------
+    list of str
     """
     reasons = []
     if theta is not None:
@@ -145,7 +164,12 @@ def explain(
             solver_spec(s)
         except Unsupported as exc:
             reasons.append(str(exc))
-    return reasons + emitters.reasons(scene)
+    parts = emitters.reasons(scene)
+    if warn and parts:
+        # the (about a thousand times slower) Python path, because of a part of the scene
+        message = "running on the Python path: " + "; ".join(parts)
+        warnings.warn(message, CompiledFallbackWarning, stacklevel=2)
+    return reasons + parts
 
 
 class CompiledFallbackWarning(UserWarning):
@@ -158,21 +182,14 @@ def supports(
 ) -> bool:
     """True if a compiled kernel runs ``scene`` with ``solver`` and ``fallback`` (see :func:`explain`).
 
-    When a part of the scene has no compiled form (a class defined outside
-    nsdyn without ``compiled_form``, a function numba cannot compile), a
-    :class:`CompiledFallbackWarning` names it: the caller will run the
-    (about a thousand times slower) Python path.
+    A query: it warns nothing. The run that then takes the Python path
+    (``backend="auto"``) warns, with a :class:`CompiledFallbackWarning` naming
+    the part of the scene that has no compiled form (``explain(..., warn=True)``).
     """
     try:
-        reasons = explain(scene, solver, fallback=fallback, theta=theta)
+        return not explain(scene, solver, fallback=fallback, theta=theta)
     except Exception:
         return False
-    parts = set(emitters.reasons(scene)) if reasons else set()
-    named = [r for r in reasons if r in parts]
-    if named:
-        message = "running on the Python path: " + "; ".join(named)
-        warnings.warn(message, CompiledFallbackWarning, stacklevel=2)
-    return not reasons
 
 
 class Kernel:
