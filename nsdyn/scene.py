@@ -62,7 +62,7 @@ from nsdyn.observables import (
     Observable,
     VelocityExtremum,
 )
-from nsdyn.signals import Signal, as_signal
+from nsdyn.signals import Constant, Signal, as_signal
 
 __all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder", "ACTIVATION_RTOL", "ACTIVATION_ATOL"]
 
@@ -568,7 +568,10 @@ class SceneBuilder:
         tangent_restitution : float
             In [0, 1].
         normal_force : Signal or float, optional
-            A given normal force [N] for the friction bound.
+            A given normal force [N] for the friction bound, >= 0: :meth:`build`
+            rejects a signal whose least value (:meth:`nsdyn.signals.Signal.bounds`)
+            is negative; any other signal is checked where a step uses it (a
+            negative value stops the run with a :class:`~nsdyn.StepFailure`).
         surface_velocity : float
             Velocity of the counter-surface along the tangent [m/s].
         static_friction : float, optional
@@ -612,7 +615,11 @@ class SceneBuilder:
     ) -> None:
         """A bilateral contact ``g = 0`` (impulse of either sign), optionally with friction.
 
-        With friction and no ``normal_force``, the bound is ``mu |Lambda_N|``.
+        With friction and no ``normal_force``, the bound is ``mu |Lambda_N|``; a
+        ``normal_force`` [N] (Signal or float, >= 0, checked as for :meth:`unilateral`)
+        gives the bound ``mu N(t) dt`` instead. ``friction`` >= 0,
+        ``tangent_restitution`` in [0, 1], ``surface_velocity`` [m/s] as for
+        :meth:`unilateral`.
         """
         self._contacts.append(
             (
@@ -726,6 +733,11 @@ class SceneBuilder:
             except ParameterError as exc:
                 problems.append(f"{owner}: `normal_force`: {exc}")
                 nf = None
+            # a signal whose least value is known is checked here; any other one at each step
+            bounds = None if nf is None else nf.bounds()
+            if bounds is not None and bounds[0] < 0:
+                value = nf.level if isinstance(nf, Constant) else f"{nf!r}, whose least value is {bounds[0]}"
+                problems.append(f"{owner}: `normal_force` must be >= 0 [N], got {value}")
             if spec["gap"] not in gaps:
                 if spec["gap"] not in self._gap_specs:
                     problems.append(

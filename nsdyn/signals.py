@@ -51,6 +51,13 @@ class Signal:
         """True if the signal does not depend on time."""
         return False
 
+    def bounds(self) -> tuple[float, float] | None:
+        """``(least, largest)``: the extreme values the signal takes over all times, where its
+        fields give them (the unit of the value); None (the default) where they are not known
+        without evaluating the signal (a :class:`FunctionSignal`, a sum of several signals that
+        vary). A model's checks read them (a given normal force must be >= 0)."""
+        return None
+
     def compiled_form(self) -> tuple[Callable[..., float], tuple[float, ...]] | None:
         """``(func, params)`` with ``value(t) == func(t, *params)``, ``func`` a plain function of
         floats that numba compiles; None (the default) if the signal has no compiled form of
@@ -73,6 +80,9 @@ class Constant(Signal):
     @property
     def is_constant(self) -> bool:
         return True
+
+    def bounds(self) -> tuple[float, float]:
+        return (self.level, self.level)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,6 +115,9 @@ class SquareWave(Signal):
     def is_constant(self) -> bool:
         return self.amplitude == 0.0
 
+    def bounds(self) -> tuple[float, float]:
+        return (min(0.0, self.amplitude), max(0.0, self.amplitude))  # on half of each period, off the other
+
 
 @dataclasses.dataclass(frozen=True)
 class Sine(Signal):
@@ -126,6 +139,9 @@ class Sine(Signal):
     def is_constant(self) -> bool:
         return self.amplitude == 0.0
 
+    def bounds(self) -> tuple[float, float]:
+        return (-abs(self.amplitude), abs(self.amplitude))
+
 
 @dataclasses.dataclass(frozen=True)
 class SignalSum(Signal):
@@ -142,6 +158,19 @@ class SignalSum(Signal):
     @property
     def is_constant(self) -> bool:
         return all(p.is_constant for p in self.parts)
+
+    def bounds(self) -> tuple[float, float] | None:
+        """The sum of the terms' bounds when at most one term varies; None otherwise (the
+        extremes of several varying terms need not come at the same time)."""
+        if sum(not p.is_constant for p in self.parts) > 1:
+            return None
+        least = largest = 0.0
+        for p in self.parts:
+            b = p.bounds()
+            if b is None:
+                return None
+            least, largest = least + b[0], largest + b[1]
+        return (least, largest)
 
 
 @dataclasses.dataclass(frozen=True)

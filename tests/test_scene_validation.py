@@ -148,10 +148,49 @@ def test_fallback_solver_used_and_counted():
     assert run.u[1, 0] >= 0.5 - 1e-12
 
 
-def test_negative_given_normal_force_is_an_error():
+def floor_with_normal_force(kind, normal_force):
     b = nsdyn.SceneBuilder()
     body = b.point_mass("b", mass=1.0, x="x", y="y")
     gap = b.gap("floor", b.fixed_point(), body.point())
-    b.bilateral("floor", gap, friction=0.5, normal_force=-1.0)
-    with pytest.raises(nsdyn.StepFailure, match="given normal force of contact 'floor' is negative"):
-        nsdyn.simulate(b.build(), dt=1e-3, steps=1)
+    getattr(b, kind)("floor", gap, friction=0.5, normal_force=normal_force)
+    return b
+
+
+@pytest.mark.parametrize("kind", ["unilateral", "bilateral"])
+@pytest.mark.parametrize(
+    ("normal_force", "needle"),
+    [
+        (-1.0, "got -1.0"),
+        (nsdyn.Constant(-2.5), "got -2.5"),
+        (nsdyn.SquareWave(-3.0, 10.0), "whose least value is -3.0"),
+        (nsdyn.Constant(1.0) + nsdyn.Sine(2.0, 10.0), "whose least value is -1.0"),
+    ],
+)
+def test_negative_given_normal_force_is_a_model_error(kind, normal_force, needle):
+    """A normal force whose least value is known to be negative stops build(), naming the contact."""
+    with pytest.raises(ModelError) as err:
+        floor_with_normal_force(kind, normal_force).build()
+    assert "contact 'floor': `normal_force` must be >= 0 [N]" in str(err.value)
+    assert needle in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "normal_force",
+    [0.0, nsdyn.SquareWave(3.0, 10.0), nsdyn.Constant(1.0) + nsdyn.SquareWave(-1.0, 10.0)],
+)
+def test_nonnegative_given_normal_force_builds(normal_force):
+    """Least values of 0 are accepted (a square wave is 0 while off)."""
+    contact = floor_with_normal_force("bilateral", normal_force).build().contact("floor")
+    assert contact.normal_force.bounds()[0] == 0.0
+
+
+def test_normal_force_of_unknown_range_is_checked_at_the_step():
+    """Two varying terms (their extremes need not coincide) or a function: the step checks the value."""
+    for nf in (
+        nsdyn.SquareWave(1.0, 10.0) + nsdyn.Sine(2.0, 10.0),
+        nsdyn.FunctionSignal(lambda t: -1.0 - t),
+    ):
+        assert nf.bounds() is None
+        scene = floor_with_normal_force("bilateral", nf).build()
+        with pytest.raises(nsdyn.StepFailure, match="given normal force of contact 'floor' is negative"):
+            nsdyn.simulate(scene, dt=1e-3, steps=100)
