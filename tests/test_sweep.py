@@ -337,7 +337,8 @@ def test_sweep_cli_round_trip(tmp_path, capsys):
             "--record-periods", "2", "--steps-per-period", "200", "--backend", "python",
             "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
-    assert "rows written" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "rows written" in printed and "steps (python)" in printed  # the backend asked for ran
     data = read_csv(out)
     assert list(data) == ["direction", "f_ratio", "B", "period", "gap_min", "gap_max", "impacts",
                           "v_hammer_max"]  # fmt: skip
@@ -348,6 +349,27 @@ def test_sweep_cli_round_trip(tmp_path, capsys):
                 fixed=TETHERED, **QUICK)  # fmt: skip
     for name in api.columns:
         np.testing.assert_array_equal(data[name], api[name])
+
+
+def test_sweep_cli_documents_backend_as_simulate_does(capsys):
+    """``--backend`` is in ``nsdyn sweep --help``, with the help of ``nsdyn simulate --backend``."""
+    helps = {}
+    for command in ("sweep", "simulate"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert "--backend {auto,python,compiled}" in text, command
+        helps[command] = text.split("--backend {auto,python,compiled} ", 1)[1].split(" --", 1)[0]
+    assert helps["sweep"] == helps["simulate"]
+    assert "auto (default)" in helps["sweep"] and "python: the reference stepper" in helps["sweep"]
+
+
+def test_sweep_cli_backend_compiled_refuses_what_it_cannot_run(tmp_path, capsys):
+    argv = ["sweep", "wrmma", "--sweep", "f_ratio=0.95:1.0:0.05", "--set", "tethered=true",
+            "--solver", "qp:osqp", "--backend", "compiled", "--out", str(tmp_path / "x.csv")]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--backend compiled" in err and "qp:osqp" in err
 
 
 @pytest.mark.parametrize(

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 
-from nsdyn.backends import BACKENDS
+from nsdyn.commands import add_backend_option
 from nsdyn.errors import ParameterError
 from nsdyn.modelfile import load_model, parse_assignments
 from nsdyn.stepping import DEFAULT_SOLVER
@@ -43,14 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--fallback", default=None, metavar="NAME", help="second solver tried when the first fails"
     )
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="auto",
-        help="auto (default): the scene's compiled kernel when it supports the scene and the solver, "
-        "else the reference stepper; python: the reference stepper; compiled: the compiled kernel "
-        "(compiled once, then cached), an error where it cannot run the scene",
-    )
+    add_backend_option(p)
     p.add_argument(
         "--theta",
         type=float,

@@ -3,7 +3,8 @@
     nsdyn sweep MODEL --sweep NAME=START:STOP:STEP [--direction up|down|both]
                 [--grid NAME=V1,V2,...]... [--set NAME=VALUE ...]
                 [--transient-periods 30] [--record-periods 20] [--steps-per-period 1000]
-                [--solver NAME] [--jobs N | --scheduler ADDRESS] [--checkpoint-dir DIR]
+                [--solver NAME] [--backend auto|python|compiled]
+                [--jobs N | --scheduler ADDRESS] [--checkpoint-dir DIR]
                 --out FILE.csv|FILE.nc
 
 STOP is inclusive; several ranges and single values can be joined with commas
@@ -26,9 +27,8 @@ import sys
 import time
 from pathlib import Path
 
-from nsdyn.backends import BACKENDS
 from nsdyn.checkpoints import check_writable_dir
-from nsdyn.commands import running
+from nsdyn.commands import add_backend_option, running
 from nsdyn.errors import ParameterError
 from nsdyn.modelfile import load_model, parse_assignments
 from nsdyn.stepping import DEFAULT_SOLVER
@@ -63,9 +63,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--record-periods", type=int, default=20, metavar="N", help="periods recorded per value")
     p.add_argument("--steps-per-period", type=int, default=1000, metavar="N", help="time steps per period")
     p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="NAME", help="contact solver")
-    p.add_argument(
-        "--backend", choices=BACKENDS, default="auto", help=argparse.SUPPRESS
-    )
+    add_backend_option(p)
     running.add_executor_options(p, default_jobs=1)
     p.add_argument(
         "--checkpoint-dir",
