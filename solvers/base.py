@@ -109,7 +109,9 @@ class LCPResult:
         scaled to order one (dimensionless, the same for LCP(a M, b q) at
         ``z b / a``); ``inf`` if ``z`` is not finite.
     time_s : float
-        Wall time of the solve [s].
+        Wall time of the call [s]; the first call of a solver in a process
+        includes the compilation of its kernel (numba) or the import of its
+        backend (``nsdyn lcp`` times a second call).
     solver : str
         Registry name of the solver.
     message : str

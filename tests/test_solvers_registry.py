@@ -195,6 +195,33 @@ def test_nsdyn_lcp_json(name, tmp_path, capsys):
     np.testing.assert_allclose(out["z"], [4 / 3, 7 / 3], atol=1e-6)
 
 
+@pytest.mark.parametrize("json_output", [True, False])
+def test_nsdyn_lcp_reports_the_solve_after_a_warm_up(json_output, tmp_path, capsys, monkeypatch):
+    """The time reported is that of a second solve of the problem: the first one compiles (numba)."""
+    path = tmp_path / "deudeu.dat"
+    path.write_text(DEUDEU)
+    calls = []
+    solve = LCPSolver.solve
+
+    def counted(self, M, q, z0=None):
+        result = solve(self, M, q, z0)
+        calls.append((np.array(M), np.array(q), result))
+        return result
+
+    monkeypatch.setattr(LCPSolver, "solve", counted)
+    assert _run(["lcp", str(path), "--solver", "lemke", *(["--json"] if json_output else [])]) == 0
+    printed = capsys.readouterr().out
+    assert len(calls) == 2  # the warm-up, then the timed solve
+    for M, q, _ in calls:  # both of the file's problem
+        np.testing.assert_array_equal(M, [[2, 1], [1, 2]])
+        np.testing.assert_array_equal(q, [-5, -6])
+    timed = calls[1][2].time_s
+    if json_output:
+        assert json.loads(printed)["time_s"] == timed
+    else:
+        assert f"solve time {timed * 1e3:.3f} ms" in printed
+
+
 def test_nsdyn_lcp_exit_status_and_text(tmp_path, capsys):
     path = tmp_path / "infeasible.dat"
     path.write_text("1\n0\n1\n1\n1 1\n-1\n-1\n")
