@@ -357,11 +357,20 @@ def test_large_friction_stops_a_sliding_block(name, mu):
     assert np.all(np.abs(traj.q[:, 1]) <= 1e-12)
 
 
+#: The outcomes docs/hard-cases.md gives for the Painleve rod's tangential impact: these solvers give
+#: the impact, these stop at their iteration cap in the first step (any other one: the impact or a
+#: clear StepFailure).
+PAINLEVE_IMPACT = frozenset(
+    {"auto", "enum", "lemke", "pgs", "qp:clarabel", "qp:clarabel-native", "qp:osqp", "qp:osqp-native"}
+)
+PAINLEVE_CAPPED = frozenset({"newton-fb", "newton-min"})
+
+
 @pytest.mark.parametrize("mu", [2.0, 10.0])
 @pytest.mark.parametrize("name", available())
 def test_painleve_rod_tangential_impact(name, mu):
     """Painleve's rod, mu > 4/3, sliding in the paradoxical direction: a tangential impact, or a clear
-    failure.
+    failure, as docs/hard-cases.md says for each solver.
 
     At tan(theta) = 2 the sliding problem has no solution; the step's answer
     must be the sticking one: impulses that solve xi = 0 (computed here from
@@ -370,8 +379,14 @@ def test_painleve_rod_tangential_impact(name, mu):
     """
     for dt in (1e-3, 1e-4):
         scene = painleve_rod.build(mu=mu, v0=-1.0)
+        if name in PAINLEVE_CAPPED:
+            with pytest.raises(nsdyn.StepFailure, match="iteration cap reached") as err:
+                nsdyn.simulate(scene, solver=name, dt=dt, steps=1)
+            assert err.value.t == 0.0 and err.value.active == ("A",)
+            continue
         traj = run(scene, name, FRICTIONAL, dt=dt, steps=1, record_impulses=True)
         if traj is None:
+            assert name not in PAINLEVE_IMPACT, f"{name} is documented to give the impact"
             continue
         q0, u0 = scene.q0, scene.u0
         qM = q0 + 0.5 * dt * u0
@@ -386,6 +401,19 @@ def test_painleve_rod_tangential_impact(name, mu):
         np.testing.assert_allclose(got, stick, rtol=1e-6)
         assert got[0] >= 0.25  # N s for m = 1 kg, v0 = 1 m/s: an impulse, not O(dt)
         assert abs(W[:, 1] @ traj.u[1]) <= 1e-6
+
+
+def test_painleve_rod_newton_min_command_stops_at_t_0(tmp_path, capsys):
+    """The command of docs/hard-cases.md: newton-min (compiled kernel) stops in the first step."""
+    from nsdyn.cli import main
+
+    out = tmp_path / "rod.csv"
+    argv = ["simulate", "painleve_rod", "--solver", "newton-min", "--t-end", "0.01", "--dt", "1e-3"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "the step at t = 0 s was not solved (active contacts: A)" in err
+    assert "solver 'newton-min': iteration cap reached" in err and "(compiled kernel)" in err
+    assert len(out.read_text().splitlines()) == 2  # the header and the state at t = 0
 
 
 @pytest.mark.parametrize("name", available())
