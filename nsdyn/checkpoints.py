@@ -43,7 +43,14 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 
-__all__ = ["CheckpointWarning", "BranchState", "Claim", "atomic_write", "check_writable_dir"]
+__all__ = [
+    "CheckpointWarning",
+    "BranchState",
+    "Claim",
+    "atomic_write",
+    "check_writable_dir",
+    "probe_writable",
+]
 
 
 def _umask() -> int:
@@ -111,12 +118,27 @@ def atomic_write(
     return path
 
 
-def probe_writable(directory: Path) -> None:
-    """Create ``directory`` if needed, then a file in it (removed); raises the OSError if that fails."""
+#: Bytes :func:`probe_writable` writes [bytes]: an empty file would not do, it needs no data block,
+#: so a full disk makes it.
+PROBE_BYTES = 65536
+
+
+def probe_writable(directory: str | Path) -> None:
+    """Create ``directory`` if needed, then write :data:`PROBE_BYTES` to a file in it and sync it
+    (the file is removed); raises the OSError if that fails (read-only, full, not a directory)."""
+    directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     fd, probe = tempfile.mkstemp(dir=directory, prefix=".nsdyn-probe-")
-    os.close(fd)
-    os.unlink(probe)
+    try:
+        try:
+            data = memoryview(bytes(PROBE_BYTES))
+            while data:
+                data = data[os.write(fd, data) :]
+            os.fsync(fd)  # a full disk may only say so here
+        finally:
+            os.close(fd)
+    finally:
+        os.unlink(probe)
 
 
 def check_writable_dir(directory: str | Path, what: str) -> Path:

@@ -5,7 +5,11 @@ numba to cache its machine code on disk and, where numba finds no writable
 place for that (a read-only installation and a read-only home), compiles it
 in memory instead, with one :class:`KernelCacheWarning`. :func:`guard`
 (installed on import) turns an unreadable cache entry into a miss and an
-unwritable one into a skipped save, each with one warning.
+unwritable one into a skipped save, each with one warning. numba's check of
+a cache location writes real bytes (:func:`unwritable`; an empty file passes
+on a full disk), and a ``NUMBA_CACHE_DIR`` that fails it is dropped on import,
+from the environment too, so that the worker processes of a sweep neither
+try it again nor warn again (:func:`report_settled` gives the one warning).
 
 numba keys a cached function by its own source file only, but nsdyn's compiled
 functions call each other across files (``solve_lcp`` in
@@ -66,6 +70,56 @@ def library_stamp() -> str:
     return h.hexdigest()
 
 
+@functools.cache
+def unwritable(directory: str) -> str | None:
+    """Why files cannot be written to ``directory`` (None if they can), probed once per process
+    with :func:`nsdyn.checkpoints.probe_writable` (real bytes: a full disk fails it)."""
+    from nsdyn.checkpoints import probe_writable
+
+    try:
+        probe_writable(directory)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
+def _ensure_cache_path(locator) -> None:
+    """numba's check of a cache location, with real bytes: numba's own creates an empty file,
+    which a full disk allows, and then every process fails to save (and compiles again)."""
+    reason = unwritable(locator.get_cache_path())
+    if reason is not None:
+        raise OSError(reason)  # numba goes on to its next location
+
+
+#: ``(directory, reason)`` of a ``NUMBA_CACHE_DIR`` that could not be written, once dropped.
+_DROPPED: tuple[str, str] | None = None
+
+
+def _settle_cache_dir() -> None:
+    """Drop a ``NUMBA_CACHE_DIR`` that cannot be written (read-only, full), before anything is
+    compiled: numba then caches next to the sources or in its user-wide cache. The variable is
+    removed from the environment too, so that worker processes started afterwards do not try it
+    again (a forked worker inherits numba's configuration as it is now)."""
+    global _DROPPED
+    from numba.core import config
+
+    if config.CACHE_DIR and (reason := unwritable(config.CACHE_DIR)) is not None:
+        _DROPPED = (config.CACHE_DIR, reason)
+        config.CACHE_DIR = ""
+        os.environ.pop("NUMBA_CACHE_DIR", None)
+
+
+def report_settled() -> None:
+    """Warn (once) if this process dropped ``NUMBA_CACHE_DIR`` (:func:`_settle_cache_dir`, at
+    import, where a warning would not yet reach the command's one-line format)."""
+    if _DROPPED is not None:
+        warn_once(
+            "numba-dir",
+            f"NUMBA_CACHE_DIR {_DROPPED[0]!r} cannot be written ({_DROPPED[1]}); numba caches its "
+            "compiled code next to the sources or in its user-wide cache instead",
+        )
+
+
 def _install_locators() -> None:
     """Put locators in front of numba's that key nsdyn's files by :func:`library_stamp`."""
     from numba.core import caching
@@ -88,6 +142,7 @@ def _install_locators() -> None:
     ours = [type(f"NsdynLibrary{b.__name__}", (_Library, b), {}) for b in bases]
     impl._locator_classes = ours + list(impl._locator_classes)
     impl._nsdyn_locators = True
+    caching._CacheLocator.ensure_cache_path = _ensure_cache_path
 
 
 def cached_njit(**options):
@@ -197,6 +252,6 @@ def guard() -> None:
     cls._nsdyn_guarded = True
 
 
-
 guard()
 _install_locators()
+_settle_cache_dir()

@@ -47,6 +47,7 @@ from nsdyn.sweep import (
     SweepResult,
     SweepSettings,
     Task,
+    check_kernel_cache,
     execute,
     make_branches,
     parse_values,
@@ -712,6 +713,7 @@ def reproduce(
         if missing[k] == 0:
             written[k] = _write_outputs(studies[k], parts[k], out)
 
+    check_kernel_cache([backend])  # before the workers start: they inherit its fallback
     start = time.perf_counter()
     order = _submission_order(tasks, shapes)
     execute(tasks, executor=executor, progress=progress, desc="reproduce", on_result=collect, order=order)

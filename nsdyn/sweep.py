@@ -855,16 +855,21 @@ def _watch_parent(parent: int, ppid: int) -> None:
             os._exit(1)  # the parent is gone: nobody waits for this result, and its claims drop
 
 
-def check_kernel_cache() -> None:
-    """Settle the kernel cache directory in this process, before it starts workers.
+def check_kernel_cache(backends: Iterable[str]) -> None:
+    """Settle the kernel cache directory in this process, before it starts workers, unless every
+    run is on the ``"python"`` backend.
 
-    If the cache cannot be used, the one warning comes from here, and the
-    private cache that replaces it is inherited by the workers
-    (:mod:`nsdyn.compiled.cache`).
+    If the cache cannot be used (read-only, full), the one warning comes from
+    here, and the private cache that replaces it is inherited by the workers
+    through ``NSDYN_CACHE_DIR`` and removed when this process exits
+    (:mod:`nsdyn.compiled.cache`). So does the warning of a ``NUMBA_CACHE_DIR``
+    that cannot be used, which this process dropped on import, for its workers
+    too (:mod:`nsdyn.numba_cache`).
     """
-    from nsdyn.compiled.cache import cache_dir
+    if any(b != "python" for b in backends):
+        from nsdyn.compiled.cache import cache_dir
 
-    cache_dir()
+        cache_dir()
 
 
 def run_branches(
@@ -883,8 +888,7 @@ def run_branches(
     ckpt = None
     if checkpoint_dir is not None:
         ckpt = str(checkpoints.check_writable_dir(checkpoint_dir, "`checkpoint_dir`").resolve())
-    if any(b.settings.backend != "python" for b in branches):
-        check_kernel_cache()
+    check_kernel_cache(b.settings.backend for b in branches)
     run = functools.partial(run_branch, claimed="defer")
     tasks = [Task(run, (b, ckpt), weight=len(b.values), label=b.label) for b in branches]
     return execute(tasks, executor=executor, progress=progress)

@@ -77,6 +77,136 @@ def test_an_unusable_kernel_cache_is_bypassed_with_one_warning(
     assert len(kinds) == 1 and str(root) in str(kinds[0].message), [str(w.message) for w in record]
 
 
+def _full_disk(monkeypatch, directory: Path) -> None:
+    """Data written to files under ``directory`` fails with ENOSPC, as on a full disk: making an
+    empty file there still works (it needs no data block)."""
+    real = os.write
+
+    def write(fd, data):
+        if Path(os.readlink(f"/proc/self/fd/{fd}")).is_relative_to(directory.resolve()):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd, data)
+
+    monkeypatch.setattr(os, "write", write)
+
+
+linux_only = pytest.mark.skipif(not Path("/proc/self/fd").exists(), reason="needs /proc (Linux)")
+
+
+@linux_only
+def test_a_full_kernel_cache_is_found_by_the_probe(tmp_path, monkeypatch, fresh_cache_state):
+    """A full disk lets an empty file be made; the probe writes real bytes, so it fails there, and
+    the cache falls back at once (not at the first kernel, in every worker)."""
+    root = tmp_path / "cache"
+    _full_disk(monkeypatch, root)
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(root))
+    with pytest.warns(KernelCacheWarning, match=r"kernels' cannot be written \(No space left on device\)"):
+        directory = cache.cache_dir()
+    assert not directory.is_relative_to(root) and os.environ["NSDYN_CACHE_DIR"] == str(directory.parent)
+    assert list((root / "kernels").iterdir()) == []  # no probe file left behind
+
+
+def _worker_cache(source: str, on_progress=None) -> tuple[str, str, list[str]]:
+    """In a worker: its kernel cache, where a kernel goes, and the warnings it gave."""
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        _, key = cache.load_source(source)
+        directory = cache.cache_dir()
+    return str(directory), str(directory / f"nsdyn_k_{key}.py"), [str(w.message) for w in record]
+
+
+@linux_only
+def test_the_workers_inherit_the_fallback_of_a_full_kernel_cache(tmp_path, monkeypatch, fresh_cache_state):
+    """The parent settles the cache before its pool starts (one warning); the workers use its
+    private cache, so a kernel is written and compiled once for all of them."""
+    from nsdyn.sweep import Task, check_kernel_cache, execute
+
+    root = tmp_path / "cache"
+    _full_disk(monkeypatch, root)
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(root))
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        check_kernel_cache(["auto"])
+    private = cache.cache_dir()
+    assert [str(w.message).count(str(root)) for w in record] == [1]
+    try:
+        tasks = [Task(_worker_cache, ("ANSWER = 44\n",)) for _ in range(2)]
+        found = execute(tasks, executor=2)
+    finally:
+        cache._made.cache_clear()
+    assert {f[0] for f in found} == {str(private)} and {f[2] == [] for f in found} == {True}, found
+    assert Path(found[0][1]).read_text() == "ANSWER = 44\n"
+
+
+def test_a_python_only_run_leaves_the_kernel_cache_alone(tmp_path, monkeypatch, fresh_cache_state):
+    from nsdyn.sweep import check_kernel_cache
+
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path / "cache"))
+    check_kernel_cache(["python", "python"])
+    assert not (tmp_path / "cache").exists()
+
+
+PRIVATE_CACHES = """
+import sys
+from nsdyn.compiled import cache
+from nsdyn.sweep import Task, check_kernel_cache, execute
+
+
+def late(i, on_progress=None):  # a worker whose cache fails during the run makes its own
+    return str(cache._private("the cache failed"))
+
+
+if __name__ == "__main__":
+    check_kernel_cache(["compiled"])
+    print(cache.cache_dir())
+    for path in execute([Task(late, (i,)) for i in range(2)], executor=2):
+        print(path)
+"""
+
+
+@linux_only
+def test_the_private_caches_are_removed_when_the_parent_exits(tmp_path):
+    """Workers run no exit handlers: the parent removes their private caches too."""
+    import subprocess
+
+    script = tmp_path / "private.py"
+    script.write_text(PRIVATE_CACHES)
+    (tmp_path / "file").write_text("a file where the cache should be")
+    env = {**os.environ, "NSDYN_CACHE_DIR": str(tmp_path / "file"), "TMPDIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env,
+                          cwd=tmp_path, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    made = [Path(line) for line in done.stdout.split()]
+    assert len(made) == 3 and {p.parent.parent for p in made} == {tmp_path} and len(set(made)) == 3
+    assert done.stderr.count("KernelCacheWarning") == 1, done.stderr
+    assert not [p for p in made if p.exists()] and not list(tmp_path.glob("nsdyn-cache-*"))
+
+
+@linux_only
+def test_a_full_numba_cache_dir_is_dropped_once_for_the_workers(tmp_path, monkeypatch, fresh_cache_state):
+    """A ``NUMBA_CACHE_DIR`` on a full disk is dropped in the parent (workers inherit the
+    configuration and the environment): numba caches in its other places; one warning."""
+    from numba.core import caching, config
+
+    full = tmp_path / "numba"
+    _full_disk(monkeypatch, full)
+    numba_cache.unwritable.cache_clear()
+    monkeypatch.setattr(config, "CACHE_DIR", str(full))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(full))
+    monkeypatch.setattr(numba_cache, "_DROPPED", None)
+    try:
+        numba_cache._settle_cache_dir()
+        assert config.CACHE_DIR == "" and "NUMBA_CACHE_DIR" not in os.environ
+        with pytest.warns(KernelCacheWarning, match=r"NUMBA_CACHE_DIR .* \(No space left on device\)"):
+            numba_cache.report_settled()
+        # numba's check of each location writes real bytes: a full __pycache__ is passed over
+        locator = caching.InTreeCacheLocator(_worker_cache, str(full / "module.py"))
+        with pytest.raises(OSError, match="No space left on device"):
+            locator.ensure_cache_path()
+    finally:
+        numba_cache.unwritable.cache_clear()
+
+
 def test_a_damaged_kernel_file_is_written_again(tmp_path, monkeypatch, fresh_cache_state):
     monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path))
     source = "ANSWER = 43\n"

@@ -25,7 +25,6 @@ from nsdyn.commands import running
 from nsdyn.errors import OutputError, ParameterError
 from nsdyn.reproduce import BEYOND, IN_ALL, STUDIES, reproduce
 from nsdyn.stepping import DEFAULT_SOLVER
-from nsdyn.sweep import check_kernel_cache
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -68,8 +67,6 @@ def _run(args: argparse.Namespace) -> int:
     check_writable_dir(args.out, "--out")
     if args.checkpoint_dir is not None:
         check_writable_dir(args.checkpoint_dir, "--checkpoint-dir")
-    if args.backend != "python":
-        check_kernel_cache()
     with running.executor(args) as executor:
         try:
             outcomes = reproduce(

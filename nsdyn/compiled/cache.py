@@ -13,9 +13,13 @@ The cache directory is ``$NSDYN_CACHE_DIR`` if set, else ``~/.cache/nsdyn``.
 Deleting it is always safe.
 
 The cache never stops a run. A directory that cannot be written (read-only,
-on a full disk, not a directory) is replaced, for the process and the workers
-it starts, by a private temporary cache removed at exit; a kernel file that
-is damaged is written again; and numba's own cache files (``*.nbi``,
+on a full disk, not a directory: the check writes real bytes, which a full
+disk refuses) is replaced by a private temporary cache. A sweep settles this
+in its own process before it starts workers (:func:`nsdyn.sweep.check_kernel_cache`),
+and the workers inherit the private cache through ``NSDYN_CACHE_DIR``, so
+that it is one warning and one compilation per kernel; the private caches of
+a process, and of the workers forked from it, are removed when it exits. A
+kernel file that is damaged is written again; and numba's own cache files (``*.nbi``,
 ``*.nbc``) that cannot be read are treated as missing (the function is
 compiled again and the entry rewritten) or, where they cannot be written,
 skipped (the machine code stays in memory). Each of these gives one
@@ -38,7 +42,7 @@ from pathlib import Path
 from types import ModuleType
 
 from nsdyn.checkpoints import probe_writable
-from nsdyn.numba_cache import KernelCacheWarning, warn_once
+from nsdyn.numba_cache import KernelCacheWarning, report_settled, warn_once
 
 __all__ = ["KernelCacheWarning", "cache_dir", "load_source", "library_hash", "counters", "compile_lock"]
 
@@ -58,7 +62,7 @@ def cache_dir() -> Path:
     """The directory holding generated kernels (created on first use).
 
     ``$NSDYN_CACHE_DIR/kernels`` (default ``~/.cache/nsdyn/kernels``), or, if
-    that cannot be written, a private temporary cache (one warning); the
+    that cannot be written (read-only, full), a private temporary cache (one warning); the
     private cache is also set as ``NSDYN_CACHE_DIR`` so that the worker
     processes started afterwards use it too.
     """
@@ -90,23 +94,38 @@ def compile_lock(name: str):
 
 @functools.lru_cache(maxsize=16)
 def _made(root: Path) -> Path:
+    report_settled()  # numba's cache directory, settled at import
     path = root / "kernels"
     try:
-        probe_writable(path)
+        probe_writable(path)  # real bytes: a full disk fails it
     except OSError as exc:
         return _private(f"the kernel cache {str(path)!r} cannot be written ({exc.strerror or exc})")
     return path
 
 
+#: The process whose exit removes the private caches: this one, or in a worker forked from it
+#: (which runs no exit handlers), the parent.
+_OWNER = os.getpid()
+
+
 def _private(reason: str) -> Path:
     """A private temporary kernel cache for this process and its workers (removed at exit)."""
-    root = Path(tempfile.mkdtemp(prefix="nsdyn-cache-"))
-    atexit.register(shutil.rmtree, root, ignore_errors=True)
+    root = Path(tempfile.mkdtemp(prefix=f"nsdyn-cache-{_OWNER}-"))
     (root / "kernels").mkdir()
     os.environ["NSDYN_CACHE_DIR"] = str(root)
     _warn_once("dir", f"{reason}; kernels are compiled into a private temporary cache for this run")
     _made.cache_clear()
     return root / "kernels"
+
+
+def _remove_private(owner: int) -> None:
+    """Remove the private caches of ``owner`` and of its forked workers (at its exit)."""
+    if os.getpid() == owner:
+        for root in Path(tempfile.gettempdir()).glob(f"nsdyn-cache-{owner}-*"):
+            shutil.rmtree(root, ignore_errors=True)
+
+
+atexit.register(_remove_private, _OWNER)
 
 
 @functools.lru_cache(maxsize=1)
