@@ -50,6 +50,7 @@ __all__ = [
     "atomic_write",
     "check_writable_dir",
     "probe_writable",
+    "write_elsewhere",
 ]
 
 
@@ -116,6 +117,30 @@ def atomic_write(
             os.unlink(tmp)
         raise
     return path
+
+
+def write_elsewhere(path: str | Path, write: Callable[[Path], Any]) -> tuple[Path | None, list[str]]:
+    """Keep what could not be written to ``path``: ``write(place)`` with ``place`` the file
+    ``nsdyn-rescued-<stem>-<pid><suffix>`` in the temporary directory, else in the current one.
+
+    Returns
+    -------
+    place : Path or None
+        Where it was written (None: nowhere).
+    failed : list of str
+        ``"<place>: <reason>"`` for each place that could not take it.
+    """
+    path = Path(path)
+    failed = []
+    for directory in (Path(tempfile.gettempdir()), Path.cwd()):
+        place = directory / f"nsdyn-rescued-{path.stem}-{os.getpid()}{path.suffix}"
+        try:
+            write(place)
+        except OSError as exc:
+            failed.append(f"{place}: {exc.strerror or exc}")
+            continue
+        return place, failed
+    return None, failed
 
 
 #: Bytes :func:`probe_writable` writes [bytes]: an empty file would not do, it needs no data block,

@@ -5,8 +5,10 @@ in chunks of at most ``chunk_rows`` recorded rows: each chunk's rows are
 appended to the file (and flushed) before the next chunk runs, and the next
 chunk continues from the last one's end state. The memory a run needs is then
 that of one chunk, whatever its length, and a run that fails, or is stopped,
-leaves every row computed before in the file. ``nsdyn simulate`` writes its
-CSV this way.
+leaves every row computed before in the file. A file that cannot be written
+(a full disk) stops the run: the file keeps its last whole chunk and the rows
+of the chunk it could not take are kept in another file, which the error
+names. ``nsdyn simulate`` writes its CSV this way.
 
 The chunks continue one run: the state, the stick state of static friction
 (``stuck0``) and, on the reference path, everything the stepper carries from
@@ -31,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from nsdyn.backends import compiled_backend
+from nsdyn.checkpoints import atomic_write, write_elsewhere
 from nsdyn.errors import OutputError, StepFailure
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
@@ -138,6 +141,13 @@ def simulate_to_csv(
     StepFailure
         As :func:`nsdyn.simulate` does; the rows of every step before the failing one are in
         the file (a note on the exception says how many, to which time).
+    OutputError
+        If ``path`` cannot be written (a full disk): the run stops, the file is cut back to its
+        last chunk written whole, and the rows of the chunk it could not take are written to
+        ``nsdyn-rescued-<stem>-<pid>.csv`` in the temporary directory, else in the current one
+        (:func:`nsdyn.checkpoints.write_elsewhere`, as :func:`nsdyn.sweep.save_result` does); the
+        message says what the file holds and where the other rows are, and ``rescued`` is that
+        file (None where no place took them).
     """
     dt, steps = check_duration(dt, t_end, steps, t0)
     record_every = check_count("record_every", record_every, 1)
@@ -169,29 +179,27 @@ def simulate_to_csv(
 
     def write(traj) -> None:
         nonlocal fh, writer, rows, t_last, whole
-        data = np.column_stack([traj.t, traj.q, traj.u])
+        # a chunk's first row is the last one's end state, written already
+        data = np.column_stack([traj.t, traj.q, traj.u])[0 if chunks == 0 else 1 :]
+        if not len(data):
+            return
         try:
             if fh is None:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 fh = path.open("w", newline="")
                 writer = csv.writer(fh)
                 writer.writerow(traj.header)
-            # a chunk's first row is the last one's end state, written already
-            writer.writerows([repr(float(v)) for v in row] for row in (data if chunks == 0 else data[1:]))
+            _write_rows(writer, data)
             fh.flush()
-        except OSError as exc:  # a full disk, a file system gone: stop with what the file holds
+        except OSError as exc:  # a full disk, a file system gone: stop, and keep the chunk elsewhere
             if fh is not None:
                 with contextlib.suppress(OSError):
                     fh.close()
                 with contextlib.suppress(OSError):
                     os.truncate(path, whole)  # no row cut in the middle
-            held = f"it holds the {_rows(rows)} to t = {t_last:.9g} s" if rows else "it holds no rows"
-            raise OutputError(
-                f"cannot write {str(path)!r} ({exc.strerror or exc}); the run stopped at "
-                f"t = {float(traj.t[0]):.9g} s and {held}"
-            ) from None
+            raise _unwritten(path, exc, traj.header, data, rows, t_last) from None
         whole = fh.tell()
-        rows += len(data) - (chunks > 0)
+        rows += len(data)
         t_last = float(traj.t[-1])
 
     try:
@@ -204,11 +212,18 @@ def simulate_to_csv(
                 # the chunk's steps before the failing one are run again and written, so that the
                 # file holds every step computed (and not an earlier run's rows)
                 ok = int(round((exc.t - start) / dt))
+                note = None
                 if 0 <= ok < n:
-                    with contextlib.suppress(Exception):
+                    try:
                         write(chunk(ok, start, q, u, stuck))
-                if fh is not None:
-                    exc.add_note(_kept(rows, t_last, path))
+                    except OutputError as unwritten:  # it says where those rows went
+                        note = str(unwritten)
+                    except Exception:
+                        pass
+                if note is None and fh is not None:
+                    note = _kept(rows, t_last, path)
+                if note is not None:
+                    exc.add_note(note)
                 raise
             except Exception as exc:
                 if rows:
@@ -230,6 +245,39 @@ def _rows(n: int) -> str:
     return "1 row" if n == 1 else f"{n} rows"
 
 
+def _write_rows(writer, data: np.ndarray) -> None:
+    """Write the rows of ``data`` to a CSV writer (``repr`` of each float: no digit lost)."""
+    writer.writerows([repr(float(v)) for v in row] for row in data)
+
+
+def _unwritten(
+    path: Path, exc: OSError, header: list[str], data: np.ndarray, rows: int, t_last: float
+) -> OutputError:
+    """The error of a chunk that ``path`` could not take (``exc``), whose rows ``data`` are written
+    elsewhere (:func:`nsdyn.checkpoints.write_elsewhere`, with ``header``), as a sweep's results
+    are; ``path`` holds ``rows`` rows to ``t_last`` [s]."""
+
+    def fill(fh) -> None:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        _write_rows(writer, data)
+
+    rescue, failed = write_elsewhere(path, lambda place: atomic_write(place, fill))
+    t0, t1 = float(data[0, 0]), float(data[-1, 0])
+    lost = f"the {_rows(len(data))} from t = {t0:.9g} to {t1:.9g} s"
+    if rescue is not None:
+        lost += f" were written to {str(rescue)!r} instead"
+    else:
+        lost += f" could not be written elsewhere either ({'; '.join(failed)})"
+    return OutputError(
+        f"cannot write {str(path)!r} ({exc.strerror or exc}); the run stopped at t = {t1:.9g} s: "
+        f"{_kept(rows, t_last, path)}, and {lost}",
+        rescue,
+    )
+
+
 def _kept(rows: int, t_last: float, path: Path) -> str:
     """The note on a failed run's exception: what its file holds."""
+    if not rows:
+        return f"{str(path)!r} holds no rows"
     return f"{str(path)!r} holds the {_rows(rows)} to t = {t_last:.9g} s"

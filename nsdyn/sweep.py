@@ -54,7 +54,6 @@ import math
 import os
 import signal
 import sys
-import tempfile
 import threading
 import time
 import warnings
@@ -1349,14 +1348,8 @@ def save_result(result: SweepResult, path: str | Path) -> Path:
         return result.write(path)
     except OSError as exc:
         reason = exc.strerror or str(exc)
-    tried = []
-    for place in (Path(tempfile.gettempdir()), Path.cwd()):
-        rescue = place / f"nsdyn-rescued-{path.stem}-{os.getpid()}{path.suffix}"
-        try:
-            result.write(rescue)
-        except OSError as exc:
-            tried.append(f"{rescue}: {exc.strerror or exc}")
-            continue
+    rescue, tried = checkpoints.write_elsewhere(path, result.write)
+    if rescue is not None:
         raise OutputError(
             f"cannot write {str(path)!r} ({reason}); the results were written to {str(rescue)!r} instead",
             rescue,

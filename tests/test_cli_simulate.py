@@ -315,14 +315,11 @@ def test_a_model_file_that_does_not_parse_is_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and "broken.py' does not parse: invalid syntax (line 2)" in err
 
 
-def test_a_full_disk_stops_a_streamed_run_with_whole_rows(tmp_path, monkeypatch):
-    """A write that fails (a full disk) stops the run with one OutputError saying what the file
-    holds; the file ends with the last chunk written whole, not in the middle of a row."""
+def _full_after(monkeypatch, path, chunks: int) -> None:
+    """Writes to ``path`` fail (ENOSPC, a full disk) after ``chunks`` chunks, in the middle of a row."""
     import errno
 
     import nsdyn.streaming as streaming
-    from nsdyn.errors import OutputError
-    from nsdyn.modelfile import load_model
 
     real = streaming.csv.writer
 
@@ -335,16 +332,127 @@ def test_a_full_disk_stops_a_streamed_run_with_whole_rows(tmp_path, monkeypatch)
 
         def writerows(self, rows):
             self.calls += 1
-            if self.calls == 3:
+            if self.calls > chunks and str(getattr(self.fh, "name", "")) == str(path):
                 self.fh.write("0.0,1.")  # part of a row, then the disk is full
                 raise OSError(errno.ENOSPC, "No space left on device")
             self.inner.writerows(rows)
 
     monkeypatch.setattr(streaming.csv, "writer", Writer)
-    out = tmp_path / "ball.csv"
+
+
+@pytest.fixture()
+def temp_dir(tmp_path, monkeypatch):
+    """The temporary directory, where rescued rows go: one of the test's own."""
+    import tempfile
+
+    directory = tmp_path / "tmp"
+    directory.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(directory))
+    return directory
+
+
+def test_a_full_disk_stops_a_streamed_run_and_keeps_its_last_chunk_elsewhere(tmp_path, monkeypatch, temp_dir):
+    """A write that fails (a full disk) stops the run with one OutputError saying what the file
+    holds, the file cut back to its last whole chunk; the rows of the chunk it could not take are
+    in the file the message names: together they are the run, row for row."""
+    import nsdyn.streaming as streaming
+    from nsdyn.errors import OutputError
+    from nsdyn.modelfile import load_model
+
     scene = load_model("bouncing_ball").build()
-    stopped = r"left on device\); the run stopped at t = 0.02 s and it holds the 21 rows to t = 0.02 s"
-    with pytest.raises(OutputError, match=stopped):
+    whole = tmp_path / "whole.csv"
+    streaming.simulate_to_csv(scene, whole, dt=1e-3, steps=100, backend="python", chunk_rows=10)
+    out = tmp_path / "ball.csv"
+    _full_after(monkeypatch, out, 2)
+    with pytest.raises(OutputError) as info:
         streaming.simulate_to_csv(scene, out, dt=1e-3, steps=100, backend="python", chunk_rows=10)
+    rescued = info.value.rescued
+    assert rescued is not None and rescued.parent == temp_dir
+    assert rescued.name.startswith("nsdyn-rescued-ball-")
+    assert str(info.value) == (
+        f"cannot write {str(out)!r} (No space left on device); the run stopped at t = 0.03 s: "
+        f"{str(out)!r} holds the 21 rows to t = 0.02 s, and the 10 rows from t = 0.021 to 0.03 s "
+        f"were written to {str(rescued)!r} instead"
+    )
     header, data = read_csv(out)
     assert header == ["t", "y", "u_y"] and len(data) == 21 and data[-1, 0] == pytest.approx(0.02)
+    header_r, data_r = read_csv(rescued)
+    _, expected = read_csv(whole)
+    assert header_r == header
+    np.testing.assert_array_equal(np.vstack([data, data_r]), expected[:31])
+    assert not list(temp_dir.glob(".*.tmp"))
+
+
+def test_a_full_disk_in_the_first_chunk_keeps_the_header_and_rows_elsewhere(tmp_path, monkeypatch, temp_dir):
+    import nsdyn.streaming as streaming
+    from nsdyn.errors import OutputError
+    from nsdyn.modelfile import load_model
+
+    out = tmp_path / "ball.csv"
+    _full_after(monkeypatch, out, 0)
+    scene = load_model("bouncing_ball").build()
+    first = r"holds no rows, and the 11 rows from t = 0 to 0.01 s were written to"
+    with pytest.raises(OutputError, match=first) as info:
+        streaming.simulate_to_csv(scene, out, dt=1e-3, steps=100, backend="python", chunk_rows=10)
+    header, data = read_csv(info.value.rescued)
+    assert header == ["t", "y", "u_y"] and len(data) == 11 and data[-1, 0] == pytest.approx(0.01)
+
+
+def test_simulate_on_a_full_disk_is_one_line_naming_the_rescued_rows(tmp_path, monkeypatch, capsys, temp_dir):
+    import nsdyn.streaming as streaming
+
+    out = tmp_path / "ball.csv"
+    _full_after(monkeypatch, out, 1)
+    defaults = {**streaming.simulate_to_csv.__kwdefaults__, "chunk_rows": 10}
+    monkeypatch.setattr(streaming.simulate_to_csv, "__kwdefaults__", defaults)
+    argv = ["simulate", "bouncing_ball", "--t-end", "0.1", "--dt", "1e-3", "--backend", "python"]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("nsdyn simulate: error: cannot write"), err
+    rescued = err.split("were written to '")[1].split("'")[0]
+    assert rescued.startswith(str(temp_dir / "nsdyn-rescued-ball-"))
+    _, kept = read_csv(out)
+    _, data = read_csv(rescued)
+    assert len(kept) == 11 and len(data) == 10 and data[0, 0] == pytest.approx(0.011)
+
+
+def test_rows_no_place_takes_are_said_to_be_lost(tmp_path, monkeypatch, temp_dir):
+    import errno
+
+    import nsdyn.streaming as streaming
+    from nsdyn.errors import OutputError
+    from nsdyn.modelfile import load_model
+
+    def nowhere(path, fill, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    out = tmp_path / "ball.csv"
+    _full_after(monkeypatch, out, 1)
+    monkeypatch.setattr(streaming, "atomic_write", nowhere)
+    monkeypatch.chdir(tmp_path)
+    scene = load_model("bouncing_ball").build()
+    lost = r"the 10 rows from t = 0.011 to 0.02 s could not be written elsewhere either \(.*nsdyn-rescued"
+    with pytest.raises(OutputError, match=lost) as info:
+        streaming.simulate_to_csv(scene, out, dt=1e-3, steps=100, backend="python", chunk_rows=10)
+    assert info.value.rescued is None
+
+
+def test_a_step_failure_on_a_full_disk_names_where_its_last_rows_went(tmp_path, monkeypatch, temp_dir):
+    """The steps of the failing chunk before the failing one are kept too, elsewhere if the file
+    is full: the StepFailure's note says where."""
+    import nsdyn
+    from nsdyn.errors import StepFailure
+    from nsdyn.streaming import simulate_to_csv
+
+    b = nsdyn.SceneBuilder("failing")
+    b.point_mass("m", mass=1.0, y="y")
+    b.user_force("push", lambda q, u, t: np.array([np.nan if t > 0.0555 else -9.81]), acts_on=["y"])
+    scene = b.build()
+    out = tmp_path / "partial.csv"
+    _full_after(monkeypatch, out, 5)
+    with pytest.raises(StepFailure, match="'push' failed") as info:
+        simulate_to_csv(scene, out, dt=1e-3, steps=1000, backend="python", chunk_rows=10)
+    (note,) = info.value.__notes__
+    assert f"{str(out)!r} holds the 51 rows to t = 0.05 s, and the 6 rows from t = 0.051 to 0.056 s" in note
+    _, data = read_csv(note.split("were written to '")[1].split("'")[0])
+    assert len(data) == 6 and data[-1, 0] == pytest.approx(0.056)

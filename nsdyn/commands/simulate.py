@@ -8,7 +8,9 @@ The CSV has a header row: ``t``, every generalized coordinate under its name,
 then every generalized velocity as ``u_<name>``; one row every ``K`` steps (and
 the last). It is written as the run goes, in chunks
 (:func:`nsdyn.streaming.simulate_to_csv`): a run of any length holds one
-chunk in memory, and a run that fails leaves the rows before it in the file.
+chunk in memory, and a run that fails leaves the rows before it in the file;
+on a full disk the rows the file could not take are written to another file,
+which the error names.
 """
 
 from __future__ import annotations
