@@ -17,8 +17,8 @@ generated kernels call the same compiled functions, so the two paths do the
 same arithmetic by construction. Nothing here depends on a BLAS library: the
 sums are plain loops, the factorizations are written out (partial pivoting),
 so a result does not change with the CPU's BLAS kernels; the least-squares
-solve on a singular block is a one-sided Jacobi SVD written out too
-(:func:`lstsq_min_norm`).
+solve on a singular block is a complete orthogonal decomposition written
+out too (:func:`lstsq_min_norm`).
 
 Status codes are :class:`Code`; solver kinds are :class:`Kind`. Compiled code
 reads them as integer constants (``SOLVED`` ...), defined from the enums.
@@ -116,8 +116,6 @@ FLAG_RESIDUAL = 2
 
 #: Support solves of :func:`refine_scaled` after the first, while each improves the residual.
 REFINE_ROUNDS = 8
-#: Most sweeps of the Jacobi rotations in :func:`lstsq_min_norm` (a few suffice below order 100).
-JACOBI_SWEEPS = 60
 
 _SQRT_HALF = 0.7071067811865476
 _EPS = float(np.finfo(np.float64).eps)
@@ -449,104 +447,127 @@ def block_solve_into(M, idx, size, rhs, work, piv, x):
 
 
 @jit
+def _reflect(v, vv, lo, X, j0, j1, y):
+    """Apply the reflection ``I - 2 v v^T / vv`` (``v`` zero before index ``lo``) to the rows
+    ``j0`` to ``j1 - 1`` of ``X`` and to ``y`` (``y`` of length 0: none)."""
+    n = v.shape[0]
+    for j in range(j0, j1):
+        s = 0.0
+        for i in range(lo, n):
+            s += v[i] * X[j, i]
+        f = 2.0 * s / vv
+        for i in range(lo, n):
+            X[j, i] -= f * v[i]
+    if y.shape[0]:
+        s = 0.0
+        for i in range(lo, n):
+            s += v[i] * y[i]
+        f = 2.0 * s / vv
+        for i in range(lo, n):
+            y[i] -= f * v[i]
+
+
+@jit
+def _reflector(a, lo, v):
+    """The Householder vector ``v`` that maps ``a[lo:]`` onto ``alpha e_lo`` (``v`` zero before
+    ``lo``): ``(alpha, |v|^2)``."""
+    n = a.shape[0]
+    ss = 0.0
+    for i in range(lo, n):
+        ss += a[i] * a[i]
+    norm = math.sqrt(ss)
+    alpha = -norm if a[lo] >= 0.0 else norm
+    for i in range(n):
+        v[i] = a[i] if i >= lo else 0.0
+    v[lo] -= alpha
+    vv = 0.0
+    for i in range(lo, n):
+        vv += v[i] * v[i]
+    return alpha, vv
+
+
+@jit
 def lstsq_min_norm(B, r, rcond, x):
     """The minimum-norm least-squares solution of ``B x = r`` into ``x``; the rank of ``B``.
 
     ``B`` is square, shape (n, n), ``r`` and ``x`` shape (n,) (any units:
-    ``x`` is in those of ``r`` over ``B``'s). Singular values at most
-    ``rcond`` times the largest count as zero, as with
-    ``numpy.linalg.lstsq(B, r, rcond)``, whose answer this is to rounding.
-    The singular value decomposition is one-sided Jacobi (Hestenes): plane
-    rotations of the columns of ``B`` until they are orthogonal to working
-    precision, at most :data:`JACOBI_SWEEPS` sweeps, plain loops (no LAPACK:
-    the same arithmetic on every machine, and no LAPACK binding to compile).
-    A column whose norm falls to round-off of the largest column's
-    (``eps`` times it) is not rotated again: it spans the null space, and its
-    singular value counts as zero (callers pass ``rcond >= eps``). A
-    singular block then converges in a few sweeps like a regular one.
-    ``B`` is not changed; a zero ``B`` gives ``x = 0`` and rank 0.
+    ``x`` is in those of ``r`` over ``B``'s). The rank is the number of
+    pivots of a QR factorization with column pivoting above ``rcond`` times
+    the first (the largest column's norm), which is the numerical rank of
+    ``numpy.linalg.lstsq(B, r, rcond)`` wherever the singular values are
+    clear of that threshold, as they are for a singular block of a contact
+    problem (redundant contacts: a gap of about 1e13); the answer is then
+    LAPACK's to rounding. A complete orthogonal decomposition, in plain loops
+    (no LAPACK: the same arithmetic on every machine, and no LAPACK binding to
+    compile): ``B P = Q [R11 R12; 0 0]``, then ``[R11 R12]^T = Z [L; 0]``, so
+    that ``x = P Z [L^-T (Q^T r)_1; 0]``. ``B`` is not changed; a zero ``B``
+    gives ``x = 0`` and rank 0.
     """
     n = B.shape[0]
-    # row j of A is column j of B, rotated into s_j u_j; row j of V is column j of V (rows:
-    # the inner loops run along memory)
+    # row j of A is column j of B (the inner loops run along memory; pivoting swaps rows)
     A = B.T.copy()
-    V = np.zeros((n, n))
-    for i in range(n):
-        V[i, i] = 1.0
-    # a column shrunk to round-off of the largest is a null direction: rotating it against
-    # the others only turns round-off, and kept a singular block sweeping up to the cap
-    big = 0.0
-    for j in range(n):
-        acc = 0.0
-        for i in range(n):
-            acc += A[j, i] * A[j, i]
-        big = max(big, acc)
-    negligible = _EPS * _EPS * big
-    for _ in range(JACOBI_SWEEPS):
-        rotated = False
-        for p in range(n - 1):
-            for q in range(p + 1, n):
-                alpha = 0.0
-                beta = 0.0
-                gamma = 0.0
-                for i in range(n):
-                    alpha += A[p, i] * A[p, i]
-                    beta += A[q, i] * A[q, i]
-                    gamma += A[p, i] * A[q, i]
-                if gamma == 0.0 or abs(gamma) <= _EPS * math.sqrt(alpha * beta):
-                    continue
-                if min(alpha, beta) <= negligible:
-                    continue
-                rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                if abs(zeta) > 1e150:
-                    t = 0.5 / zeta
-                else:
-                    t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
-                for i in range(n):
-                    ap = A[p, i]
-                    aq = A[q, i]
-                    A[p, i] = c * ap - s * aq
-                    A[q, i] = s * ap + c * aq
-                    vp = V[p, i]
-                    vq = V[q, i]
-                    V[p, i] = c * vp - s * vq
-                    V[q, i] = s * vp + c * vq
-        if not rotated:
-            break
-    sig = np.empty(n)
-    smax = 0.0
-    for j in range(n):
-        acc = 0.0
-        for i in range(n):
-            acc += A[j, i] * A[j, i]
-        sig[j] = math.sqrt(acc)
-        smax = max(smax, sig[j])
-    x[:] = 0.0
+    perm = np.arange(n)
+    y = r.copy()  # Q^T r, reflected with A
+    v = np.empty(n)
     rank = 0
-    if not smax > 0.0:
-        return rank
+    first = 0.0
+    for k in range(n):
+        # the remaining column of largest norm below row k (norms recomputed, not downdated)
+        p = k
+        big = -1.0
+        for j in range(k, n):
+            ss = 0.0
+            for i in range(k, n):
+                ss += A[j, i] * A[j, i]
+            if ss > big:
+                big = ss
+                p = j
+        norm = math.sqrt(big)
+        if k == 0:
+            first = norm
+        if norm == 0.0 or not norm > rcond * first:
+            break
+        if p != k:
+            for i in range(n):
+                A[k, i], A[p, i] = A[p, i], A[k, i]
+            perm[k], perm[p] = perm[p], perm[k]
+        alpha, vv = _reflector(A[k], k, v)
+        _reflect(v, vv, k, A, k + 1, n, y)
+        A[k, k] = alpha
+        for i in range(k + 1, n):
+            A[k, i] = 0.0
+        rank = k + 1
+    x[:] = 0.0
+    m = rank
+    if m == 0:
+        return 0
+    # T = [R11 R12]^T, row a holding column a (row a of R: R[a, j] = A[j, a]), reflected into
+    # [L; 0] by the reflections Z, kept in W
+    T = np.empty((m, n))
+    for a in range(m):
+        for j in range(n):
+            T[a, j] = A[j, a]
+    W = np.zeros((m, n))
+    ww = np.zeros(m)
+    none = np.empty(0)
+    for a in range(m):
+        alpha, ww[a] = _reflector(T[a], a, W[a])
+        _reflect(W[a], ww[a], a, T, a + 1, m, none)
+        T[a, a] = alpha
+        for i in range(a + 1, n):
+            T[a, i] = 0.0
+    # L^T u = (Q^T r)_1, L[b, i] = T[i, b] upper triangular (T[i, i] = alpha of reflection i)
+    u = np.zeros(n)
+    for i in range(m):
+        s = y[i]
+        for b in range(i):
+            s -= T[i, b] * u[b]
+        u[i] = s / T[i, i]
+    # Z [u; 0]: the reflections in reverse order
+    for a in range(m - 1, -1, -1):
+        _reflect(W[a], ww[a], a, u.reshape(1, n), 0, 1, none)
     for j in range(n):
-        if sig[j] > rcond * smax:
-            rank += 1
-            acc = 0.0
-            for i in range(n):
-                acc += A[j, i] * r[i]
-            coef = acc / (sig[j] * sig[j])  # (u_j . r) / s_j
-            for i in range(n):
-                x[i] += coef * V[j, i]
-    return rank
-    for j in range(n):
-        if sig[j] > rcond * smax:
-            rank += 1
-            acc = 0.0
-            for i in range(n):
-                acc += A[i, j] * r[i]
-            coef = acc / (sig[j] * sig[j])  # (u_j . r) / s_j
-            for i in range(n):
-                x[i] += coef * V[i, j]
+        x[perm[j]] = u[j]
     return rank
 
 
