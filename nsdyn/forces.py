@@ -69,26 +69,37 @@ class ForceElement:
 
 @dataclasses.dataclass(frozen=True)
 class ConstantForce(ForceElement):
-    """A constant generalized force ``force``, shape (n,) (gravity, a preload)."""
+    """A constant generalized force ``force``, shape (n,) (gravity, a preload).
+
+    ``acts_on`` (bool, shape (n,), optional) marks the coordinates the force is given
+    on, whatever its value there (the scene builder sets it from the coordinates
+    named): a compiled kernel keeps those entries as parameters, so that a value
+    swept through 0 keeps the kernel. None: the nonzero entries.
+    """
 
     name: str
     force: np.ndarray
+    acts_on: np.ndarray | None = None
 
     def add_to(self, h, q, u, t):
         h += self.force
 
     @property
     def coordinates_acted_on(self):
-        return self.force != 0
+        return self.force != 0 if self.acts_on is None else self.acts_on
 
 
 @dataclasses.dataclass(frozen=True)
 class SignalForce(ForceElement):
-    """A fixed generalized direction ``force``, shape (n,), scaled by a time signal."""
+    """A fixed generalized direction ``force``, shape (n,), scaled by a time signal.
+
+    ``acts_on`` as for :class:`ConstantForce`.
+    """
 
     name: str
     force: np.ndarray
     signal: Signal
+    acts_on: np.ndarray | None = None
 
     def add_to(self, h, q, u, t):
         s = self.signal.value(t)
@@ -97,7 +108,7 @@ class SignalForce(ForceElement):
 
     @property
     def coordinates_acted_on(self):
-        return self.force != 0
+        return self.force != 0 if self.acts_on is None else self.acts_on
 
 
 @dataclasses.dataclass(frozen=True)

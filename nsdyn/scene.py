@@ -463,21 +463,31 @@ class SceneBuilder:
             v[index[c]] = float(value)
         return v
 
+    @staticmethod
+    def _named(spec: Mapping[str, float], index: Mapping[str, int]) -> np.ndarray:
+        """The coordinates ``spec`` gives a value for, whatever the value, as a mask, shape (n,)."""
+        mask = np.zeros(len(index), dtype=bool)
+        mask[[index[c] for c in spec]] = True
+        return mask
+
     def constant_force(self, name: str, force: Mapping[str, float]) -> None:
         """A constant generalized force by coordinate [N or N m] (gravity, a preload)."""
-        self._forces.append(
-            (name, lambda gaps, index: ConstantForce(name, self._vector(force, index, f"force {name!r}")))
-        )
+
+        def make(gaps, index):
+            vector = self._vector(force, index, f"force {name!r}")
+            return ConstantForce(name, vector, self._named(force, index))
+
+        self._forces.append((name, make))
 
     def signal_force(self, name: str, force: Mapping[str, float], signal: Signal | float) -> None:
         """A generalized force by coordinate [N or N m] scaled by a time signal."""
         sig = as_signal(signal)
-        self._forces.append(
-            (
-                name,
-                lambda gaps, index: SignalForce(name, self._vector(force, index, f"force {name!r}"), sig),
-            )
-        )
+
+        def make(gaps, index):
+            vector = self._vector(force, index, f"force {name!r}")
+            return SignalForce(name, vector, sig, self._named(force, index))
+
+        self._forces.append((name, make))
 
     def spring(self, name: str, gap: str, stiffness: float, rest: float = 0.0) -> None:
         """A linear spring on a gap: stiffness [N/m], rest gap [m]."""

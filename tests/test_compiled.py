@@ -437,6 +437,54 @@ def test_module_text_made_once_is_the_text_made_afresh(wrmma):
     assert len({a[0] for a in alone}) == len(scenes) - 1  # the two unclamped values: one text
 
 
+@pytest.mark.parametrize("zero", ["B", "c", "eps", "beta"])
+def test_a_parameter_swept_through_zero_keeps_the_kernel(wrmma, zero):
+    """A force or restitution coefficient of 0 (the magnet off, no damping, a plastic impact, no
+    load) is a parameter like any other value: the kernel's text is that of the nonzero value, so
+    a sweep through 0 compiles one kernel; the parameter vector holds the 0, and the run agrees
+    with the Python path."""
+    from nsdyn.compiled import codegen
+
+    spec = compiled.solver_spec("enum")
+    base = dict(Fc=0.0, beta=10.0, B=5e-3, f_ratio=1.1)
+    on, off = wrmma.build(**base), wrmma.build(**dict(base, **{zero: 0.0}))
+    g_on, g_off = codegen.generate(on, spec), codegen.generate(off, spec)
+    assert g_off.source == g_on.source
+    assert g_off.params.tolist() != g_on.params.tolist() or (
+        g_off.contact_params.tolist() != g_on.contact_params.tolist()
+    )
+    kw = dict(steps_per_period=100, transient_periods=2, record_periods=2, solver="enum")
+    ref = run_periodic(off, backend="python", **kw)
+    got = run_periodic(off, backend="compiled", **kw)
+    assert max_rel(got.values, ref.values) <= RTOL
+    np.testing.assert_array_equal(got.active, ref.active)
+
+
+def test_a_force_given_as_zero_on_a_coordinate_keeps_its_parameter():
+    """A constant or signal force given on a coordinate keeps that entry as a parameter when it is
+    0 (``acts_on``): the loads 0 and 2 N give one kernel text; a coordinate not named stays out."""
+    from nsdyn.compiled import codegen
+    from nsdyn.observables import GapExtremum
+
+    def scene(load):
+        b = nsdyn.SceneBuilder("loaded")
+        mass = b.point_mass("m", mass=1.0, x="x", y="y")
+        b.gap("floor", b.fixed_point(), mass.point(), normal=(0.0, 1.0))
+        b.unilateral("floor", "floor", restitution=0.5)
+        b.constant_force("load", {"y": -load})
+        b.signal_force("push", {"y": -load}, nsdyn.SquareWave(2.0, 2.0))
+        b.initial(q={"y": 0.1})
+        b.period = 0.5
+        b.observable(GapExtremum("gap_min", "floor"))
+        return b.build()
+
+    spec = compiled.solver_spec("enum")
+    zero, two = codegen.generate(scene(0.0), spec), codegen.generate(scene(2.0), spec)
+    assert zero.source == two.source
+    assert scene(0.0).forces[0].coordinates_acted_on.tolist() == [False, True]
+    assert "h0 = 0.0" in two.source  # x: no force given on it
+
+
 def two_rails(lift: float, mu: float = 0.4, m: float = 1.0, g: float = 9.81) -> nsdyn.Scene:
     """Two point masses on frictional rails, pushed along them; mass ``a`` is lifted by ``lift`` [N].
 

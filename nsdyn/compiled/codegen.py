@@ -398,8 +398,13 @@ class _Gen:
         constant forces)."""
         if not self.arrays:
             hc = self.constant_forces()
+            # every coordinate a constant force is given on has a parameter, whatever its value
+            named = np.zeros(self.n, dtype=bool)
+            for element in self.scene.forces:
+                if isinstance(element, ConstantForce):
+                    named |= element.coordinates_acted_on
             for j in range(self.n):
-                L(f"h{j} = {_lit(0.0) if hc[j] == 0.0 else self.param(hc[j])}")
+                L(f"h{j} = {self.param(hc[j]) if named[j] else _lit(0.0)}")
         for element in self.scene.forces:
             if isinstance(element, ConstantForce):
                 continue
@@ -718,7 +723,10 @@ class _Gen:
         uv = self.vars("u")
         for r in range(m):
             wuf = self.dot(Wsub[:, r], ufv) or "0.0"
-            if eps[r] != 0.0:
+            # a unilateral contact's restitution is a parameter whatever its value (a sweep
+            # through e = 0 keeps the kernel); a bilateral one has none, a tangent row's is
+            # written where it is not zero
+            if eps[r] != 0.0 or (r < nn and contacts[a[r]].kind is ContactKind.UNILATERAL):
                 wu = self.dot(Wsub[:, r], uv) or "0.0"
                 L(f"c{r} = {wuf} + {self.param(eps[r])} * {wu}")
             else:
@@ -893,7 +901,7 @@ class _Gen:
         L("if " + " or ".join(f"act{i}" for i in range(nc)) + ":")
         L.indent()
         L("m = 0")
-        eps_any = any(c.restitution != 0.0 for c in contacts) or any(
+        eps_any = any(c.kind is ContactKind.UNILATERAL or c.restitution != 0.0 for c in contacts) or any(
             contacts[i].tangent_restitution != 0.0 for i in fr
         )
         vs_any = any(contacts[i].surface_velocity != 0.0 for i in fr)
@@ -905,8 +913,9 @@ class _Gen:
             w = self.gap_direction(c.gap, L, qm, tangent, c.name)
             for j in cols:
                 L(f"tw_W[m, {j}] = {w[j] or '0.0'}")
-            if eps_any:
-                L(f"tw_e[m] = {_lit(eps) if eps == 0.0 else self.param(eps)}")
+            if eps_any:  # (a unilateral contact's restitution: a parameter, as in active_set)
+                fold = eps == 0.0 and (tangent or c.kind is not ContactKind.UNILATERAL)
+                L(f"tw_e[m] = {_lit(eps) if fold else self.param(eps)}")
             if vs_any:
                 L(f"tw_vs[m] = {_lit(vs) if vs == 0.0 else self.param(vs)}")
             L(f"{mark}{i} = m")

@@ -214,22 +214,20 @@ def _shared(gen, kind: str, x: str, stem: str, L) -> str:
 
 @register(SIGNALS, Constant)
 def _constant(gen, p: Constant, L) -> str:
-    return "0.0" if p.level == 0.0 else gen.param(p.level)
+    return gen.param(p.level)
 
 
 @register(SIGNALS, SquareWave)
 def _square_wave(gen, p: SquareWave, L) -> str:
-    if p.amplitude == 0.0:
-        return "0.0"
     on = _shared(gen, "sin_positive", _phase_arg(gen, p, L), "on", L)
+    # a unit square wave (a switch, as a magnet's) is 1 or 0: what it scales needs no product;
+    # every other amplitude, 0 too, is a parameter
     amp = _lit(1.0) if p.amplitude == 1.0 else gen.param(p.amplitude)
     return f"({amp} if {on} else 0.0)"
 
 
 @register(SIGNALS, Sine)
 def _sine(gen, p: Sine, L) -> str:
-    if p.amplitude == 0.0:
-        return "0.0"
     return f"({gen.param(p.amplitude)} * {_shared(gen, 'math.sin', _phase_arg(gen, p, L), 'sn', L)})"
 
 
@@ -387,16 +385,19 @@ def _constant_force(gen, element, L) -> None:  # summed into the constant part b
 
 @register(FORCES, SignalForce, reasons=lambda e: signal_reasons(e.signal, f"force {e.name!r}"))
 def _signal_force(gen, element: SignalForce, L) -> None:
-    if not np.any(element.force):
+    # the entries of the coordinates it is given on are parameters, whatever their values
+    named = element.coordinates_acted_on
+    if not np.any(named):
         return
     sv = _open_signal(gen, element.signal, L)
     if sv is None:
         return
-    if gen.dense(element.force):
-        gen.add_along(element.force, sv, "+", L)
+    if gen.dense(named):
+        blk = gen.param_block(element.force)
+        gen.loop(L, [f"h[j_a] = h[j_a] + {sv} * {blk}[j_a]"])
     else:
         for j in range(gen.n):
-            if element.force[j] != 0.0:
+            if named[j]:
                 h = gen.var("h", j)
                 L(f"{h} = {h} + {sv} * {gen.param(element.force[j])}")
     L.dedent()
@@ -406,15 +407,12 @@ def _signal_force(gen, element: SignalForce, L) -> None:
 def _spring(gen, element: Spring, L) -> None:
     g = gen.gap_value(element.gap, element.name, L)
     sp = gen.fresh("sp")
-    rest = "" if element.rest == 0.0 else f" - {gen.param(element.rest)}"
-    L(f"{sp} = {gen.param(element.k)} * ({g}{rest})")
+    L(f"{sp} = {gen.param(element.k)} * ({g} - {gen.param(element.rest)})")
     gen.add_along_gap(element.gap, sp, "-", L)
 
 
 @register(FORCES, Damper, reasons=_gap_reasons)
 def _damper(gen, element: Damper, L) -> None:
-    if element.c == 0.0:
-        return
     gap = element.gap
     uv = gen.vars("u")
     if gap.is_linear:
@@ -472,8 +470,6 @@ def _function_force(gen, element: FunctionForce, L) -> None:
 @register(FORCES, GapForce, reasons=_gap_force_reasons)
 def _gap_force(gen, element: GapForce, L) -> None:
     law = element.law
-    if getattr(law, "a", None) == 0.0:
-        return
     sv = _open_signal(gen, element.signal, L)
     if sv is None:
         return
