@@ -354,13 +354,22 @@ def finalize_scaled(M, q, Ms, qs, sm, sq, z, code, tol):
     return code, residual, w, flag
 
 
+#: The largest entry of a usable starting point of a problem scaled to order one: ``1 / eps``.
+#: A solution that large needs a matrix singular to working precision; a start beyond it (the
+#: last answer of a problem whose scale changed by many orders) only sends an iterative method
+#: far away, as Newton's hundreds of halvings from 1e136 on LCP(1, 5e-137).
+START_LIMIT = 2.0**52
+
+
 @jit
 def usable_start(x, n):
-    """Whether ``x`` can be a starting point of length ``n``: that length, every entry finite."""
+    """Whether ``x`` can be a starting point of length ``n``: that length, every entry finite and
+    at most :data:`START_LIMIT` in magnitude (for a problem of order one; impulses [N s] of a
+    contact problem are far below it)."""
     if x.shape[0] != n:
         return False
     for i in range(n):
-        if not math.isfinite(x[i]):
+        if not abs(x[i]) <= START_LIMIT:  # NaN too
             return False
     return True
 

@@ -55,7 +55,7 @@ import dataclasses
 import numpy as np
 
 from .base import LCPSolver, Status, lcp_residual, refine_on_support
-from .kernels import Kind
+from .kernels import Kind, usable_start
 from .newton_kernel import (
     DIRECTION_FB,
     DIRECTION_MIN,
@@ -194,8 +194,8 @@ class NewtonFB(LCPSolver):
         qs = q
         z = np.zeros(n)
         if z0 is not None:
-            start = np.asarray(z0, dtype=float)
-            if start.shape == (n,) and np.all(np.isfinite(start)):
+            start = np.asarray(z0, dtype=float).ravel()
+            if np.shape(z0) == (n,) and usable_start(start, n):
                 z = np.maximum(start, 0.0)
         gradient_steps = 0
         tried = None

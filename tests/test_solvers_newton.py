@@ -98,6 +98,24 @@ def test_compiled_newton_takes_the_reference_steps(name, reference, problem, war
 
 
 @pytest.mark.parametrize(("name", "reference"), PAIRS)
+@pytest.mark.parametrize("q0", [5.31483961e-137, 1e-300, 1.17549435e-38])
+def test_a_warm_start_far_beyond_the_problems_scale_is_not_used(name, reference, q0):
+    """LCP(1, q0) with a tiny q0 > 0 (z = 0) and a warm start of order one: scaled to order one
+    the start is about 1 / q0, and Newton from there stopped at its iteration cap (or on a
+    stationary point of the merit function). A start beyond ``START_LIMIT`` is not used, so the
+    problem is solved as from a cold start, on both forms."""
+    from nsdyn.solvers.kernels import START_LIMIT, usable_start
+
+    M, q, z0 = np.array([[1.0]]), np.array([q0]), np.array([0.84])
+    for solver in (get_solver(name), reference()):
+        result = solver.solve(M, q, z0)
+        assert result.ok and result.z.tolist() == [0.0], result.describe()
+        assert result.iterations == solver.solve(M, q).iterations
+    assert usable_start(np.array([START_LIMIT]), 1) and not usable_start(np.array([2 * START_LIMIT]), 1)
+    assert not usable_start(np.array([np.nan]), 1)
+
+
+@pytest.mark.parametrize(("name", "reference"), PAIRS)
 def test_statuses_are_honest_on_infeasible_and_degenerate_problems(name, reference):
     # no solution: w = -z - 1 < 0 for every z >= 0
     M, q = np.array([[-1.0]]), np.array([-1.0])
