@@ -149,6 +149,15 @@ COMPILED_SOLVERS = [
 CHAIN = dict(h0=0.001, delta=0.0002, e=0.5)
 
 
+def test_supports_names_an_unknown_solver_as_the_run_would():
+    """A query with a solver name that is not registered raises what the run would raise (before,
+    ``supports`` answered False and hid the typo); a solver without a compiled form is False."""
+    scene = load_model("bouncing_ball").build()
+    with pytest.raises(nsdyn.solvers.SolverNotFound, match="no solver named 'lemkee'"):
+        compiled.supports(scene, "lemkee")
+    assert not compiled.supports(scene, "qp:osqp") and compiled.supports(scene, "lemke")
+
+
 @pytest.mark.parametrize("solver", COMPILED_SOLVERS)
 def test_a_chain_of_20_balls_compiles_and_agrees(solver):
     scene = load_model("ball_chain").build(n=20, **CHAIN)

@@ -185,11 +185,13 @@ def supports(
     A query: it warns nothing. The run that then takes the Python path
     (``backend="auto"``) warns, with a :class:`CompiledFallbackWarning` naming
     the part of the scene that has no compiled form (``explain(..., warn=True)``).
+
+    Raises
+    ------
+    SolverNotFound
+        For a solver name that is not registered (as the run would).
     """
-    try:
-        return not explain(scene, solver, fallback=fallback, theta=theta)
-    except Exception:
-        return False
+    return not explain(scene, solver, fallback=fallback, theta=theta)
 
 
 class Kernel:
