@@ -19,9 +19,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from nsdyn.backends import BACKENDS
 from nsdyn.checkpoints import check_writable_dir
-from nsdyn.commands import running
+from nsdyn.commands import add_backend_option, running
 from nsdyn.errors import OutputError, ParameterError
 from nsdyn.reproduce import BEYOND, IN_ALL, STUDIES, reproduce
 from nsdyn.stepping import DEFAULT_SOLVER
@@ -47,11 +46,15 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--record-periods", type=int, default=None, metavar="N", help="override (paper: 20)")
     p.add_argument("--steps-per-period", type=int, default=None, metavar="N", help="override (paper: 1000)")
     p.add_argument("--checkpoint-dir", default=None, metavar="DIR", help="keep branch states here; resume")
-    # reduced runs for tests and quick looks: fewer values and periods
-    p.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)
     p.add_argument(
-        "--backend", choices=BACKENDS, default="auto", help=argparse.SUPPRESS
+        "--scale",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="in (0, 1]: a reduced run for a quick look (fewer values and periods, coarser steps); "
+        "1 (default) is the paper's numerics",
     )
+    add_backend_option(p)
     return p
 
 
