@@ -64,7 +64,9 @@ class ContactSolution:
     Attributes
     ----------
     impulse : ndarray, shape (m,)
-        :math:`(\\Lambda_N, \\Lambda_T)` [N s] in the row order of the problem.
+        :math:`(\\Lambda_N, \\Lambda_T)` [N s] in the row order of the problem
+        (zero where a failed solver's last impulses are not finite, as the
+        message says: never a NaN or an infinity).
     status : Status
     iterations : int
     residual : float
@@ -91,7 +93,12 @@ class ContactSolution:
     ) -> ContactSolution:
         """The solution with these fields, made without the frozen ``__init__`` (one
         ``object.__setattr__`` per field, a sixth of a small solve's time from Python);
-        the arguments are taken as they are (the callers' types are the fields')."""
+        the arguments are taken as they are (the callers' types are the fields'), but
+        impulses that are not finite (a failure's: every solver's answer is checked) are
+        zeros, and the message says so."""
+        if not np.isfinite(impulse).all():
+            impulse = np.zeros(impulse.shape)
+            message = (message + "; " if message else "") + kernels.NOT_FINITE
         result = object.__new__(cls)
         object.__setattr__(
             result,
@@ -362,11 +369,7 @@ class ContactLCP:
     def solution(self, result: LCPResult) -> ContactSolution:
         """Map a solver's result on this LCP back to a :class:`ContactSolution`."""
         impulse = self.impulses(result.z)
-        return ContactSolution(
-            impulse=impulse,
-            status=result.status,
-            iterations=result.iterations,
-            residual=self.problem.residual(impulse),
-            solver=result.solver,
-            message=result.message,
+        residual = self.problem.residual(impulse)
+        return ContactSolution.made(
+            impulse, result.status, result.iterations, residual, result.solver, result.message
         )

@@ -407,7 +407,7 @@ class MoreauMidpoint:
         # a refusal names the alternatives (the solver's own message; the other messages need
         # the kernel's report, which solve_step does not return)
         message = solver._message(status, int(last_it), 0, problem) if status is Status.TOO_LARGE else ""
-        last_sol = ContactSolution(imp, status, int(last_it), float(last_r), solver.name, message)
+        last_sol = ContactSolution.made(imp, status, int(last_it), float(last_r), solver.name, message)
         raise StepFailure(
             f"the contact problem of the step at t = {t:.9g} s was not solved "
             f"(active contacts: {', '.join(names[: a.size])}): {last_sol.describe()}",

@@ -97,7 +97,9 @@ class LCPResult:
     Attributes
     ----------
     z : ndarray, shape (n,)
-        The solution candidate (the last iterate when not solved).
+        The solution candidate (the last iterate when not solved; zero, and
+        ``w = q``, where that iterate is not finite, as the message says: a
+        result never holds a NaN or an infinity).
     w : ndarray, shape (n,)
         ``M z + q``.
     status : Status
@@ -437,7 +439,7 @@ def finalize(
     """
     M, q, z = _arrays(M, q, z)
     code, residual, w, flag = kernels.finalize_lcp(M, q, z, status.code, float(tol))
-    return _result(name, z, w, code, iterations, residual, flag, tol, t_start, message)
+    return _result(name, z, w, q, code, iterations, residual, flag, tol, t_start, message)
 
 
 def _flag_message(message: str, flag: int, residual: float, tol: float) -> str:
@@ -465,9 +467,14 @@ _CONTACT_STEP = None
 _BAD_DATA = int(Code.BAD_DATA)
 
 
-def _result(name, z, w, code, iterations, residual, flag, tol, t_start, message) -> LCPResult:
+def _result(name, z, w, q, code, iterations, residual, flag, tol, t_start, message) -> LCPResult:
     if flag != kernels.FLAG_NONE:
         message = _flag_message(message, flag, residual, tol)
+    if not (np.isfinite(z).all() and np.isfinite(w).all()):
+        # a failure only (finalize_lcp refuses a claim that is not finite): no NaN or infinity
+        # is handed on; the residual stays that of the iterate (inf)
+        z, w = np.zeros(z.shape), np.array(q, dtype=float)
+        message = (message + "; " if message else "") + kernels.NOT_FINITE
     # the fields set directly: a frozen dataclass's __init__ costs one object.__setattr__ per
     # field, a third of a small solve's time from Python
     result = object.__new__(LCPResult)
@@ -536,14 +543,7 @@ def finalize_contact(
             message = (message + "; " if message else "") + (
                 f"claimed solution has contact residual {residual:.3g} > tol {tol:.3g}"
             )
-    return ContactSolution(
-        impulse=impulse,
-        status=status,
-        iterations=int(iterations),
-        residual=residual,
-        solver=name,
-        message=message,
-    )
+    return ContactSolution.made(impulse, status, int(iterations), float(residual), name, message)
 
 
 class LCPSolver:
@@ -642,7 +642,7 @@ class LCPSolver:
             if code == _BAD_DATA:
                 raise _bad_data_error(aux)
             message = self._message(_STATUS_OF_CODE[code], it, aux, M)
-            return _result(self.name, z, w, code, it, residual, flag, opt[0], t0, message)
+            return _result(self.name, z, w, q, code, it, residual, flag, opt[0], t0, message)
         M, q = check_lcp(M, q)
         if q.size == 0:
             return finalize(self.name, M, q, np.zeros(0), Status.SOLVED, 0, t0, self.options.tol)
@@ -730,7 +730,11 @@ class LCPSolver:
         messages = []
         for i in range(k):
             message = self._message(_STATUS_OF_CODE[int(codes[i])], int(its[i]), int(auxs[i]), M[i])
-            messages.append(_flag_message(message, int(flags[i]), float(res[i]), opt[0]))
+            message = _flag_message(message, int(flags[i]), float(res[i]), opt[0])
+            if not (np.isfinite(Z[i]).all() and np.isfinite(W[i]).all()):  # as _result
+                Z[i], W[i] = 0.0, q[i]
+                message = (message + "; " if message else "") + kernels.NOT_FINITE
+            messages.append(message)
         return LCPBatchResult(
             z=Z, w=W, codes=codes, iterations=its, residuals=res, messages=tuple(messages),
             time_s=time.perf_counter() - t0, solver=self.name,

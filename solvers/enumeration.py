@@ -251,10 +251,10 @@ def enum_search_into(opt, M, q, z0, z, guesses, iw, fw, bw):
             z[:] = 0.0
     tries = count
     size = 1 if guesses else 0
-    last = n - 1 if guesses else n
-    while not found and size <= last:
-        # the supports of this size in lexicographic order (with the guesses, sizes 0 and n
-        # were tried above)
+    while not found and size <= n:
+        # the supports of this size in lexicographic order (with the guesses, size 0 was tried
+        # above, and size n too unless its solution was beyond _GUESS_LIMIT: then it is tried
+        # again here, in its turn)
         for i in range(size):
             idx[i] = i
         while True:

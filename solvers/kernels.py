@@ -113,6 +113,9 @@ SINGULAR_BILATERAL = int(Code.SINGULAR_BILATERAL)
 FLAG_NONE = 0
 FLAG_OVERFLOW = 1
 FLAG_RESIDUAL = 2
+#: What a failed result's message adds where its last iterate (or impulses) is not finite: the
+#: result then holds zeros, never a NaN or an infinity.
+NOT_FINITE = "the last iterate is not finite (reported as zero)"
 
 #: Support solves of :func:`refine_scaled` after the first, while each improves the residual.
 REFINE_ROUNDS = 8

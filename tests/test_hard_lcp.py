@@ -149,3 +149,32 @@ def test_rows_scaled_by_1e300_and_1e_minus_300(name):
     result = check(name, M, q, frozenset())
     if result.ok:
         np.testing.assert_allclose(result.z, np.linalg.solve(M0, -q0), rtol=1e-8)
+
+
+@pytest.mark.parametrize("n", [2, 5])
+@pytest.mark.parametrize("name", ["enum", "auto"])
+def test_a_full_support_beyond_the_guess_limit_is_found(name, n):
+    """M = diag(1e-10, 1, ..., 1), q = -1: the only solution is the full support, with z_0 = 1e10,
+    beyond the limit a guessed support's solution may have (1e8 on the scaled problem). The guess
+    is set aside, and the exhaustive order must try the full support again in its turn: it
+    skipped it, and ``enum`` and ``auto`` called the problem infeasible."""
+    M, q = np.diag([1e-10] + [1.0] * (n - 1)), -np.ones(n)
+    result = check(name, M, q, frozenset({"any"}))
+    np.testing.assert_allclose(result.z, np.linalg.solve(M, -q), rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", available())
+def test_a_failed_result_holds_no_nan_or_infinity(name):
+    """An infeasible LCP (z1 = 0 gives w1 = -1; PGS diverges on it) and a contact problem whose
+    Delassus matrix is not positive semidefinite (the QP solvers refuse it): whatever the status,
+    the answer holds finite numbers only, and a diverged iterate is reported as zero."""
+    M, q = np.array([[3.0, -3.0], [-2.0, 1.0]]), np.array([0.0, -1.0])
+    result = get_solver(name).solve(M, q)
+    assert not result.ok and np.isfinite(result.z).all() and np.isfinite(result.w).all(), result.describe()
+    batch = get_solver(name).solve_batch(M[None], q[None])
+    np.testing.assert_array_equal(batch.z[0], result.z)
+    sol = get_solver(name).solve_contact(ContactProblem.from_arrays(M, q, 2))
+    assert np.isfinite(sol.impulse).all(), sol.describe()
+    indefinite = ContactProblem.from_arrays(np.array([[1.0, 2.0], [2.0, 1.0]]), np.array([-1.0, -1.0]), 2)
+    sol = get_solver(name).solve_contact(indefinite)
+    assert np.isfinite(sol.impulse).all(), sol.describe()

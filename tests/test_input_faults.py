@@ -316,7 +316,9 @@ def test_lcp_json_is_strict(tmp_path, capsys):
     path.write_text("1\n0\n1 1\n1 1\n1e-300\n-1e300\n")  # z = 1e600 overflows
     assert main(["lcp", str(path), "--solver", "enum", "--json"]) == 1
     out = _strict(capsys.readouterr().out)
-    assert out["residual"] is None and out["z"] == [None] and out["status"] == "numerical_failure"
+    assert out["residual"] is None and out["status"] == "numerical_failure"
+    # the overflowing answer is not handed on: zero, and the message says why
+    assert out["z"] == [0.0] and "not finite (reported as zero)" in out["message"]
     ok = tmp_path / "ok.dat"
     ok.write_text("1\n0\n1 1\n1 1\n2\n-1\n")
     assert main(["lcp", str(ok), "--json"]) == 0
