@@ -395,6 +395,12 @@ def point_gap(
             raise ParameterError(f"`tangent` {tangent!r} of gap {name!r} is not orthogonal to the normal")
     if not np.isfinite(offset):
         raise ParameterError(f"`offset` of gap {name!r} must be finite, got {offset!r}")
+    for which, point in (("a", a), ("b", b)):
+        if not np.all(np.isfinite(point.offset)):
+            raise ParameterError(
+                f"point `{which}` of gap {name!r} (on {point.body.name!r}) must have finite coordinates "
+                f"[m], got {point.offset!r}"
+            )
     n = len(index)
     w0 = np.zeros(n)
     t0 = np.zeros(n)

@@ -317,6 +317,18 @@ class SceneBuilder:
         """A fixed point at (x, y) [m]."""
         return Point(self._ground, (float(x), float(y)))
 
+    def _position(self, owner: str, position, size: int) -> tuple[float, ...]:
+        """``position`` ([m], [m], and [rad] for a body's angle) if it is ``size`` finite numbers;
+        else a problem noted and zeros."""
+        try:
+            ok = len(position) == size and all(_finite_number(v) for v in position)
+        except TypeError:  # not a sequence
+            ok = False
+        if ok:
+            return tuple(float(v) for v in position)
+        self._problems.append(f"{owner}: `position` must be {size} finite numbers, got {position!r}")
+        return (0.0,) * size
+
     def point_mass(
         self,
         name: str,
@@ -330,6 +342,7 @@ class SceneBuilder:
         An axis without a coordinate stays at ``position`` [m].
         """
         self._check_positive(f"point mass {name!r}", mass=mass)
+        position = self._position(f"point mass {name!r}", position, 2)
         if x is None and y is None:
             self._problems.append(f"point mass {name!r}: give at least one of `x`, `y`")
         coords = [c for c in (x, y) if c is not None]
@@ -356,6 +369,7 @@ class SceneBuilder:
         without a coordinate stays at ``position``.
         """
         self._check_positive(f"rigid body {name!r}", mass=mass, inertia=inertia)
+        position = self._position(f"rigid body {name!r}", position, 3)
         coords = [c for c in (x, y) if c is not None]
         diag = [mass] * len(coords)
         if angle is not None:

@@ -194,3 +194,24 @@ def test_normal_force_of_unknown_range_is_checked_at_the_step():
         scene = floor_with_normal_force("bilateral", nf).build()
         with pytest.raises(nsdyn.StepFailure, match="given normal force of contact 'floor' is negative"):
             nsdyn.simulate(scene, dt=1e-3, steps=100)
+
+
+def test_a_point_or_a_position_that_is_not_finite_is_refused():
+    """A NaN in a gap's point made the gap's constant NaN: the contact never activated and the
+    ball fell through the floor, on both paths, without a word. Now build() names it."""
+    b = nsdyn.SceneBuilder()
+    ball = b.point_mass("ball", mass=1.0, y="y")
+    b.unilateral("floor", b.gap("floor", b.fixed_point(float("nan"), 0.0), ball.point()))
+    b.unilateral("lid", b.gap("lid", b.fixed_point(), ball.point(0.0, float("inf"))))
+    with pytest.raises(ModelError) as info:
+        b.build()
+    text = str(info.value)
+    assert "point `a` of gap 'floor' (on 'ground') must have finite coordinates [m], got (nan, 0.0)" in text
+    assert "point `b` of gap 'lid' (on 'ball') must have finite coordinates [m], got (0.0, inf)" in text
+    b = nsdyn.SceneBuilder()
+    b.point_mass("ball", mass=1.0, y="y", position=(float("nan"), 0.0))
+    b.rigid_body("box", mass=1.0, inertia=1.0, x="x", position=(0.0, 1.0))
+    with pytest.raises(ModelError) as info:
+        b.build()
+    assert "point mass 'ball': `position` must be 2 finite numbers, got (nan, 0.0)" in str(info.value)
+    assert "rigid body 'box': `position` must be 3 finite numbers, got (0.0, 1.0)" in str(info.value)
