@@ -592,10 +592,32 @@ class LCPSolver:
         self._validate_options()
 
     def _validate_options(self) -> None:
+        # each option's declared type (the Options field's annotation: float, int, bool, str,
+        # with "| None" where None is allowed); an option of another annotation is the solver's
         for f in dataclasses.fields(self.options):
             value = getattr(self.options, f.name)
-            if isinstance(value, float) and not np.isfinite(value):
-                raise ParameterError(f"option `{f.name}` of solver {self.name!r} is {value}")
+            declared = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+            kinds = {k.strip() for k in declared.split("|")}
+            if value is None and "None" in kinds:
+                continue
+            if "bool" in kinds:
+                ok, expected = isinstance(value, (bool, np.bool_)), "true or false"
+            elif "int" in kinds:
+                ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+                expected = "an integer"
+            elif "float" in kinds:
+                ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+                ok = ok and bool(np.isfinite(value))
+                expected = "a finite number"
+            elif "str" in kinds:
+                ok, expected = isinstance(value, str), "a name"
+            else:
+                continue
+            if not ok:
+                expected += " or None" if "None" in kinds else ""
+                raise ParameterError(
+                    f"option `{f.name}` of solver {self.name!r} must be {expected}, got {value!r}"
+                )
         tol = getattr(self.options, "tol", None)
         if tol is not None and not tol > 0:
             raise ParameterError(f"option `tol` of solver {self.name!r} must be > 0, got {tol}")

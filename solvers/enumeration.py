@@ -341,6 +341,14 @@ class Enumeration(LCPSolver):
         max_size: int = 16
         polish: bool = True
 
+    def _validate_options(self) -> None:
+        super()._validate_options()
+        size = self.options.max_size
+        if not size >= 0:
+            from nsdyn.errors import ParameterError
+
+            raise ParameterError(f"option `max_size` of solver 'enum' must be >= 0, got {size}")
+
     def kernel(self):
         """The compiled form: :func:`enum_scaled` with ``(tol, max_size, polish)``."""
         o = self.options

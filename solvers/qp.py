@@ -186,6 +186,8 @@ class QPSolver(LCPSolver):
                 f"option `friction` of solver {self.name!r} must be 'tresca' or 'alternate', "
                 f"got {o.friction!r}"
             )
+        if not o.psd_tol >= 0:
+            raise ParameterError(f"option `psd_tol` of solver {self.name!r} must be >= 0, got {o.psd_tol}")
         if not o.backend_tol > 0:
             raise ParameterError(
                 f"option `backend_tol` of solver {self.name!r} must be > 0, got {o.backend_tol}"

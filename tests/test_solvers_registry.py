@@ -7,6 +7,7 @@ import dataclasses
 import importlib.metadata
 import inspect
 import json
+import re
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from nsdyn.solvers import LCPSolver, Status, available, get_solver, registered, 
 from nsdyn import cli, solvers
 from nsdyn.commands import lcp as lcp_command
 from nsdyn.commands import solvers as solvers_command
-from nsdyn.errors import FileFormatError, SolverNotFound
+from nsdyn.errors import FileFormatError, ParameterError, SolverNotFound
 
 
 class ThirdPartySolver(LCPSolver):
@@ -274,3 +275,22 @@ def test_qp_refuses_an_indefinite_symmetric_part():
         np.array([[0.0, 2.0], [-3.0, 0.0]]) + np.eye(2) * 0.1, np.array([-1.0, -1.0])
     )
     assert result.status is Status.UNSUPPORTED
+
+
+@pytest.mark.parametrize(
+    ("name", "options", "needle"),
+    [
+        ("newton-fb", {"max_iter": None}, "`max_iter` of solver 'newton-fb' must be an integer, got None"),
+        ("lemke", {"max_iter": 1.5}, "`max_iter` of solver 'lemke' must be an integer or None, got 1.5"),
+        ("pgs", {"tol": "1e-8"}, "option `tol` of solver 'pgs' must be a finite number, got '1e-8'"),
+        ("enum", {"polish": 1}, "option `polish` of solver 'enum' must be true or false, got 1"),
+        ("enum", {"max_size": -1}, "option `max_size` of solver 'enum' must be >= 0, got -1"),
+        ("lemke", {"covering": 3}, "option `covering` of solver 'lemke' must be a name, got 3"),
+    ],
+)
+def test_an_option_of_the_wrong_type_is_named(name, options, needle):
+    """Each option is checked against its declared type (the Options field's annotation): a
+    ParameterError naming the option, the solver and the value, not a TypeError from inside."""
+    with pytest.raises(ParameterError, match=re.escape(needle)):
+        get_solver(name, **options)
+    assert get_solver("lemke", max_iter=None).options.max_iter is None  # declared int | None
