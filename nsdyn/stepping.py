@@ -85,6 +85,11 @@ def check_duration(dt: Any, t_end: Any, steps: Any, t0: Any) -> tuple[float, int
         if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
             raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
         steps = int(round((t_end - t0) / dt))
+        if steps == 0 and t_end > t0:
+            raise ParameterError(
+                f"`t_end` - t0 = {t_end - t0:.6g} s is less than half a step of `dt` = {dt:.6g} s: "
+                "no step would run; give a smaller `dt` or a later `t_end`"
+            )
     return dt, check_count("steps", steps, 0)
 
 

@@ -169,6 +169,5 @@ class Auto(LCPSolver):
             BY_ENUM_AFTER_LEMKE: "enumeration after Lemke's method failed",
             BY_LEMKE_AFTER_ENUM: "Lemke's method after enumeration failed",
         }[aux]
-        if status is Status.SOLVED:
-            return f"by {by}"
-        return f"{status.value} ({by})"
+        # the status itself is in the result (describe() prints it): the message says which method
+        return f"by {by}" if status is Status.SOLVED else f"from {by}"

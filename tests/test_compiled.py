@@ -149,6 +149,17 @@ COMPILED_SOLVERS = [
 CHAIN = dict(h0=0.001, delta=0.0002, e=0.5)
 
 
+@pytest.mark.parametrize("run", [nsdyn.simulate, compiled.simulate])
+def test_a_problem_too_large_for_enum_says_its_size_on_both_paths(run):
+    """17 balls closing at once: 17 rows, beyond enum's max_size of 16. Both paths' StepFailure
+    gives the size, the limit and the other solvers (the kernel's said only "too large")."""
+    scene = load_model("ball_chain").build(n=17, **CHAIN)
+    with pytest.raises(nsdyn.StepFailure) as info:
+        run(scene, dt=1e-4, steps=600, solver="enum")
+    assert "too large for this solver (n = 17 > max_size = 16" in str(info.value)
+    assert "'auto' picks by size" in str(info.value)
+
+
 def test_supports_names_an_unknown_solver_as_the_run_would():
     """A query with a solver name that is not registered raises what the run would raise (before,
     ``supports`` answered False and hid the typo); a solver without a compiled form is False."""

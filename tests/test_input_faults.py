@@ -410,3 +410,15 @@ def test_no_writable_place_for_numbas_cache_compiles_callbacks_in_memory(monkeyp
     with pytest.warns(KernelCacheWarning, match="no writable place"):
         callback = numba_cache.cached_cfunc("float64(float64)", lambda x: 2.0 * x)
     assert callback.ctypes(1.5) == 3.0
+
+
+def test_a_run_shorter_than_half_a_step_is_refused():
+    """t_end - t0 below dt / 2 rounds to no step at all: an error naming both, not a run of 0 steps."""
+    import nsdyn
+    from nsdyn.errors import ParameterError
+    from nsdyn.modelfile import load_model
+
+    scene = load_model("bouncing_ball").build()
+    with pytest.raises(ParameterError, match=r"`t_end` - t0 = 0.3 s is less than half a step of `dt` = 1 s"):
+        nsdyn.simulate(scene, dt=1.0, t_end=0.3)
+    assert nsdyn.simulate(scene, dt=1.0, t_end=0.0).q.shape[0] == 1  # t_end = t0: the initial state

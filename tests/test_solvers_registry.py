@@ -294,3 +294,10 @@ def test_an_option_of_the_wrong_type_is_named(name, options, needle):
     with pytest.raises(ParameterError, match=re.escape(needle)):
         get_solver(name, **options)
     assert get_solver("lemke", max_iter=None).options.max_iter is None  # declared int | None
+
+
+def test_auto_names_its_method_without_repeating_the_status():
+    M, q = np.array([[3.0, -3.0], [-2.0, 1.0]]), np.array([0.0, -1.0])  # infeasible
+    text = get_solver("auto").solve(M, q).describe()
+    assert text.count("no solution") == 1 and "(from enumeration)" in text, text
+    assert get_solver("auto").solve(np.eye(2), -np.ones(2)).message == "by enumeration"

@@ -379,10 +379,18 @@ class Kernel:
         if code is Fail.CONTACT:
             from nsdyn.solvers.base import Status
 
+            detail = "compiled kernel"
+            if status == Code.TOO_LARGE:
+                # the refusal's message, as on the Python path: the size of the standard form
+                # (the unilateral normals and two rows per tangent; bilateral normals eliminated)
+                rows = [c for c in scene.contacts if c.name in active]
+                n = sum(c.kind is ContactKind.UNILATERAL for c in rows) + 2 * sum(c.frictional for c in rows)
+                solver = get_solver(self.spec.name)
+                detail = f"{solver._message(Status.TOO_LARGE, 0, 0, np.empty((n, n)))}; compiled kernel"
             raise StepFailure(
                 f"the contact problem of the step at t = {t:.9g} s was not solved "
                 f"(active contacts: {', '.join(active)}): solver {self.spec.name!r}: "
-                f"{Status.from_code(status).value} (compiled kernel)",
+                f"{Status.from_code(status).value} ({detail})",
                 t,
                 active,
             )
