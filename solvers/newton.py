@@ -80,8 +80,10 @@ class NewtonFB(LCPSolver):
 
     name = "newton-fb"
     requires = "numpy"
-    # P-matrices: bounded level sets of the FB merit, every stationary point a solution
-    exact_for = frozenset({"P", "symmetric-pd"})
+    # none within an iteration cap: on P-matrices the FB merit has bounded level sets and every
+    # stationary point is a solution, so the method converges, but gradient steps can take far
+    # longer than max_iter (newton-min on a 4 x 4 P-matrix: 646 of them; diag(1e-9, 1): the cap)
+    exact_for: frozenset[str] = frozenset()
 
     @dataclasses.dataclass(frozen=True)
     class Options:
