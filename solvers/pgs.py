@@ -310,6 +310,10 @@ def pgs_scaled(opt, M, q, z0, z):
         chunk = min(_CHUNK, max_iter - sweeps)
         kcode, done, index = pgs_kernel(M, q, z, opt[2], tol, chunk, 1.0)
         sweeps += done
+        if kcode == PGS_SOLVED and sweeps < max_iter and not lcp_residual(M, q, z) <= tol:
+            # the sweeps' test measures the rows at the problem's scale; finalize measures
+            # each in its own units too: a claim it would refuse goes on sweeping
+            continue
         if kcode != PGS_MAX_ITER or sweeps >= max_iter:
             break
         if polish and lcp_residual(M, q, z) <= _POLISH_BELOW:

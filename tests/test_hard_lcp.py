@@ -178,3 +178,25 @@ def test_a_failed_result_holds_no_nan_or_infinity(name):
     indefinite = ContactProblem.from_arrays(np.array([[1.0, 2.0], [2.0, 1.0]]), np.array([-1.0, -1.0]), 2)
     sol = get_solver(name).solve_contact(indefinite)
     assert np.isfinite(sol.impulse).all(), sol.describe()
+
+
+def test_pgs_sweeps_on_until_finalize_accepts_its_answer():
+    """A symmetric positive definite problem (``pgs``'s class) from the warm start 0.1: the sweeps'
+    own test (the rows at the problem's scale) passed after 15 sweeps at a point whose residual,
+    with each row in its own units, was 1.01e-8 > tol = 1e-8, and finalize refused it
+    (NOT_CONVERGED). PGS now sweeps on until the residual finalize measures holds."""
+    M = np.array([
+        [1.379, -0.368, 0.937, -0.057, -0.941, 0.603, 1.287, 0.529],
+        [-0.368, 3.874, -0.033, 0.137, 4.114, -1.298, 1.481, -4.448],
+        [0.937, -0.033, 8.619, 3.459, -0.728, 2.419, 4.394, 3.428],
+        [-0.057, 0.137, 3.459, 7.999, 1.656, -1.297, -0.163, 4.858],
+        [-0.941, 4.114, -0.728, 1.656, 10.107, -4.202, 0.49, -5.694],
+        [0.603, -1.298, 2.419, -1.297, -4.202, 4.878, 0.437, 0.671],
+        [1.287, 1.481, 4.394, -0.163, 0.49, 0.437, 4.985, -0.195],
+        [0.529, -4.448, 3.428, 4.858, -5.694, 0.671, -0.195, 15.104],
+    ])  # fmt: skip
+    q = np.array([-1.168, 3.787, -4.621, -2.162, 5.0, -0.463, -3.006, -10.087])
+    assert np.linalg.eigvalsh(M).min() > 0
+    for z0 in (None, 0.1 * np.ones(8), np.ones(8)):
+        result = get_solver("pgs").solve(M, q, z0)
+        assert result.ok and lcp_residual(M, q, result.z) <= 1e-8, result.describe()
