@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from nsdyn.contact_step import Slot
-from nsdyn.errors import ModelError, ParameterError, StepFailure
+from nsdyn.errors import ModelError, ParameterError, SolverNotFound, StepFailure
 from nsdyn.forces import UserForce
 from nsdyn.geometry import DiskDiskGap
 from nsdyn.results import Stats, Trajectory
@@ -385,8 +385,12 @@ class Kernel:
                 # (the unilateral normals and two rows per tangent; bilateral normals eliminated)
                 rows = [c for c in scene.contacts if c.name in active]
                 n = sum(c.kind is ContactKind.UNILATERAL for c in rows) + 2 * sum(c.frictional for c in rows)
-                solver = get_solver(self.spec.name)
-                detail = f"{solver._message(Status.TOO_LARGE, 0, 0, np.empty((n, n)))}; compiled kernel"
+                try:
+                    solver = get_solver(self.spec.name)
+                except SolverNotFound:  # a solver object of a class outside the registry
+                    solver = None
+                if solver is not None:
+                    detail = f"{solver._message(Status.TOO_LARGE, 0, 0, np.empty((n, n)))}; {detail}"
             raise StepFailure(
                 f"the contact problem of the step at t = {t:.9g} s was not solved "
                 f"(active contacts: {', '.join(active)}): solver {self.spec.name!r}: "
