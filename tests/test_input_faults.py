@@ -106,6 +106,33 @@ def test_a_full_kernel_cache_is_found_by_the_probe(tmp_path, monkeypatch, fresh_
     assert list((root / "kernels").iterdir()) == []  # no probe file left behind
 
 
+def test_no_directory_for_the_kernels_compiles_them_in_memory(tmp_path, monkeypatch, fresh_cache_state):
+    """The kernel cache and then the temporary directory refuse the kernel's file (both disks
+    full): the kernel is compiled in memory, with one warning, and the run goes on (the cache never
+    stops a run). A scene's kernel runs and agrees with the Python path."""
+    monkeypatch.setenv("NSDYN_CACHE_DIR", str(tmp_path / "cache"))
+
+    def written(directory, key, source):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(cache, "_written", written)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        module, _ = cache.load_source("ANSWER = 42\n")
+    assert module.ANSWER == 42
+    said = [str(w.message) for w in record if issubclass(w.category, KernelCacheWarning)]
+    assert len(said) == 1 and "and so did the temporary directory" in said[0], said
+    assert "compiled in memory for this run" in said[0]
+    import nsdyn
+    import nsdyn.compiled as compiled
+    from nsdyn.modelfile import load_model
+
+    scene = load_model("bouncing_ball").build()
+    fast = compiled.simulate(scene, dt=1e-3, steps=500)
+    ref = nsdyn.simulate(scene, dt=1e-3, steps=500)
+    assert abs(fast.q[-1] - ref.q[-1]).max() <= 1e-12
+
+
 def _worker_cache(source: str, on_progress=None) -> tuple[str, str, list[str]]:
     """In a worker: its kernel cache, where a kernel goes, and the warnings it gave."""
     with warnings.catch_warnings(record=True) as record:

@@ -18,7 +18,9 @@ disk refuses) is replaced by a private temporary cache. A sweep settles this
 in its own process before it starts workers (:func:`nsdyn.sweep.check_kernel_cache`),
 and the workers inherit the private cache through ``NSDYN_CACHE_DIR``, so
 that it is one warning and one compilation per kernel; the private caches of
-a process, and of the workers forked from it, are removed when it exits. A
+a process, and of the workers forked from it, are removed when it exits; where
+the temporary directory cannot take a kernel's file either, the kernel is
+compiled in memory, without numba's cache (one warning). A
 kernel file that is damaged is written again; and numba's own cache files (``*.nbi``,
 ``*.nbc``) that cannot be read are treated as missing (the function is
 compiled again and the entry rewritten) or, where they cannot be written,
@@ -108,14 +110,20 @@ def _made(root: Path) -> Path:
 _OWNER = os.getpid()
 
 
-def _private(reason: str) -> Path:
-    """A private temporary kernel cache for this process and its workers (removed at exit)."""
+def _private(reason: str, warn: bool = True) -> Path:
+    """A private temporary kernel cache for this process and its workers (removed at exit); with
+    ``warn``, the one warning that says so (else the caller gives it)."""
     root = Path(tempfile.mkdtemp(prefix=f"nsdyn-cache-{_OWNER}-"))
     (root / "kernels").mkdir()
     os.environ["NSDYN_CACHE_DIR"] = str(root)
-    _warn_once("dir", f"{reason}; kernels are compiled into a private temporary cache for this run")
+    if warn:
+        _warn_private(reason)
     _made.cache_clear()
     return root / "kernels"
+
+
+def _warn_private(reason: str) -> None:
+    _warn_once("dir", f"{reason}; kernels are compiled into a private temporary cache for this run")
 
 
 def _remove_private(owner: int) -> None:
@@ -170,12 +178,33 @@ def load_source(source: str) -> tuple[ModuleType, str]:
         except OSError as exc:
             # the cache went bad since it was checked (a full disk, a kernel path that is a
             # directory): this process goes on in a private one
-            directory = _private(f"the kernel cache {str(directory)!r} failed ({exc.strerror or exc})")
-            path = _written(directory, key, source)
+            reason = f"the kernel cache {str(directory)!r} failed ({exc.strerror or exc})"
+            try:
+                directory = _private(reason, warn=False)
+                path = _written(directory, key, source)
+            except OSError as again:  # the temporary directory too: no file at all
+                return _in_memory(key, source, f"{reason}, and so did the temporary directory", again), key
+            _warn_private(reason)
         module = _imported(f"nsdyn_kernel_{key}", path, source)
         counters["imported"] += 1
         _MODULES[(str(directory), key)] = module
         return module, key
+
+
+def _in_memory(key: str, source: str, reason: str, exc: OSError) -> ModuleType:
+    """The kernel compiled without a file (nowhere to write one, the temporary directory
+    included): numba's cache is off for it, so each process compiles it again; one warning."""
+    _warn_once(
+        "memory",
+        f"{reason} ({exc.strerror or exc}); kernels are compiled in memory for this run, without a cache",
+    )
+    module = _MODULES.get(("", key))
+    if module is None:
+        module = ModuleType(f"nsdyn_kernel_{key}")
+        code = compile(source.replace("cache=True", "cache=False"), f"<nsdyn kernel {key}>", "exec")
+        exec(code, module.__dict__)
+        _MODULES[("", key)] = module
+    return module
 
 
 def _written(directory: Path, key: str, source: str) -> Path:
