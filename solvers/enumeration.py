@@ -33,17 +33,29 @@ import math
 import numpy as np
 
 from .base import LCPSolver, Status, alternatives
-from .kernels import INFEASIBLE, SOLVED, TOO_LARGE, Kind, block_solve_into, jit, refine_scaled
+from .kernels import (
+    INFEASIBLE,
+    SOLVED,
+    TOO_LARGE,
+    Kind,
+    block_solve_into,
+    jit,
+    refine_scaled,
+    row_residual_at,
+)
 
 __all__ = ["Enumeration", "enum_scaled", "enum_by_size", "enum_search", "enum_search_into"]
 
 
 @jit
-def _accept(M, q, idx, size, tol, z, work, piv, x):
+def _accept(M, q, idx, size, tol, z, work, piv, x, rows):
     """Try the support ``idx[:size]``: True (and ``z``, clipped) if it solves LCP(M, q) within ``tol``.
 
     ``work`` (``n**2`` floats), ``piv`` and ``x`` (``n`` each) are the search's arrays for
-    the block solve (:func:`~nsdyn.solvers.kernels.block_solve_into`).
+    the block solve (:func:`~nsdyn.solvers.kernels.block_solve_into`). With ``rows``, each row
+    must also hold in its own units (:func:`~nsdyn.solvers.kernels.row_residual_at`), as
+    ``finalize`` checks an LCP's answer: a row of entries 1e-126 beside others of order one
+    would otherwise take a candidate that finalize refuses, ending the search on it.
     """
     n = q.shape[0]
     z[:] = 0.0
@@ -70,7 +82,7 @@ def _accept(M, q, idx, size, tol, z, work, piv, x):
         return False
     for i in range(n):
         z[i] = max(z[i], 0.0)
-    return True
+    return not rows or row_residual_at(M, q, z, z, 1.0, 1.0) <= tol
 
 
 @jit
@@ -179,6 +191,12 @@ def enum_search(opt, M, q, z0, z, guesses):
 
     Without ``guesses``, only step 4, from the empty support to the full one.
 
+    With ``guesses`` (the LCP solver, :func:`enum_scaled`, whose answer
+    ``finalize`` checks row by row) a support is taken only where every row
+    also holds in its own units; by size (the time-stepper, whose answers
+    ``finalize_contact`` checks in contact units, and the kernels' unrolled
+    enumeration) at the problem's scale.
+
     At most :math:`2^n` supports (each a solve of order at most ``n``), which
     is the cost of an infeasible problem.
     """
@@ -236,7 +254,7 @@ def enum_search_into(opt, M, q, z0, z, guesses, iw, fw, bw):
         if size < 0 or _seen(tried, count, idx, size, mark):
             continue
         count = _remember(tried, count, idx, size)
-        if _accept(M, q, idx, size, tol, z, work, piv, x):
+        if _accept(M, q, idx, size, tol, z, work, piv, x, guesses):
             big = 0.0
             for i in range(n):
                 big = max(big, abs(z[i]))
@@ -260,7 +278,7 @@ def enum_search_into(opt, M, q, z0, z, guesses, iw, fw, bw):
         while True:
             if not _seen(tried, count, idx, size, mark):
                 tries += 1
-                if _accept(M, q, idx, size, tol, z, work, piv, x):
+                if _accept(M, q, idx, size, tol, z, work, piv, x, guesses):
                     found = True
                     support = size
                     break

@@ -200,3 +200,19 @@ def test_pgs_sweeps_on_until_finalize_accepts_its_answer():
     for z0 in (None, 0.1 * np.ones(8), np.ones(8)):
         result = get_solver("pgs").solve(M, q, z0)
         assert result.ok and lcp_residual(M, q, result.z) <= 1e-8, result.describe()
+
+
+def test_enum_takes_no_support_that_finalize_refuses():
+    """A singular PSD problem whose entries span 1e-303 to 1 (found by
+    test_psd_with_a_feasible_point with a random seed): at the problem's scale the support {0},
+    with z_0 = 1.7e125, passes; in its own units row 5 is violated by 87 %, and finalize refused
+    it (NOT_CONVERGED), ending the search. The LCP solver's enumeration now checks the rows as
+    finalize does, and goes on to the solution z = e_5."""
+    M = np.zeros((6, 6))
+    M[0, 0] = 3.529284078401274e-251
+    M[0, 5] = M[5, 0] = 5.940777792849413e-126
+    M[3, 5] = M[5, 3] = 1.2621256555512617e-303
+    M[5, 5] = 1.0
+    q = np.array([-5.940777792849413e-126, 0.0, 0.0, -1.2621256555512617e-303, 0.0, -1.0])
+    result = check("enum", M, q, frozenset({"any"}))
+    np.testing.assert_array_equal(result.z, [0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
