@@ -176,6 +176,8 @@ def enum_search(opt, M, q, z0, z, guesses):
     warm start (length 0 for none). The supports are tried in this order,
     each at most once:
 
+    0. where ``q >= -tol``, the empty support: ``z = 0`` is then the answer
+       (of a problem with several, the one without impulses);
     1. the support of ``z0`` (when given, finite and of length ``n``):
        :math:`\{i : z_{0,i} > (M z_0 + q)_i\}`;
     2. the support of the unconstrained solution :math:`-M^{-1} q` (when
@@ -233,9 +235,17 @@ def enum_search_into(opt, M, q, z0, z, guesses, iw, fw, bw):
     found = False
     support = 0  # the size of the accepted support (idx[:support])
     # the guesses, before the exhaustive order
-    for guess in range(4 if guesses else 0):
+    qmin = 0.0
+    for i in range(n):
+        qmin = min(qmin, q[i])
+    for guess in range(-1, 4) if guesses else range(0):
         size = -1
-        if guess == 0:
+        if guess == -1:
+            # q >= 0: z = 0 is the answer (of a problem with several, the one without impulses),
+            # tried first: exact, no rounding of another answer mapped back can spoil it
+            if qmin >= -tol:
+                size = 0
+        elif guess == 0:
             if z0.shape[0] == n and n > 0:
                 size = _warm_support(M, q, z0, idx)
         elif guess == 1:

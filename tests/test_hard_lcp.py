@@ -216,3 +216,14 @@ def test_enum_takes_no_support_that_finalize_refuses():
     q = np.array([-5.940777792849413e-126, 0.0, 0.0, -1.2621256555512617e-303, 0.0, -1.0])
     result = check("enum", M, q, frozenset({"any"}))
     np.testing.assert_array_equal(result.z, [0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize("name", ["enum", "auto"])
+def test_q_at_least_zero_is_answered_by_z_zero(name):
+    """q = (0, 5e-324) with a skew M (found by test_psd_with_a_feasible_point with a random seed):
+    z = 0 solves it; the unconstrained solution's support, tried first, gave another solution of
+    the scaled problem, which underflowed to a few bits when mapped back, and finalize refused it.
+    Where q >= 0 the enumeration now takes z = 0 first."""
+    M, q = np.array([[0.0, 0.1484375], [-0.1484375, 0.0]]), np.array([0.0, 5e-324])
+    result = check(name, M, q, frozenset({"any"}))
+    assert result.z.tolist() == [0.0, 0.0] and result.iterations == 1

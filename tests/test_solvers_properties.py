@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from nsdyn.solvers import available, get_solver, solver_class
-from nsdyn.solvers.base import lcp_residual, lcp_scale
+from nsdyn.solvers.base import lcp_residual, lcp_scale, lcp_scales
 
 SOLVERS = available()
 
@@ -77,8 +77,12 @@ def psd_feasible_lcps(draw, tiny=0.0):
 def _check_answer(result, M, q, tol):
     """An answer called solved solves the LCP within ``tol``, up to the rounding of evaluating
     ``w = M z + q`` (a solution on a nearly singular block is large, and ``w`` is the small
-    difference of its large terms: that rounding, ``n eps sum_j |M_ij z_j|``, no solver can beat)."""
-    scale = lcp_scale(M, q)
+    difference of its large terms: that rounding, ``n eps sum_j |M_ij z_j|``, no solver can beat).
+
+    ``tol`` is relative to the scale the solvers measure in (``lcp_residual``): the power of two
+    nearest to ``max |q|``, up to twice it (``|min(z, w)| = 3.1e-10`` is within 1e-10 of
+    ``q`` of size 3, scaled by 4), and at least 1 (an absolute floor on order-one data)."""
+    scale = max(lcp_scale(M, q), lcp_scales(M, q)[1])
     z, w = result.z, M @ result.z + q
     rounding = (q.size + 1) * np.finfo(float).eps * (np.abs(M) @ np.abs(z) + np.abs(q))
     assert np.all(np.isfinite(z))
