@@ -4,9 +4,10 @@ For each support ``S`` (the set of indices where ``z > 0``), solve
 :math:`M_{SS} z_S = -q_S`, set :math:`z_{\\bar S} = 0`, and accept the first
 ``z`` with :math:`z \\ge 0`, :math:`w = M z + q \\ge 0` and
 :math:`\\min(z, w) = 0` (within ``tol``, on the problem scaled to order one).
-Supports are tried in an order that finds the common solutions early (the
-warm start's support, the support of the unconstrained solution
-:math:`-M^{-1} q`, the full support, the empty one), then every support by
+Supports are tried in an order that finds the common solutions early
+(``z = 0`` where ``q >= 0``, the warm start's support, the support of the
+unconstrained solution :math:`-M^{-1} q`, the full support, the empty one),
+then every support by
 increasing size, each at most once (:func:`enum_scaled`). The worst case, an
 infeasible problem or a solution on none of the guessed supports, costs
 :math:`2^n` small linear solves, so it is meant for the small problems of
