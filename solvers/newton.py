@@ -55,7 +55,7 @@ import dataclasses
 import numpy as np
 
 from .base import LCPSolver, Status, lcp_residual, refine_on_support
-from .kernels import Kind, usable_start
+from .kernels import Kind, row_residual_at, usable_start
 from .newton_kernel import (
     DIRECTION_FB,
     DIRECTION_MIN,
@@ -206,7 +206,8 @@ class NewtonFB(LCPSolver):
             if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
                 return z, Status.NUMERICAL_FAILURE, k, f"non-finite iterate at step {k}"
             res = float(np.max(np.abs(np.minimum(z, w))))
-            if res <= o.tol:
+            # as the compiled form: finalize's measure, each row in its own units too
+            if res <= o.tol and row_residual_at(M, qs, z, z, 1.0, 1.0) <= o.tol:
                 msg = f"{gradient_steps} gradient steps" if gradient_steps else ""
                 z = np.maximum(z, 0.0)
                 if o.polish:

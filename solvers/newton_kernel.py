@@ -34,6 +34,7 @@ from .kernels import (
     lu_factor,
     lu_solve,
     refine_scaled,
+    row_residual_at,
     usable_start,
 )
 
@@ -127,7 +128,9 @@ def newton_scaled(opt, M, q, z0, z):
             if not (math.isfinite(z[i]) and math.isfinite(w[i])):
                 return NUMERICAL_FAILURE, k, NON_FINITE
             res = max(res, abs(min(z[i], w[i])))
-        if res <= tol:
+        # the stop is finalize's measure: at the problem's scale and each row in its own units
+        # (z = 0 beside a row of entries 1e-11 passes the first and misses the second)
+        if res <= tol and row_residual_at(M, q, z, z, 1.0, 1.0) <= tol:
             for i in range(n):
                 z[i] = max(z[i], 0.0)
             if polish:

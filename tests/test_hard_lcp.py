@@ -227,3 +227,16 @@ def test_q_at_least_zero_is_answered_by_z_zero(name):
     M, q = np.array([[0.0, 0.1484375], [-0.1484375, 0.0]]), np.array([0.0, 5e-324])
     result = check(name, M, q, frozenset({"any"}))
     assert result.z.tolist() == [0.0, 0.0] and result.iterations == 1
+
+
+@pytest.mark.parametrize("name", ["enum", "auto", "lemke", "newton-fb", "newton-min"])
+def test_a_row_in_other_units_is_solved_not_refused(name):
+    """A P-matrix LCP with its third row scaled by 1e-11 (the same solution set): z = 0 passes a
+    test at the problem's scale (row 3 looks like zero there) and misses finalize's, which
+    measures each row in its own units. enum and the Newton methods stopped on z = 0 and were
+    refused (NOT_CONVERGED); they now stop only where finalize's measure holds."""
+    M0, q0 = np.array([[8.0, 0.0, 2.0], [-2.0, 2.0, -1.0], [2.0, 0.0, 3.0]]), np.array([3.0, 0.0, -2.0])
+    D = np.array([1.0, 1.0, 1e-11])
+    result = check(name, D[:, None] * M0, D * q0, frozenset({"P", "any"}))
+    assert result.ok, result.describe()
+    np.testing.assert_allclose(result.z, [0.0, 1.0 / 3.0, 2.0 / 3.0], rtol=1e-12, atol=1e-15)
