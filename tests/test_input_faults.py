@@ -259,7 +259,11 @@ def test_damaged_numba_cache_files_are_compiled_again(tmp_path, monkeypatch, fre
     module, key = cache.load_source(KERNEL)
     assert module.add_one(1.0) == 2.0  # compiled, and saved in numba's cache
     path = cache.cache_dir() / f"nsdyn_k_{key}.py"
-    damaged = sorted((path.parent / "__pycache__").glob("*.nb[ic]"))
+    # numba's cache files: beside the kernel, or under NUMBA_CACHE_DIR where the user sets one
+    from numba.core import config
+
+    roots = [path.parent / "__pycache__"] + ([Path(config.CACHE_DIR)] if config.CACHE_DIR else [])
+    damaged = sorted(p for root in roots if root.is_dir() for p in root.rglob(f"nsdyn_k_{key}*.nb[ic]"))
     assert {p.suffix for p in damaged} == {".nbi", ".nbc"}
     for p in damaged:
         p.write_bytes(b"garbage, not a pickle")
