@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from nsdyn.solvers import available, get_solver, solver_class
 from nsdyn.solvers.base import lcp_residual, lcp_scale, lcp_scales
+from nsdyn.solvers.kernels import NOT_FINITE
 
 SOLVERS = available()
 
@@ -225,9 +226,11 @@ def _check_scaled(name, problem, factors):
         assert scaled.status is reference.status, where
         assert scaled.iterations == reference.iterations, where
         expected = reference.z * (b / a)
-        if np.all(np.isfinite(scaled.z)) and np.all(np.isfinite(expected)):
+        diverged = NOT_FINITE in scaled.message or NOT_FINITE in reference.message
+        if not diverged and np.all(np.isfinite(expected)):
             # (a diverged iterate near the end of the double range overflows in one unit and not
-            # in the other; its status, a failure, is compared above)
+            # in the other, and is then reported as zero; its status, a failure, is compared
+            # above)
             assert np.array_equal(scaled.z, expected), where
     if solver_class(name).exact_for & classes:
         assert scaled.ok, where
