@@ -467,14 +467,21 @@ _CONTACT_STEP = None
 _BAD_DATA = int(Code.BAD_DATA)
 
 
+def _finite_answer(z, w, q, message: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """``(z, w, message)``, with a last iterate that is not finite reported as ``z = 0``,
+    ``w = q`` (and said in the message). Only a failure has one (``finalize_lcp`` refuses a
+    claim that is not finite): no NaN or infinity is handed on; the residual stays the
+    iterate's (inf)."""
+    if np.isfinite(z).all() and np.isfinite(w).all():
+        return z, w, message
+    message = (message + "; " if message else "") + kernels.NOT_FINITE
+    return np.zeros(z.shape), np.array(q, dtype=float), message
+
+
 def _result(name, z, w, q, code, iterations, residual, flag, tol, t_start, message) -> LCPResult:
     if flag != kernels.FLAG_NONE:
         message = _flag_message(message, flag, residual, tol)
-    if not (np.isfinite(z).all() and np.isfinite(w).all()):
-        # a failure only (finalize_lcp refuses a claim that is not finite): no NaN or infinity
-        # is handed on; the residual stays that of the iterate (inf)
-        z, w = np.zeros(z.shape), np.array(q, dtype=float)
-        message = (message + "; " if message else "") + kernels.NOT_FINITE
+    z, w, message = _finite_answer(z, w, q, message)
     # the fields set directly: a frozen dataclass's __init__ costs one object.__setattr__ per
     # field, a third of a small solve's time from Python
     result = object.__new__(LCPResult)
@@ -753,9 +760,7 @@ class LCPSolver:
         for i in range(k):
             message = self._message(_STATUS_OF_CODE[int(codes[i])], int(its[i]), int(auxs[i]), M[i])
             message = _flag_message(message, int(flags[i]), float(res[i]), opt[0])
-            if not (np.isfinite(Z[i]).all() and np.isfinite(W[i]).all()):  # as _result
-                Z[i], W[i] = 0.0, q[i]
-                message = (message + "; " if message else "") + kernels.NOT_FINITE
+            Z[i], W[i], message = _finite_answer(Z[i], W[i], q[i], message)
             messages.append(message)
         return LCPBatchResult(
             z=Z, w=W, codes=codes, iterations=its, residuals=res, messages=tuple(messages),
