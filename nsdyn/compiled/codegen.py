@@ -245,6 +245,14 @@ def _lit(value: float) -> str:
     return repr(float(value))
 
 
+def _restitution_folded(contact, tangent: bool, eps: float) -> bool:
+    """Whether a row's restitution ``eps`` is written as the literal 0 (no term), not as a
+    parameter: a unilateral contact's normal restitution is a parameter whatever its value (a
+    sweep through e = 0 keeps the kernel); a bilateral one has none, and a tangent row's is a
+    term only where it is not zero."""
+    return eps == 0.0 and (tangent or contact.kind is not ContactKind.UNILATERAL)
+
+
 class _Gen:
     def __init__(self, scene: Scene, solver: SolverSpec, fallback: SolverSpec | None, user_keys):
         self.scene = scene
@@ -723,10 +731,7 @@ class _Gen:
         uv = self.vars("u")
         for r in range(m):
             wuf = self.dot(Wsub[:, r], ufv) or "0.0"
-            # a unilateral contact's restitution is a parameter whatever its value (a sweep
-            # through e = 0 keeps the kernel); a bilateral one has none, a tangent row's is
-            # written where it is not zero
-            if eps[r] != 0.0 or (r < nn and contacts[a[r]].kind is ContactKind.UNILATERAL):
+            if not _restitution_folded(contacts[a[r]] if r < nn else contacts[f[r - nn]], r >= nn, eps[r]):
                 wu = self.dot(Wsub[:, r], uv) or "0.0"
                 L(f"c{r} = {wuf} + {self.param(eps[r])} * {wu}")
             else:
@@ -901,8 +906,8 @@ class _Gen:
         L("if " + " or ".join(f"act{i}" for i in range(nc)) + ":")
         L.indent()
         L("m = 0")
-        eps_any = any(c.kind is ContactKind.UNILATERAL or c.restitution != 0.0 for c in contacts) or any(
-            contacts[i].tangent_restitution != 0.0 for i in fr
+        eps_any = any(not _restitution_folded(c, False, c.restitution) for c in contacts) or any(
+            not _restitution_folded(contacts[i], True, contacts[i].tangent_restitution) for i in fr
         )
         vs_any = any(contacts[i].surface_velocity != 0.0 for i in fr)
 
@@ -913,9 +918,8 @@ class _Gen:
             w = self.gap_direction(c.gap, L, qm, tangent, c.name)
             for j in cols:
                 L(f"tw_W[m, {j}] = {w[j] or '0.0'}")
-            if eps_any:  # (a unilateral contact's restitution: a parameter, as in active_set)
-                fold = eps == 0.0 and (tangent or c.kind is not ContactKind.UNILATERAL)
-                L(f"tw_e[m] = {_lit(eps) if fold else self.param(eps)}")
+            if eps_any:
+                L(f"tw_e[m] = {_lit(eps) if _restitution_folded(c, tangent, eps) else self.param(eps)}")
             if vs_any:
                 L(f"tw_vs[m] = {_lit(vs) if vs == 0.0 else self.param(vs)}")
             L(f"{mark}{i} = m")
