@@ -23,6 +23,7 @@ fields are plain arrays, so a compiled kernel can evaluate them.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -452,7 +453,7 @@ def linear_gap(
                     f"{what} of gap {name!r} names an unknown coordinate {coord!r}; "
                     f"coordinates are {list(index)}"
                 )
-            if not np.isfinite(value):
+            if not (math.isfinite(value) if type(value) is float else np.isfinite(value)):
                 raise ParameterError(f"{what}[{coord!r}] of gap {name!r} is {value}")
             v[index[coord]] = float(value)
         return v

@@ -245,8 +245,8 @@ class Scene:
         return 0.5 * float(u @ self.mass_matrix @ u)
 
 
-def _default_activation(contacts: list[Contact], gaps: dict[str, Gap], q0: np.ndarray) -> list[Contact]:
-    """Set the default activation tolerance (marked -1) of unilateral contacts.
+def _default_activation(gaps: dict[str, Gap], q0: np.ndarray) -> float:
+    """The default activation tolerance [m] of unilateral contacts.
 
     :math:`\\max(2^{-40} L, 10^{-15}\\,\\text{m})`, ``L`` the largest
     :meth:`~nsdyn.geometry.Gap.length_scale` of the scene's gaps at ``q0``:
@@ -255,13 +255,7 @@ def _default_activation(contacts: list[Contact], gaps: dict[str, Gap], q0: np.nd
     are both judged by the rounding of the scene's largest coordinates.
     """
     length = max((g.length_scale(q0) for g in gaps.values()), default=0.0)
-    tol = max(ACTIVATION_RTOL * length, ACTIVATION_ATOL)
-    return [
-        dataclasses.replace(c, activation_tolerance=tol)
-        if c.kind is ContactKind.UNILATERAL and c.activation_tolerance < 0
-        else c
-        for c in contacts
-    ]
+    return max(ACTIVATION_RTOL * length, ACTIVATION_ATOL)
 
 
 def _finite_number(value: Any) -> bool:
@@ -281,6 +275,7 @@ class SceneBuilder:
     def __init__(self, name: str = "scene"):
         self.name = name
         self._coords: list[str] = []
+        #: (coordinates, block): a block of the mass matrix, shape (k, k), or its diagonal, shape (k,)
         self._mass_blocks: list[tuple[list[str], np.ndarray]] = []
         self._bodies: dict[str, Body] = {}
         self._gap_specs: dict[str, Callable[[Mapping[str, int]], Gap]] = {}
@@ -348,7 +343,7 @@ class SceneBuilder:
         coords = [c for c in (x, y) if c is not None]
         self._add_coords(coords, f"point mass {name!r}")
         if _finite_number(mass):
-            self._mass_blocks.append((coords, float(mass) * np.eye(len(coords))))
+            self._mass_blocks.append((coords, np.full(len(coords), float(mass))))
         body = PointMass(name, x, y, None, (float(position[0]), float(position[1]), 0.0), float(mass))
         self._add_body(body)
         return body
@@ -379,7 +374,7 @@ class SceneBuilder:
             self._problems.append(f"rigid body {name!r}: give at least one of `x`, `y`, `angle`")
         self._add_coords(coords, f"rigid body {name!r}")
         if all(_finite_number(v) for v in diag):
-            self._mass_blocks.append((coords, np.diag(np.asarray(diag, dtype=float))))
+            self._mass_blocks.append((coords, np.asarray(diag, dtype=float)))
         body = RigidBody(name, x, y, angle, tuple(float(p) for p in position), float(mass), float(inertia))
         self._add_body(body)
         return body
@@ -691,13 +686,27 @@ class SceneBuilder:
         if n == 0:
             problems.append("the scene has no coordinates")
         M = np.zeros((n, n))
+        # the mass matrix is diagonal where every block is (point masses, bodies on principal axes)
+        diagonal = True
         for names, block in self._mass_blocks:
             if not all(c in index for c in names):
                 continue
             ids = [index[c] for c in names]
-            M[np.ix_(ids, ids)] = block
+            if block.ndim == 1:  # the diagonal of a body's block
+                M[ids, ids] = block
+            else:
+                M[np.ix_(ids, ids)] = block
+                diagonal = diagonal and not np.count_nonzero(block - np.diag(np.diagonal(block)))
         Minv = np.zeros((n, n))
-        if n:
+        if n and diagonal:
+            d = np.diagonal(M)
+            if not np.all(np.isfinite(d)):
+                problems.append(f"the mass matrix holds a non-finite value:\n{M}")
+            elif np.all(d > 0):
+                Minv = np.diag(1.0 / d)
+            else:
+                problems.append(f"the mass matrix is not positive definite (eigenvalues {np.sort(d)})")
+        elif n:
             if not np.all(np.isfinite(M)):
                 problems.append(f"the mass matrix holds a non-finite value:\n{M}")
             elif not np.all(np.abs(M - M.T) <= 1e-12 * np.abs(M.T)):
@@ -733,6 +742,19 @@ class SceneBuilder:
                 forces.append(make(gaps, index))
             except ParameterError as exc:
                 problems.append(str(exc))
+        q0 = np.zeros(n)
+        u0 = np.zeros(n)
+        for what, values, target in (("initial q", self._q0, q0), ("initial u", self._u0, u0)):
+            for c, v in values.items():
+                if c not in index:
+                    problems.append(
+                        f"{what} names an unknown coordinate {c!r}; coordinates are {self._coords}"
+                    )
+                elif not _finite_number(v):
+                    problems.append(f"{what}[{c!r}] must be finite, got {v!r}")
+                else:
+                    target[index[c]] = float(v)
+        default_tol = None  # the default activation tolerance, made where a contact needs it
         contacts: list[Contact] = []
         seen = set()
         for cname, spec in self._contacts:
@@ -778,6 +800,10 @@ class SceneBuilder:
             if tol is not None and (not _finite_number(tol) or tol < 0):
                 problems.append(f"{owner}: `activation_tolerance` must be finite and >= 0 [m], got {tol!r}")
                 tol = None
+            if tol is None and spec["kind"] is ContactKind.UNILATERAL:
+                if default_tol is None:
+                    default_tol = _default_activation(gaps, q0)
+                tol = default_tol
             gap = gaps[spec["gap"]]
             if _finite_number(mu) and mu > 0 and not np.any(gap.tangent_w0) and gap.is_linear:
                 problems.append(f"{owner} has friction but its gap {gap.name!r} has no tangent direction")
@@ -793,22 +819,10 @@ class SceneBuilder:
                     float(eps_t) if _finite_number(eps_t) else 0.0,
                     nf,
                     float(vs),
-                    -1.0 if tol is None else float(tol),  # -1: the default, set below
+                    -1.0 if tol is None else float(tol),
                     None if mu_s is None or mu_s == mu else float(mu_s),
                 )
             )
-        q0 = np.zeros(n)
-        u0 = np.zeros(n)
-        for what, values, target in (("initial q", self._q0, q0), ("initial u", self._u0, u0)):
-            for c, v in values.items():
-                if c not in index:
-                    problems.append(
-                        f"{what} names an unknown coordinate {c!r}; coordinates are {self._coords}"
-                    )
-                elif not _finite_number(v):
-                    problems.append(f"{what}[{c!r}] must be finite, got {v!r}")
-                else:
-                    target[index[c]] = float(v)
         if self.period is not None and (not _finite_number(self.period) or self.period <= 0):
             problems.append(f"`period` must be a finite number > 0, got {self.period!r}")
         names = set()
@@ -844,7 +858,6 @@ class SceneBuilder:
             problems.append("the scene declares observables per period but no `period`")
         if problems:
             raise ModelError(problems)
-        contacts = _default_activation(contacts, gaps, q0)
         return Scene(
             name=self.name,
             coordinates=tuple(self._coords),

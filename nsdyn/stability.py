@@ -221,16 +221,60 @@ def check_step(scene: Scene, dt: float, theta: Any = None) -> float | None:
         and the remedies.
     """
     theta = check_theta(theta)
+    key = _limit_key(scene, theta)
+    limit = None if key is None else _LIMIT.get(key)
+    if limit is None:
+        limit = _stable_limit(scene, theta)
+        if key is not None:
+            if len(_LIMIT) >= 1024:
+                _LIMIT.clear()
+            _LIMIT[key] = limit
+    if dt <= 0.9 * limit:
+        return theta  # well inside the stable steps of these springs, dampers and masses
+    if _radius(scene, dt, theta) <= 1.0 + RADIUS_TOL:
+        return theta
+    _refuse(scene, dt, theta)
+    return theta
+
+
+#: :func:`_stable_limit` by :func:`_limit_key`: the check of a sweep value whose springs,
+#: dampers, masses and constraints are those of an earlier value is a lookup.
+_LIMIT: dict[tuple, float] = {}
+
+
+def _limit_key(scene: Scene, theta: float | None) -> tuple | None:
+    """All that :func:`_stable_limit` reads of ``scene`` and ``theta``; None where a spring,
+    damper or bilateral constraint is on a turning gap (its matrices depend on ``q0``)."""
+    parts: list[Any] = [theta, scene.mass_matrix.tobytes()]
+    for element in scene.forces:
+        if isinstance(element, (Spring, Damper)):
+            if not element.gap.is_linear:
+                return None
+            spring = isinstance(element, Spring)
+            parts.append((spring, element.k if spring else element.c, element.gap.w0.tobytes()))
+    for c in scene.contacts:
+        if c.kind is ContactKind.BILATERAL:
+            if not c.gap.is_linear:
+                return None
+            parts.append(c.gap.w0.tobytes())
+    return tuple(parts)
+
+
+def _stable_limit(scene: Scene, theta: float | None) -> float:
+    """The largest stable step [s] of the scene's linear springs and dampers (inf if every step
+    is stable: none of them, or all treated by the theta method with ``theta >= 0.5``)."""
     Ki, Ci, Ke, Ce = spring_matrices(scene, scene.q0, theta)
     if not (np.any(Ki) or np.any(Ci) or np.any(Ke) or np.any(Ce)):
-        return theta
+        return math.inf
     if theta is not None and theta >= 0.5 and not (np.any(Ke) or np.any(Ce)):
-        return theta  # unconditionally stable
-    if dt <= 0.9 * _critical_step(scene, theta, (Ki, Ci, Ke, Ce)):
-        return theta  # well inside the stable steps of these springs, dampers and masses
+        return math.inf  # unconditionally stable
+    return _critical_step(scene, theta, (Ki, Ci, Ke, Ce))
+
+
+def _refuse(scene: Scene, dt: float, theta: float | None) -> None:
+    """Raise :class:`UnstableStep` for an unstable ``dt`` (see :func:`check_step`)."""
     rho = _radius(scene, dt, theta)
-    if rho <= 1.0 + RADIUS_TOL:
-        return theta
+    Ki, Ci, Ke, Ce = spring_matrices(scene, scene.q0, theta)
     N = _free_motions(scene, scene.q0)
     M = N.T @ scene.mass_matrix @ N
     K = N.T @ (Ki + Ke) @ N
