@@ -84,6 +84,20 @@ def test_compiled_paths_check_the_step():
         compiled.run_periodic(scene, steps_per_period=10, transient_periods=1, record_periods=1)
 
 
+def test_the_stable_step_looked_up_for_equal_springs_still_refuses_a_longer_step():
+    """A value whose springs and masses are those of an earlier one finds the largest stable step
+    looked up; a step beyond it is refused all the same, and a stiffer spring is checked anew."""
+    k, m = 1e4, 1.0
+    limit = 2.0 / math.sqrt(k / m)
+    for _ in range(2):  # the second time from the lookup
+        assert check_step(oscillator(k=k, m=m), 0.5 * limit) is None
+        with pytest.raises(UnstableStep, match="omega\\*dt = 2.1"):
+            check_step(oscillator(k=k, m=m), 1.05 * limit)
+    with pytest.raises(UnstableStep, match="omega\\*dt = 2.1"):
+        check_step(oscillator(k=4 * k, m=m), 0.525 * limit)  # omega doubled
+    assert check_step(oscillator(k=4 * k, m=m), 0.45 * limit) is None
+
+
 @pytest.mark.parametrize("omega_dt", [1.0, 1.9, 1.99])
 def test_explicit_step_below_the_limit_runs_bounded(omega_dt):
     """omega dt < 2: no error, and the leapfrog energy stays within its bound (1 - (omega dt / 2)^2)^-1."""
