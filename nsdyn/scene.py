@@ -68,7 +68,7 @@ __all__ = ["ContactKind", "Contact", "Scene", "SceneBuilder", "ACTIVATION_RTOL",
 
 #: Relative part of the default activation tolerance: ``2**-40`` (about 9e-13) of the gap's length scale.
 ACTIVATION_RTOL = 2.0**-40
-#: Absolute floor of the default activation tolerance [m] (a femtometre).
+#: The default activation tolerance [m] (a femtometre) of a scene whose gaps all have length scale 0.
 ACTIVATION_ATOL = 1e-15
 
 
@@ -248,14 +248,16 @@ class Scene:
 def _default_activation(gaps: dict[str, Gap], q0: np.ndarray) -> float:
     """The default activation tolerance [m] of unilateral contacts.
 
-    :math:`\\max(2^{-40} L, 10^{-15}\\,\\text{m})`, ``L`` the largest
-    :meth:`~nsdyn.geometry.Gap.length_scale` of the scene's gaps at ``q0``:
-    one length for the whole scene, so that gaps between bodies far from the
-    origin (Newton's cradle) and a block at the origin on a plane through it
-    are both judged by the rounding of the scene's largest coordinates.
+    :math:`2^{-40} L`, ``L`` the largest :meth:`~nsdyn.geometry.Gap.length_scale`
+    of the scene's gaps at ``q0``: one length for the whole scene, so that gaps
+    between bodies far from the origin (Newton's cradle) and a block at the
+    origin on a plane through it are both judged by the rounding of the scene's
+    largest coordinates, whatever its units (a nanometre scene as a metre one).
+    Where every gap's length scale is 0 (every term of every gap zero at
+    ``q0``), :data:`ACTIVATION_ATOL`.
     """
     length = max((g.length_scale(q0) for g in gaps.values()), default=0.0)
-    return max(ACTIVATION_RTOL * length, ACTIVATION_ATOL)
+    return ACTIVATION_RTOL * length if length > 0 else ACTIVATION_ATOL
 
 
 def _finite_number(value: Any) -> bool:
@@ -599,8 +601,9 @@ class SceneBuilder:
             strictly inside the bound), or the first step of a contact at rest.
         activation_tolerance : float, optional
             The contact takes part in a step when :math:`g(q_M) \\le` this [m].
-            Default: :math:`\\max(2^{-40} L, 10^{-15}\\,\\text{m})` with ``L`` the
-            largest gap length scale of the scene at its initial state
+            Default: :math:`2^{-40} L` with ``L`` the largest gap length
+            scale of the scene at its initial state (:math:`10^{-15}` m where
+            ``L`` = 0)
             (:meth:`nsdyn.geometry.Gap.length_scale`: the magnitude of the terms
             that make up a gap), so that a gap that is zero in exact arithmetic
             is closed whatever the rounding of the positions, and one physical

@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 from nsdyn.models import (
+    ball_chain,
     incline,
     newtons_cradle,
     painleve_rod,
@@ -133,8 +134,7 @@ def test_zeno_at_wrmma_scales():
 
     Heights in units of h0 and times in units of t1 agree to 1e-9 between
     1 m, 1 kg, 9.81 N and 1 um, 1e-9 kg, 1 uN: nothing in the step depends on
-    the units (the activation tolerance's absolute floor, 1e-15 m, is below
-    every gap that matters here).
+    the units (the activation tolerance is relative to the scene's length).
     """
     e, steps = 0.5, 400
     unit = bouncing_ball(e, h0=1.0, m=1.0, g=9.81)
@@ -144,6 +144,50 @@ def test_zeno_at_wrmma_scales():
     b = nsdyn.simulate(micro, dt=t1_m / 100, steps=steps)
     np.testing.assert_allclose(b.q[:, 0] / 1e-6, a.q[:, 0], rtol=0, atol=1e-9)
     np.testing.assert_allclose(b.u[:, 0] * t1_m / 1e-6, a.u[:, 0] * t1_u, rtol=0, atol=1e-9)
+
+
+def tumbling_box(length, mass):
+    """A box (half sides 0.2 L, 0.1 L) thrown spinning onto a rough floor, on 5 contacts: its
+    4 corners and the middle of its bottom side (redundant when it lies flat), restitution 0.3."""
+    b, h, m = 0.2 * length, 0.1 * length, 2.0 * mass
+    ts = math.sqrt(length)  # the time unit at g = 9.81 m/s^2
+    sb = nsdyn.SceneBuilder("box")
+    box = sb.rigid_body("box", m, m * (4 * b * b + 4 * h * h) / 12, x="x", y="y", angle="th")
+    for i, (dx, dy) in enumerate([(-b, -h), (b, -h), (b, h), (-b, h), (0.0, -h)]):
+        gap = sb.gap(f"c{i}", sb.fixed_point(), box.point(dx, dy), normal=(0.0, 1.0))
+        sb.unilateral(f"c{i}", gap, restitution=0.3, friction=0.4)
+    sb.constant_force("gravity", {"y": -m * 9.81})
+    sb.initial(q={"y": 0.5 * length, "th": 0.4}, u={"x": 0.5 * length / ts, "th": 3.0 / ts})
+    return sb.build(), ts
+
+
+@pytest.mark.parametrize("length, mass", [(1e-9, 1e-20), (1e-9, 1.0), (1e-8, 1.0)])
+def test_nanometre_scene_is_the_metre_scene(length, mass):
+    """A tumbling box of nanometres lands and comes to rest as the same box of metres does.
+
+    The activation tolerance is 2^-40 of the scene's length at every size: a
+    floor of 1e-15 m, 1e-6 of a nanometre box, activated its corners 1e-15 m
+    above the floor, so that it came to rest tilted by 2e-6 rad instead of
+    1e-6 rad the other way, and lemke stopped on such a step (10 iterations,
+    residual 7e-7). A chain of balls of 1e-11 m as well.
+    """
+    unit, ts_unit = tumbling_box(1.0, 1.0)
+    small, ts = tumbling_box(length, mass)
+    tol = unit.contacts[0].activation_tolerance
+    assert small.contacts[0].activation_tolerance == pytest.approx(tol * length)
+    a = nsdyn.simulate(unit, dt=1e-3 * ts_unit, steps=1500, solver="lemke")
+    b = nsdyn.simulate(small, dt=1e-3 * ts, steps=1500, solver="lemke")
+    scale = np.array([length, length, 1.0])
+    np.testing.assert_allclose(b.q / scale, a.q, rtol=0, atol=1e-12)
+    chain = [
+        nsdyn.simulate(
+            ball_chain.build(n=8, r=0.01 * s, m=m, h0=0.02 * s, delta=0.005 * s),
+            dt=1e-4 * math.sqrt(s),
+            steps=3000,
+        )
+        for s, m in ((1.0, 1.0), (length / 100, mass))
+    ]
+    np.testing.assert_allclose(chain[1].q / (length / 100), chain[0].q, rtol=0, atol=1e-12)
 
 
 # -- Newton's cradle ------------------------------------------------------------------------
