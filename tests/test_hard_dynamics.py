@@ -190,6 +190,36 @@ def test_nanometre_scene_is_the_metre_scene(length, mass):
     np.testing.assert_allclose(chain[1].q / (length / 100), chain[0].q, rtol=0, atol=1e-12)
 
 
+def test_restitution_with_friction_and_energy():
+    """A box thrown spinning onto a rough floor: with tangent_restitution = restitution no impact
+    gains energy; with tangent_restitution 0 (the default) one impact gains 8 % (docs/scenes.md)."""
+
+    def box(e, e_t, w, vx):
+        b, h, m = 0.2, 0.1, 2.0
+        sb = nsdyn.SceneBuilder("box")
+        body = sb.rigid_body("box", m, m * (4 * b * b + 4 * h * h) / 12, x="x", y="y", angle="th")
+        for i, (dx, dy) in enumerate([(-b, -h), (b, -h), (b, h), (-b, h)]):
+            gap = sb.gap(f"c{i}", sb.fixed_point(), body.point(dx, dy), normal=(0.0, 1.0))
+            sb.unilateral(f"c{i}", gap, restitution=e, friction=0.6, tangent_restitution=e_t)
+        sb.constant_force("gravity", {"y": -m * 9.81})
+        sb.initial(q={"y": 0.5, "th": 0.4}, u={"x": vx, "th": w})
+        return sb.build()
+
+    def largest_gain(scene, dt):
+        traj = nsdyn.simulate(scene, dt=dt, steps=1500, solver="lemke")
+        u, y = traj.u, traj.q[:, 1]
+        energy = 0.5 * np.einsum("ki,ij,kj->k", u, scene.mass_matrix, u) + 2.0 * 9.81 * y
+        return np.diff(energy).max(), energy[0]
+
+    dt = 1e-3
+    for e in (0.5, 0.9, 0.99):
+        for w, vx in ((-8.0, -1.0), (-3.0, -1.0), (3.0, 0.5), (8.0, 2.0)):
+            gain, _ = largest_gain(box(e, e, w, vx), dt)
+            assert gain <= 2.0 * (9.81 * dt) ** 2  # the midpoint's bound, m (g dt)^2
+    gain, energy = largest_gain(box(0.9, 0.0, -3.0, -1.0), dt)
+    assert gain > 0.05 * energy
+
+
 # -- Newton's cradle ------------------------------------------------------------------------
 
 
