@@ -330,3 +330,34 @@ def test_two_turning_bodies_in_contact_agree():
     assert scene.contact("tips").gap.rot_index.size == 2
     fast = assert_agree(scene, "enum", 1e-3, 800)
     assert impacts(fast) >= 1 and np.any(fast.impulse_tangent != 0.0)  # the tips met, with friction
+
+
+def test_a_box_on_65_points_compiles_and_agrees():
+    """A box lying on 65 points of its bottom side (frictionless, redundant contacts) runs on the
+    kernel as on the reference path: the kernel of turning contacts wrote the active set as a bit
+    mask of the unilateral contacts, whose 65th bit (2**64) numba cannot type ("Int value is too
+    large"), so such a scene did not compile; it reports the active set of a failed step in
+    ``act`` now, as the run-time active set does."""
+    n = 65
+    b = nsdyn.SceneBuilder("comb")
+    box = b.rigid_body("box", 1.0, 0.01, x="x", y="y", angle="th")
+    for i in range(n):
+        gap = b.gap(f"c{i}", b.fixed_point(), box.point(-0.2 + 0.4 * i / (n - 1), -0.05))
+        b.unilateral(f"c{i}", gap, restitution=0.5)
+    b.constant_force("gravity", {"y": -G})
+    b.initial(q={"y": 0.06, "th": 0.05}, u={"th": -1.0})
+    assert_agree(b.build(), "lemke", 1e-3, 200)
+
+
+def test_a_turning_kernel_names_the_active_contacts_of_a_failed_step():
+    """The failed step's active set comes from ``act``: the rocking block on its right corner,
+    with pgs stopped after 3 iterations, fails at t = 0 naming that corner, on both paths."""
+    scene = rocking_block.build(e=0.5)
+    solver = get_solver("pgs", max_iter=3)
+    messages = []
+    for run in (compiled.simulate, nsdyn.simulate):
+        with pytest.raises(nsdyn.StepFailure) as info:
+            run(scene, dt=1e-4, steps=100, solver=solver)
+        assert info.value.active == ("right",)
+        messages.append(str(info.value))
+    assert "(active contacts: right)" in messages[0]

@@ -894,15 +894,17 @@ class _Gen:
                 f"tw_beta = np.zeros({len(fr)})",
                 f"tw_stuck = np.zeros({len(fr)}, dtype=np.bool_)",
             ]
-        L("aset = 0")
-        for bit, i in enumerate(uni):
+        # the active set of a failed step is reported in ``act`` (aset = -1, as the run-time active
+        # set reports it), not as a bit mask, which holds 63 unilateral contacts at most
+        L("aset = -1")
+        for i in uni:
             g = self.gap_value(contacts[i].gap, contacts[i].name, L, qm)
             L(f"act{i} = {g} <= {self.param(contacts[i].activation_tolerance)}")
-            L(f"if act{i}:")
-            L(f"    aset |= {1 << bit}")
+            L(f"act[{i}] = act{i}")
         for i, c in enumerate(contacts):
             if c.kind is ContactKind.BILATERAL:
                 L(f"act{i} = True")
+                L(f"act[{i}] = True")
         L("if " + " or ".join(f"act{i}" for i in range(nc)) + ":")
         L.indent()
         L("m = 0")
