@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import warnings
 
 import numpy as np
@@ -361,3 +362,28 @@ def test_a_turning_kernel_names_the_active_contacts_of_a_failed_step():
         assert info.value.active == ("right",)
         messages.append(str(info.value))
     assert "(active contacts: right)" in messages[0]
+
+
+def test_numba_compiles_a_kernel_with_a_raised_recursion_limit(monkeypatch):
+    """numba's SSA pass recurses along a function's blocks: the kernel of a box on 40 points of its
+    bottom side with friction (22 s, 1 GB to compile) went beyond Python's default recursion limit
+    and the run ended in a bare RecursionError, on ``backend="auto"`` too. The compilation runs
+    with the limit raised; past it, a ModelError says to run the scene on the reference path."""
+    import nsdyn.compiled as package
+
+    class Dispatcher:
+        def __init__(self, fails):
+            self.fails, self.limit = fails, None
+
+        def compile(self, signature):
+            self.limit = sys.getrecursionlimit()
+            if self.fails:
+                raise RecursionError("maximum recursion depth exceeded")
+
+    before = sys.getrecursionlimit()
+    works = Dispatcher(False)
+    package._first_call("recursion-test-a", works, (1.0,))
+    assert works.limit >= package.COMPILE_RECURSION_LIMIT and sys.getrecursionlimit() == before
+    with pytest.raises(nsdyn.ModelError, match="backend='python'"):
+        package._first_call("recursion-test-b", Dispatcher(True), (1.0,))
+    assert sys.getrecursionlimit() == before

@@ -57,6 +57,7 @@ compile time (a few seconds) do not grow with the number of coordinates.
 
 from __future__ import annotations
 
+import sys
 import warnings
 from typing import Any
 
@@ -490,6 +491,9 @@ def _load(source: str) -> tuple[Any, str]:
     return hit
 
 
+#: Python's recursion limit while numba compiles a kernel (see :func:`_first_call`).
+COMPILE_RECURSION_LIMIT = 20000
+
 #: Kernel functions made ready in this process (their machine code loaded or compiled),
 #: by (cache key, id of the dispatcher).
 _CALLED: set[tuple[str, int]] = set()
@@ -526,8 +530,21 @@ def _first_call(key: str, function, args: tuple) -> None:
 
     _touch(0.0)  # numba's typing and target set-up, outside the lock
     signature = tuple(numba.typeof(a) for a in args)
-    with compile_lock(key):
-        function.compile(signature)
+    # numba's SSA pass recurses along the blocks of a function: the kernel of a few dozen
+    # frictional turning contacts (an if-block per row) goes deeper than Python's default limit
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, COMPILE_RECURSION_LIMIT))
+    try:
+        with compile_lock(key):
+            function.compile(signature)
+    except RecursionError as exc:
+        raise ModelError(
+            f"numba could not compile kernel {key}: its code is nested too deeply for numba's "
+            f"compiler (recursion beyond {COMPILE_RECURSION_LIMIT}); run the scene with "
+            "backend='python' (--backend python)"
+        ) from exc
+    finally:
+        sys.setrecursionlimit(limit)
     _CALLED.add((key, id(function)))
 
 
