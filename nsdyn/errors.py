@@ -130,6 +130,11 @@ class StepFailure(SolverFailure):
         self.t = t
         self.active = active
 
+    def __reduce__(self):
+        # pickled with its arguments (a worker process sends it to the parent): the default
+        # calls the class with ``args`` alone, the message, which lacks ``t`` and ``active``
+        return type(self), (self.args[0], self.t, self.active, self.result), self.__dict__
+
     @classmethod
     def non_finite_contact_data(cls, t: float, active: tuple[str, ...]) -> StepFailure:
         """The failure of a step whose contact problem holds a NaN or an infinity: a force or

@@ -66,7 +66,7 @@ import numpy as np
 from nsdyn import checkpoints
 from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
-from nsdyn.errors import OutputError, ParameterError
+from nsdyn.errors import NsdynError, OutputError, ParameterError
 from nsdyn.modelfile import Model, load_model, source_file
 from nsdyn.periodic import prepare
 from nsdyn.results import Stats
@@ -560,6 +560,10 @@ def _run_branch(
             saver.value_done(last=state.done == len(branch.values))
             if on_progress is not None:
                 on_progress(1)
+    except NsdynError as exc:
+        # the failure says when in the run; this says which run of the sweep
+        exc.add_note(f"branch {branch.label!r} at {branch.param} = {value:g}")
+        raise
     finally:
         saver.flush()  # the values since the last save, also when the walk stops on an error
     n_obs = len(state.names)
@@ -1016,7 +1020,13 @@ def make_branches(
     checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
     for combo, value in checks:
         params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
-        scene = loaded.build(**params)
+        try:
+            scene = loaded.build(**params)
+        except NsdynError as exc:  # the model's message may name only what it derived from the value
+            at = [f"{param} = {value:g}"]
+            at += [f"{n} = {_plain(v)!r}" for n, v in zip(names, combo, strict=True)]
+            exc.add_note("at " + ", ".join(at))
+            raise
         _keep_checked(ref, params, scene)
         if scene.period is None:
             raise ParameterError(f"model {loaded.name!r} declares no forcing period, so it cannot be swept")

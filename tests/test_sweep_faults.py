@@ -130,6 +130,38 @@ def test_jobs_and_scheduler_together_are_refused(tmp_path, capsys):
     assert "not both" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_step_failure_in_a_branch_is_one_line_naming_the_branch_and_value(tmp_path, capsys, jobs):
+    # a StepFailure crosses from a worker process to the parent (it pickles with its t and active)
+    argv = ["sweep", "twin_hammer", "--sweep", "f_ratio=0.9:1.0:0.1", "--grid", "B=5e-3,1e300",
+            "--transient-periods", "1", "--record-periods", "1", "--steps-per-period", "100",
+            "--backend", "python", "--jobs", jobs, "--out", str(tmp_path / "x.csv")]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count(": error: ") == 1 and "non-finite" in err
+    assert "branch 'twin_hammer f_ratio up B=1e+300' at f_ratio = 0.9" in err
+
+
+def test_a_step_failure_pickles_with_its_time_and_contacts():
+    import pickle
+
+    from nsdyn.errors import StepFailure
+
+    failure = StepFailure("no solution", 0.5, ("floor",), result={"status": "cap"})
+    failure.add_note("branch x")
+    again = pickle.loads(pickle.dumps(failure))
+    assert (str(again), again.t, again.active) == ("no solution", 0.5, ("floor",))
+    assert again.result == {"status": "cap"}
+    assert again.__notes__ == ["branch x"]
+
+
+def test_a_value_the_model_refuses_is_named_with_the_swept_parameter(tmp_path, capsys):
+    argv = ["sweep", "twin_hammer", "--sweep", "f_ratio=1,1e308", "--out", str(tmp_path / "x.csv")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "(at f_ratio = 1e+308)" in err
+
+
 # -- killed parents -------------------------------------------------------------------------------
 
 
