@@ -208,6 +208,14 @@ class PreparedScene:
         return with_aggregates(self.scene, result)
 
 
+def recorded_names(scene: Scene) -> tuple[str, ...]:
+    """The names of the columns a periodic run of ``scene`` records: its observables, then its
+    aggregates, without the parts of an aggregate with ``keep_parts=False``."""
+    names = tuple(o.name for o in scene.observables) + tuple(a.name for a in scene.aggregates)
+    hidden = {p for a in scene.aggregates if not a.keep_parts for p in a.parts}
+    return tuple(name for name in names if name not in hidden)
+
+
 def with_aggregates(scene: Scene, result: PeriodicResult) -> PeriodicResult:
     """``result`` with a column appended for each of ``scene.aggregates`` (unchanged if none).
 

@@ -68,7 +68,7 @@ from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
 from nsdyn.errors import NsdynError, OutputError, ParameterError
 from nsdyn.modelfile import Model, load_model, source_file
-from nsdyn.periodic import prepare
+from nsdyn.periodic import prepare, recorded_names
 from nsdyn.results import Stats
 from nsdyn.solvers import LCPSolver, get_solver
 from nsdyn.stepping import DEFAULT_SOLVER
@@ -1018,6 +1018,7 @@ def make_branches(
     # combination, so that a bad value fails now, naming itself, rather than mid-sweep
     first = ordered if check_values else ordered[:1]
     checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
+    recorded = None
     for combo, value in checks:
         params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
         try:
@@ -1032,6 +1033,16 @@ def make_branches(
             raise ParameterError(f"model {loaded.name!r} declares no forcing period, so it cannot be swept")
         if not scene.observables:
             raise ParameterError(f"model {loaded.name!r} declares no observables to record")
+        columns = recorded_names(scene)
+        if recorded is None:
+            recorded = (combo, columns)
+        elif columns != recorded[1]:  # the rows of one table: found now, not when they are assembled
+            first_at, here = (", ".join(f"{n}={_plain(v)!r}" for n, v in zip(names, c, strict=True))
+                              for c in (recorded[0], combo))  # fmt: skip
+            raise ParameterError(
+                f"the grid combinations record different observables: {first_at} records "
+                f"{list(recorded[1])}, {here} records {list(columns)}; sweep them separately"
+            )
     branches = []
     for combo in combos:
         gitems = tuple((n, _plain(v)) for n, v in zip(names, combo, strict=True))

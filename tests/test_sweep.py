@@ -133,6 +133,8 @@ def test_branches_of_a_grid_and_both_directions():
         (dict(values=[0.9, -1.0]), "`f_ratio` must be > 0, got -1.0"),
         (dict(grid={"B": [1e-3, -1e-3]}), "`B` must be >= 0, got -0.001"),
         (dict(direction="sideways"), "'sideways'"),
+        # the tethered scene has no body velocity: one table cannot hold both
+        (dict(fixed={}, grid={"tethered": [True, False]}), "tethered=True records .* tethered=False records"),
     ],
 )
 def test_bad_sweeps_are_refused_before_running(kwargs, message):
