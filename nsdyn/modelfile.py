@@ -153,9 +153,10 @@ def bundled_models() -> list[str]:
 
 
 def is_model_file(text: str) -> bool:
-    """Whether ``text`` names a model file (a ``.py`` path, or a path that exists), not a
-    bundled model's name: the rule :func:`load_model` reads a model by."""
-    return text.endswith(".py") or Path(text).exists()
+    """Whether ``text`` names a model file (a ``.py`` path, or a file that exists), not a
+    bundled model's name: the rule :func:`load_model` reads a model by. A directory is not a
+    model file: ``mkdir wrmma`` for a model's results leaves the name ``wrmma`` to the model."""
+    return text.endswith(".py") or Path(text).is_file()
 
 
 def source_file(model: str) -> Path | None:
@@ -187,6 +188,8 @@ def load_model(model: str | Path | ModuleType | Model) -> Model:
         text = str(model)
         path = Path(text)
         if is_model_file(text):
+            if path.is_dir():
+                raise ModelError(f"model file {text!r} is a directory")
             if not path.is_file():
                 raise ModelError(f"model file {text!r} does not exist")
             name = path.stem

@@ -59,6 +59,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -67,7 +68,7 @@ from nsdyn import checkpoints
 from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
 from nsdyn.errors import NsdynError, OutputError, ParameterError
-from nsdyn.modelfile import Model, load_model, source_file
+from nsdyn.modelfile import Model, is_model_file, load_model, source_file
 from nsdyn.periodic import prepare, recorded_names
 from nsdyn.results import Stats
 from nsdyn.solvers import LCPSolver, get_solver
@@ -903,7 +904,7 @@ def run_branches(
 def _model_ref(model: str | Path | Model) -> tuple[str, Model]:
     """A picklable reference to the model (bundled name or absolute path), and the model."""
     loaded = load_model(model)
-    if not isinstance(model, Model) and not str(model).endswith(".py") and not Path(str(model)).exists():
+    if not isinstance(model, (Model, ModuleType)) and not is_model_file(str(model)):
         return str(model), loaded  # a bundled model's name
     module_name = loaded.module.__name__
     if module_name.startswith("nsdyn.models."):

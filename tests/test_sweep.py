@@ -409,3 +409,23 @@ def test_a_checkpoint_resumes_on_another_backend(tmp_path):
     again = run_branch(branch("auto"), checkpoint_dir=tmp_path)
     assert again.resumed == 2
     np.testing.assert_array_equal(again.values, first.values)
+
+
+def test_a_directory_named_like_a_bundled_model_does_not_hide_it(tmp_path, monkeypatch):
+    # `mkdir wrmma` for the results, then `nsdyn sweep wrmma --out wrmma/sweep.csv`
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "wrmma").mkdir()
+    (branch,) = make_branches("wrmma", "f_ratio", [1.0], fixed=TETHERED, settings=SweepSettings(1, 1, 100))
+    assert branch.model == "wrmma"
+    assert load_model("wrmma").name == "wrmma"
+    (tmp_path / "d.py").mkdir()
+    with pytest.raises(Exception, match="'d.py' is a directory"):
+        load_model("d.py")
+
+
+def test_a_model_module_is_swept_by_its_name():
+    import nsdyn.models.wrmma as module
+
+    (branch,) = make_branches(module, "f_ratio", [1.0], fixed=TETHERED, settings=SweepSettings(1, 1, 100))
+    assert branch.model == "wrmma"  # a name a worker process can load
+    assert len(sweep(module, "f_ratio", [1.0], fixed=TETHERED, **QUICK)) == QUICK["record_periods"]
