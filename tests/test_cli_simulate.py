@@ -56,6 +56,14 @@ def test_errors_name_parameter_and_value(tmp_path, capsys, args, needle):
     assert needle in capsys.readouterr().err
 
 
+def test_a_netcdf_name_is_refused_before_the_run(tmp_path, capsys):
+    # `nsdyn sweep --out x.nc` writes NetCDF; simulate would have written CSV under that name
+    out = tmp_path / "ball.nc"
+    assert main(["simulate", "bouncing_ball", "--t-end", "0.01", "--out", str(out)]) == 2
+    assert "writes CSV, not NetCDF" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_periods_need_a_period(tmp_path, capsys):
     code = main(["simulate", "bouncing_ball", "--periods", "3", "--out", str(tmp_path / "x.csv")])
     assert code == 2

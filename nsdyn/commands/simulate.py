@@ -16,6 +16,7 @@ which the error names.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from nsdyn.commands import add_backend_option
 from nsdyn.errors import ParameterError
@@ -93,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
     solver = args.solver or DEFAULT_SOLVER
     from nsdyn.sweep import check_output
 
+    if Path(args.out).suffix.lower() == ".nc":  # a sweep's .nc is NetCDF: this would be CSV under that name
+        raise ParameterError(f"--out {args.out!r}: nsdyn simulate writes CSV, not NetCDF; give a .csv name")
     check_output(args.out, inputs=[args.model])  # before the run, not after it
     duration = (
         {"steps": args.periods * (args.steps_per_period or int(round(period / dt)))}
