@@ -72,6 +72,7 @@ from nsdyn.modelfile import Model, is_model_file, load_model, source_file
 from nsdyn.periodic import prepare, recorded_names
 from nsdyn.results import Stats
 from nsdyn.solvers import LCPSolver, get_solver
+from nsdyn.stability import check_step, check_theta
 from nsdyn.stepping import DEFAULT_SOLVER
 
 __all__ = [
@@ -131,6 +132,10 @@ class SweepSettings:
         The contact solver.
     backend : str
         ``"auto"``, ``"python"`` or ``"compiled"``.
+    theta : float, optional
+        Moreau-Jean's theta method for the linear springs and dampers
+        (:mod:`nsdyn.stability`; the reference path only), None for the
+        explicit midpoint step.
     """
 
     transient_periods: int = 30
@@ -138,6 +143,7 @@ class SweepSettings:
     steps_per_period: int = 1000
     solver: str | LCPSolver = DEFAULT_SOLVER
     backend: str = "auto"
+    theta: float | None = None
 
     def __post_init__(self) -> None:
         for name, minimum in (("transient_periods", 0), ("record_periods", 1), ("steps_per_period", 1)):
@@ -145,6 +151,7 @@ class SweepSettings:
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
                 raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
         check_backend(self.backend)
+        check_theta(self.theta)
         get_solver(self.solver)  # an unknown solver is an error now, not in a worker later
 
     @property
@@ -163,6 +170,8 @@ class SweepSettings:
             "steps_per_period": int(self.steps_per_period),
             "solver": self.solver_label,
             "backend": self.backend,
+            # only where given: the branches (and checkpoints) of explicit steps keep their identity
+            **({} if self.theta is None else {"theta": float(self.theta)}),
         }
 
 
@@ -444,7 +453,8 @@ def run_branch_group(
 
 def _prepared_key(branch: Branch, value: float) -> tuple:
     params = tuple(sorted(branch.parameters(value).items()))
-    return (branch.model, params, branch.settings.solver_label, branch.settings.backend)
+    s = branch.settings
+    return (branch.model, params, s.solver_label, s.backend, s.theta)
 
 
 #: Scenes that :func:`make_branches` built to check the values, taken (once) by the branch runs
@@ -537,7 +547,7 @@ def _run_branch(
             if ready is None:
                 params = branch.parameters(value)
                 scene = _CHECKED.pop(_scene_key(branch.model, params), None) or model.build(**params)
-                ready = prepare(scene, s.solver, s.backend)
+                ready = prepare(scene, s.solver, s.backend, s.theta)
                 if key is not None:
                     prepared[key] = ready  # for the other branches of the group
             start = time.perf_counter()
@@ -1022,12 +1032,15 @@ def make_branches(
     recorded = None
     for combo, value in checks:
         params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
+        # the model's message may name only what it derived from the value; this names the value
+        at = f"at {param} = {value:g}"
+        at += "".join(f", {n} = {_plain(v)!r}" for n, v in zip(names, combo, strict=True))
         try:
             scene = loaded.build(**params)
-        except NsdynError as exc:  # the model's message may name only what it derived from the value
-            at = [f"{param} = {value:g}"]
-            at += [f"{n} = {_plain(v)!r}" for n, v in zip(names, combo, strict=True)]
-            exc.add_note("at " + ", ".join(at))
+            if scene.period is not None:  # an unstable step is found now, not at its value mid-sweep
+                check_step(scene, scene.period / settings.steps_per_period, settings.theta)
+        except NsdynError as exc:
+            exc.add_note(at)
             raise
         _keep_checked(ref, params, scene)
         if scene.period is None:
@@ -1460,6 +1473,7 @@ def sweep(
     executor: Any = None,
     checkpoint_dir: str | Path | None = None,
     progress: bool = False,
+    theta: float | None = None,
 ) -> SweepResult:
     """Continuation sweep of one model parameter (see the module docstring).
 
@@ -1487,12 +1501,15 @@ def sweep(
         Save each branch's continuation state after every value there, and resume from it.
     progress : bool
         Show a progress bar.
+    theta : float, optional
+        Moreau-Jean's theta method for the linear springs and dampers (as for
+        :func:`~nsdyn.periodic.run_periodic`; the reference path only).
 
     Returns
     -------
     SweepResult
     """
-    settings = SweepSettings(transient_periods, record_periods, steps_per_period, solver, backend)
+    settings = SweepSettings(transient_periods, record_periods, steps_per_period, solver, backend, theta)
     branches = make_branches(
         model, param, values, direction=direction, grid=grid, fixed=fixed, settings=settings
     )

@@ -429,3 +429,39 @@ def test_a_model_module_is_swept_by_its_name():
     (branch,) = make_branches(module, "f_ratio", [1.0], fixed=TETHERED, settings=SweepSettings(1, 1, 100))
     assert branch.model == "wrmma"  # a name a worker process can load
     assert len(sweep(module, "f_ratio", [1.0], fixed=TETHERED, **QUICK)) == QUICK["record_periods"]
+
+
+def test_a_sweep_takes_the_theta_method_of_simulate():
+    # four steps per period are unstable for the explicit step: refused before anything runs
+    from nsdyn.errors import UnstableStep
+
+    coarse = dict(steps_per_period=4, transient_periods=1, record_periods=2)
+    with pytest.raises(UnstableStep, match="theta = 0.5") as caught:
+        sweep("wrmma", "f_ratio", [0.9, 1.0], **coarse)
+    assert caught.value.__notes__ == ["at f_ratio = 0.9"]
+    result = sweep("wrmma", "f_ratio", [0.9, 1.0], theta=0.5, **coarse)
+    q = u = active = None
+    model = load_model("wrmma")
+    for f, got in zip([0.9, 1.0], result.branch("up").values, strict=True):
+        r = run_periodic(model.build(f_ratio=f), q0=q, u0=u, active0=active, theta=0.5, **coarse)
+        q, u, active = r.q, r.u, r.active
+        np.testing.assert_array_equal(got, r.values)
+    assert result.branch("up").backend == "python"  # the theta method runs on the reference path
+
+
+def test_theta_is_part_of_a_branch_only_where_given():
+    # the identities (and checkpoint names) of explicit sweeps are those they had before theta
+    assert "theta" not in SweepSettings().to_dict()
+    assert SweepSettings(theta=0.5).to_dict()["theta"] == 0.5
+    with pytest.raises(ParameterError, match="theta"):
+        SweepSettings(theta=1.5)
+
+
+def test_sweep_cli_theta(tmp_path, capsys):
+    argv = ["sweep", "wrmma", "--sweep", "f_ratio=0.9,1.0", "--transient-periods", "1",
+            "--record-periods", "1", "--steps-per-period", "4", "--out", str(tmp_path / "x.csv")]  # fmt: skip
+    assert main(argv) == 2
+    assert "unstable" in capsys.readouterr().err
+    assert main([*argv, "--theta", "0.5"]) == 0
+    assert "(python)" in capsys.readouterr().out
+    assert len(read_csv(tmp_path / "x.csv")["f_ratio"]) == 2

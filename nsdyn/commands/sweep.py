@@ -3,7 +3,7 @@
     nsdyn sweep MODEL --sweep NAME=START:STOP:STEP [--direction up|down|both]
                 [--grid NAME=V1,V2,...]... [--set NAME=VALUE ...]
                 [--transient-periods 30] [--record-periods 20] [--steps-per-period 1000]
-                [--solver NAME] [--backend auto|python|compiled]
+                [--solver NAME] [--backend auto|python|compiled] [--theta THETA]
                 [--jobs N | --scheduler ADDRESS] [--checkpoint-dir DIR]
                 --out FILE.csv|FILE.nc
 
@@ -64,6 +64,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--steps-per-period", type=int, default=1000, metavar="N", help="time steps per period")
     p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="NAME", help="contact solver")
     add_backend_option(p)
+    p.add_argument(
+        "--theta",
+        type=float,
+        default=None,
+        metavar="THETA",
+        help="Moreau-Jean's theta method for linear springs and dampers, in [0, 1], as for "
+        "nsdyn simulate (0.5 keeps their energy and is stable for any step; Python path)",
+    )
     running.add_executor_options(p, default_jobs=1)
     p.add_argument(
         "--checkpoint-dir",
@@ -120,6 +128,7 @@ def _run(args: argparse.Namespace) -> int:
             fixed=fixed,
             executor=executor,
             progress=sys.stderr.isatty(),
+            theta=args.theta,
             **running.run_options(args),
         )
     wall = time.perf_counter() - start
