@@ -53,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
         notes = "".join(f" ({note})" for note in getattr(exc, "__notes__", ()))
         print(f"nsdyn {args.command}: error: {exc}{notes}", file=sys.stderr)
         return 2
+    except MemoryError as exc:  # a scene or a run too large for this machine (--set n_hammers=100000)
+        print(f"nsdyn {args.command}: error: out of memory: {exc or 'no detail'}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -464,3 +464,17 @@ def test_a_step_failure_on_a_full_disk_names_where_its_last_rows_went(tmp_path, 
     assert f"{str(out)!r} holds the 51 rows to t = 0.05 s, and the 6 rows from t = 0.051 to 0.056 s" in note
     _, data = read_csv(note.split("were written to '")[1].split("'")[0])
     assert len(data) == 6 and data[-1, 0] == pytest.approx(0.056)
+
+
+def test_running_out_of_memory_is_one_line(tmp_path, capsys, monkeypatch):
+    # a scene too large for the machine (wrmma --set n_hammers=100000: a dense mass matrix of 75 GiB)
+    import nsdyn.commands.simulate as command
+
+    def run(args):
+        raise MemoryError("Unable to allocate 74.5 GiB for an array with shape (100002, 100002)")
+
+    monkeypatch.setattr(command, "run", run)
+    assert main(["simulate", "wrmma", "--periods", "1", "--out", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("nsdyn simulate: error: out of memory: Unable to allocate 74.5 GiB")
+    assert err.count("\n") == 1
