@@ -144,7 +144,10 @@ def amplification(
 
 
 def _radius(scene: Scene, dt: float, theta: float | None) -> float:
-    A = amplification(scene, dt, theta)
+    with np.errstate(over="ignore", invalid="ignore"):
+        A = amplification(scene, dt, theta)
+    if not np.all(np.isfinite(A)):
+        return math.inf  # a step so long that the map overflows (a period of 1e300 s) blows up
     return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
 
 
@@ -233,7 +236,7 @@ def check_step(scene: Scene, dt: float, theta: Any = None) -> float | None:
         return theta  # well inside the stable steps of these springs, dampers and masses
     if _radius(scene, dt, theta) <= 1.0 + RADIUS_TOL:
         return theta
-    _refuse(scene, dt, theta)
+    _refuse(scene, dt, theta, limit)
     return theta
 
 
@@ -271,8 +274,9 @@ def _stable_limit(scene: Scene, theta: float | None) -> float:
     return _critical_step(scene, theta, (Ki, Ci, Ke, Ce))
 
 
-def _refuse(scene: Scene, dt: float, theta: float | None) -> None:
-    """Raise :class:`UnstableStep` for an unstable ``dt`` (see :func:`check_step`)."""
+def _refuse(scene: Scene, dt: float, theta: float | None, limit: float) -> None:
+    """Raise :class:`UnstableStep` for an unstable ``dt`` (see :func:`check_step`); ``limit`` is
+    :func:`_stable_limit`."""
     rho = _radius(scene, dt, theta)
     Ki, Ci, Ke, Ce = spring_matrices(scene, scene.q0, theta)
     N = _free_motions(scene, scene.q0)
@@ -281,7 +285,8 @@ def _refuse(scene: Scene, dt: float, theta: float | None) -> None:
     L = np.linalg.cholesky(M)
     Li = np.linalg.inv(L)
     omega = math.sqrt(max(float(np.max(np.linalg.eigvalsh(Li @ K @ Li.T))), 0.0)) if K.size else 0.0
-    dt_max = _largest_stable_dt(scene, dt, theta)
+    # bisected from near the largest stable step: from a step of, say, 1e295 s sixty halvings end at 0
+    dt_max = _largest_stable_dt(scene, min(dt, 2.0 * limit), theta)
     scheme = "the explicit midpoint step" if theta is None else f"the theta method with theta = {theta:g}"
     remedy = [f"a step dt <= {dt_max:.4g} s"]
     if scene.period is not None and dt_max > 0:

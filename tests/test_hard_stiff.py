@@ -285,3 +285,13 @@ def test_a_law_stiffer_than_the_step_fails_at_its_step_against_a_contact():
         failures.append((str(info.value), info.value.t, info.value.active))
     assert failures[0] == failures[1]
     assert 0.0 < failures[0][1] < 1e-2 and failures[0][2] == ("stop",)
+
+
+def test_a_step_so_long_that_the_map_overflows_is_unstable_with_a_real_remedy():
+    # twin_hammer at f_ratio = 1e-300: a period of 4e296 s, so dt = T / 50 overflows the
+    # amplification matrix; refused (not numpy's LinAlgError), with the stable step it has
+    from nsdyn.modelfile import load_model
+
+    scene = load_model("twin_hammer").build(f_ratio=1e-300)
+    with pytest.raises(UnstableStep, match=r"dt <= 8\.0\d*e-05 s"):
+        check_step(scene, scene.period / 50)
