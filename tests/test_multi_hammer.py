@@ -222,7 +222,7 @@ def test_a_sweep_over_the_number_of_hammers_gives_one_table():
     np.testing.assert_array_equal(
         three.values[0], each.values[:, [each.names.index(n) for n in result.names]]
     )
-    with pytest.raises(ParameterError, match="branches record different observables"):
+    with pytest.raises(ParameterError, match="grid combinations record different observables"):
         sweep("wrmma", "f_ratio", [1.0], grid={"n_hammers": [1, 2]}, fixed={"tethered": True},
               backend="python", steps_per_period=20, transient_periods=0, record_periods=1)  # fmt: skip
 
