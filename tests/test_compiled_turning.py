@@ -387,3 +387,31 @@ def test_numba_compiles_a_kernel_with_a_raised_recursion_limit(monkeypatch):
     with pytest.raises(nsdyn.ModelError, match="backend='python'"):
         package._first_call("recursion-test-b", Dispatcher(True), (1.0,))
     assert sys.getrecursionlimit() == before
+
+    # two threads compiling at once: the one that finishes first leaves the limit raised
+    import threading
+
+    class Waiting(Dispatcher):
+        def __init__(self):
+            super().__init__(False)
+            self.inside, self.go = threading.Event(), threading.Event()
+
+        def compile(self, signature):
+            self.inside.set()
+            assert self.go.wait(10)
+            self.limit = sys.getrecursionlimit()
+
+    first, second = Waiting(), Waiting()
+    threads = [
+        threading.Thread(target=package._first_call, args=(f"recursion-test-{k}", d, (1.0,)))
+        for k, d in (("c", first), ("d", second))
+    ]
+    threads[0].start()
+    assert first.inside.wait(10)
+    threads[1].start()
+    assert second.inside.wait(10)
+    first.go.set()
+    threads[0].join()
+    second.go.set()
+    threads[1].join()
+    assert second.limit >= package.COMPILE_RECURSION_LIMIT and sys.getrecursionlimit() == before

@@ -57,7 +57,9 @@ compile time (a few seconds) do not grow with the number of coordinates.
 
 from __future__ import annotations
 
+import contextlib
 import sys
+import threading
 import warnings
 from typing import Any
 
@@ -530,12 +532,8 @@ def _first_call(key: str, function, args: tuple) -> None:
 
     _touch(0.0)  # numba's typing and target set-up, outside the lock
     signature = tuple(numba.typeof(a) for a in args)
-    # numba's SSA pass recurses along the blocks of a function: the kernel of a few dozen
-    # frictional turning contacts (an if-block per row) goes deeper than Python's default limit
-    limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(limit, COMPILE_RECURSION_LIMIT))
     try:
-        with compile_lock(key):
+        with _deep_recursion(), compile_lock(key):
             function.compile(signature)
     except RecursionError as exc:
         raise ModelError(
@@ -543,9 +541,35 @@ def _first_call(key: str, function, args: tuple) -> None:
             f"compiler (recursion beyond {COMPILE_RECURSION_LIMIT}); run the scene with "
             "backend='python' (--backend python)"
         ) from exc
-    finally:
-        sys.setrecursionlimit(limit)
     _CALLED.add((key, id(function)))
+
+
+#: Compilations under way in this process (threads) and the recursion limit before the first.
+_RECURSION = {"compiling": 0, "limit": 0}
+_RECURSION_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _deep_recursion():
+    """Python's recursion limit raised to :data:`COMPILE_RECURSION_LIMIT` while numba compiles.
+
+    numba's SSA pass recurses along the blocks of a function: the kernel of a few dozen
+    frictional turning contacts (an if-block per row) goes deeper than Python's default limit.
+    The limit is the process's: threads that compile at the same time share one raise, and
+    the last to finish restores it.
+    """
+    with _RECURSION_LOCK:
+        if _RECURSION["compiling"] == 0:
+            _RECURSION["limit"] = sys.getrecursionlimit()
+            sys.setrecursionlimit(max(_RECURSION["limit"], COMPILE_RECURSION_LIMIT))
+        _RECURSION["compiling"] += 1
+    try:
+        yield
+    finally:
+        with _RECURSION_LOCK:
+            _RECURSION["compiling"] -= 1
+            if _RECURSION["compiling"] == 0:
+                sys.setrecursionlimit(_RECURSION["limit"])
 
 
 #: Whether this process has generated a kernel (see :func:`_build`).
