@@ -137,7 +137,7 @@ class VelocityExtremum(Observable):
 
 @dataclasses.dataclass(frozen=True)
 class ImpactCount(Observable):
-    """Number of impacts of a contact within the period (see the module docstring)."""
+    """Number of impacts of a unilateral contact within the period (see the module docstring)."""
 
     name: str
     contact: str

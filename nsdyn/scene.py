@@ -855,8 +855,15 @@ class SceneBuilder:
                 problems.append(f"observable {obs.name!r} names an unknown coordinate {obs.coordinate!r}")
             if isinstance(obs, GapExtremum) and obs.gap not in gaps:
                 problems.append(f"observable {obs.name!r} names an unknown gap {obs.gap!r}")
-            if isinstance(obs, ImpactCount) and obs.contact not in {c.name for c in contacts}:
-                problems.append(f"observable {obs.name!r} names an unknown contact {obs.contact!r}")
+            if isinstance(obs, ImpactCount):
+                kind = {c.name: c.kind for c in contacts}.get(obs.contact)
+                if kind is None:
+                    problems.append(f"observable {obs.name!r} names an unknown contact {obs.contact!r}")
+                elif kind is ContactKind.BILATERAL:
+                    problems.append(
+                        f"observable {obs.name!r} counts the impacts of contact {obs.contact!r}, which is "
+                        "bilateral (always closed: it has no impacts); give a unilateral contact"
+                    )
         if self._observables and self.period is None:
             problems.append("the scene declares observables per period but no `period`")
         if problems:

@@ -215,3 +215,22 @@ def test_a_point_or_a_position_that_is_not_finite_is_refused():
         b.build()
     assert "point mass 'ball': `position` must be 2 finite numbers, got (nan, 0.0)" in str(info.value)
     assert "rigid body 'box': `position` must be 3 finite numbers, got (0.0, 1.0)" in str(info.value)
+
+
+def test_impacts_are_counted_on_unilateral_contacts_only():
+    from nsdyn.observables import ImpactCount
+
+    b = nsdyn.SceneBuilder("slot")
+    ball = b.point_mass("ball", 1.0, x="x", y="y")
+    b.bilateral("rail", b.gap("rail", b.fixed_point(), ball.point()))
+    b.unilateral("wall", b.gap("wall", b.fixed_point(), ball.point(), normal=(1.0, 0.0)))
+    b.period = 1.0
+    b.observable(ImpactCount("wall_impacts", "wall"))
+    b.observable(ImpactCount("rail_impacts", "rail"))
+    b.observable(ImpactCount("nowhere", "nowhere"))
+    with pytest.raises(ModelError) as info:
+        b.build()
+    message = str(info.value)
+    assert "'rail_impacts' counts the impacts of contact 'rail', which is bilateral" in message
+    assert "'nowhere' names an unknown contact 'nowhere'" in message
+    assert "wall_impacts" not in message
