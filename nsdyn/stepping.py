@@ -50,10 +50,17 @@ def check_dt(dt: Any) -> float:
     return float(dt)
 
 
+#: The largest count of steps, periods or rows: what the compiled kernels' 64-bit integers hold.
+MAX_COUNT = 2**63 - 1
+
+
 def check_count(name: str, value: Any, minimum: int) -> int:
-    """Validate a count (an integer, not a bool, ``>= minimum``); the error names ``name`` and the value."""
+    """Validate a count (an integer, not a bool, ``>= minimum`` and at most :data:`MAX_COUNT`);
+    the error names ``name`` and the value."""
     if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < minimum:
         raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+    if value > MAX_COUNT:
+        raise ParameterError(f"`{name}` must be at most 2**63 - 1, got {value!r}")
     return int(value)
 
 

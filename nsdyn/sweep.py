@@ -73,7 +73,7 @@ from nsdyn.periodic import prepare, recorded_names
 from nsdyn.results import Stats
 from nsdyn.solvers import LCPSolver, get_solver
 from nsdyn.stability import check_step, check_theta
-from nsdyn.stepping import DEFAULT_SOLVER
+from nsdyn.stepping import DEFAULT_SOLVER, check_count
 
 __all__ = [
     "Direction",
@@ -147,9 +147,7 @@ class SweepSettings:
 
     def __post_init__(self) -> None:
         for name, minimum in (("transient_periods", 0), ("record_periods", 1), ("steps_per_period", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-                raise ParameterError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+            check_count(name, getattr(self, name), minimum)
         check_backend(self.backend)
         check_theta(self.theta)
         get_solver(self.solver)  # an unknown solver is an error now, not in a worker later

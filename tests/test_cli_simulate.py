@@ -47,6 +47,7 @@ def test_model_file_by_path_with_parameters(tmp_path, models_dir):
         (["--dt", "-1"], "`dt` must be a finite number > 0 [s], got -1.0"),
         (["--solver", "nope"], "no solver named 'nope'"),
         (["--set", "e=1.5"], "`restitution` must be in [0, 1], got 1.5"),
+        (["--record-every", "99999999999999999999"], "`record_every` must be at most 2**63 - 1"),
     ],
 )
 def test_errors_name_parameter_and_value(tmp_path, capsys, args, needle):

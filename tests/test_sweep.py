@@ -147,6 +147,9 @@ def test_bad_sweeps_are_refused_before_running(kwargs, message):
 def test_bad_settings_are_refused():
     with pytest.raises(ParameterError, match="record_periods"):
         SweepSettings(record_periods=0)
+    # more than a kernel's 64-bit integers hold: refused, not numba's "Int value is too large"
+    with pytest.raises(ParameterError, match=r"`steps_per_period` must be at most 2\*\*63 - 1"):
+        SweepSettings(steps_per_period=10**22)
     with pytest.raises(ParameterError, match="backend"):
         SweepSettings(backend="gpu")
     with pytest.raises(Exception, match="no solver named 'nope'"):
