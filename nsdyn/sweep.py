@@ -998,6 +998,13 @@ def make_branches(
     grid = {k: list(v) for k, v in (grid or {}).items()}
     _numeric_default(loaded, param, "swept")
     ordered = _check_values(param, values)
+    if isinstance(loaded.defaults[param], int):  # as --set takes it: whole numbers, given as integers
+        if not all(v.is_integer() for v in ordered):
+            raise ParameterError(
+                f"the swept parameter {param!r} of model {loaded.name!r} takes integers (its default is "
+                f"{loaded.defaults[param]!r}), got {[v for v in ordered if not v.is_integer()][0]!r}"
+            )
+        ordered = tuple(int(v) for v in ordered)
     directions = _directions(direction)
     for name in fixed:
         if name not in loaded.defaults:
@@ -1027,7 +1034,7 @@ def make_branches(
     # combination, so that a bad value fails now, naming itself, rather than mid-sweep
     first = ordered if check_values else ordered[:1]
     checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
-    recorded = None
+    recorded = walked = None
     for combo, value in checks:
         params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
         # the model's message may name only what it derived from the value; this names the value
@@ -1045,6 +1052,15 @@ def make_branches(
             raise ParameterError(f"model {loaded.name!r} declares no forcing period, so it cannot be swept")
         if not scene.observables:
             raise ParameterError(f"model {loaded.name!r} declares no observables to record")
+        if combo == combos[0]:  # each value continues from the state of the one before
+            if walked is None:
+                walked = (value, scene.coordinates)
+            elif scene.coordinates != walked[1]:
+                raise ParameterError(
+                    f"the scene has the coordinates {list(walked[1])} at {param} = {walked[0]:g} but "
+                    f"{list(scene.coordinates)} at {param} = {value:g}: a continuation needs the same "
+                    "at every value (sweep them separately, or give the values as a grid)"
+                )
         columns = recorded_names(scene)
         if recorded is None:
             recorded = (combo, columns)

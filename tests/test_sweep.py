@@ -133,6 +133,9 @@ def test_branches_of_a_grid_and_both_directions():
         (dict(values=[0.9, -1.0]), "`f_ratio` must be > 0, got -1.0"),
         (dict(grid={"B": [1e-3, -1e-3]}), "`B` must be >= 0, got -0.001"),
         (dict(direction="sideways"), "'sideways'"),
+        (dict(param="n_hammers", values=[1, 1.5]), "'n_hammers' of model 'wrmma' takes integers .*got 1.5"),
+        (dict(param="n_hammers", values=[1, 2], fixed={"per_hammer_observables": False}),
+         r"coordinates \[.*'x2'\] at n_hammers = 1 but \[.*'x3'\] at n_hammers = 2: a continuation"),
         # the tethered scene has no body velocity: one table cannot hold both
         (dict(fixed={}, grid={"tethered": [True, False]}), "tethered=True records .* tethered=False records"),
     ],
