@@ -526,18 +526,21 @@ class MoreauMidpoint:
         T[0], Q[0], U[0] = t0, q, u
         k = 1
         dt = self.dt
-        for i in range(n_steps):
-            t = t0 + i * dt
-            q, u = self.step(t, q, u)
-            if record_impulses:
-                PN[i] = self.info.impulse_normal
-                PT[i] = self.info.impulse_tangent
-                ACT[i] = self.info.active
-                if static:
-                    STK[i] = self._stuck
-            if k < K and keep[k] == i + 1:
-                T[k], Q[k], U[k] = t0 + (i + 1) * dt, q, u
-                k += 1
+        # a force or state that overflows is found by the step's finiteness checks, which name the
+        # step (a StepFailure), as on the kernels: numpy's warnings about it would only precede that
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for i in range(n_steps):
+                t = t0 + i * dt
+                q, u = self.step(t, q, u)
+                if record_impulses:
+                    PN[i] = self.info.impulse_normal
+                    PT[i] = self.info.impulse_tangent
+                    ACT[i] = self.info.active
+                    if static:
+                        STK[i] = self._stuck
+                if k < K and keep[k] == i + 1:
+                    T[k], Q[k], U[k] = t0 + (i + 1) * dt, q, u
+                    k += 1
         return Trajectory(
             t=T,
             q=Q,

@@ -138,7 +138,7 @@ def test_a_step_failure_in_a_branch_is_one_line_naming_the_branch_and_value(tmp_
             "--backend", "python", "--jobs", jobs, "--out", str(tmp_path / "x.csv")]  # fmt: skip
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.count(": error: ") == 1 and "non-finite" in err
+    assert err.count("\n") == 1 and "non-finite" in err  # numpy's overflow warnings do not precede it
     assert "branch 'twin_hammer f_ratio up B=1e+300' at f_ratio = 0.9" in err
 
 
