@@ -194,6 +194,10 @@ def model_digest(model: str) -> str:
         return ""
 
 
+#: The longest readable part of a checkpoint's file name (before its hash) [characters].
+CHECKPOINT_STEM = 160
+
+
 @dataclasses.dataclass(frozen=True)
 class Branch:
     """One direction of one grid combination of a sweep: the unit of (parallel) work.
@@ -270,7 +274,9 @@ class Branch:
         for k, v in self.grid:
             stem += f"-{k}={_plain(v)}"
         safe = "".join(ch if ch.isalnum() or ch in "-_=." else "_" for ch in stem)
-        return Path(directory) / f"{safe}-{self.key}.npz"
+        # the name, with its hash, ".lock", a temporary's or a set-aside file's suffix, within the
+        # 255 bytes of a file name (many grid parameters); the hash alone tells the branches apart
+        return Path(directory) / f"{safe[:CHECKPOINT_STEM]}-{self.key}.npz"
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -471,3 +471,17 @@ def test_sweep_cli_theta(tmp_path, capsys):
     assert main([*argv, "--theta", "0.5"]) == 0
     assert "(python)" in capsys.readouterr().out
     assert len(read_csv(tmp_path / "x.csv")["f_ratio"]) == 2
+
+
+def test_a_checkpoint_name_fits_a_file_name_with_many_grid_parameters(tmp_path):
+    # eleven grid parameters of 16 digits made a name beyond 255 bytes: OSError 'File name too long'
+    grid = {name: [v * (1 + 1e-14), v * (1 + 2e-14)] for name, v in
+            [("B", 1.2e-3), ("beta", 10.0), ("Fc", 1e-4), ("mu", 0.5), ("eps", 0.5), ("p", 5e-11),
+             ("c", 1e-6), ("g0", 1.5e-5), ("L", 1.5e-4), ("H", 5e-5), ("q1", 4.31e-5)]}  # fmt: skip
+    branches = make_branches("wrmma", "f_ratio", [1.0], fixed=TETHERED, grid=grid, check_values=False,
+                             settings=SweepSettings(0, 1, 20))  # fmt: skip
+    names = {b.checkpoint_path(tmp_path).name for b in branches}
+    assert len(names) == len(branches) == 2**11
+    assert max(len(n) for n in names) + len(".lock") + len(".bad-20261224T000000-9999999") < 255
+    result = run_branch(branches[-1], tmp_path)
+    assert run_branch(branches[-1], tmp_path).resumed == len(result.branch.values)
