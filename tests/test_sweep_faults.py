@@ -569,3 +569,30 @@ def test_a_lock_file_that_cannot_be_made_does_not_stop_the_branch(tmp_path, monk
     with pytest.warns(CheckpointWarning, match=r"lock file .* cannot be made \(No space left on device\)"):
         result = run_branch(branch, tmp_path)
     np.testing.assert_array_equal(result.values, run_branch(branch).values)
+
+
+def test_a_lost_cluster_is_one_line_that_says_what_the_checkpoints_keep(tmp_path, capsys, monkeypatch):
+    import argparse
+
+    import distributed
+
+    from nsdyn.commands import running
+
+    class FutureCancelledError(Exception):  # as distributed raises it when the scheduler is gone
+        __module__ = "distributed.client"
+
+    class Client:
+        def __init__(self, address, timeout):
+            pass
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(distributed, "Client", Client)
+    args = argparse.Namespace(jobs=None, scheduler="tcp://head:8786", checkpoint_dir="ckpt")
+    with pytest.raises(Exception, match="the cluster failed .*checkpoints in 'ckpt' keep the values") as info:
+        with running.executor(args):
+            raise FutureCancelledError("run_branch-1 cancelled for reason: scheduler-connection-lost.")
+    assert type(info.value).__name__ == "NsdynError"
+    with pytest.raises(ParameterError, match="a task's own error"), running.executor(args):
+        raise ParameterError("a task's own error")  # passes on as itself

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import logging
 import sys
 import warnings
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from nsdyn.errors import ParameterError
+from nsdyn.errors import NsdynError, ParameterError
 
 #: The exit status of a run stopped by Ctrl-C (128 + SIGINT, as shells report it).
 INTERRUPTED = 130
@@ -60,10 +61,28 @@ def executor(args: argparse.Namespace) -> Iterator[Any]:
     except (OSError, TimeoutError, ValueError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ParameterError(f"--scheduler {args.scheduler!r}: cannot connect ({reason})") from None
+    # a lost scheduler is reported below in one line; the client's log of its attempts to reconnect
+    # would put its tracebacks before it
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
     try:
         yield client
+    except Exception as exc:
+        # the cluster's own failures (a lost scheduler, a worker killed again and again); a task's
+        # error reaches here as itself and passes on
+        if type(exc).__module__.split(".")[0] != "distributed":
+            raise
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        where = getattr(args, "checkpoint_dir", None)
+        kept = f"; the checkpoints in {where!r} keep the values done (the same command resumes)"
+        kept = kept if where else ""
+        raise NsdynError(
+            f"--scheduler {args.scheduler!r}: the cluster failed ({type(exc).__name__}: {reason}){kept}"
+        ) from None
     finally:
         client.close()
+        log.setLevel(level)
 
 
 @contextlib.contextmanager
