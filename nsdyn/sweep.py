@@ -711,6 +711,15 @@ def execute(
         if executor is None or executor == "serial":
             return _execute_serial(tasks, bar, on_result)
         return _execute_submitted(tasks, order, executor, bar, on_result)
+    except concurrent.futures.process.BrokenProcessPool:
+        if own is None:
+            raise  # the caller's pool: its own business
+        _stop_pool(own)
+        own = None
+        raise NsdynError(
+            "a worker process died abruptly (killed by a signal, e.g. by the out-of-memory killer); "
+            "the values its tasks computed are kept only in their checkpoints, if any"
+        ) from None
     except BaseException:
         if own is not None:
             _stop_pool(own)

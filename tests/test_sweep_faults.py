@@ -596,3 +596,16 @@ def test_a_lost_cluster_is_one_line_that_says_what_the_checkpoints_keep(tmp_path
     assert type(info.value).__name__ == "NsdynError"
     with pytest.raises(ParameterError, match="a task's own error"), running.executor(args):
         raise ParameterError("a task's own error")  # passes on as itself
+
+
+def _killed_worker(on_progress=None):
+    os.kill(os.getpid(), signal.SIGKILL)  # as the out-of-memory killer ends a worker
+
+
+@linux_only
+def test_a_killed_worker_is_one_error_not_a_broken_pool_traceback():
+    from nsdyn.errors import NsdynError
+    from nsdyn.sweep import Task, execute
+
+    with pytest.raises(NsdynError, match="a worker process died abruptly"):
+        execute([Task(_killed_worker, ()), Task(_killed_worker, ())], executor=2)
