@@ -479,3 +479,12 @@ def test_running_out_of_memory_is_one_line(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.startswith("nsdyn simulate: error: out of memory: Unable to allocate 74.5 GiB")
     assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_the_summary_says_how_many_solves_the_fallback_made(tmp_path, capsys, backend):
+    # newton-fb finds no solution in the painleve rod's first step (docs/hard-cases.md); enum does
+    argv = ["simulate", "painleve_rod", "--t-end", "0.01", "--solver", "newton-fb", "--fallback", "enum",
+            "--backend", backend, "--out", str(tmp_path / "rod.csv")]  # fmt: skip
+    assert main(argv) == 0
+    assert "contact solves, 1 of them by the fallback enum (newton-fb" in capsys.readouterr().out

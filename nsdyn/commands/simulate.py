@@ -107,8 +107,10 @@ def run(args: argparse.Namespace) -> int:
         theta=args.theta, record_every=args.record_every, **duration,
     )  # fmt: skip
     s = done.stats
+    # the first solver's failures that the fallback solved: said, not passed over
+    rescued = f", {s.fallbacks} of them by the fallback {args.fallback}" if s.fallbacks else ""
     print(
-        f"{model.name}: {s.steps} steps of {dt:.6g} s, {s.contact_solves} contact solves "
+        f"{model.name}: {s.steps} steps of {dt:.6g} s, {s.contact_solves} contact solves{rescued} "
         f"({done.settings['solver']}, {done.settings['path']} path), {done.rows} rows written to {args.out}"
     )
     return 0
