@@ -31,8 +31,8 @@ Usage::
 
     python benchmarks/bench_sweep.py [--short 11] [--long 401] [--extra-periods 4000] [--repeats 3]
 
-The minimum over the repeats is reported (the machine is shared: the minimum
-is the least disturbed run).
+Each sweep's minimum over the repeats is taken (the machine is shared: the
+minimum is the least disturbed run), and the difference made of the minima.
 """
 
 from __future__ import annotations
@@ -135,15 +135,16 @@ def handwritten_cpu(n: int, transient: int = TRANSIENT) -> float:
 
 
 def per_step(measure, short: tuple[int, int], long: tuple[int, int], repeats: int) -> float:
-    """Minimum over ``repeats`` of (cost(long) - cost(short)) / (steps(long) - steps(short)) [ns];
+    """(min cost(long) - min cost(short)) / (steps(long) - steps(short)) [ns], the minima over
+    ``repeats`` interleaved runs of each (the least disturbed run of each: the minimum of the
+    differences would take a short run slowed by the machine's other work as a fast long one);
     ``short`` and ``long`` are (values, transient periods)."""
     measure(*short)  # compile and warm the caches
-    best = np.inf
+    a = b = np.inf
     for _ in range(repeats):
-        a = measure(*short)
-        b = measure(*long)
-        best = min(best, (b - a) / (_steps(*long) - _steps(*short)) * 1e9)
-    return best
+        a = min(a, measure(*short))
+        b = min(b, measure(*long))
+    return (b - a) / (_steps(*long) - _steps(*short)) * 1e9
 
 
 def main(argv=None) -> int:

@@ -147,18 +147,28 @@ def pgs_kernel(M, q, z, omega, tol, max_iter, scale):
             z[i] = new
         if not np.isfinite(change):
             return PGS_NAN, sweeps, -1
-        if change <= tol * scale:
-            res = 0.0
-            for i in range(n):
-                w = q[i]
-                for j in range(n):
-                    w += M[i, j] * z[j]
-                r = abs(min(z[i], w))
-                if r > res:
-                    res = r
-            if res <= tol * scale:
-                return PGS_SOLVED, sweeps, -1
+        if change <= tol * scale and _lcp_res(M, q, z) <= tol * scale:
+            return PGS_SOLVED, sweeps, -1
+    # the last sweep's iterate may be a solution whose change was not yet small (a first sweep
+    # that lands on it): checked as every other answer is
+    if sweeps > 0 and _lcp_res(M, q, z) <= tol * scale:
+        return PGS_SOLVED, sweeps, -1
     return PGS_MAX_ITER, sweeps, -1
+
+
+@jit
+def _lcp_res(M, q, z):
+    """``max_i |min(z_i, (M z + q)_i)|``, the residual :func:`pgs_kernel` stops on."""
+    n = q.shape[0]
+    res = 0.0
+    for i in range(n):
+        w = q[i]
+        for j in range(n):
+            w += M[i, j] * z[j]
+        r = abs(min(z[i], w))
+        if r > res:
+            res = r
+    return res
 
 
 @jit
@@ -230,28 +240,38 @@ def pgs_contact_kernel(G, c, n_normal, bilateral, mu, normal_of, bound, sign, or
             P[i] = new
         if not np.isfinite(change):
             return PGS_NAN, sweeps, -1
-        if change <= tol:
-            res = 0.0
-            for i in range(m):
-                xi = c[i]
-                for j in range(m):
-                    xi += G[i, j] * P[j]
-                if i < nn:
-                    r = abs(xi) if bilateral[i] else abs(min(P[i], xi))
-                else:
-                    t = i - nn
-                    if normal_of[t] >= 0:
-                        beta = mu[t] * sign[t] * P[normal_of[t]]
-                    else:
-                        beta = bound[t]
-                    b = abs(beta)
-                    proj = min(max(P[i] - xi, -b), b)
-                    r = max(abs(P[i] - proj), -beta)
-                if r > res:
-                    res = r
-            if res <= tol:
-                return PGS_SOLVED, sweeps, -1
+        if change <= tol and _contact_res(G, c, nn, bilateral, mu, normal_of, bound, sign, P) <= tol:
+            return PGS_SOLVED, sweeps, -1
+    # the last sweep's iterate may be a solution whose change was not yet small: checked too
+    if sweeps > 0 and _contact_res(G, c, nn, bilateral, mu, normal_of, bound, sign, P) <= tol:
+        return PGS_SOLVED, sweeps, -1
     return PGS_MAX_ITER, sweeps, -1
+
+
+@jit
+def _contact_res(G, c, nn, bilateral, mu, normal_of, bound, sign, P):
+    """The contact residual :func:`pgs_contact_kernel` stops on (the rows' complementarity,
+    the friction rows' distance to their projection and sign of their bound)."""
+    m = c.shape[0]
+    res = 0.0
+    for i in range(m):
+        xi = c[i]
+        for j in range(m):
+            xi += G[i, j] * P[j]
+        if i < nn:
+            r = abs(xi) if bilateral[i] else abs(min(P[i], xi))
+        else:
+            t = i - nn
+            if normal_of[t] >= 0:
+                beta = mu[t] * sign[t] * P[normal_of[t]]
+            else:
+                beta = bound[t]
+            b = abs(beta)
+            proj = min(max(P[i] - xi, -b), b)
+            r = max(abs(P[i] - proj), -beta)
+        if r > res:
+            res = r
+    return res
 
 
 @jit

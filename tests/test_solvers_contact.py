@@ -126,6 +126,21 @@ def test_pgs_warm_start_from_the_solution_takes_one_sweep():
     assert warm.ok and warm.iterations == 1 <= cold.iterations
 
 
+def test_pgs_at_its_sweep_cap_accepts_a_last_iterate_that_solves():
+    """A sweep that lands on the solution has a large change; at the cap its iterate is checked
+    (it was refused as MAX_ITERATIONS with residual 0), in both forms."""
+    one_sweep = get_solver("pgs", max_iter=1)
+    problem = ContactProblem.from_arrays(np.array([[2.0]]), np.array([-1.0]), 1, names=["floor"])
+    sol = one_sweep.solve_contact(problem)
+    assert sol.ok and sol.iterations == 1, sol.describe()
+    np.testing.assert_allclose(sol.impulse, [0.5])
+    lcp = one_sweep.solve(np.array([[2.0]]), np.array([-1.0]))
+    assert lcp.status is Status.SOLVED and lcp.iterations == 1 and lcp.z[0] == 0.5
+    # an iterate that does not solve still ends at the cap
+    coupled = np.array([[2.0, 1.0], [1.0, 2.0]])
+    assert one_sweep.solve(coupled, np.array([-1.0, -1.0])).status is Status.MAX_ITERATIONS
+
+
 @pytest.mark.parametrize("strategy", ["tresca", "alternate"])
 def test_qp_friction_strategies(strategy):
     name = next((n for n in SOLVERS if issubclass(solver_class(n), QPSolver)), None)
