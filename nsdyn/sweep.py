@@ -58,6 +58,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -575,14 +576,32 @@ def _run_branch(
             saver.value_done(last=state.done == len(branch.values))
             if on_progress is not None:
                 on_progress(1)
-    except NsdynError as exc:
-        # the failure says when in the run; this says which run of the sweep
-        exc.add_note(f"branch {branch.label!r} at {branch.param} = {value:g}")
+    except BaseException as exc:
+        if isinstance(exc, NsdynError):
+            # the failure says when in the run; this says which run of the sweep
+            exc.add_note(f"branch {branch.label!r} at {branch.param} = {value:g}")
+        # the values walked before the error go with it (an exception's attributes pickle with it,
+        # from a worker process too), for the caller to keep (:data:`PARTIAL`)
+        if state.done:
+            setattr(exc, PARTIAL, _branch_result(branch, state, stats, backends, resumed))
         raise
     finally:
         saver.flush()  # the values since the last save, also when the walk stops on an error
+    return _branch_result(branch, state, stats, backends, resumed)
+
+
+#: The attribute of an error raised while a branch was walked that holds the
+#: :class:`BranchResult` of the values done before it (where there were any).
+PARTIAL = "nsdyn_partial_branch"
+
+
+def _branch_result(branch: Branch, state: BranchState, stats: Stats, backends: set[str], resumed: int):
+    """The :class:`BranchResult` of the values of ``branch`` walked so far (``state``)."""
     n_obs = len(state.names)
-    values = np.array(state.values, dtype=float) if state.values else np.zeros((0, s.record_periods, n_obs))
+    if state.values:
+        values = np.array(state.values, dtype=float)
+    else:
+        values = np.zeros((0, branch.settings.record_periods, n_obs))
     return BranchResult(
         branch=branch,
         names=tuple(state.names),
@@ -711,7 +730,7 @@ def execute(
         if executor is None or executor == "serial":
             return _execute_serial(tasks, bar, on_result)
         return _execute_submitted(tasks, order, executor, bar, on_result)
-    except concurrent.futures.process.BrokenProcessPool:
+    except BrokenProcessPool:
         if own is None:
             raise  # the caller's pool: its own business
         _stop_pool(own)
@@ -905,12 +924,14 @@ def run_branches(
     executor: Any = None,
     checkpoint_dir: str | Path | None = None,
     progress: bool = False,
+    on_branch: Callable[[BranchResult], Any] | None = None,
 ) -> list[BranchResult]:
     """Run branches (in parallel if the executor allows); results in the order given.
 
     With ``checkpoint_dir``, branches that another process is computing (it
     holds their claims) are left to the end and then loaded from its
     checkpoints, so that several processes on one directory split the work.
+    ``on_branch`` is called with each branch's result as soon as it is here.
     """
     ckpt = None
     if checkpoint_dir is not None:
@@ -918,7 +939,8 @@ def run_branches(
     check_kernel_cache(b.settings.backend for b in branches)
     run = functools.partial(run_branch, claimed="defer")
     tasks = [Task(run, (b, ckpt), weight=len(b.values), label=b.label) for b in branches]
-    return execute(tasks, executor=executor, progress=progress)
+    on_result = None if on_branch is None else lambda i, result: on_branch(result)
+    return execute(tasks, executor=executor, progress=progress, on_result=on_result)
 
 
 # -- building branches -----------------------------------------------------------------------
@@ -1503,6 +1525,7 @@ def sweep(
     checkpoint_dir: str | Path | None = None,
     progress: bool = False,
     theta: float | None = None,
+    on_branch: Callable[[BranchResult], Any] | None = None,
 ) -> SweepResult:
     """Continuation sweep of one model parameter (see the module docstring).
 
@@ -1533,6 +1556,11 @@ def sweep(
     theta : float, optional
         Moreau-Jean's theta method for the linear springs and dampers (as for
         :func:`~nsdyn.periodic.run_periodic`; the reference path only).
+    on_branch : callable, optional
+        Called in this process with each branch's :class:`BranchResult` as soon
+        as it is done, so that what is done can be kept if a later branch fails
+        (an error raised while a branch was walked holds the result of its
+        values done before it in its attribute :data:`PARTIAL`).
 
     Returns
     -------
@@ -1542,7 +1570,9 @@ def sweep(
     branches = make_branches(
         model, param, values, direction=direction, grid=grid, fixed=fixed, settings=settings
     )
-    results = run_branches(branches, executor=executor, checkpoint_dir=checkpoint_dir, progress=progress)
+    results = run_branches(
+        branches, executor=executor, checkpoint_dir=checkpoint_dir, progress=progress, on_branch=on_branch
+    )
     return SweepResult.from_branches(results)
 
 

@@ -140,6 +140,56 @@ def test_a_step_failure_in_a_branch_is_one_line_naming_the_branch_and_value(tmp_
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "non-finite" in err  # numpy's overflow warnings do not precede it
     assert "branch 'twin_hammer f_ratio up B=1e+300' at f_ratio = 0.9" in err
+    # the branch that finished is kept, and the line says where (with two workers, only if it finished
+    # before the failure stopped the pool)
+    note = f"the 2 values done, of 1 branch(es), are written to {str(tmp_path / 'x.partial.csv')!r}"
+    assert (note in err) == (tmp_path / "x.partial.csv").exists()
+    assert note in err or jobs == "2"
+    if note in err:
+        kept = read_csv(tmp_path / "x.partial.csv")
+        assert list(kept["B"]) == [5e-3, 5e-3] and list(kept["f_ratio"]) == [0.9, 1.0]
+    assert not (tmp_path / "x.csv").exists()
+
+
+BREAKS_ABOVE = '''
+import math
+
+import nsdyn
+from nsdyn.observables import MeanVelocity
+
+
+def law(g, v, t, k, p):
+    return math.nan if p > 1.05 else -k * g  # a force law that breaks above p = 1.05
+
+
+def build(p: float = 1.0):
+    b = nsdyn.SceneBuilder("breaks")
+    m = b.point_mass("m", 1.0, x="x")
+    b.function_force("spring", b.gap("s", b.fixed_point(), m.point(), normal=(1.0, 0.0)), law, (40.0, p))
+    b.initial(q={"x": 0.01})
+    b.period = 1.0
+    b.observable(MeanVelocity("v", "x"))
+    return b.build()
+'''
+
+
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_the_values_done_before_a_failure_are_kept_in_a_fresh_process(tmp_path, backend):
+    # in a process of its own (nothing imported before the failure that the test run imports), the
+    # values of the failing branch done before its failure are written, and the error is one line
+    model = tmp_path / "breaks.py"
+    model.write_text(BREAKS_ABOVE)
+    out = tmp_path / "run.csv"
+    argv = ["sweep", str(model), "--sweep", "p=1.0:1.1:0.02", "--transient-periods", "1", "--record-periods",
+            "1", "--steps-per-period", "50", "--backend", backend, "--out", str(out)]  # fmt: skip
+    proc = subprocess.run([*NSDYN, *argv], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nsdyn sweep: error: "), proc.stderr
+    assert "at p = 1.06" in lines[0] and "the 3 values done, of 1 branch(es), are written to" in lines[0]
+    kept = read_csv(tmp_path / "run.partial.csv")
+    assert list(kept["p"]) == [1.0, 1.02, 1.04] and np.all(np.isfinite(kept["v"]))
+    assert not out.exists()
 
 
 def test_a_step_failure_pickles_with_its_time_and_contacts():

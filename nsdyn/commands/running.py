@@ -8,7 +8,7 @@ import contextlib
 import logging
 import sys
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from nsdyn.errors import NsdynError, ParameterError
@@ -102,14 +102,16 @@ def guarded(command: str, body: Callable[[argparse.Namespace], int], args: argpa
     with one_line_warnings(command):
         try:
             return body(args)
-        except KeyboardInterrupt:
-            return interrupted(command, args.checkpoint_dir)
+        except KeyboardInterrupt as exc:
+            return interrupted(command, args.checkpoint_dir, getattr(exc, "__notes__", ()))
 
 
-def interrupted(command: str, checkpoint_dir: str | None) -> int:
-    """Report a Ctrl-C in one line; returns the exit status."""
+def interrupted(command: str, checkpoint_dir: str | None, notes: Sequence[str] = ()) -> int:
+    """Report a Ctrl-C in one line (with ``notes``, what the command kept); returns the exit status."""
     if checkpoint_dir is not None:
         kept = f"the checkpoints in {checkpoint_dir!r} keep the values done (the same command resumes)"
+    elif notes:
+        kept = "; ".join(notes)
     else:
         kept = "nothing was kept (with --checkpoint-dir the values done are kept)"
     print(f"nsdyn {command}: interrupted; {kept}", file=sys.stderr)

@@ -17,7 +17,9 @@ ending in ``.nc`` is written as NetCDF instead (:meth:`~nsdyn.sweep.SweepResult.
 The output is checked before anything runs and written atomically; if it
 cannot be written after all, the results go to the temporary directory and the
 message says where. Ctrl-C stops the run with one line and exit status 130,
-keeping the checkpoints.
+keeping the checkpoints. A run stopped by an error or by Ctrl-C writes the
+values done (the branches finished, and the failing branch's values before its
+failure) to ``STEM.partial.SUFFIX`` beside the output, and its line says so.
 """
 
 from __future__ import annotations
@@ -29,10 +31,10 @@ from pathlib import Path
 
 from nsdyn.checkpoints import check_writable_dir
 from nsdyn.commands import add_backend_option, running
-from nsdyn.errors import ParameterError
+from nsdyn.errors import NsdynError, ParameterError
 from nsdyn.modelfile import load_model, parse_assignments
 from nsdyn.stepping import DEFAULT_SOLVER
-from nsdyn.sweep import check_output, parse_values, save_result, sweep
+from nsdyn.sweep import PARTIAL, BranchResult, SweepResult, check_output, parse_values, save_result, sweep
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -118,19 +120,25 @@ def _run(args: argparse.Namespace) -> int:
     if args.checkpoint_dir is not None:
         check_writable_dir(args.checkpoint_dir, "--checkpoint-dir")
     start = time.perf_counter()
-    with running.executor(args) as executor:
-        result = sweep(
-            model,
-            param,
-            values,
-            direction=args.direction,
-            grid=grid,
-            fixed=fixed,
-            executor=executor,
-            progress=sys.stderr.isatty(),
-            theta=args.theta,
-            **running.run_options(args),
-        )
+    done: list[BranchResult] = []
+    try:
+        with running.executor(args) as executor:
+            result = sweep(
+                model,
+                param,
+                values,
+                direction=args.direction,
+                grid=grid,
+                fixed=fixed,
+                executor=executor,
+                progress=sys.stderr.isatty(),
+                theta=args.theta,
+                on_branch=done.append,
+                **running.run_options(args),
+            )
+    except BaseException as exc:
+        keep_partial(args.out, done, exc)
+        raise
     wall = time.perf_counter() - start
     written = save_result(result, args.out)
     steps = sum(r.stats.steps for r in result.branches)
@@ -144,3 +152,30 @@ def _run(args: argparse.Namespace) -> int:
         f"{len(result)} rows written to {written}"
     )
     return 0
+
+
+def keep_partial(out: str | Path, done: list[BranchResult], exc: BaseException) -> Path | None:
+    """Write the values a sweep stopped by ``exc`` had done to ``STEM.partial.SUFFIX`` beside
+    ``out``, and say where in a note of ``exc`` (the command's error line shows it).
+
+    The values done are the branches finished before it (``done``) and those of the branch that
+    failed, which the error holds (:data:`nsdyn.sweep.PARTIAL`). Returns the file written, or None
+    (nothing was done, or nothing could be written: the note says which).
+    """
+    partial = getattr(exc, PARTIAL, None)
+    kept = [*done, *([partial] if partial is not None else [])]
+    if not kept:
+        return None
+    out = Path(out)
+    path = out.with_name(f"{out.stem}.partial{out.suffix}")
+    try:
+        table = SweepResult.from_branches(kept)
+        written = save_result(table, path)
+    except (OSError, NsdynError) as err:
+        exc.add_note(f"the values done could not be kept: {err}")
+        return None
+    values = sum(len(r.values) for r in kept)
+    exc.add_note(
+        f"the {values} values done, of {len(kept)} branch(es), are written to {str(written)!r}"
+    )
+    return written
