@@ -61,6 +61,9 @@ coordinates are the hammers': impact oscillators (no floor, no weight, no
 clamping). Its observables leave out ``v_robot``, which would be identically
 zero.
 
+The specification's block width ``W`` = 130 um enters no equation (the motion
+is along ``x`` and the blocks do not rotate) and is not a parameter.
+
 Parameters (SI units)
 ---------------------
 n_hammers : int

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -154,3 +155,29 @@ def test_invalid_parameters_are_all_reported_at_once(model):
     assert "`B`" in str(err.value) and "`f_ratio`" in str(err.value)
     with pytest.raises(ParameterError, match="tethered"):
         model.build(tethered="yes")
+
+
+def _documented_parameters(doc: str) -> dict[str, str]:
+    """The entries of a model docstring's ``Parameters (SI units)`` section: name -> description."""
+    lines = doc.split("Parameters (SI units)\n---------------------\n", 1)[1].splitlines()
+    entries: dict[str, str] = {}
+    for k, line in enumerate(lines):
+        if k + 1 < len(lines) and set(lines[k + 1]) == {"-"}:  # the next section's title
+            break
+        if line and not line.startswith(" "):
+            name = line.split(" : ")[0].strip()
+            entries[name] = ""
+        elif line.strip():
+            entries[name] += line.strip() + " "
+    return entries
+
+
+@pytest.mark.parametrize("name", ["wrmma", "woodpecker"])
+def test_every_parameter_is_documented_with_its_unit(name):
+    loaded = load_model(name)
+    entries = _documented_parameters(inspect.getdoc(loaded.module))
+    signature = inspect.signature(loaded.module.build).parameters
+    assert set(entries) == set(signature)
+    for parameter, spec in signature.items():
+        if isinstance(spec.default, float) or spec.default is None:  # a quantity: its unit in brackets
+            assert "[" in entries[parameter] and "]" in entries[parameter], parameter
