@@ -659,3 +659,13 @@ def test_a_killed_worker_is_one_error_not_a_broken_pool_traceback():
 
     with pytest.raises(NsdynError, match="a worker process died abruptly"):
         execute([Task(_killed_worker, ()), Task(_killed_worker, ())], executor=2)
+
+
+def test_an_interrupt_with_checkpoints_also_names_the_values_written(capsys):
+    # Ctrl-C of a serial sweep with --checkpoint-dir writes STEM.partial.SUFFIX too: the line says so
+    from nsdyn.commands.running import interrupted
+
+    note = "the 3 values done, of 1 branch(es), are written to 'x.partial.csv'"
+    assert interrupted("sweep", "ckpt", [note]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the checkpoints in 'ckpt'" in err and err.rstrip().endswith(note)

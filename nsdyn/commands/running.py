@@ -110,6 +110,7 @@ def interrupted(command: str, checkpoint_dir: str | None, notes: Sequence[str] =
     """Report a Ctrl-C in one line (with ``notes``, what the command kept); returns the exit status."""
     if checkpoint_dir is not None:
         kept = f"the checkpoints in {checkpoint_dir!r} keep the values done (the same command resumes)"
+        kept = "; ".join([kept, *notes])
     elif notes:
         kept = "; ".join(notes)
     else:
