@@ -18,7 +18,7 @@ from nsdyn.sweep import read_csv
 
 
 def main(trajectory: str, table: str, out: str) -> None:
-    scene = load_model("models/twin_hammer.py").build(f_ratio=1.2)  # the simulated set-up
+    scene = load_model("twin_hammer").build(f_ratio=1.2)  # the simulated set-up
     traj, sweep = read_csv(trajectory), read_csv(table)
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     top, bottom = fig.subplots(2, 1)
