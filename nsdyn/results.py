@@ -62,7 +62,7 @@ class Trajectory:
     q : ndarray, shape (K, n)
         Generalized coordinates (SI units of each coordinate).
     u : ndarray, shape (K, n)
-        Generalized velocities.
+        Generalized velocities (SI units of each coordinate per second).
     coordinates : tuple of str
     contacts : tuple of str
         Contact names, the columns of ``impulse_normal`` and friends.

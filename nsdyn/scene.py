@@ -382,7 +382,11 @@ class SceneBuilder:
         return body
 
     def coordinates(self, names: Sequence[str], mass_matrix: Any) -> None:
-        """Coordinates given directly, with their (possibly coupled) mass-matrix block."""
+        """Coordinates given directly, with their (possibly coupled) mass-matrix block.
+
+        ``mass_matrix`` has shape ``(len(names), len(names))``, symmetric positive definite, in
+        kg (kg m, kg m^2 for rotations) by coordinate.
+        """
         names = list(names)
         M = np.asarray(mass_matrix, dtype=float)
         if M.shape != (len(names), len(names)):
@@ -546,7 +550,11 @@ class SceneBuilder:
         func: Callable[[np.ndarray, np.ndarray, float], np.ndarray],
         acts_on: Sequence[str],
     ) -> None:
-        """A user force ``func(q, u, t) -> (n,)`` acting on the coordinates ``acts_on``."""
+        """A user force ``func(q, u, t) -> (n,)`` acting on the coordinates ``acts_on``.
+
+        ``q``, ``u`` and the result have shape ``(n,)``, in the scene's coordinate order; the
+        result is a generalized force [N, or N m on a rotation], nonzero only on ``acts_on``.
+        """
         if not callable(func):
             self._problems.append(f"user force {name!r}: `func` must be callable, got {func!r}")
 
@@ -662,7 +670,7 @@ class SceneBuilder:
 
     # -- initial state, period, observables -------------------------------------
     def initial(self, q: Mapping[str, float] | None = None, u: Mapping[str, float] | None = None) -> None:
-        """Initial coordinates and velocities by name (others start at 0)."""
+        """Initial coordinates [m, rad] and velocities [m/s, rad/s] by name (others start at 0)."""
         self._q0.update(q or {})
         self._u0.update(u or {})
 

@@ -67,7 +67,7 @@ class Signal:
 
 @dataclasses.dataclass(frozen=True)
 class Constant(Signal):
-    """A constant value."""
+    """A constant value: ``level`` at every time (in the unit of the quantity it scales)."""
 
     level: float
 
@@ -121,7 +121,17 @@ class SquareWave(Signal):
 
 @dataclasses.dataclass(frozen=True)
 class Sine(Signal):
-    """``amplitude * sin(2 pi f t + phase)``."""
+    """``amplitude * sin(2 pi f t + phase)``.
+
+    Parameters
+    ----------
+    amplitude : float
+        Peak value (unit of the scaled quantity).
+    frequency : float
+        f [Hz], > 0.
+    phase : float
+        Phase lead [rad].
+    """
 
     amplitude: float
     frequency: float

@@ -491,8 +491,8 @@ class MoreauMidpoint:
             Number of steps, >= 0.
         t0 : float
             Initial time [s].
-        q0, u0 : array_like or dict, optional
-            Initial state (default: the scene's).
+        q0, u0 : array_like, shape (n,), or dict by coordinate name, optional
+            Initial coordinates [m, rad] and velocities [m/s, rad/s] (default: the scene's).
         record_every : int
             Keep every k-th state (the last state is always kept).
         record_impulses : bool
@@ -610,8 +610,8 @@ def simulate(
         Contact solver and an optional second one.
     t0 : float
         Initial time [s].
-    q0, u0 : array_like or dict, optional
-        Initial state (default: the scene's own).
+    q0, u0 : array_like, shape (n,), or dict by coordinate name, optional
+        Initial coordinates [m, rad] and velocities [m/s, rad/s] (default: the scene's own).
     record_every : int
         Keep every k-th state.
     record_impulses : bool
