@@ -160,6 +160,9 @@ from nsdyn.signals import Constant, SquareWave
 __all__ = ["build", "natural_frequency", "magnetic_force", "PER_HAMMER"]
 
 #: The parameters given per hammer (one shared value or one value per hammer).
+#: The most hammers a scene may have.
+MAX_HAMMERS = 1000
+
 PER_HAMMER = ("eps", "p", "k", "c", "m_hammer", "g0", "side", "phase", "q1", "q2")
 
 
@@ -269,6 +272,10 @@ def build(
     """
     if isinstance(n_hammers, bool) or not isinstance(n_hammers, (int, np.integer)) or n_hammers < 1:
         raise ParameterError(f"wrmma: `n_hammers` must be an integer >= 1, got {n_hammers!r}")
+    if n_hammers > MAX_HAMMERS:
+        # each hammer adds coordinates, contacts and dense matrix rows: far beyond any device,
+        # and a typo's size would exhaust the memory before any other check
+        raise ParameterError(f"wrmma: `n_hammers` must be at most {MAX_HAMMERS}, got {n_hammers!r}")
     for name, flag in (("tethered", tethered), ("per_hammer_observables", per_hammer_observables)):
         if not isinstance(flag, bool):
             raise ParameterError(f"wrmma: `{name}` must be True or False, got {flag!r}")

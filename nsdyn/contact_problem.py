@@ -48,6 +48,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nsdyn.errors import ParameterError
 from nsdyn.solvers import kernels
 from nsdyn.solvers.kernels import Code
 
@@ -123,6 +124,17 @@ class ContactSolution:
         )
 
 
+def _float_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array; a ParameterError naming ``name`` if it holds no real numbers."""
+    try:
+        array = np.asarray(value)
+        if array.dtype.kind not in "biuf":
+            raise TypeError
+        return array.astype(float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"`{name}` must be an array of real numbers, got {value!r}") from None
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class ContactProblem:
     """One step's contact problem in contact form.
@@ -186,8 +198,10 @@ class ContactProblem:
     def raise_for(self, code: int) -> None:
         """Raise the error of a compiled function's ``BAD_DATA`` or ``SINGULAR_BILATERAL`` code."""
         if code == Code.BAD_DATA:
-            from nsdyn.errors import ParameterError
-
+            # name the array that holds it (the compiled functions report only that one does)
+            for name in ("G", "c", "mu", "bound"):
+                if not np.all(np.isfinite(getattr(self, name))):
+                    raise ParameterError(f"`{name}` of the contact problem holds a NaN or an infinity")
             raise ParameterError("`q` holds a NaN or an infinity")
         if code == Code.SINGULAR_BILATERAL:
             from nsdyn.errors import ModelError
@@ -232,19 +246,59 @@ class ContactProblem:
         normal_of : array_like of int, shape (m - n_normal,), optional
         names : sequence of str, shape (m,), optional
         """
-        G = np.asarray(G, dtype=float)
-        c = np.asarray(c, dtype=float)
+        G = _float_array("G", G)
+        c = _float_array("c", c)
+        if c.ndim != 1:
+            raise ParameterError(f"`c` must be a vector, got an array of shape {c.shape}")
         m = c.shape[0]
+        if G.shape != (m, m):
+            raise ParameterError(f"`G` has shape {G.shape}; `c` has length {m}, so G must be ({m}, {m})")
+        integer = isinstance(n_normal, (int, np.integer)) and not isinstance(n_normal, bool)
+        if not integer or not 0 <= n_normal <= m:
+            raise ParameterError(
+                f"`n_normal` must be an integer in [0, {m}] (the length of `c`), got {n_normal!r}"
+            )
         nt = m - n_normal
+        mu = np.zeros(nt) if mu is None else _float_array("mu", mu)
+        bound = np.zeros(nt) if bound is None else _float_array("bound", bound)
+        sign = np.ones(nt) if sign is None else _float_array("sign", sign)
+        for name, value in (("mu", mu), ("bound", bound)):
+            if value.shape != (nt,) or not np.all(np.isfinite(value)) or np.any(value < 0):
+                raise ParameterError(
+                    f"`{name}` must be {nt} finite numbers >= 0 (one per tangent row), got {value!r}"
+                )
+        if sign.shape != (nt,) or not np.all(np.abs(sign) == 1.0):
+            raise ParameterError(f"`sign` must be {nt} values +1 or -1 (one per tangent row), got {sign!r}")
+        if normal_of is None:
+            normal_of = np.arange(nt, dtype=np.int64)
+        else:
+            raw = np.asarray(normal_of)
+            if raw.shape != (nt,) or (raw.size and raw.dtype.kind not in "iu"):
+                raise ParameterError(
+                    f"`normal_of` must be {nt} integers (one per tangent row), got {normal_of!r}"
+                )
+            normal_of = raw.astype(np.int64)
+            if np.any((normal_of < -1) | (normal_of >= n_normal)):
+                raise ParameterError(
+                    f"`normal_of` must hold normal-row indices in [0, {n_normal}) or -1, got {normal_of!r}"
+                )
+        if bilateral is not None:
+            bilateral = np.asarray(bilateral)
+            if bilateral.shape != (n_normal,) or (bilateral.size and bilateral.dtype != np.bool_):
+                raise ParameterError(
+                    f"`bilateral` must be {n_normal} bools (one per normal row), got {bilateral!r}"
+                )
+        if names is not None and len(tuple(names)) != m:
+            raise ParameterError(f"`names` must give {m} names (one per row), got {names!r}")
         return cls(
             G=G,
             c=c,
             n_normal=n_normal,
             bilateral=np.zeros(n_normal, dtype=bool) if bilateral is None else np.asarray(bilateral, bool),
-            mu=np.zeros(nt) if mu is None else np.asarray(mu, dtype=float),
-            normal_of=np.arange(nt, dtype=np.int64) if normal_of is None else np.asarray(normal_of, np.int64),
-            bound=np.zeros(nt) if bound is None else np.asarray(bound, dtype=float),
-            sign=np.ones(nt) if sign is None else np.asarray(sign, dtype=float),
+            mu=mu,
+            normal_of=normal_of,
+            bound=bound,
+            sign=sign,
             names=tuple(f"c{i}" for i in range(m)) if names is None else tuple(names),
         )
 

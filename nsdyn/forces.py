@@ -231,6 +231,20 @@ class RationalAttraction(GapLaw):
     q1: float
     q2: float
 
+    def __post_init__(self) -> None:
+        for name in ("a", "q1", "q2"):
+            v = getattr(self, name)
+            number = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+            if not number or not math.isfinite(v):
+                raise ParameterError(f"`{name}` of RationalAttraction must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        # the denominator g^2 + q1 g + q2 must stay > 0 for every g >= 0
+        if self.q2 <= 0 or (self.q1 < 0 and self.q1 * self.q1 >= 4.0 * self.q2):
+            raise ParameterError(
+                "RationalAttraction: the denominator g^2 + q1 g + q2 vanishes for some gap g >= 0; "
+                f"give `q2` > 0 and `q1` > -2 sqrt(q2), got q1 = {self.q1!r}, q2 = {self.q2!r}"
+            )
+
     def value(self, g: float) -> float:
         x = g if g > 0.0 else 0.0
         return -self.a / (x * x + self.q1 * x + self.q2)

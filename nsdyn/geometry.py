@@ -49,6 +49,40 @@ def _rot(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
+def _real(value) -> bool:
+    """True for a finite real number (not a bool's cousin a string, not None)."""
+    if type(value) is float:
+        return math.isfinite(value)
+    return isinstance(value, (int, float, np.floating, np.integer)) and bool(np.isfinite(value))
+
+
+def _coordinate(what: str, value) -> float:
+    """``value`` as a float; a ParameterError naming ``what`` if it is not a number (one that is
+    not finite is reported where the gap is built)."""
+    if not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{what} must be a number [m], got {value!r}")
+    return float(value)
+
+
+def _vector2(name: str, what: str, value, kind: str = "a nonzero 2-vector") -> np.ndarray:
+    """``value`` as a float array (not checked for shape); a ParameterError with the usual message
+    if it holds anything but numbers."""
+    try:
+        array = np.asarray(value)
+        if array.dtype.kind not in "biuf":
+            raise TypeError
+        return array.astype(float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"`{what}` of gap {name!r} must be {kind}, got {value!r}") from None
+
+
+def _check_body(name: str, what: str, value, point: bool = False) -> None:
+    cls = Point if point else Body
+    if not isinstance(value, cls):
+        kind = "a Point (`body.point(dx, dy)` or `fixed_point(x, y)`)" if point else "a body (or the ground)"
+        raise ParameterError(f"`{what}` of gap {name!r} must be {kind}, got {value!r}")
+
+
 @dataclasses.dataclass(frozen=True)
 class Body:
     """A body: its name, and the coordinate names of its x, y, angle (or None).
@@ -64,7 +98,7 @@ class Body:
 
     def point(self, dx: float = 0.0, dy: float = 0.0) -> Point:
         """A point fixed to the body at body-frame offset (dx, dy) [m]."""
-        return Point(self, (float(dx), float(dy)))
+        return Point(self, (_coordinate("`dx`", dx), _coordinate("`dy`", dy)))
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -302,13 +336,14 @@ def disk_line_gap(
     ``t = (1, 0)``) that is :math:`v_x = -R\\omega`: rolling to the right
     turns the disk clockwise.
     """
+    _check_body(name, "disk", disk)
     radius = _check_radius(name, radius)
-    nvec = np.asarray(normal, dtype=float)
+    nvec = _vector2(name, "normal", normal)
     if nvec.shape != (2,) or not np.all(np.isfinite(nvec)) or np.linalg.norm(nvec) == 0:
         raise ParameterError(f"`normal` of gap {name!r} must be a nonzero 2-vector, got {normal!r}")
     nvec = nvec / np.linalg.norm(nvec)
     tvec = np.array([nvec[1], -nvec[0]])
-    p0 = np.asarray(point, dtype=float)
+    p0 = _vector2(name, "point", point, "a finite 2-vector [m]")
     if p0.shape != (2,) or not np.all(np.isfinite(p0)):
         raise ParameterError(f"`point` of gap {name!r} must be a finite 2-vector [m], got {point!r}")
     n = len(index)
@@ -340,6 +375,8 @@ def disk_disk_gap(
     name: str, a: Body, radius_a: float, b: Body, radius_b: float, index: Mapping[str, int]
 ) -> DiskDiskGap:
     """The gap between two disks (see :class:`DiskDiskGap`); ``a`` or ``b`` may be the ground."""
+    _check_body(name, "a", a)
+    _check_body(name, "b", b)
     radii = np.array([_check_radius(name, radius_a, "radius_a"), _check_radius(name, radius_b, "radius_b")])
     centre_index = np.full((2, 2), -1, dtype=np.int64)
     centre_fixed = np.zeros((2, 2))
@@ -381,20 +418,22 @@ def point_gap(
     index: Mapping[str, int],
 ) -> Gap:
     """Build the gap ``n . (p_b - p_a) - offset`` between two points."""
-    nvec = np.asarray(normal, dtype=float)
+    _check_body(name, "a", a, point=True)
+    _check_body(name, "b", b, point=True)
+    nvec = _vector2(name, "normal", normal)
     if nvec.shape != (2,) or not np.all(np.isfinite(nvec)) or np.linalg.norm(nvec) == 0:
         raise ParameterError(f"`normal` of gap {name!r} must be a nonzero 2-vector, got {normal!r}")
     nvec = nvec / np.linalg.norm(nvec)
     if tangent is None:
         tvec = np.array([nvec[1], -nvec[0]])  # n turned clockwise by 90 degrees
     else:
-        tvec = np.asarray(tangent, dtype=float)
+        tvec = _vector2(name, "tangent", tangent)
         if tvec.shape != (2,) or not np.all(np.isfinite(tvec)) or np.linalg.norm(tvec) == 0:
             raise ParameterError(f"`tangent` of gap {name!r} must be a nonzero 2-vector, got {tangent!r}")
         tvec = tvec / np.linalg.norm(tvec)
         if abs(tvec @ nvec) > 1e-12:
             raise ParameterError(f"`tangent` {tangent!r} of gap {name!r} is not orthogonal to the normal")
-    if not np.isfinite(offset):
+    if not _real(offset):
         raise ParameterError(f"`offset` of gap {name!r} must be finite, got {offset!r}")
     for which, point in (("a", a), ("b", b)):
         if not np.all(np.isfinite(point.offset)):
@@ -446,6 +485,10 @@ def linear_gap(
     n = len(index)
 
     def vec(spec: Mapping[str, float], what: str) -> np.ndarray:
+        if not isinstance(spec, Mapping):
+            raise ParameterError(
+                f"{what} of gap {name!r} must be a mapping from coordinate names to numbers, got {spec!r}"
+            )
         v = np.zeros(n)
         for coord, value in spec.items():
             if coord not in index:
@@ -453,12 +496,14 @@ def linear_gap(
                     f"{what} of gap {name!r} names an unknown coordinate {coord!r}; "
                     f"coordinates are {list(index)}"
                 )
-            if not (math.isfinite(value) if type(value) is float else np.isfinite(value)):
-                raise ParameterError(f"{what}[{coord!r}] of gap {name!r} is {value}")
+            if not _real(value):
+                raise ParameterError(
+                    f"{what}[{coord!r}] of gap {name!r} must be a finite number, got {value!r}"
+                )
             v[index[coord]] = float(value)
         return v
 
-    if not np.isfinite(constant):
+    if not _real(constant):
         raise ParameterError(f"`constant` of gap {name!r} must be finite, got {constant!r}")
     return Gap(
         name=name,

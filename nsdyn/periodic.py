@@ -25,7 +25,7 @@ from nsdyn.observables import PeriodRecord
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
-from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count
+from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count, check_scene
 
 __all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_periodic", "with_aggregates"]
 
@@ -126,6 +126,7 @@ def run_periodic(
         If the explicit step is unstable for the scene's springs and dampers
         (:func:`nsdyn.stability.check_step`), before any step is taken.
     """
+    check_scene(scene)
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     check_periods(steps_per_period, transient_periods, record_periods)
@@ -263,6 +264,7 @@ def prepare(
         For a scene without a period, an unknown backend, or ``backend="compiled"``
         with a scene or solver the kernels do not support (naming why).
     """
+    check_scene(scene)
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     compiled = compiled_backend(scene, solver, backend, theta)

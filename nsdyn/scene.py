@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -220,9 +220,20 @@ class Scene:
         if isinstance(value, Mapping):
             out = default.copy()
             for k, v in value.items():
-                out[self.index(k)] = float(v)
+                i = self.index(k)
+                if not isinstance(v, (int, float, np.integer, np.floating)):
+                    raise ParameterError(f"`{what}`[{k!r}] must be a number, got {v!r}")
+                out[i] = float(v)
         else:
-            out = np.array(value, dtype=float)
+            try:
+                out = np.array(value)
+                if out.dtype.kind not in "biuf":
+                    raise TypeError
+                out = out.astype(float)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"`{what}` must be an array of {self.n} numbers or a dict by coordinate, got {value!r}"
+                ) from None
         if out.shape != (self.n,):
             raise ParameterError(f"`{what}` has shape {out.shape}, expected ({self.n},)")
         if not np.all(np.isfinite(out)):
@@ -258,6 +269,11 @@ def _default_activation(gaps: dict[str, Gap], q0: np.ndarray) -> float:
     """
     length = max((g.length_scale(q0) for g in gaps.values()), default=0.0)
     return ACTIVATION_RTOL * length if length > 0 else ACTIVATION_ATOL
+
+
+def _as_float(value: Any) -> float:
+    """``float(value)`` for a number, NaN for anything else (the check that reports it is elsewhere)."""
+    return float(value) if isinstance(value, (int, float, np.floating, np.integer)) else math.nan
 
 
 def _finite_number(value: Any) -> bool:
@@ -312,6 +328,9 @@ class SceneBuilder:
 
     def fixed_point(self, x: float = 0.0, y: float = 0.0) -> Point:
         """A fixed point at (x, y) [m]."""
+        for k, v in (("x", x), ("y", y)):  # a number that is not finite is reported by build()
+            if not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ParameterError(f"fixed point: `{k}` must be a number [m], got {v!r}")
         return Point(self._ground, (float(x), float(y)))
 
     def _position(self, owner: str, position, size: int) -> tuple[float, ...]:
@@ -346,7 +365,7 @@ class SceneBuilder:
         self._add_coords(coords, f"point mass {name!r}")
         if _finite_number(mass):
             self._mass_blocks.append((coords, np.full(len(coords), float(mass))))
-        body = PointMass(name, x, y, None, (float(position[0]), float(position[1]), 0.0), float(mass))
+        body = PointMass(name, x, y, None, (float(position[0]), float(position[1]), 0.0), _as_float(mass))
         self._add_body(body)
         return body
 
@@ -377,7 +396,9 @@ class SceneBuilder:
         self._add_coords(coords, f"rigid body {name!r}")
         if all(_finite_number(v) for v in diag):
             self._mass_blocks.append((coords, np.asarray(diag, dtype=float)))
-        body = RigidBody(name, x, y, angle, tuple(float(p) for p in position), float(mass), float(inertia))
+        body = RigidBody(
+            name, x, y, angle, tuple(float(p) for p in position), _as_float(mass), _as_float(inertia)
+        )
         self._add_body(body)
         return body
 
@@ -387,8 +408,22 @@ class SceneBuilder:
         ``mass_matrix`` has shape ``(len(names), len(names))``, symmetric positive definite, in
         kg (kg m, kg m^2 for rotations) by coordinate.
         """
+        if isinstance(names, str) or not isinstance(names, Iterable):
+            self._problems.append(
+                f"coordinates: `names` must be a sequence of coordinate names, got {names!r}"
+            )
+            return
         names = list(names)
-        M = np.asarray(mass_matrix, dtype=float)
+        try:
+            M = np.asarray(mass_matrix)
+            if M.dtype.kind not in "biuf":
+                raise TypeError
+            M = M.astype(float)
+        except (TypeError, ValueError):
+            self._problems.append(
+                f"coordinates {names}: `mass_matrix` must be an array of real numbers, got {mass_matrix!r}"
+            )
+            return
         if M.shape != (len(names), len(names)):
             self._problems.append(
                 f"`mass_matrix` has shape {M.shape} but {len(names)} coordinates {names} were given"
@@ -467,6 +502,10 @@ class SceneBuilder:
 
     # -- force elements -----------------------------------------------------------
     def _vector(self, spec: Mapping[str, float], index: Mapping[str, int], owner: str) -> np.ndarray:
+        if not isinstance(spec, Mapping):
+            raise ParameterError(
+                f"{owner}: `force` must be a mapping from coordinate names to numbers, got {spec!r}"
+            )
         v = np.zeros(len(index))
         for c, value in spec.items():
             if c not in index:
@@ -512,7 +551,9 @@ class SceneBuilder:
         self._forces.append(
             (
                 name,
-                lambda gaps, index: Spring(name, self._gap(gaps, gap, name), float(stiffness), float(rest)),
+                lambda gaps, index: Spring(
+                    name, self._gap(gaps, gap, name), _as_float(stiffness), _as_float(rest)
+                ),
             )
         )
 
@@ -521,12 +562,17 @@ class SceneBuilder:
         if not _finite_number(damping) or damping < 0:
             self._problems.append(f"damper {name!r}: `damping` must be finite and >= 0, got {damping!r}")
         self._forces.append(
-            (name, lambda gaps, index: Damper(name, self._gap(gaps, gap, name), float(damping)))
+            (name, lambda gaps, index: Damper(name, self._gap(gaps, gap, name), _as_float(damping)))
         )
 
     def gap_force(self, name: str, gap: str, law: GapLaw, signal: Signal | float = 1.0) -> None:
         """A force along a gap, ``law(g) * signal(t)`` [N], positive pushing the gap open."""
         sig = as_signal(signal)
+        if not isinstance(law, GapLaw):
+            self._problems.append(
+                f"gap force {name!r}: `law` must be a GapLaw (RationalAttraction, FunctionLaw), got {law!r}"
+            )
+            return
         self._forces.append((name, lambda gaps, index: GapForce(name, self._gap(gaps, gap, name), law, sig)))
 
     def function_force(self, name: str, gap: str, func, params=()) -> None:
@@ -557,6 +603,11 @@ class SceneBuilder:
         """
         if not callable(func):
             self._problems.append(f"user force {name!r}: `func` must be callable, got {func!r}")
+        if isinstance(acts_on, str) or not isinstance(acts_on, Iterable):
+            self._problems.append(
+                f"user force {name!r}: `acts_on` must be a sequence of coordinate names, got {acts_on!r}"
+            )
+            acts_on = ()
 
         def make(gaps, index):
             mask = np.zeros(len(index), dtype=bool)
@@ -569,7 +620,7 @@ class SceneBuilder:
         self._forces.append((name, make))
 
     def _gap(self, gaps: dict[str, Gap], name: str, owner: str) -> Gap:
-        if name not in gaps:
+        if not isinstance(name, str) or name not in gaps:
             raise ParameterError(f"{owner!r} refers to an unknown gap {name!r}; gaps are {list(gaps)}")
         return gaps[name]
 
@@ -671,6 +722,11 @@ class SceneBuilder:
     # -- initial state, period, observables -------------------------------------
     def initial(self, q: Mapping[str, float] | None = None, u: Mapping[str, float] | None = None) -> None:
         """Initial coordinates [m, rad] and velocities [m/s, rad/s] by name (others start at 0)."""
+        for what, values in (("q", q), ("u", u)):
+            if values is not None and not isinstance(values, Mapping):
+                raise ParameterError(
+                    f"initial: `{what}` must be a mapping from coordinate names to numbers, got {values!r}"
+                )
         self._q0.update(q or {})
         self._u0.update(u or {})
 
@@ -795,6 +851,9 @@ class SceneBuilder:
             if bounds is not None and bounds[0] < 0:
                 value = nf.level if isinstance(nf, Constant) else f"{nf!r}, whose least value is {bounds[0]}"
                 problems.append(f"{owner}: `normal_force` must be >= 0 [N], got {value}")
+            if not isinstance(spec["gap"], str):
+                problems.append(f"{owner}: `gap` must be the name of a gap, got {spec['gap']!r}")
+                continue
             if spec["gap"] not in gaps:
                 if spec["gap"] not in self._gap_specs:
                     problems.append(

@@ -43,6 +43,14 @@ __all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER", "check_stuck"]
 DEFAULT_SOLVER = "enum"
 
 
+def check_scene(scene: Any) -> None:
+    """Refuse anything but a built :class:`~nsdyn.Scene` (``SceneBuilder.build()``)."""
+    if not isinstance(scene, Scene):
+        raise ParameterError(
+            f"`scene` must be an nsdyn.Scene (from SceneBuilder.build() or a model's build()), got {scene!r}"
+        )
+
+
 def check_dt(dt: Any) -> float:
     """Validate a time step [s]."""
     if not isinstance(dt, (int, float, np.floating)) or not math.isfinite(dt) or dt <= 0:
@@ -88,10 +96,18 @@ def check_duration(dt: Any, t_end: Any, steps: Any, t0: Any) -> tuple[float, int
     dt = check_dt(dt)
     if (t_end is None) == (steps is None):
         raise ParameterError("give exactly one of `t_end` and `steps`")
+    if not isinstance(t0, (int, float, np.floating)) or not math.isfinite(t0):
+        raise ParameterError(f"`t0` must be finite, got {t0!r}")
     if t_end is not None:
         if not isinstance(t_end, (int, float, np.floating)) or not math.isfinite(t_end) or t_end < t0:
             raise ParameterError(f"`t_end` must be a finite number >= t0 = {t0} [s], got {t_end!r}")
-        steps = int(round((t_end - t0) / dt))
+        ratio = (t_end - t0) / dt
+        if not ratio <= MAX_COUNT:
+            raise ParameterError(
+                f"(`t_end` - t0) / `dt` = {ratio:.6g} steps is more than 2**63 - 1: "
+                f"give a larger `dt` = {dt!r} or an earlier `t_end` = {t_end!r}"
+            )
+        steps = int(round(ratio))
         if steps == 0 and t_end > t0:
             raise ParameterError(
                 f"`t_end` - t0 = {t_end - t0:.6g} s is less than half a step of `dt` = {dt:.6g} s: "
@@ -168,6 +184,7 @@ class MoreauMidpoint:
         fallback: str | LCPSolver | None = None,
         theta: float | None = None,
     ):
+        check_scene(scene)
         self.scene = scene
         self.dt = check_dt(dt)
         self.solver = get_solver(solver)
@@ -635,6 +652,7 @@ def simulate(
         If the explicit step is unstable for the scene's linear springs and
         dampers (:func:`nsdyn.stability.check_step`), before any step is taken.
     """
+    check_scene(scene)
     dt, steps = check_duration(dt, t_end, steps, t0)
     stepper = MoreauMidpoint(scene, dt, solver=solver, fallback=fallback, theta=theta)
     return stepper.run(

@@ -933,6 +933,10 @@ def run_branches(
     checkpoints, so that several processes on one directory split the work.
     ``on_branch`` is called with each branch's result as soon as it is here.
     """
+    if on_branch is not None and not callable(on_branch):
+        raise ParameterError(f"`on_branch` must be callable (or None), got {on_branch!r}")
+    if checkpoint_dir is not None and not isinstance(checkpoint_dir, (str, os.PathLike)):
+        raise ParameterError(f"`checkpoint_dir` must be a path (or None), got {checkpoint_dir!r}")
     ckpt = None
     if checkpoint_dir is not None:
         ckpt = str(checkpoints.check_writable_dir(checkpoint_dir, "`checkpoint_dir`").resolve())
@@ -1031,7 +1035,13 @@ def make_branches(
     """
     ref, loaded = _model_ref(model)
     settings = settings or SweepSettings()
+    for what, given in (("fixed", fixed), ("grid", grid)):
+        if given is not None and not isinstance(given, Mapping):
+            raise ParameterError(f"`{what}` must be a dict by parameter name, got {given!r}")
     fixed = dict(fixed or {})
+    for k, v in (grid or {}).items():
+        if isinstance(v, (str, bytes)) or not isinstance(v, Iterable):
+            raise ParameterError(f"the grid parameter {k!r} must be given a sequence of values, got {v!r}")
     grid = {k: list(v) for k, v in (grid or {}).items()}
     _numeric_default(loaded, param, "swept")
     ordered = _check_values(param, values)

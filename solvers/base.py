@@ -389,10 +389,22 @@ def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
     return M, q
 
 
+def _real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a C-contiguous float array; a ParameterError naming ``name`` if it holds
+    anything but real numbers (a string, an object, a complex number)."""
+    try:
+        array = np.asarray(value)
+        if array.dtype.kind not in "biuf":
+            raise TypeError
+        return np.ascontiguousarray(array, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"`{name}` must be an array of real numbers, got {value!r}") from None
+
+
 def _lcp_shapes(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
     """``M``, ``q`` as C-contiguous float arrays of shapes (n, n) and (n,) (ParameterError if not)."""
-    M = np.ascontiguousarray(M, dtype=float)
-    q = np.ascontiguousarray(q, dtype=float)
+    M = _real_array("M", M)
+    q = _real_array("q", q)
     if q.ndim != 1:
         raise ParameterError(f"`q` must be a vector, got an array of shape {q.shape}")
     n = q.shape[0]
@@ -405,7 +417,7 @@ def _warm_start(z0: Any, shape: tuple[int, ...]) -> np.ndarray:
     """``z0`` as a float array of ``shape``, or an empty one for None (ParameterError if misshapen)."""
     if z0 is None:
         return _EMPTY
-    z0 = np.ascontiguousarray(z0, dtype=float)
+    z0 = _real_array("z0", z0)
     if z0.shape != shape:
         raise ParameterError(f"`z0` has shape {z0.shape}; it must be {shape} (or None)")
     return z0
@@ -679,7 +691,7 @@ class LCPSolver:
         # thresholds are relative and LCP(a M, b q) is solved as LCP(M, q); the solution
         # is mapped back, and checked, in the caller's units
         Ms, qs, s_m, s_q = scale_lcp(M, q)
-        z0s = None if z0 is None else rescale(z0, s_m, s_q)
+        z0s = None if z0 is None else rescale(_warm_start(z0, q.shape), s_m, s_q)
         try:
             zs, status, iterations, message = self._solve(Ms, qs, z0s)
         except np.linalg.LinAlgError as exc:
@@ -715,8 +727,8 @@ class LCPSolver:
             infinity (the message names the problem); nothing is solved then.
         """
         t0 = time.perf_counter()
-        M = np.ascontiguousarray(M, dtype=float)
-        q = np.ascontiguousarray(q, dtype=float)
+        M = _real_array("M", M)
+        q = _real_array("q", q)
         if q.ndim != 2:
             raise ParameterError(f"`q` must have shape (k, n), got an array of shape {q.shape}")
         k, n = q.shape
@@ -859,7 +871,7 @@ class LCPSolver:
         lcp = problem.to_lcp()
         start = None
         if impulse0 is not None:
-            impulse0 = np.asarray(impulse0, dtype=float)
+            impulse0 = _real_array("impulse0", impulse0)
             if impulse0.shape == (problem.size,) and np.all(np.isfinite(impulse0)):
                 start = lcp.unknowns(impulse0)
         result = self.solve(lcp.M, lcp.q, start)
@@ -878,7 +890,7 @@ class LCPSolver:
     def _solve_contact_compiled(self, form, problem: ContactProblem, impulse0) -> ContactSolution:
         step = _compiled()
         kind, opt = form
-        warm = _EMPTY if impulse0 is None else np.ascontiguousarray(impulse0, dtype=float)
+        warm = _EMPTY if impulse0 is None else _real_array("impulse0", impulse0)
         imp = np.zeros(problem.size)
         code, it, aux, residual = step.solve_contact(kind, opt, *problem.arrays(), warm, imp)
         if code >= _BAD_DATA:

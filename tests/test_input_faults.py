@@ -7,13 +7,16 @@ import errno
 import importlib.util
 import json
 import os
+import re
 import sys
 import tempfile
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import nsdyn
 from nsdyn import numba_cache
 from nsdyn.cli import main
 from nsdyn.compiled import cache
@@ -453,3 +456,195 @@ def test_a_run_shorter_than_half_a_step_is_refused():
     with pytest.raises(ParameterError, match=r"`t_end` - t0 = 0.3 s is less than half a step of `dt` = 1 s"):
         nsdyn.simulate(scene, dt=1.0, t_end=0.3)
     assert nsdyn.simulate(scene, dt=1.0, t_end=0.0).q.shape[0] == 1  # t_end = t0: the initial state
+
+
+# -- bad input at the public API: an nsdyn error that names the parameter --------------------
+
+
+def _ball_builder():
+    b = nsdyn.SceneBuilder("ball")
+    m = b.point_mass("m", 1.0, y="y")
+    b.gap("floor", b.fixed_point(0.0, 0.0), m.point(0.0, 0.0))
+    b.constant_force("weight", {"y": -9.81})
+    b.unilateral("c", "floor", restitution=0.5)
+    b.initial(q={"y": 1.0})
+    return b, m
+
+
+@pytest.mark.parametrize(
+    "add, named",
+    [
+        (lambda b, m: b.point_mass("m2", "abc", x="x"), "`mass`"),
+        (lambda b, m: b.point_mass("m2", None, x="x"), "`mass`"),
+        (lambda b, m: b.rigid_body("r", 1.0, [1.0], angle="th"), "`inertia`"),
+        (lambda b, m: b.coordinates(["a"], "abc"), "`mass_matrix`"),
+        (lambda b, m: b.coordinates(None, [[1.0]]), "`names`"),
+        (lambda b, m: b.coordinates("ab", [[1.0, 0.0], [0.0, 1.0]]), "`names`"),
+        (lambda b, m: b.gap("g2", b.fixed_point(), m.point(), normal="ab"), "`normal`"),
+        (lambda b, m: b.gap("g2", b.fixed_point(), m.point(), offset="a"), "`offset`"),
+        (lambda b, m: b.gap("g2", b.fixed_point(), m.point(), tangent="ab"), "`tangent`"),
+        (lambda b, m: b.gap("g2", "ground", m.point()), "`a`"),
+        (lambda b, m: b.linear_gap("g2", "y"), "`weights`"),
+        (lambda b, m: b.linear_gap("g2", {"y": "a"}), "`weights`"),
+        (lambda b, m: b.linear_gap("g2", {"y": 1.0}, constant="a"), "`constant`"),
+        (lambda b, m: b.linear_gap("g2", {"y": 1.0}, tangent={"y": "a"}), "`tangent`"),
+        (lambda b, m: b.disk_line_gap("g2", m, 1.0, point="ab"), "`point`"),
+        (lambda b, m: b.disk_line_gap("g2", "m", 1.0), "`disk`"),
+        (lambda b, m: b.disk_gap("g2", m, 1.0, None, 1.0), "`b`"),
+        (lambda b, m: b.constant_force("f", [1.0]), "`force`"),
+        (lambda b, m: b.spring("s", "floor", "a"), "`stiffness`"),
+        (lambda b, m: b.spring("s", "floor", 1.0, None), "`rest`"),
+        (lambda b, m: b.spring("s", ["floor"], 1.0), "unknown gap"),
+        (lambda b, m: b.damper("d", "floor", "a"), "`damping`"),
+        (lambda b, m: b.gap_force("gf", "floor", None), "`law`"),
+        (lambda b, m: b.user_force("uf", lambda q, u, t: q, None), "`acts_on`"),
+        (lambda b, m: b.unilateral("c2", ["floor"]), "`gap`"),
+    ],
+)
+def test_bad_scene_input_is_a_model_error_that_names_it(add, named):
+    b, m = _ball_builder()
+    add(b, m)
+    with pytest.raises(nsdyn.ModelError, match=re.escape(named)):
+        b.build()
+
+
+@pytest.mark.parametrize(
+    "call, named",
+    [
+        (lambda b, m: b.fixed_point("a", 0.0), "`x`"),
+        (lambda b, m: m.point(None, 0.0), "`dx`"),
+        (lambda b, m: b.initial(q=[1.0]), "`q`"),
+    ],
+)
+def test_bad_builder_arguments_are_parameter_errors(call, named):
+    b, m = _ball_builder()
+    with pytest.raises(nsdyn.ParameterError, match=re.escape(named)):
+        call(b, m)
+
+
+@pytest.mark.parametrize(
+    "kwargs, named",
+    [
+        (dict(t_end=1.0, t0="a"), "`t0`"),
+        (dict(t_end=1.0, t0=None), "`t0`"),
+        (dict(t_end=1.0, t0=float("nan")), "`t0`"),
+        (dict(dt=1e-300, t_end=1e300), "`dt`"),
+        (dict(steps=3, q0="a"), "`q0`"),
+        (dict(steps=3, q0={"y": "a"}), "`q0`"),
+    ],
+)
+def test_bad_run_arguments_are_parameter_errors(kwargs, named):
+    scene = _ball_builder()[0].build()
+    kwargs = dict(dict(dt=1e-3), **kwargs)
+    with pytest.raises(nsdyn.ParameterError, match=re.escape(named)):
+        nsdyn.simulate(scene, **kwargs)
+
+
+def test_a_scene_that_is_not_one_is_a_parameter_error():
+    from nsdyn.periodic import prepare, run_periodic
+
+    for call in (
+        lambda: nsdyn.simulate(None, dt=1e-3, steps=1),
+        lambda: nsdyn.MoreauMidpoint("bouncing_ball", 1e-3),
+        lambda: run_periodic(None),
+        lambda: prepare("wrmma"),
+    ):
+        with pytest.raises(nsdyn.ParameterError, match="`scene`"):
+            call()
+
+
+@pytest.mark.parametrize(
+    "args", [dict(a="a"), dict(q1=None), dict(q2=float("nan")), dict(q2=0.0), dict(q1=-3.0)]
+)
+def test_rational_attraction_refuses_bad_coefficients(args):
+    values = dict(dict(a=1.0, q1=1.0, q2=1.0), **args)
+    with pytest.raises(nsdyn.ParameterError, match="RationalAttraction"):
+        nsdyn.RationalAttraction(**values)
+
+
+def test_a_huge_hammer_count_is_refused_before_building():
+    from nsdyn.modelfile import load_model
+
+    with pytest.raises(nsdyn.ParameterError, match="`n_hammers`"):
+        load_model("wrmma").build(n_hammers=10**9)
+
+
+@pytest.mark.parametrize("name", ["enum", "lemke", "pgs", "newton-fb"])
+def test_lcp_data_that_are_not_real_numbers_are_parameter_errors(name):
+    from nsdyn.solvers import get_solver
+
+    solver = get_solver(name)
+    M, q = np.array([[2.0, 1.0], [1.0, 2.0]]), np.array([-1.0, -1.0])
+    for args, named in (
+        (("a", q), "`M`"),
+        ((M, ["a", "b"]), "`q`"),
+        ((M.astype(complex), q), "`M`"),
+        ((M, q, "a"), "`z0`"),
+    ):
+        with pytest.raises(nsdyn.ParameterError, match=re.escape(named)):
+            solver.solve(*args)
+    with pytest.raises(nsdyn.ParameterError, match="`M`"):
+        solver.solve_batch("a", q[None])
+
+
+def test_the_python_path_checks_the_warm_start_too():
+    from nsdyn.solvers import available, get_solver
+
+    solver = get_solver("qp:osqp") if "qp:osqp" in available() else None
+    if solver is None:
+        pytest.skip("qp:osqp is not installed")
+    with pytest.raises(nsdyn.ParameterError, match="`z0`"):
+        solver.solve(np.eye(2), -np.ones(2), np.zeros(3))
+
+
+@pytest.mark.parametrize(
+    "kwargs, named",
+    [
+        (dict(n_normal=5), "`n_normal`"),
+        (dict(n_normal=-1), "`n_normal`"),
+        (dict(G=np.eye(3)), "`G`"),
+        (dict(c=np.zeros((2, 1))), "`c`"),
+        (dict(mu=[-0.5]), "`mu`"),
+        (dict(mu=[0.5, 0.5]), "`mu`"),
+        (dict(mu=[float("nan")]), "`mu`"),
+        (dict(normal_of=[7]), "`normal_of`"),
+        (dict(normal_of=[-1], bound=[float("nan")]), "`bound`"),
+        (dict(sign=[0.5]), "`sign`"),
+        (dict(G="ab"), "`G`"),
+    ],
+)
+def test_a_contact_problem_from_arrays_is_checked(kwargs, named):
+    from nsdyn.contact_problem import ContactProblem
+
+    args = dict(G=np.array([[2.0, 0.5], [0.5, 1.0]]), c=np.array([-1.0, 0.5]), n_normal=1, mu=[0.5])
+    args.update(kwargs)
+    with pytest.raises(nsdyn.ParameterError, match=re.escape(named)):
+        ContactProblem.from_arrays(args.pop("G"), args.pop("c"), args.pop("n_normal"), **args)
+
+
+def test_a_non_finite_delassus_matrix_is_named():
+    from nsdyn.solvers import get_solver
+
+    from nsdyn.contact_problem import ContactProblem
+
+    problem = ContactProblem.from_arrays(np.full((2, 2), np.nan), np.array([-1.0, 0.5]), 1, mu=[0.5])
+    with pytest.raises(nsdyn.ParameterError, match="`G`"):
+        get_solver("enum").solve_contact(problem)
+
+
+@pytest.mark.parametrize(
+    "kwargs, named",
+    [
+        (dict(grid=[1, 2]), "`grid`"),
+        (dict(grid={"B": 1e-3}), "'B'"),
+        (dict(fixed=[1]), "`fixed`"),
+        (dict(checkpoint_dir=3), "`checkpoint_dir`"),
+        (dict(on_branch=3), "`on_branch`"),
+    ],
+)
+def test_bad_sweep_arguments_are_parameter_errors_before_any_run(kwargs, named):
+    from nsdyn.sweep import sweep
+
+    settings = dict(transient_periods=0, record_periods=1, steps_per_period=10, backend="python")
+    with pytest.raises(nsdyn.ParameterError, match=re.escape(named)):
+        sweep("wrmma", "f_ratio", [1.0], **settings, **kwargs)

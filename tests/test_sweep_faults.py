@@ -133,13 +133,13 @@ def test_jobs_and_scheduler_together_are_refused(tmp_path, capsys):
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_a_step_failure_in_a_branch_is_one_line_naming_the_branch_and_value(tmp_path, capsys, jobs):
     # a StepFailure crosses from a worker process to the parent (it pickles with its t and active)
-    argv = ["sweep", "twin_hammer", "--sweep", "f_ratio=0.9:1.0:0.1", "--grid", "B=5e-3,1e300",
+    argv = ["sweep", "twin_hammer", "--sweep", "f_ratio=0.9:1.0:0.1", "--grid", "B=5e-3,1e154",
             "--transient-periods", "1", "--record-periods", "1", "--steps-per-period", "100",
             "--backend", "python", "--jobs", jobs, "--out", str(tmp_path / "x.csv")]  # fmt: skip
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "non-finite" in err  # numpy's overflow warnings do not precede it
-    assert "branch 'twin_hammer f_ratio up B=1e+300' at f_ratio = 0.9" in err
+    assert "branch 'twin_hammer f_ratio up B=1e+154' at f_ratio = 0.9" in err
     # the branch that finished is kept, and the line says where (with two workers, only if it finished
     # before the failure stopped the pool)
     note = f"the 2 values done, of 1 branch(es), are written to {str(tmp_path / 'x.partial.csv')!r}"
