@@ -541,6 +541,7 @@ def test_bad_run_arguments_are_parameter_errors(kwargs, named):
 
 
 def test_a_scene_that_is_not_one_is_a_parameter_error():
+    from nsdyn import compiled
     from nsdyn.periodic import prepare, run_periodic
 
     for call in (
@@ -548,6 +549,10 @@ def test_a_scene_that_is_not_one_is_a_parameter_error():
         lambda: nsdyn.MoreauMidpoint("bouncing_ball", 1e-3),
         lambda: run_periodic(None),
         lambda: prepare("wrmma"),
+        lambda: compiled.simulate(None, dt=1e-3, steps=1),
+        lambda: compiled.supports(None, "enum"),
+        lambda: compiled.explain("ball"),
+        lambda: compiled.build(None),
     ):
         with pytest.raises(nsdyn.ParameterError, match="`scene`"):
             call()

@@ -74,7 +74,7 @@ from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, available, get_solver, solver_class
 from nsdyn.solvers.kernels import Code, jit
 from nsdyn.stability import check_step, initially_stuck
-from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording, check_stuck
+from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording, check_scene, check_stuck
 
 from . import emitters
 from .cache import cache_dir, compile_lock, counters, library_hash, load_source
@@ -157,6 +157,7 @@ def explain(
     -------
     list of str
     """
+    check_scene(scene)
     reasons = []
     if theta is not None:
         reasons.append(f"the theta method for springs and dampers (theta = {theta!r}) has no compiled form")
@@ -466,6 +467,7 @@ def build(
         If the scene or the solver has a part without a compiled form (the
         message names it).
     """
+    check_scene(scene)
     reasons = explain(scene, solver, fallback)
     if reasons:
         raise Unsupported("; ".join(reasons))
@@ -631,6 +633,7 @@ def run_periodic(
     PeriodicResult
         With ``settings["backend"] == "compiled"``.
     """
+    check_scene(scene)
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     from nsdyn.periodic import check_periods
@@ -660,6 +663,7 @@ def periodic_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> K
     ParameterError
         If the scene declares no forcing period.
     """
+    check_scene(scene)
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     return _build(scene, solver, None, "periodic")
@@ -684,6 +688,7 @@ def simulate(
 
     ``settings["path"]`` is ``"compiled"``.
     """
+    check_scene(scene)
     dt, steps = check_duration(dt, t_end, steps, t0)
     n_steps, t0, record_every = check_recording(steps, t0, record_every, record_impulses)
     check_step(scene, dt)
