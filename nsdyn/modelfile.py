@@ -22,10 +22,18 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 from nsdyn.errors import ModelError, ParameterError
 from nsdyn.scene import Scene
 
 __all__ = ["Model", "load_model", "parse_assignments", "bundled_models"]
+
+
+def _is_number(value: Any) -> bool:
+    """True for an int or float (numpy's included), False for a bool, a string, None, ..."""
+    number = isinstance(value, (int, float, np.integer, np.floating))
+    return number and not isinstance(value, (bool, np.bool_))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +65,14 @@ class Model:
             items = value if isinstance(value, (tuple, list)) else (value,)
             if any(isinstance(v, float) and not math.isfinite(v) for v in items):
                 raise ParameterError(f"parameter `{key}` of model {self.name!r} is {value!r}")
+            default = self.defaults[key]
+            numeric = isinstance(default, (int, float)) and not isinstance(default, bool)
+            if numeric and not all(_is_number(v) for v in items):
+                # a number, or (for a parameter given per part) a list of numbers, as --set gives it
+                raise ParameterError(
+                    f"parameter `{key}` of model {self.name!r} must be a number (its default is "
+                    f"{default!r}), got {value!r}"
+                )
         scene = self.module.build(**parameters)
         if not isinstance(scene, Scene):
             raise ModelError(f"build() of model {self.name!r} returned {type(scene).__name__}, not a Scene")

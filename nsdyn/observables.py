@@ -29,6 +29,8 @@ import enum
 
 import numpy as np
 
+from nsdyn.errors import ParameterError
+
 __all__ = [
     "Observable",
     "Extremum",
@@ -75,6 +77,22 @@ class PeriodRecord:
     period: float
 
 
+def _enum(owner: str, field: str, cls: type[enum.Enum], value) -> enum.Enum:
+    """``value`` as a member of ``cls`` (a member, or its value such as ``"min"``)."""
+    try:
+        return cls(value)
+    except ValueError:
+        raise ParameterError(
+            f"{owner}: `{field}` must be one of {[m.value for m in cls]} ({cls.__name__}), got {value!r}"
+        ) from None
+
+
+def _names(owner: str, **fields) -> None:
+    for field, value in fields.items():
+        if not isinstance(value, str) or not value:
+            raise ParameterError(f"{owner}: `{field}` must be a non-empty string, got {value!r}")
+
+
 class Observable:
     """Base class: ``name``, ``unit`` and ``evaluate(scene, record) -> float``."""
 
@@ -94,6 +112,9 @@ class MeanVelocity(Observable):
     unit: str = "m/s"
     description: str = ""
 
+    def __post_init__(self) -> None:
+        _names("MeanVelocity", name=self.name, coordinate=self.coordinate)
+
     def evaluate(self, scene, record):
         i = scene.index(self.coordinate)
         return float(record.q[-1, i] - record.q[0, i]) / record.period
@@ -108,6 +129,15 @@ class GapExtremum(Observable):
     which: Extremum = Extremum.MIN
     unit: str = "m"
     description: str = ""
+
+    def __post_init__(self) -> None:
+        _names("GapExtremum", name=self.name, gap=self.gap)
+        which = _enum(f"GapExtremum {self.name!r}", "which", Extremum, self.which)
+        if which not in (Extremum.MIN, Extremum.MAX):
+            raise ParameterError(
+                f"GapExtremum {self.name!r}: `which` must be 'min' or 'max', got {self.which!r}"
+            )
+        object.__setattr__(self, "which", which)
 
     def evaluate(self, scene, record):
         gap = scene.gaps[self.gap]
@@ -128,6 +158,11 @@ class VelocityExtremum(Observable):
     unit: str = "m/s"
     description: str = ""
 
+    def __post_init__(self) -> None:
+        _names("VelocityExtremum", name=self.name, coordinate=self.coordinate)
+        which = _enum(f"VelocityExtremum {self.name!r}", "which", Extremum, self.which)
+        object.__setattr__(self, "which", which)
+
     def evaluate(self, scene, record):
         v = record.u[1:, scene.index(self.coordinate)]
         if self.which is Extremum.MAX_ABS:
@@ -143,6 +178,9 @@ class ImpactCount(Observable):
     contact: str
     unit: str = "1"
     description: str = ""
+
+    def __post_init__(self) -> None:
+        _names("ImpactCount", name=self.name, contact=self.contact)
 
     def evaluate(self, scene, record):
         j = [c.name for c in scene.contacts].index(self.contact)
@@ -184,6 +222,14 @@ class Aggregate(Observable):
     unit: str = ""
     description: str = ""
     keep_parts: bool = True
+
+    def __post_init__(self) -> None:
+        _names("Aggregate", name=self.name)
+        owner = f"Aggregate {self.name!r}"
+        if isinstance(self.parts, str) or not isinstance(self.parts, (tuple, list)):
+            raise ParameterError(f"{owner}: `parts` must be a tuple of observable names, got {self.parts!r}")
+        object.__setattr__(self, "parts", tuple(self.parts))
+        object.__setattr__(self, "how", _enum(owner, "how", Aggregation, self.how))
 
     def combine(self, columns: tuple[str, ...], values: np.ndarray) -> np.ndarray:
         """This aggregate of the columns ``values[:, columns.index(part)]``.

@@ -653,3 +653,39 @@ def test_bad_sweep_arguments_are_parameter_errors_before_any_run(kwargs, named):
     settings = dict(transient_periods=0, record_periods=1, steps_per_period=10, backend="python")
     with pytest.raises(nsdyn.ParameterError, match=re.escape(named)):
         sweep("wrmma", "f_ratio", [1.0], **settings, **kwargs)
+
+
+def test_an_extremum_or_aggregation_given_by_its_value_is_that_one():
+    from nsdyn.observables import Aggregate, Aggregation, Extremum, GapExtremum, VelocityExtremum
+
+    # "min" used to fail `which is Extremum.MIN` and so gave the maximum, without a word
+    assert GapExtremum("g", "floor", "min").which is Extremum.MIN
+    assert VelocityExtremum("v", "y", "max_abs").which is Extremum.MAX_ABS
+    assert Aggregate("a", ["p", "q"], "max").how is Aggregation.MAX
+
+
+@pytest.mark.parametrize(
+    "make, named",
+    [
+        (lambda o: o.GapExtremum("g", "floor", "median"), "`which`"),
+        (lambda o: o.GapExtremum("g", "floor", o.Extremum.MAX_ABS), "`which`"),
+        (lambda o: o.VelocityExtremum("v", "y", 3), "`which`"),
+        (lambda o: o.Aggregate("a", ("p", "q"), "median"), "`how`"),
+        (lambda o: o.Aggregate("a", "gap_min"), "`parts`"),
+        (lambda o: o.MeanVelocity(None, "y"), "`name`"),
+        (lambda o: o.ImpactCount("i", 3), "`contact`"),
+    ],
+)
+def test_bad_observables_are_parameter_errors(make, named):
+    from nsdyn import observables
+
+    with pytest.raises(nsdyn.ParameterError, match=re.escape(named)):
+        make(observables)
+
+
+@pytest.mark.parametrize("value", ["a", None, [1.0, "b"]])
+def test_a_model_parameter_that_is_not_a_number_is_named(value):
+    from nsdyn.modelfile import load_model
+
+    with pytest.raises(nsdyn.ParameterError, match="`m`"):
+        load_model("bouncing_ball").build(m=value)
