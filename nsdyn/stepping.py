@@ -23,6 +23,7 @@ import dataclasses
 import functools
 import inspect
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -86,6 +87,27 @@ def check_recording(
     if not isinstance(t0, (int, float, np.floating)) or not math.isfinite(t0):
         raise ParameterError(f"`t0` must be finite, got {t0!r}")
     return n_steps, float(t0), record_every
+
+
+def check_record_size(
+    n_steps: int, record_every: int, n: int, n_contacts: int, record_impulses: bool
+) -> None:
+    """Refuse a run whose recording would take more than half of this machine's memory (before
+    anything is allocated: the allocation would fail, or swap, only after the setup)."""
+    rows = n_steps // record_every + 2
+    need = 8 * rows * (2 * n + 1)
+    if record_impulses:
+        need += n_steps * n_contacts * 18  # two float impulses, the active and stuck flags
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        memory = 0
+    if memory and need > memory // 2:
+        raise ParameterError(
+            f"recording `steps` = {n_steps} with `record_every` = {record_every} needs "
+            f"{need / 2**30:.3g} GiB, more than half of this machine's {memory / 2**30:.1f} GiB: "
+            "give fewer steps or a larger `record_every`"
+        )
 
 
 def check_duration(dt: Any, t_end: Any, steps: Any, t0: Any) -> tuple[float, int]:
@@ -522,6 +544,7 @@ class MoreauMidpoint:
         """
         n_steps, t0, record_every = check_recording(n_steps, t0, record_every, record_impulses)
         scene = self.scene
+        check_record_size(n_steps, record_every, scene.n, len(scene.contacts), record_impulses)
         q = scene._state(q0, scene.q0, "q0")
         u = scene._state(u0, scene.u0, "u0")
         if stuck0 is not None:

@@ -689,3 +689,13 @@ def test_a_model_parameter_that_is_not_a_number_is_named(value):
 
     with pytest.raises(nsdyn.ParameterError, match="`m`"):
         load_model("bouncing_ball").build(m=value)
+
+
+@pytest.mark.parametrize("path", ["python", "compiled"])
+def test_a_recording_beyond_the_memory_is_refused_before_allocating(path):
+    from nsdyn import compiled
+
+    scene = _ball_builder()[0].build()
+    run = nsdyn.simulate if path == "python" else compiled.simulate
+    with pytest.raises(nsdyn.ParameterError, match="`record_every`"):
+        run(scene, dt=1e-3, steps=10**15)

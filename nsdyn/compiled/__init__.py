@@ -74,7 +74,14 @@ from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, available, get_solver, solver_class
 from nsdyn.solvers.kernels import Code, jit
 from nsdyn.stability import check_step, initially_stuck
-from nsdyn.stepping import DEFAULT_SOLVER, check_duration, check_recording, check_scene, check_stuck
+from nsdyn.stepping import (
+    DEFAULT_SOLVER,
+    check_duration,
+    check_record_size,
+    check_recording,
+    check_scene,
+    check_stuck,
+)
 
 from . import emitters
 from .cache import cache_dir, compile_lock, counters, library_hash, load_source
@@ -691,6 +698,7 @@ def simulate(
     check_scene(scene)
     dt, steps = check_duration(dt, t_end, steps, t0)
     n_steps, t0, record_every = check_recording(steps, t0, record_every, record_impulses)
+    check_record_size(n_steps, record_every, scene.n, len(scene.contacts), record_impulses)
     check_step(scene, dt)
     kernel = build(scene, solver, fallback, kind="trajectory")
     q = scene._state(q0, scene.q0, "q0")
