@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from nsdyn.errors import ModelError, ParameterError
+from nsdyn.errors import ModelError, NsdynError, ParameterError
 from nsdyn.scene import Scene
 
 __all__ = ["Model", "load_model", "parse_assignments", "bundled_models"]
@@ -218,6 +218,12 @@ def load_model(model: str | Path | ModuleType | Model) -> Model:
             except SyntaxError as exc:
                 where = f"{exc.msg} (line {exc.lineno})"
                 raise ModelError(f"model file {text!r} does not parse: {where}") from None
+            except NsdynError:
+                raise
+            except Exception as exc:  # the file's own code failed as it was run
+                raise ModelError(
+                    f"model file {text!r} failed as it was loaded: {type(exc).__name__}: {exc}"
+                ) from exc
         else:
             if text not in bundled_models():
                 raise ModelError(

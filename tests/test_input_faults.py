@@ -699,3 +699,12 @@ def test_a_recording_beyond_the_memory_is_refused_before_allocating(path):
     run = nsdyn.simulate if path == "python" else compiled.simulate
     with pytest.raises(nsdyn.ParameterError, match="`record_every`"):
         run(scene, dt=1e-3, steps=10**15)
+
+
+def test_a_model_file_that_fails_as_it_is_loaded_is_a_model_error(tmp_path):
+    from nsdyn.modelfile import load_model
+
+    path = tmp_path / "broken.py"
+    path.write_text("raise RuntimeError('boom')\n")
+    with pytest.raises(nsdyn.ModelError, match="broken.py.*RuntimeError: boom"):
+        load_model(str(path))
