@@ -54,7 +54,8 @@ def check_scene(scene: Any) -> None:
 
 def check_dt(dt: Any) -> float:
     """Validate a time step [s]."""
-    if not isinstance(dt, (int, float, np.floating)) or not math.isfinite(dt) or dt <= 0:
+    number = isinstance(dt, (int, float, np.floating)) and not isinstance(dt, bool)
+    if not number or not math.isfinite(dt) or dt <= 0:
         raise ParameterError(f"`dt` must be a finite number > 0 [s], got {dt!r}")
     return float(dt)
 

@@ -529,6 +529,7 @@ def test_bad_builder_arguments_are_parameter_errors(call, named):
         (dict(t_end=1.0, t0=None), "`t0`"),
         (dict(t_end=1.0, t0=float("nan")), "`t0`"),
         (dict(dt=1e-300, t_end=1e300), "`dt`"),
+        (dict(dt=True, steps=1), "`dt`"),
         (dict(steps=3, q0="a"), "`q0`"),
         (dict(steps=3, q0={"y": "a"}), "`q0`"),
     ],
