@@ -1223,13 +1223,25 @@ class SweepResult:
                 )
             col = self.columns[name]
             if col.dtype.kind == "f":
-                mask &= np.isclose(col, float(value), rtol=1e-12, atol=0.0)
+                match = np.isclose(col, float(value), rtol=1e-12, atol=0.0)
             else:
-                mask &= col == value
+                match = col == value
+            if not np.any(match):  # a value off the grid selects nothing: say so, not an empty table
+                raise ParameterError(
+                    f"the grid parameter {name!r} has no value {value!r}; its values are "
+                    f"{sorted(set(col.tolist()))}"
+                )
+            mask &= match
         return mask
 
     def select(self, direction: str | None = None, **grid: Any) -> dict[str, np.ndarray]:
-        """The rows of one direction and/or grid combination, as a dict of columns."""
+        """The rows of one direction and/or grid combination, as a dict of columns.
+
+        Raises
+        ------
+        ParameterError
+            For a name that is not a grid parameter, or a value that is not on the grid.
+        """
         mask = self._mask(direction, grid)
         return {k: v[mask] for k, v in self.columns.items()}
 

@@ -202,6 +202,8 @@ def test_result_columns_and_csv_round_trip(tmp_path):
         result.branch("up", B=3e-3)
     with pytest.raises(ParameterError, match="not a grid parameter"):
         result.select(beta=1.0)
+    with pytest.raises(ParameterError, match=r"'B' has no value 0.003; its values are \[0.002, 0.005\]"):
+        result.select("up", B=3e-3)  # off the grid: an error, not an empty table
     back = read_csv(result.to_csv(tmp_path / "s.csv"))
     assert list(back) == result.header
     for name, col in result.columns.items():
