@@ -635,7 +635,12 @@ def refine_scaled(M, q, z):
     Solve on the support ``{z > w}``; keep the point if its residual is not
     larger; then solve on the support it suggests, up to :data:`REFINE_ROUNDS`
     more times, while the support changes and the residual strictly decreases
-    (the primal-dual active-set iteration).
+    (the primal-dual active-set iteration). A first solve that is worse than
+    ``z`` still sets the next support (``z`` is kept unless a later solve is
+    better): a candidate whose support is wrong on a row (an interior-point
+    answer with ``z_i`` above a small ``w_i`` where the solution has ``z_i = 0``)
+    gives a first solve that is clipped at ``z_i = 0`` with ``w_i > 0``, and the
+    support of that point is the right one.
     """
     n = q.shape[0]
     if n == 0:
@@ -648,6 +653,8 @@ def refine_scaled(M, q, z):
     best_r = natural_map(M, q, best, w)
     if best_r == 0.0:
         return False
+    cur = best.copy()
+    wcur = w.copy()
     cand = np.empty(n)
     wc = np.empty(n)
     support = np.zeros(n, dtype=np.bool_)
@@ -656,24 +663,27 @@ def refine_scaled(M, q, z):
         if rounds > 0:
             same = True
             for i in range(n):
-                if (best[i] > w[i]) != support[i]:
+                if (cur[i] > wcur[i]) != support[i]:
                     same = False
             if same:
                 break  # the same support gives the same point
         for i in range(n):
-            support[i] = best[i] > w[i]
-        if not support_solve(M, q, best, w, cand):
+            support[i] = cur[i] > wcur[i]
+        if not support_solve(M, q, cur, wcur, cand):
             break
         r = natural_map(M, q, cand, wc)
         if not math.isfinite(r):
             break
-        if not (r < best_r or (rounds == 0 and r <= best_r)):
-            break
-        copy_into(best, cand)
-        copy_into(w, wc)
-        best_r = r
-        improved = True
-        if best_r == 0.0:
+        copy_into(cur, cand)
+        copy_into(wcur, wc)
+        if r < best_r or (rounds == 0 and r <= best_r):
+            copy_into(best, cand)
+            copy_into(w, wc)
+            best_r = r
+            improved = True
+            if best_r == 0.0:
+                break
+        elif rounds > 0:
             break
     if improved:
         copy_into(z, best)

@@ -330,6 +330,55 @@ def test_enumeration_keeps_the_polished_point_without_polishing_it(problem):
         np.testing.assert_allclose(polished, plain, rtol=0.0, atol=1e-12 * scale)
 
 
+# An SPD LCP of order 8 (cond 175) and Clarabel's answer to its QP: within Clarabel's
+# tolerances, but with z_3 = 6.1e-5 above w_3 = 2.5e-6 where the solution has z_3 = 0 (and
+# a degenerate row 5), so its support is wrong on row 3.
+_IP_M = np.array([
+    [0.6298993219096235, 0.19245002977890849, -0.15192011241576797, -0.00029476385727920912,
+     -0.2062925932193923, -0.07355586245961658, -0.042007638248116416, 0.27556244070787145],
+    [0.19245002977890849, 0.48122012758722643, -0.12351924312109348, 0.20742963173325246,
+     0.2014100154477089, 0.15805483337321297, -0.012851252644417896, -0.04679879145573198],
+    [-0.15192011241576797, -0.12351924312109348, 0.37212243921041116, -0.05580940839286396,
+     0.22687085238017454, 0.015528814154908675, -0.1352639511023301, -0.36034176272972135],
+    [-0.00029476385727920912, 0.20742963173325246, -0.05580940839286396, 0.25350949194976746,
+     0.2957408310470534, -0.01650149375965988, -0.04741508340162164, -0.07399655680266971],
+    [-0.2062925932193923, 0.2014100154477089, 0.22687085238017454, 0.2957408310470534,
+     0.8243327156088338, -0.032572358159718845, -0.15732494219438423, -0.2770677529803578],
+    [-0.07355586245961658, 0.15805483337321297, 0.015528814154908675, -0.01650149375965988,
+     -0.032572358159718845, 0.39215526828229313, 0.12228955743880175, -0.16552149352457055],
+    [-0.042007638248116416, -0.012851252644417896, -0.1352639511023301, -0.04741508340162164,
+     -0.15732494219438423, 0.12228955743880175, 0.14598780588985427, 0.13320961332755957],
+    [0.27556244070787145, -0.04679879145573198, -0.36034176272972135, -0.07399655680266971,
+     -0.2770677529803578, -0.16552149352457055, 0.13320961332755957, 0.638880625120107],
+])
+_IP_Q = np.array([-1.0795329216932232, -0.817144158016202, 0.1816455397694758, -0.25963654210956755,
+                  -0.2288420615107596, -0.03907916471636727, 0.15569150836441792, -0.25873153741578186])
+_IP_Z = np.array([1.421806570665191, 1.2716700449115477, 0.8097313825062165, 6.076909234400292e-05,
+                  0.26406526398496455, 5.750753368042271e-05, 0.09039356747542332, 0.4372716673413168])
+
+
+def test_refinement_corrects_a_wrong_support_whose_first_solve_is_worse():
+    """The support solve of an interior-point answer that holds a row with ``z_i > w_i`` where
+    the solution has ``z_i = 0`` is worse than the answer (it pushes ``z_i`` below zero); the
+    active-set iteration goes on from it and reaches the solution, instead of returning the
+    answer unrefined."""
+    from nsdyn.solvers.base import refine_on_support
+
+    assert lcp_residual(_IP_M, _IP_Q, _IP_Z) > 1e-6  # the answer misses the QP family's tol
+    z = refine_on_support(_IP_M, _IP_Q, _IP_Z)
+    assert lcp_residual(_IP_M, _IP_Q, z) <= 1e-15
+    assert z[3] == 0.0 and z[5] == 0.0
+
+
+@pytest.mark.skipif("qp:clarabel" not in available(), reason="clarabel is not installed")
+def test_clarabel_solves_the_spd_problem_whose_answer_has_a_wrong_support():
+    """qp:clarabel claims symmetric positive definite matrices; on this one its answer had
+    a wrong support, and the polish left it at residual 6e-6 > tol (NOT_CONVERGED)."""
+    result = get_solver("qp:clarabel").solve(_IP_M, _IP_Q)
+    assert result.ok
+    assert result.residual <= 1e-15
+
+
 @st.composite
 def rank_deficient_systems(draw):
     """A square ``B`` of order n and rank k <= n (singular values 1 to 1e3 and zeros), and ``r``."""
