@@ -35,8 +35,12 @@ def impacts(traj) -> int:
     return int((traj.active[1:] & ~traj.active[:-1] & (traj.impulse_normal[1:] > 0)).sum())
 
 
-def assert_agree(scene, solver: str, dt: float, steps: int):
-    """Both paths over ``steps`` steps: the contract; returns the compiled trajectory."""
+def assert_agree(scene, solver: str, dt: float, steps: int, unique_impulses: bool = True):
+    """Both paths over ``steps`` steps: the contract; returns the compiled trajectory.
+
+    ``unique_impulses=False``: redundant contacts, whose impulses are not unique (the solver's
+    vertex follows the rounding of its data, so each BLAS picks its own); their sum over the
+    contacts is compared instead (the motion, which is unique, is compared as always)."""
     assert compiled.supports(scene, solver), compiled.explain(scene, solver)
     fast = compiled.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True)
     ref = nsdyn.simulate(scene, dt=dt, steps=steps, solver=solver, record_impulses=True)
@@ -47,6 +51,8 @@ def assert_agree(scene, solver: str, dt: float, steps: int):
     scales = {"q": float(np.max(np.abs(ref.q))), "u": max(float(np.max(np.abs(ref.u))), G * dt)}
     for field in ("q", "u", "impulse_normal", "impulse_tangent"):
         a, b = getattr(fast, field), getattr(ref, field)
+        if not unique_impulses and field.startswith("impulse"):
+            a, b = a.sum(axis=1), b.sum(axis=1)
         assert float(np.max(np.abs(a - b))) <= RTOL * max(scales.get(field, impulses), 1e-300), field
     for field in ("steps", "contact_solves", "failures", "fallbacks"):
         assert getattr(fast.stats, field) == getattr(ref.stats, field), field
@@ -347,7 +353,7 @@ def test_a_box_on_65_points_compiles_and_agrees():
         b.unilateral(f"c{i}", gap, restitution=0.5)
     b.constant_force("gravity", {"y": -G})
     b.initial(q={"y": 0.06, "th": 0.05}, u={"th": -1.0})
-    assert_agree(b.build(), "lemke", 1e-3, 200)
+    assert_agree(b.build(), "lemke", 1e-3, 200, unique_impulses=False)
 
 
 def test_a_turning_kernel_names_the_active_contacts_of_a_failed_step():
