@@ -48,6 +48,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nsdyn.checks import real_array
 from nsdyn.errors import ParameterError
 from nsdyn.solvers import kernels
 from nsdyn.solvers.kernels import Code
@@ -126,13 +127,10 @@ class ContactSolution:
 
 def _float_array(name: str, value) -> np.ndarray:
     """``value`` as a float array; a ParameterError naming ``name`` if it holds no real numbers."""
-    try:
-        array = np.asarray(value)
-        if array.dtype.kind not in "biuf":
-            raise TypeError
-        return array.astype(float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"`{name}` must be an array of real numbers, got {value!r}") from None
+    array = real_array(value)
+    if array is None:
+        raise ParameterError(f"`{name}` must be an array of real numbers, got {value!r}")
+    return array
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from nsdyn.checks import real_array
 from nsdyn.errors import ParameterError
 from nsdyn.kinematics import centre_line, rotation_slope, rotation_term
 
@@ -67,13 +68,10 @@ def _coordinate(what: str, value) -> float:
 def _vector2(name: str, what: str, value, kind: str = "a nonzero 2-vector") -> np.ndarray:
     """``value`` as a float array (not checked for shape); a ParameterError with the usual message
     if it holds anything but numbers."""
-    try:
-        array = np.asarray(value)
-        if array.dtype.kind not in "biuf":
-            raise TypeError
-        return array.astype(float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"`{what}` of gap {name!r} must be {kind}, got {value!r}") from None
+    array = real_array(value)
+    if array is None:
+        raise ParameterError(f"`{what}` of gap {name!r} must be {kind}, got {value!r}")
+    return array
 
 
 def _check_body(name: str, what: str, value, point: bool = False) -> None:

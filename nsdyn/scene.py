@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from nsdyn.checks import real_array
 from nsdyn.errors import ModelError, ParameterError
 from nsdyn.forces import (
     ConstantForce,
@@ -225,15 +226,11 @@ class Scene:
                     raise ParameterError(f"`{what}`[{k!r}] must be a number, got {v!r}")
                 out[i] = float(v)
         else:
-            try:
-                out = np.array(value)
-                if out.dtype.kind not in "biuf":
-                    raise TypeError
-                out = out.astype(float)
-            except (TypeError, ValueError):
+            out = real_array(value)
+            if out is None:
                 raise ParameterError(
                     f"`{what}` must be an array of {self.n} numbers or a dict by coordinate, got {value!r}"
-                ) from None
+                )
         if out.shape != (self.n,):
             raise ParameterError(f"`{what}` has shape {out.shape}, expected ({self.n},)")
         if not np.all(np.isfinite(out)):
@@ -414,12 +411,8 @@ class SceneBuilder:
             )
             return
         names = list(names)
-        try:
-            M = np.asarray(mass_matrix)
-            if M.dtype.kind not in "biuf":
-                raise TypeError
-            M = M.astype(float)
-        except (TypeError, ValueError):
+        M = real_array(mass_matrix)
+        if M is None:
             self._problems.append(
                 f"coordinates {names}: `mass_matrix` must be an array of real numbers, got {mass_matrix!r}"
             )

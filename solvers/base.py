@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from nsdyn.checks import real_array
 from nsdyn.errors import ParameterError
 
 from . import kernels
@@ -392,13 +393,10 @@ def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
 def _real_array(name: str, value: Any) -> np.ndarray:
     """``value`` as a C-contiguous float array; a ParameterError naming ``name`` if it holds
     anything but real numbers (a string, an object, a complex number)."""
-    try:
-        array = np.asarray(value)
-        if array.dtype.kind not in "biuf":
-            raise TypeError
-        return np.ascontiguousarray(array, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"`{name}` must be an array of real numbers, got {value!r}") from None
+    array = real_array(value, copy=False)
+    if array is None:
+        raise ParameterError(f"`{name}` must be an array of real numbers, got {value!r}")
+    return np.ascontiguousarray(array)
 
 
 def _lcp_shapes(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:

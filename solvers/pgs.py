@@ -66,6 +66,7 @@ from .kernels import (
     jit,
     lcp_residual,
     lcp_scales,
+    natural_map,
     refine,
     refine_contact,
     usable_start,
@@ -147,28 +148,13 @@ def pgs_kernel(M, q, z, omega, tol, max_iter, scale):
             z[i] = new
         if not np.isfinite(change):
             return PGS_NAN, sweeps, -1
-        if change <= tol * scale and _lcp_res(M, q, z) <= tol * scale:
+        if change <= tol * scale and natural_map(M, q, z, np.empty(n)) <= tol * scale:
             return PGS_SOLVED, sweeps, -1
     # the last sweep's iterate may be a solution whose change was not yet small (a first sweep
     # that lands on it): checked as every other answer is
-    if sweeps > 0 and _lcp_res(M, q, z) <= tol * scale:
+    if sweeps > 0 and natural_map(M, q, z, np.empty(n)) <= tol * scale:
         return PGS_SOLVED, sweeps, -1
     return PGS_MAX_ITER, sweeps, -1
-
-
-@jit
-def _lcp_res(M, q, z):
-    """``max_i |min(z_i, (M z + q)_i)|``, the residual :func:`pgs_kernel` stops on."""
-    n = q.shape[0]
-    res = 0.0
-    for i in range(n):
-        w = q[i]
-        for j in range(n):
-            w += M[i, j] * z[j]
-        r = abs(min(z[i], w))
-        if r > res:
-            res = r
-    return res
 
 
 @jit

@@ -1,0 +1,25 @@
+"""Checks of values handed to nsdyn, shared by the modules that take them."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["real_array"]
+
+
+def real_array(value: Any, copy: bool = True) -> np.ndarray | None:
+    """``value`` as a float array (any shape), or None if it holds anything but real numbers.
+
+    Booleans and integers are converted; a string, an object, a complex number or a ragged
+    sequence gives None, for the caller to name the parameter in its own error. With ``copy``
+    False, a float array is returned as it is (not copied).
+    """
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):  # a ragged sequence
+        return None
+    if array.dtype.kind not in "biuf":
+        return None
+    return array.astype(float, copy=copy)
