@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from nsdyn.solvers import available, get_solver, solver_class
+from nsdyn.solvers import Status, available, get_solver, solver_class
 from nsdyn.solvers.base import lcp_residual, lcp_scale, lcp_scales
 from nsdyn.solvers.kernels import NOT_FINITE
 
@@ -47,7 +47,9 @@ def p_matrix_lcps(draw, tiny=0.0):
     if not symmetric:
         B = _matrix(draw, n, tiny=tiny)
         M = M + draw(st.floats(0.1, 2.0)) * (B - B.T)
-    q = _flush(draw(st.lists(st.floats(-10.0, 10.0), min_size=n, max_size=n)), tiny)
+    # no subnormal entries: the solution of LCP(0.75, -5e-324) is 6.6e-324, between two subnormals,
+    # and no double meets a relative tolerance there (test_a_solution_finer_than_the_doubles_...)
+    q = _flush(draw(st.lists(st.floats(-10.0, 10.0, allow_subnormal=False), min_size=n, max_size=n)), tiny)
     classes = {"P", "monotone", "copositive-plus", "any"}
     if symmetric:
         classes |= {"symmetric-pd", "symmetric-psd"}
@@ -67,7 +69,8 @@ def psd_feasible_lcps(draw, tiny=0.0):
         M = M + (B - B.T)
     support = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     z = np.where(support, np.array(draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))), 0.0)
-    w = np.where(support, 0.0, _flush(draw(st.lists(st.floats(0.0, 3.0), min_size=n, max_size=n)), tiny))
+    w = np.where(support, 0.0, _flush(draw(st.lists(st.floats(0.0, 3.0, allow_subnormal=False), min_size=n,
+                                                        max_size=n)), tiny))
     q = w - M @ z
     classes = {"monotone", "copositive-plus", "any"}
     if symmetric:
@@ -108,6 +111,15 @@ def _run(name, M, q, classes):
 @given(problem=p_matrix_lcps())
 def test_p_matrices(name, problem):
     _run(name, *problem)
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_a_solution_finer_than_the_doubles_is_reported_not_solved(name):
+    """LCP(0.75, -5e-324): the solution 6.6e-324 lies between two subnormal doubles, so no answer
+    meets a relative tolerance; every solver says so (not SOLVED), with a finite answer."""
+    result = get_solver(name).solve(np.array([[0.75]]), np.array([-5e-324]))
+    assert not result.ok and result.status is not Status.SOLVED
+    assert np.all(np.isfinite(result.z)) and np.all(np.isfinite(result.w)) and np.isfinite(result.residual)
 
 
 @pytest.mark.parametrize("name", SOLVERS)
