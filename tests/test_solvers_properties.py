@@ -69,8 +69,7 @@ def psd_feasible_lcps(draw, tiny=0.0):
         M = M + (B - B.T)
     support = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     z = np.where(support, np.array(draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))), 0.0)
-    w = np.where(support, 0.0, _flush(draw(st.lists(st.floats(0.0, 3.0, allow_subnormal=False), min_size=n,
-                                                        max_size=n)), tiny))
+    w = np.where(support, 0.0, _flush(draw(st.lists(st.floats(0.0, 3.0), min_size=n, max_size=n)), tiny))
     q = w - M @ z
     classes = {"monotone", "copositive-plus", "any"}
     if symmetric:
