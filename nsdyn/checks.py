@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
 
-__all__ = ["real_array"]
+__all__ = ["is_number", "machine_memory", "real_array"]
 
 
 def real_array(value: Any, copy: bool = True) -> np.ndarray | None:
@@ -23,3 +24,17 @@ def real_array(value: Any, copy: bool = True) -> np.ndarray | None:
     if array.dtype.kind not in "biuf":
         return None
     return array.astype(float, copy=copy)
+
+
+def is_number(value: Any) -> bool:
+    """True for an int or a float (numpy's included), False for a bool, a string, None, ..."""
+    number = isinstance(value, (int, float, np.integer, np.floating))
+    return number and not isinstance(value, (bool, np.bool_))
+
+
+def machine_memory() -> int:
+    """This machine's physical memory [bytes], 0 where the system does not say (not POSIX)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return 0

@@ -32,6 +32,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from nsdyn.checks import is_number
 from nsdyn.errors import ParameterError
 from nsdyn.geometry import Gap
 from nsdyn.signals import Signal
@@ -234,8 +235,7 @@ class RationalAttraction(GapLaw):
     def __post_init__(self) -> None:
         for name in ("a", "q1", "q2"):
             v = getattr(self, name)
-            number = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-            if not number or not math.isfinite(v):
+            if not is_number(v) or not math.isfinite(v):
                 raise ParameterError(f"`{name}` of RationalAttraction must be a finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
         # the denominator g^2 + q1 g + q2 must stay > 0 for every g >= 0

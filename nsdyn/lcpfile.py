@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nsdyn.checks import machine_memory
 from nsdyn.errors import FileFormatError
 
 __all__ = ["LCPFile", "read_lcp", "parse_lcp"]
@@ -54,10 +55,7 @@ def _is_number(token: str) -> bool:
 def _check_dense_size(tk: _Tokens, n: int) -> None:
     """Refuse an ``n`` whose dense ``M`` would take more than half of this machine's memory."""
     need = 8 * n * n
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
-        memory = 0
+    memory = machine_memory()
     if memory and need > memory // 2:
         raise FileFormatError(
             f"{tk.source}: n = {n} needs a dense {n} x {n} matrix of {need / 2**30:.1f} GiB, "

@@ -22,18 +22,11 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-import numpy as np
-
+from nsdyn.checks import is_number
 from nsdyn.errors import ModelError, NsdynError, ParameterError
 from nsdyn.scene import Scene
 
 __all__ = ["Model", "load_model", "parse_assignments", "bundled_models"]
-
-
-def _is_number(value: Any) -> bool:
-    """True for an int or float (numpy's included), False for a bool, a string, None, ..."""
-    number = isinstance(value, (int, float, np.integer, np.floating))
-    return number and not isinstance(value, (bool, np.bool_))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,7 +60,7 @@ class Model:
                 raise ParameterError(f"parameter `{key}` of model {self.name!r} is {value!r}")
             default = self.defaults[key]
             numeric = isinstance(default, (int, float)) and not isinstance(default, bool)
-            if numeric and not all(_is_number(v) for v in items):
+            if numeric and not all(is_number(v) for v in items):
                 # a number, or (for a parameter given per part) a list of numbers, as --set gives it
                 raise ParameterError(
                     f"parameter `{key}` of model {self.name!r} must be a number (its default is "

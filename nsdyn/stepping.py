@@ -23,11 +23,11 @@ import dataclasses
 import functools
 import inspect
 import math
-import os
 from typing import Any
 
 import numpy as np
 
+from nsdyn.checks import machine_memory
 from nsdyn.contact_problem import ContactProblem, ContactSolution
 from nsdyn.contact_step import Slot, n_sign_candidates, sign_candidate, solve_step, sticking
 from nsdyn.errors import NsdynError, ParameterError, StepFailure
@@ -99,10 +99,7 @@ def check_record_size(
     need = 8 * rows * (2 * n + 1)
     if record_impulses:
         need += n_steps * n_contacts * 18  # two float impulses, the active and stuck flags
-    try:
-        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
-        memory = 0
+    memory = machine_memory()
     if memory and need > memory // 2:
         raise ParameterError(
             f"recording `steps` = {n_steps} with `record_every` = {record_every} needs "
