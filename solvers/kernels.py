@@ -789,7 +789,7 @@ def contact_residual(G, c, nn, bil, mu, nof, bound, sign, imp):
         r = max(r, ri)
     for t in range(m - nn):
         xi = _row_velocity(G, c, imp, nn + t) / v_ref
-        beta = (mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]) / p_ref
+        beta = row_bound(mu[t], sign[t], imp[nof[t]] if nof[t] >= 0 else 0.0, nof[t], bound[t]) / p_ref
         lt = imp[nn + t] / p_ref
         b = abs(beta)
         proj = min(max(lt - xi, -b), b)
@@ -934,7 +934,7 @@ def lcp_unknowns(G, c, nn, bil, mu, nof, bound, sign, v_ref, p_ref, imp):
             z[k] = imp[i] / p_ref
             k += 1
     for t in range(nt):
-        beta = mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]
+        beta = row_bound(mu[t], sign[t], imp[nof[t]] if nof[t] >= 0 else 0.0, nof[t], bound[t])
         z[k] = (beta + imp[nn + t]) / p_ref
         k += 1
     for t in range(nt):
@@ -962,7 +962,7 @@ def impulses(nn, mu, nof, bound, sign, X, x0, p_ref, z, imp):
             s += X[i, j] * z[j]
         imp[i] = s * p_ref
     for t in range(nt):
-        beta = mu[t] * sign[t] * imp[nof[t]] if nof[t] >= 0 else bound[t]
+        beta = row_bound(mu[t], sign[t], imp[nof[t]] if nof[t] >= 0 else 0.0, nof[t], bound[t])
         imp[nn + t] = imp[nn + t] - beta
     return imp
 

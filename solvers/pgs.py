@@ -69,6 +69,7 @@ from .kernels import (
     natural_map,
     refine,
     refine_contact,
+    row_bound,
     usable_start,
 )
 
@@ -210,10 +211,8 @@ def pgs_contact_kernel(G, c, n_normal, bilateral, mu, normal_of, bound, sign, or
                     new = 0.0
             else:
                 t = i - nn
-                if normal_of[t] >= 0:
-                    beta = mu[t] * sign[t] * P[normal_of[t]]
-                else:
-                    beta = bound[t]
+                beta = row_bound(mu[t], sign[t], P[normal_of[t]] if normal_of[t] >= 0 else 0.0,
+                                 normal_of[t], bound[t])
                 if beta < 0.0:
                     beta = 0.0
                 if new > beta:
@@ -248,10 +247,8 @@ def _contact_res(G, c, nn, bilateral, mu, normal_of, bound, sign, P):
             r = abs(xi) if bilateral[i] else abs(min(P[i], xi))
         else:
             t = i - nn
-            if normal_of[t] >= 0:
-                beta = mu[t] * sign[t] * P[normal_of[t]]
-            else:
-                beta = bound[t]
+            beta = row_bound(mu[t], sign[t], P[normal_of[t]] if normal_of[t] >= 0 else 0.0,
+                             normal_of[t], bound[t])
             b = abs(beta)
             proj = min(max(P[i] - xi, -b), b)
             r = max(abs(P[i] - proj), -beta)
