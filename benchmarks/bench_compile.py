@@ -98,8 +98,12 @@ def scene_for(name: str, n: int):
         sides = tuple(1 if i % 2 == 0 else -1 for i in range(n))
         scene = load_model("wrmma").build(B=5e-3, beta=10.0, Fc=0.0, n_hammers=n, side=sides)
         return scene, scene.q0, scene.period / 1000
+    if name == "disks":
+        return disks_in_a_box(n)
+    if name == "comb":
+        return box_on_points(n)
     if name != "springs":
-        raise SystemExit(f"--scene must be chain, springs or wrmma, got {name!r}")
+        raise SystemExit(f"--scene must be chain, springs, wrmma, disks or comb, got {name!r}")
     r, m = 0.01, 0.01  # [m], [kg]
     b = nsdyn.SceneBuilder(f"springs of {n}")
     masses = [b.point_mass(f"m{i}", mass=m, y=f"y{i}") for i in range(n)]
@@ -109,6 +113,52 @@ def scene_for(name: str, n: int):
         gap = b.gap(f"c{i}", masses[i].point(), masses[i + 1].point(), offset=2 * r)
         b.spring(f"k{i}", gap, stiffness=40.0, rest=0.002)  # [N/m], [m]
     b.initial(q={f"y{i}": r + 0.003 + i * (2 * r + 0.002) for i in range(n)})
+    scene = b.build()
+    return scene, scene.q0, DT
+
+
+def disks_in_a_box(n: int, r: float = 0.05):
+    """``n`` turning disks (radius ``r`` [m], 0.1 kg) in a box ``3 n r + 4 r`` wide under gravity, with
+    friction 0.3 and restitution 0.5: each against the floor and both walls, and each pair against
+    each other (``3 n + n (n - 1) / 2`` turning contacts), dropped in a row with spins."""
+    import nsdyn
+
+    width = 3 * n * r + 4 * r  # [m]: room for all on the floor
+    b = nsdyn.SceneBuilder(f"{n} disks in a box")
+    disks = [b.rigid_body(f"d{i}", mass=0.1, inertia=0.5 * 0.1 * r**2, x=f"x{i}", y=f"y{i}", angle=f"t{i}")
+             for i in range(n)]  # fmt: skip
+    walls = {"floor": ((0.0, 0.0), (0.0, 1.0)), "left": ((-width / 2, 0.0), (1.0, 0.0)),
+             "right": ((width / 2, 0.0), (-1.0, 0.0))}  # fmt: skip
+    for i, d in enumerate(disks):
+        for wall, (point, normal) in walls.items():
+            gap = b.disk_line_gap(f"{wall}{i}", d, r, point=point, normal=normal)
+            b.unilateral(f"{wall}{i}", gap, restitution=0.5, friction=0.3)
+        for k in range(i):
+            pair = b.disk_gap(f"d{k}d{i}", disks[k], r, d, r)
+            b.unilateral(f"d{k}d{i}", pair, restitution=0.5, friction=0.3)
+    b.constant_force("gravity", {f"y{i}": -0.1 * 9.81 for i in range(n)})
+    pitch = (width - 2 * r) / max(n, 1)
+    b.initial(q={**{f"x{i}": -width / 2 + r + pitch * (i + 0.5) for i in range(n)},
+                 **{f"y{i}": r + 0.01 + 0.03 * i for i in range(n)}},
+              u={f"t{i}": (-1.0) ** i * 3.0 for i in range(n)})  # fmt: skip
+    scene = b.build()
+    return scene, scene.q0, DT
+
+
+def box_on_points(n: int, half_width: float = 0.2, half_height: float = 0.05):
+    """A rigid box (1 kg) lying on ``n`` points of its bottom side, with Coulomb friction 0.4 and a
+    static coefficient 0.6, released tilted and turning (``n`` turning contacts, redundant once it
+    rests)."""
+    import nsdyn
+
+    b = nsdyn.SceneBuilder(f"box on {n} points")
+    box = b.rigid_body("box", 1.0, (2 * half_width) ** 2 / 12, x="x", y="y", angle="th")
+    for i in range(n):
+        s = -half_width + 2 * half_width * i / max(n - 1, 1)
+        gap = b.gap(f"c{i}", b.fixed_point(), box.point(s, -half_height))
+        b.unilateral(f"c{i}", gap, restitution=0.3, friction=0.4, static_friction=0.6)
+    b.constant_force("gravity", {"y": -9.81})
+    b.initial(q={"y": half_height + 0.01, "th": 0.05}, u={"x": 0.2, "th": -1.0})
     scene = b.build()
     return scene, scene.q0, DT
 
@@ -157,7 +207,7 @@ def measure(n: int, solver: str, mode: str = "auto", scene: str = "chain", steps
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="cold compile time and memory of the ball chain's kernel")
     p.add_argument("--n", default="1-64", help="numbers of balls: 1-64 or 1,2,4 (default 1-64)")
-    p.add_argument("--scene", choices=["chain", "springs", "wrmma"], default="chain")
+    p.add_argument("--scene", choices=["chain", "springs", "wrmma", "disks", "comb"], default="chain")
     p.add_argument("--solver", default="enum")
     p.add_argument("--per-step", action="store_true", help="also the kernel's CPU ns per step")
     p.add_argument(

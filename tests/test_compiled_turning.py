@@ -56,7 +56,8 @@ def assert_agree(scene, solver: str, dt: float, steps: int, unique_impulses: boo
         assert float(np.max(np.abs(a - b))) <= RTOL * max(scales.get(field, impulses), 1e-300), field
     for field in ("steps", "contact_solves", "failures", "fallbacks"):
         assert getattr(fast.stats, field) == getattr(ref.stats, field), field
-    assert impacts(fast) == impacts(ref)
+    if unique_impulses:  # (which of redundant contacts takes an impulse as it closes is not unique)
+        assert impacts(fast) == impacts(ref)
     return fast
 
 
@@ -421,3 +422,72 @@ def test_numba_compiles_a_kernel_with_a_raised_recursion_limit(monkeypatch):
     second.go.set()
     threads[1].join()
     assert second.limit >= package.COMPILE_RECURSION_LIMIT and sys.getrecursionlimit() == before
+
+
+def disks_in_a_box(n: int, r: float = 0.05, width: float = 0.5, mu: float = 0.3) -> nsdyn.Scene:
+    """``n`` spinning disks dropped in a box: each against the floor and both walls, each pair
+    against each other (``3 n + n (n - 1) / 2`` turning contacts with friction and restitution)."""
+    b = nsdyn.SceneBuilder(f"{n} disks in a box")
+    disks = [b.rigid_body(f"d{i}", mass=0.1, inertia=0.5 * 0.1 * r**2, x=f"x{i}", y=f"y{i}", angle=f"t{i}")
+             for i in range(n)]  # fmt: skip
+    walls = {"floor": ((0.0, 0.0), (0.0, 1.0)), "left": ((-width / 2, 0.0), (1.0, 0.0)),
+             "right": ((width / 2, 0.0), (-1.0, 0.0))}  # fmt: skip
+    for i, d in enumerate(disks):
+        for wall, (point, normal) in walls.items():
+            gap = b.disk_line_gap(f"{wall}{i}", d, r, point=point, normal=normal)
+            b.unilateral(f"{wall}{i}", gap, restitution=0.5, friction=mu)
+        for k in range(i):
+            pair = b.disk_gap(f"d{k}d{i}", disks[k], r, d, r)
+            b.unilateral(f"d{k}d{i}", pair, restitution=0.5, friction=mu)
+    b.constant_force("gravity", {f"y{i}": -0.1 * G for i in range(n)})
+    pitch = (width - 2 * r) / n
+    b.initial(q={**{f"x{i}": -width / 2 + r + pitch * (i + 0.5) for i in range(n)},
+                 **{f"y{i}": r + 0.01 + 0.03 * i for i in range(n)}},
+              u={**{f"t{i}": (-1.0) ** i * 3.0 for i in range(n)}, "x0": 1.0})  # fmt: skip
+    return b.build()
+
+
+def box_on_points(n: int, static: float | None = 0.6) -> nsdyn.Scene:
+    """A box tilted and turning, landing on ``n`` points of its bottom side (redundant contacts once
+    it lies flat) with Coulomb friction 0.4 and, by default, a static coefficient 0.6."""
+    b = nsdyn.SceneBuilder(f"box on {n} points")
+    box = b.rigid_body("box", 1.0, 0.4**2 / 12, x="x", y="y", angle="th")
+    for i in range(n):
+        gap = b.gap(f"c{i}", b.fixed_point(), box.point(-0.2 + 0.4 * i / (n - 1), -0.05))
+        b.unilateral(f"c{i}", gap, restitution=0.3, friction=0.4, static_friction=static)
+    b.constant_force("gravity", {"y": -G})
+    b.initial(q={"y": 0.06, "th": 0.05}, u={"x": 0.2, "th": -1.0})
+    return b.build()
+
+
+@pytest.mark.parametrize("solver", ["lemke", "pgs"])
+def test_disks_in_a_box_agree(solver):
+    """Four spinning disks in a box (18 turning contacts: floor, walls and every pair, with friction):
+    they hit the walls and each other, roll and come to rest on both paths alike."""
+    scene = disks_in_a_box(4)
+    assert len(scene.contacts) == 18
+    fast = assert_agree(scene, solver, 1e-3, 600)
+    touched = fast.active.any(axis=0)
+    names = [c.name for c in scene.contacts]
+    assert all(touched[names.index(f"floor{i}")] for i in range(4))
+    assert any(touched[i] for i, n in enumerate(names) if n.startswith("d"))  # two disks met
+    assert np.any(fast.impulse_tangent != 0.0)
+
+
+def test_a_box_on_points_with_static_friction_agrees():
+    """A box on 12 points of its bottom side with static friction: it lands, slides, sticks; the
+    contacts are redundant once it lies flat (so the impulses' sum is compared, and not which
+    contacts stick: the split of a redundant impulse is not unique)."""
+    scene = box_on_points(12)
+    fast = assert_agree(scene, "lemke", 1e-3, 500, unique_impulses=False)
+    assert fast.stuck[-1].any() and abs(fast.u[-1, 0]) < 1e-9  # at rest at the end, stuck
+
+
+def test_the_source_of_a_turning_kernel_does_not_grow_with_its_contacts():
+    """The turning contacts are data and their step loops over it: the kernel of a box on 40 points
+    has the lines of a box on 4 (whose compile took 22 s and 1 GB at 40 points when each contact
+    had its own lines; benchmarks/bench_compile.py --scene comb), and its parameters are the
+    contacts' data."""
+    small, large = (compiled.build(box_on_points(n), "lemke", kind="trajectory") for n in (4, 40))
+    assert len(small.source.splitlines()) == len(large.source.splitlines())
+    assert large.contact_params.size > 5 * small.contact_params.size

@@ -562,8 +562,10 @@ _RECURSION_LOCK = threading.Lock()
 def _deep_recursion():
     """Python's recursion limit raised to :data:`COMPILE_RECURSION_LIMIT` while numba compiles.
 
-    numba's SSA pass recurses along the blocks of a function: the kernel of a few dozen
-    frictional turning contacts (an if-block per row) goes deeper than Python's default limit.
+    numba's SSA pass recurses along the blocks of a function: a kernel with a few thousand
+    blocks (as the turning contacts had, an if-block per row, before their step became loops over
+    their data; a scene with very many branching force elements or observables) goes deeper than
+    Python's default limit.
     The limit is the process's: threads that compile at the same time share one raise, and
     the last to finish restores it.
     """

@@ -71,12 +71,14 @@ the threshold, and its compile time no longer grows with n
 (``benchmarks/bench_compile.py``).
 
 A scene whose contact directions depend on the configuration (a point on a
-turning body, two disks) has no fixed Delassus block: its gaps and the rows of
-``W`` are evaluated at ``q_M`` in the step (the compiled forms of the gap
-classes, :data:`nsdyn.compiled.emitters.GAPS`, calling :mod:`nsdyn.kinematics`
-as the Python path does), the active set's block is formed there and solved by
-:func:`nsdyn.contact_step.solve_step` through a C callback too
-(:func:`nsdyn.compiled.runtime.solve_step_c`, :meth:`_Gen._turning_contacts`).
+turning body, two disks) has no fixed Delassus block: its contacts' gaps are
+data (a block of ``PC``), evaluated with their rows of ``W`` at ``q_M`` in the
+step by loops over the contacts (calling :mod:`nsdyn.kinematics` as the
+Python path does), the active set's
+block is formed there and solved by :func:`nsdyn.contact_step.solve_step`
+through a C callback too (:func:`nsdyn.compiled.runtime.solve_step_c`,
+:meth:`_Gen._turning_contacts`): the kernel has the same lines for any number
+of such contacts.
 
 Static friction (``Contact.static_friction``): the kernel keeps which contacts
 stuck in the last step (the argument ``stk``, read at entry and written back,
@@ -101,6 +103,7 @@ from nsdyn.contact_problem import ContactLCP, ContactProblem
 from nsdyn.contact_step import Slot
 from nsdyn.errors import ParameterError
 from nsdyn.forces import ConstantForce
+from nsdyn.geometry import DiskDiskGap, Gap
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.signals import Signal
 from nsdyn.solvers import kernels as K
@@ -170,6 +173,26 @@ MAX_UNROLLED_LCP = 3
 #: within the machine's noise, because its hammers touch in few steps; a call costs about 1 us
 #: more than unrolled supports in a step that has its set (``benchmarks/bench_compile.py``).
 UNROLL_BUDGET = 16
+
+
+#: The data of a kernel's turning contacts (:meth:`_Gen._turning_contacts`), per contact ``i``:
+#: ``tk[i]`` 0 for a point gap (:class:`~nsdyn.geometry.Gap`: an affine part and rotation
+#: terms; any gap linear in ``q``), 1 for two disks (:class:`~nsdyn.geometry.DiskDiskGap`);
+#: ``tbil``, ``tfr``, ``tgiven`` whether it is bilateral, frictional, has a given normal force;
+#: the affine normal part ``w0`` in compressed rows (entries ``twp[i] .. twp[i + 1] - 1`` of
+#: ``twi``, the coordinates, and ``twv``, the coefficients), the tangent part in ``ttp, tti,
+#: ttv``; the rotation terms in ``trp, tri`` (the angle's coordinate) and ``trv`` (the offset
+#: [m], two entries a term); ``tgeo[7 i:7 i + 7]`` = ``b0`` [m], the normal ``(nx, ny)``, the
+#: tangent ``(tx, ty)`` and the radii ``(Ra, Rb)`` [m]; ``tdix[6 i:6 i + 6]`` the coordinates of
+#: x and y of disk a's centre, of disk b's, of their angles (-1: none), ``tdfx[4 i:4 i + 4]``
+#: the values of the axes without a coordinate [m]; per row kind ``ten``, ``tet`` the
+#: restitutions, ``tvs`` the surface velocity term [m/s], ``tmu``, ``tmus`` the kinetic and
+#: static coefficients, ``ttol`` the activation tolerance [m]; and the columns of ``M^-1`` in
+#: ``tmcp, tmci, tmcv``.
+_TURNING_DATA = {
+    "int": ("tk", "tbil", "tfr", "tgiven", "twp", "twi", "ttp", "tti", "trp", "tri", "tdix", "tmcp", "tmci"),
+    "float": ("twv", "ttv", "trv", "tgeo", "tdfx", "ten", "tet", "tvs", "tmu", "tmus", "ttol", "tmcv"),
+}
 
 
 class _RunTime(Exception):
@@ -849,31 +872,107 @@ class _Gen:
 
         As :meth:`MoreauMidpoint.step <nsdyn.stepping.MoreauMidpoint.step>` with nonlinear gaps:
         the gaps at ``q_M`` decide the active set; the rows of ``W`` of the active contacts
-        (normals, then the tangents of the frictional ones) are evaluated at ``q_M``
-        (:data:`~nsdyn.compiled.emitters.GAPS`, the functions of :mod:`nsdyn.kinematics`); the
+        (normals, then the tangents of the frictional ones) are evaluated at ``q_M``; the
         Delassus block ``G = W^T M^-1 W`` and ``c = W^T u_free + eps W^T u`` are formed in the
-        step and the problem is solved by :func:`nsdyn.contact_step.solve_step`. The arrays of
-        every size the active set can have are made once, at the kernel's start.
+        step and the problem is solved by :func:`nsdyn.contact_step.solve_step` (through the
+        callback :func:`~nsdyn.compiled.runtime.solve_step_c`).
+
+        Every contact's gap is data (:data:`_TURNING_DATA`), with the contacts' restitutions,
+        friction coefficients and tolerances and the columns of ``M^-1``, one block of ``PC``.
+        The step is loops over the contacts and the rows (:meth:`_turning_gap`,
+        :meth:`_turning_row`), the same lines for any number of contacts, so that the kernel's
+        source, compile time and memory do not grow with them. The per-contact state (active,
+        impulses, signs, stuck) is in arrays, as the run-time active set keeps it. The arrays
+        are read in place: a helper function taking them as arguments would count references
+        to each of them at every call, which cost more than the step's arithmetic.
         """
         scene = self.scene
         n, nc = self.n, self.nc
         contacts = scene.contacts
         Minv = scene.inverse_mass
-        qm = self.vars("qm")
-        uni = [i for i, c in enumerate(contacts) if c.kind is ContactKind.UNILATERAL]
         fr = [i for i, c in enumerate(contacts) if c.frictional]
         mmax = nc + len(fr)
-        cols = sorted(set().union(*(self._touches(c.gap, c.name) for c in contacts)))
-        outs = [j for j in range(n) if any(Minv[j, k] != 0.0 for k in cols)]
         self.uses_dynamic = True
+        ints: dict[str, list[int]] = {k: [] for k in _TURNING_DATA["int"]}
+        floats: dict[str, list[float]] = {k: [] for k in _TURNING_DATA["float"]}
+        for key in ("twp", "ttp", "trp"):
+            ints[key].append(0)
+        width = 1
+        for c in contacts:
+            g = c.gap
+            disks = not g.is_linear and type(g) is DiskDiskGap
+            if not g.is_linear and not disks:
+                form = self._gap_form(g, c.name)  # raises Unsupported for a class without a form
+                if type(g) is not Gap:
+                    raise Unsupported(f"{c.name!r}: gap {g.name!r} ({type(g).__name__}) has no compiled form")
+                del form
+            width = max(width, len(self._touches(g, c.name)))
+            ints["tk"].append(int(disks))
+            ints["tbil"].append(int(c.kind is ContactKind.BILATERAL))
+            ints["tfr"].append(int(c.frictional))
+            ints["tgiven"].append(int(c.frictional and c.normal_force is not None))
+            for w, idx, val, ptr in ((g.w0, "twi", "twv", "twp"), (g.tangent_w0, "tti", "ttv", "ttp")):
+                nz = [] if disks else [int(j) for j in np.nonzero(w)[0]]
+                ints[idx].extend(nz)
+                floats[val].extend(float(w[j]) for j in nz)
+                ints[ptr].append(len(ints[idx]))
+            if disks:
+                ints["tdix"].extend(int(v) for v in (*g.centre_index.ravel(), *g.angle_index))
+                floats["tdfx"].extend(float(v) for v in g.centre_fixed.ravel())
+                floats["tgeo"].extend([0.0] * 5 + [float(g.radii[0]), float(g.radii[1])])
+            else:
+                if not g.is_linear:
+                    ints["tri"].extend(int(j) for j in g.rot_index)
+                    floats["trv"].extend(float(v) for v in g.rot_vec.ravel())
+                nx, ny = (float(v) for v in g.normal) if not g.is_linear else (0.0, 0.0)
+                tx, ty = (float(v) for v in g.tangent) if not g.is_linear else (0.0, 0.0)
+                floats["tgeo"].extend([float(g.b0), nx, ny, tx, ty, 0.0, 0.0])
+                ints["tdix"].extend([-1] * 6)
+                floats["tdfx"].extend([0.0] * 4)
+            ints["trp"].append(len(ints["tri"]))
+            floats["ten"].append(float(c.restitution))
+            floats["tet"].append(float(c.tangent_restitution))
+            floats["tvs"].append((1.0 + c.tangent_restitution) * c.surface_velocity if c.frictional else 0.0)
+            floats["tmu"].append(float(c.friction))
+            floats["tmus"].append(float(c.static_coefficient))
+            floats["ttol"].append(float(c.activation_tolerance))
+        # the columns of M^-1: column k's entries tmcp[k] .. tmcp[k + 1] - 1 of tmci (rows), tmcv
+        ints["tmcp"].append(0)
+        for k in range(n):
+            nz = np.nonzero(Minv[:, k])[0]
+            ints["tmci"].extend(int(j) for j in nz)
+            floats["tmcv"].extend(float(Minv[j, k]) for j in nz)
+            ints["tmcp"].append(len(ints["tmci"]))
+        # one block of PC each (the integers exact, far below 2**53), read as views
+        fstart = len(self.cvalues)
+        views = []
+        for name, vals in floats.items():
+            a = len(self.cvalues) - fstart
+            views.append(f"{name} = tF[{a}:{a + len(vals)}]")
+            self.cvalues.extend(vals)
+        fend = len(self.cvalues)
+        istart = fend
+        for name, vals in ints.items():
+            a = len(self.cvalues) - istart
+            views.append(f"{name} = tI[{a}:{a + len(vals)}]")
+            self.cvalues.extend(float(v) for v in vals)
+        n_int = len(self.cvalues) - istart
         n_opt, n_opt2 = len(self.solver.options), len((self.fallback or self.solver).options)
         size_f, size_i = RT.step_blocks(n_opt, n_opt2, mmax, len(fr))
         H = RT.StepHeader
         self.contact_setup = [
+            f"# {nc} contacts with turning gaps, as data",
+            f"tF = PC[{fstart}:{fend}]",
+            f"tI = np.empty({max(n_int, 1)}, dtype=np.int64)",
+            f"for j_t in range({n_int}):",
+            f"    tI[j_t] = int(PC[{istart} + j_t])",
+            *views,
             f"tw_W = np.zeros(({mmax}, {n}))",
             f"tw_MW = np.zeros(({mmax}, {n}))",
             f"tw_e = np.zeros({mmax})",
             f"tw_vs = np.zeros({mmax})",
+            f"tw_nz = np.zeros(({mmax}, {width}), dtype=np.int64)",
+            f"tw_nn = np.zeros({mmax}, dtype=np.int64)",
             # the blocks of the callback solve_step_c (nsdyn.compiled.runtime.step_views)
             f"tw_F = np.zeros({size_f})",
             f"tw_I = np.zeros({size_i}, dtype=np.int64)",
@@ -886,144 +985,226 @@ class _Gen:
             "    tw_F[j_o] = opt[j_o]",
             f"for j_o in range({n_opt2}):",
             f"    tw_F[{n_opt} + j_o] = opt2[j_o]",
-            *(f"rn{i} = 0" for i in range(nc)),
-            *(f"rt{i} = 0" for i in fr),
-        ]
+            f"rn = np.zeros({nc}, dtype=np.int64)",
+            f"rt = np.zeros({nc}, dtype=np.int64)",
+            # the per-contact state: the step's active set is the argument ``act`` itself (so that a
+            # failure reports it), the last step's a copy; the signs are ``sgn``
+            "c_act = act",
+            "c_pa = act.copy()",
+            "c_sg = sgn",
+            f"c_pn = np.zeros({nc})",
+            f"c_pt = np.zeros({nc})",
+            f"c_nf = np.zeros({nc})",
+            *(["tq = qm", "tu = us", "tuf = uf", "tue = ue"] if self.arrays else
+              [f"tq = np.empty({n})", f"tu = np.empty({n})", f"tuf = np.empty({n})", f"tue = np.empty({n})"]),
+        ]  # fmt: skip
         if self.static:
             self.contact_setup += [
-                f"tw_beta = np.zeros({len(fr)})",
-                f"tw_stuck = np.zeros({len(fr)}, dtype=np.bool_)",
+                f"c_sk = np.zeros({nc}, dtype=np.bool_)",
+                f"for j_t in range({nc}):",
+                "    c_sk[j_t] = stk[j_t]",
+                f"tw_beta = np.zeros({max(len(fr), 1)})",
+                f"tw_stuck = np.zeros({max(len(fr), 1)}, dtype=np.bool_)",
             ]
-        # the active set of a failed step is reported in ``act`` (aset = -1, as the run-time active
-        # set reports it), not as a bit mask, which holds 63 unilateral contacts at most
-        L("aset = -1")
-        for i in uni:
-            g = self.gap_value(contacts[i].gap, contacts[i].name, L, qm)
-            L(f"act{i} = {g} <= {self.param(contacts[i].activation_tolerance)}")
-            L(f"act[{i}] = act{i}")
-        for i, c in enumerate(contacts):
-            if c.kind is ContactKind.BILATERAL:
-                L(f"act{i} = True")
-                L(f"act[{i}] = True")
-        L("if " + " or ".join(f"act{i}" for i in range(nc)) + ":")
-        L.indent()
-        L("m = 0")
+        coincident = fail_lines(Fail.COINCIDENT_CENTRES, time="t")
         eps_any = any(not _restitution_folded(c, False, c.restitution) for c in contacts) or any(
             not _restitution_folded(contacts[i], True, contacts[i].tangent_restitution) for i in fr
         )
         vs_any = any(contacts[i].surface_velocity != 0.0 for i in fr)
-
-        def row(i: int, tangent: bool, eps: float, vs: float, mark: str) -> None:
-            c = contacts[i]
-            L(f"if act{i}:")
-            L.indent()
-            w = self.gap_direction(c.gap, L, qm, tangent, c.name)
-            for j in cols:
-                L(f"tw_W[m, {j}] = {w[j] or '0.0'}")
-            if eps_any:
-                L(f"tw_e[m] = {_lit(eps) if _restitution_folded(c, tangent, eps) else self.param(eps)}")
-            if vs_any:
-                L(f"tw_vs[m] = {_lit(vs) if vs == 0.0 else self.param(vs)}")
-            L(f"{mark}{i} = m")
-            L("m += 1")
-            L.dedent()
-
         for i, c in enumerate(contacts):
-            row(i, False, c.restitution, 0.0, "rn")
-        L("nn = m")
-        for i in fr:
-            c = contacts[i]
-            row(i, True, c.tangent_restitution, (1.0 + c.tangent_restitution) * c.surface_velocity, "rt")
+            if c.frictional and c.normal_force is not None:
+                L(f"c_nf[{i}] = nfs{i}")
+        for j in () if self.arrays else range(n):
+            L(f"tq[{j}] = qm{j}")
+            L(f"tu[{j}] = u{j}")
+            L(f"tuf[{j}] = uf{j}")
+        # the active set at the midpoint (a failed step reports it through ``act``: aset = -1)
+        L("aset = -1")
+        L("n_act = 0")
+        L(f"for i_c in range({nc}):")
+        L("    if tbil[i_c] != 0:")
+        L("        c_act[i_c] = True")
+        L("    else:")
+        L.indent()
+        L.indent()
+        self._turning_gap(L, coincident)
+        L.dedent()
+        L.dedent()
+        L("        c_act[i_c] = g_c <= ttol[i_c]")
+        L("    if c_act[i_c]:")
+        L("        n_act += 1")
+        L("if n_act > 0:")
+        L.indent()
+        # the rows: normals of the active contacts, then tangents of the frictional ones
+        L("m = 0")
+        for tangent, mark, eps, flag in ((False, "rn", "ten", ""), (True, "rt", "tet", " and tfr[i_c] != 0")):
+            L(f"for i_c in range({nc}):")
+            L(f"    if c_act[i_c]{flag}:")
+            L.indent()
+            L.indent()
+            self._turning_row(L, tangent, coincident)
+            L.dedent()
+            L.dedent()
+            if eps_any:
+                L(f"        tw_e[m] = {eps}[i_c]")
+            if vs_any:
+                L(f"        tw_vs[m] = {'tvs[i_c]' if tangent else '0.0'}")
+            L(f"        {mark}[i_c] = m")
+            L("        m += 1")
+            if not tangent:
+                L("nn = m")
         L("nt = m - nn")
         L(f"tw_I[{int(H.ROWS)}] = m")
         L(f"tw_I[{int(H.NORMAL_ROWS)}] = nn")
         L(f"tw_I[{int(H.TANGENT_ROWS)}] = nt")
         L("_, _, G, c, wst, imp, mu, bd, sg, bil, nof = step_views(tw_F, tw_I)")
-        for i, c in enumerate(contacts):
-            L(f"if act{i}:")
-            L(f"    bil[rn{i}] = {int(c.kind is ContactKind.BILATERAL)}")
-            L(f"    wst[rn{i}] = pn{i}")  # the warm start: the last step's impulses
-        for i in fr:
-            c = contacts[i]
-            L(f"if act{i}:")
-            L.indent()
-            L(f"kf = rt{i} - nn")
-            if c.static_friction is not None:  # the static coefficient after a step that stuck
-                L(f"mu[kf] = {self.param(c.static_friction)} if sk{i} else {self.param(c.friction)}")
-            else:
-                L(f"mu[kf] = {self.param(c.friction)}")
-            if c.normal_force is None:
-                L(f"nof[kf] = rn{i}")
-                L("bd[kf] = 0.0")
-            else:
-                L("nof[kf] = -1")
-                L(f"bd[kf] = mu[kf] * nfs{i} * dt")
-                L("if bd[kf] < 0.0:")
-                L.extend(
-                    fail_lines(
-                        Fail.NEGATIVE_NORMAL_FORCE, time="t", active_set="aset", which=str(i),
-                        value=f"nfs{i}", time_mid="tM",
-                    ),
-                    1,
-                )  # fmt: skip
-            L(f"sg[kf] = sg{i}")
-            L(f"wst[rt{i}] = pt{i}")
-            L.dedent()
-        # M^-1 W^T, the free velocities, the Delassus block
+        # the problem's data of each active contact; the warm start: the last step's impulses
+        L(f"for i_c in range({nc}):")
+        L("    if c_act[i_c]:")
+        L("        bil[rn[i_c]] = tbil[i_c]")
+        L("        wst[rn[i_c]] = c_pn[i_c]")
+        L("        if tfr[i_c] != 0:")
+        L("            kf = rt[i_c] - nn")
+        # the static coefficient after a step that stuck
+        L("            mu[kf] = " + ("tmus[i_c] if c_sk[i_c] else tmu[i_c]" if self.static else "tmu[i_c]"))
+        L("            if tgiven[i_c] != 0:")
+        L("                nof[kf] = -1")
+        L("                bd[kf] = mu[kf] * c_nf[i_c] * dt")
+        L("                if bd[kf] < 0.0:")
+        L.extend(
+            fail_lines(
+                Fail.NEGATIVE_NORMAL_FORCE, time="t", active_set="aset", which="i_c", value="c_nf[i_c]",
+                time_mid="tM",
+            ),
+            5,
+        )  # fmt: skip
+        L("            else:")
+        L("                nof[kf] = rn[i_c]")
+        L("                bd[kf] = 0.0")
+        L("            sg[kf] = c_sg[i_c]")
+        L("            wst[rt[i_c]] = c_pt[i_c]")
+        # each row's nonzero entries; M^-1 W by the columns of M^-1; c
         L("for r in range(m):")
         L.indent()
-        for j in outs:
-            d = self.dot(Minv[j, cols], [f"tw_W[r, {k}]" for k in cols])
-            L(f"tw_MW[r, {j}] = {d}")
-        ones = np.ones(len(cols))
-        cu = self.dot(ones, [f"tw_W[r, {k}] * {self.var('uf', k)}" for k in cols])
-        wu = self.dot(ones, [f"tw_W[r, {k}] * {self.var('u', k)}" for k in cols])
-        e = f" + tw_e[r] * {wu}" if eps_any else ""
-        L(f"c[r] = {cu}{e}" + (" - tw_vs[r]" if vs_any else ""))
+        L("k_n = 0")
+        L(f"for j_t in range({n}):")
+        L("    tw_MW[r, j_t] = 0.0")
+        L("    if tw_W[r, j_t] != 0.0:")
+        L("        tw_nz[r, k_n] = j_t")
+        L("        k_n += 1")
+        L("tw_nn[r] = k_n")
+        L("cu = 0.0")
+        if eps_any:
+            L("wu = 0.0")
+        L("for k_t in range(k_n):")
+        L("    j_t = tw_nz[r, k_t]")
+        L("    w_t = tw_W[r, j_t]")
+        L("    for p_t in range(tmcp[j_t], tmcp[j_t + 1]):")
+        L("        tw_MW[r, tmci[p_t]] += tmcv[p_t] * w_t")
+        L("    cu += w_t * tuf[j_t]")
+        if eps_any:
+            L("    wu += w_t * tu[j_t]")
+        L("c[r] = cu" + (" + tw_e[r] * wu" if eps_any else "") + (" - tw_vs[r]" if vs_any else ""))
         L.dedent()
         L("for r in range(m):")
         L("    for s in range(m):")
-        gs = self.dot(ones, [f"tw_W[r, {k}] * tw_MW[s, {k}]" for k in cols])
-        L(f"        G[r, s] = {gs}")
+        L("        gs = 0.0")
+        L("        for k_t in range(tw_nn[r]):")
+        L("            j_t = tw_nz[r, k_t]")
+        L("            gs += tw_W[r, j_t] * tw_MW[s, j_t]")
+        L("        G[r, s] = gs")
         L("st = cv(tw_F.ctypes, tw_F.size, tw_I.ctypes, tw_I.size, stats.ctypes)")
         L("if st != 0:")
         L.extend(fail_lines(Fail.CONTACT, time="t", active_set="aset", status="st"), 1)
         if self.static:
             # which contacts stuck (nsdyn.contact_step.sticking, the Python stepper's test)
             L("sticking(nn, mu, nof, bd, sg, imp, tw_beta[:nt], tw_stuck[:nt])")
-            for i in range(nc):
-                L(f"sk{i} = act{i} and tw_stuck[rt{i} - nn]" if i in fr else f"sk{i} = False")
-        if self.arrays:  # tw_MW is zero in the columns outside ``outs``
-            self.loop(L, ["du = 0.0", "for r in range(m):", "    du += tw_MW[r, j_a] * imp[r]",
-                          "ue[j_a] = uf[j_a] + du"])  # fmt: skip
-        for j in () if self.arrays else range(n):
-            if j in outs:
-                L("du = 0.0")
-                L("for r in range(m):")
-                L(f"    du += tw_MW[r, {j}] * imp[r]")
-                L(f"ue{j} = uf{j} + du")
-            else:
-                L(f"ue{j} = uf{j}")
-        for i in range(nc):
-            L(f"pn{i} = imp[rn{i}] if act{i} else 0.0")
-            if i in fr:
-                L(f"if act{i}:")
-                L(f"    pt{i} = imp[rt{i}]")
-                L(f"    sg{i} = sg[rt{i} - nn]")
-                L("else:")
-                L(f"    pt{i} = 0.0")
-            else:
-                L(f"pt{i} = 0.0")
+            L(f"for i_c in range({nc}):")
+            L("    c_sk[i_c] = c_act[i_c] and tfr[i_c] != 0 and tw_stuck[rt[i_c] - nn]")
+        L(f"for j_t in range({n}):")
+        L("    du = 0.0")
+        L("    for r in range(m):")
+        L("        du += tw_MW[r, j_t] * imp[r]")
+        L("    tue[j_t] = tuf[j_t] + du")
+        L(f"for i_c in range({nc}):")
+        L("    if c_act[i_c]:")
+        L("        c_pn[i_c] = imp[rn[i_c]]")
+        L("        if tfr[i_c] != 0:")
+        L("            c_pt[i_c] = imp[rt[i_c]]")
+        L("            c_sg[i_c] = sg[rt[i_c] - nn]")
+        L("        else:")
+        L("            c_pt[i_c] = 0.0")
+        L("    else:")
+        L("        c_pn[i_c] = 0.0")
+        L("        c_pt[i_c] = 0.0")
         L.dedent()
         L("else:")
+        L(f"    for j_t in range({n}):")
+        L("        tue[j_t] = tuf[j_t]")
+        L(f"    for i_c in range({nc}):")
+        L("        c_pn[i_c] = 0.0")
+        L("        c_pt[i_c] = 0.0")
+        if self.static:  # an open contact has nothing to stick to
+            L("        c_sk[i_c] = False")
+        for j in () if self.arrays else range(n):
+            L(f"ue{j} = tue[{j}]")
+
+    def _turning_centres(self, L: _Lines) -> None:
+        """Emit ``nx_c, ny_c, d_c``: :func:`~nsdyn.kinematics.centre_line` of the two disks of
+        contact ``i_c`` (``DiskDiskGap._centres``: an axis without a coordinate is fixed)."""
+        for k, name in enumerate(("xa_c", "ya_c", "xb_c", "yb_c")):
+            L(f"{name} = tq[tdix[6 * i_c + {k}]] if tdix[6 * i_c + {k}] >= 0 else tdfx[4 * i_c + {k}]")
+        L("nx_c, ny_c, d_c = centre_line(xa_c, ya_c, xb_c, yb_c)")
+
+    def _turning_gap(self, L: _Lines, coincident: list[str]) -> None:
+        """Emit ``g_c``, the gap of contact ``i_c`` at ``tq`` [m], summed as ``Gap.value`` and
+        ``DiskDiskGap.value`` sum it (see :data:`_TURNING_DATA`); coincident disk centres stop
+        the kernel with ``coincident``."""
+        L("if tk[i_c] == 1:")
         L.indent()
-        self.copy_coordinates("ue", "uf", L)
-        for i in range(nc):
-            L(f"pn{i} = 0.0")
-            L(f"pt{i} = 0.0")
-            if self.static:  # an open contact has nothing to stick to
-                L(f"sk{i} = False")
+        self._turning_centres(L)
+        L("if d_c == 0.0:")
+        L.extend(coincident, 1)
+        L("g_c = d_c - (tgeo[7 * i_c + 5] + tgeo[7 * i_c + 6])")
         L.dedent()
+        L("else:")
+        L("    g_c = 0.0")
+        L("    for k_t in range(twp[i_c], twp[i_c + 1]):")
+        L("        g_c += twv[k_t] * tq[twi[k_t]]")
+        L("    g_c = g_c + tgeo[7 * i_c]")
+        L("    for k_t in range(trp[i_c], trp[i_c + 1]):")
+        L("        g_c += rotation_term(tq[tri[k_t]], trv[2 * k_t], trv[2 * k_t + 1], tgeo[7 * i_c + 1], "
+          "tgeo[7 * i_c + 2])")  # fmt: skip
+
+    def _turning_row(self, L: _Lines, tangent: bool, coincident: list[str]) -> None:
+        """Emit row ``m`` of ``tw_W``: the normal (or ``tangent``) direction of contact ``i_c``'s gap
+        at ``tq``, as ``Gap.jacobian`` (``_turning``), ``Gap.tangent_jacobian`` and
+        ``DiskDiskGap._direction`` compute it."""
+        L(f"for j_t in range({self.n}):")
+        L("    tw_W[m, j_t] = 0.0")
+        L("if tk[i_c] == 1:")
+        L.indent()
+        self._turning_centres(L)
+        L("if d_c == 0.0:")
+        L.extend(coincident, 1)
+        # -v at centre a, +v at centre b (v = n, or t = (ny, -nx)); the tangent has the radii at
+        # the angles (the rims' points move with them)
+        vx, vy = ("ny_c", "(-nx_c)") if tangent else ("nx_c", "ny_c")
+        for k, v in enumerate((f"-{vx}", f"-{vy}", vx, vy)):
+            L(f"if tdix[6 * i_c + {k}] >= 0:")
+            L(f"    tw_W[m, tdix[6 * i_c + {k}]] += {v}")
+        for k in range(2) if tangent else ():
+            L(f"if tdix[6 * i_c + {4 + k}] >= 0:")
+            L(f"    tw_W[m, tdix[6 * i_c + {4 + k}]] += tgeo[7 * i_c + {5 + k}]")
+        L.dedent()
+        L("else:")
+        ptr, idx, val, d = ("ttp", "tti", "ttv", 3) if tangent else ("twp", "twi", "twv", 1)
+        L(f"    for k_t in range({ptr}[i_c], {ptr}[i_c + 1]):")
+        L(f"        tw_W[m, {idx}[k_t]] = {val}[k_t]")
+        L("    for k_t in range(trp[i_c], trp[i_c + 1]):")
+        L("        j_r = tri[k_t]")
+        L(f"        tw_W[m, j_r] += rotation_slope(tq[j_r], trv[2 * k_t], trv[2 * k_t + 1], "
+          f"tgeo[7 * i_c + {d}], tgeo[7 * i_c + {d + 1}])")  # fmt: skip
 
     # -- the run-time active set ----------------------------------------------------------
     def run_time_active_set(self, L: _Lines) -> None:
@@ -1628,10 +1809,10 @@ class _Gen:
             if emitter is None:
                 raise Unsupported(f"observable {o.name!r} ({type(o).__name__}) has no compiled form")
             emitter.emit(self, o, k, obs_init, obs_step, obs_end)
-        runtime = self.runtime is not None
-        if runtime:
+        if self.state_arrays:
             for block in (obs_init, obs_step, obs_end):
                 block.lines[:0] = _contact_aliases(block.lines)
+        runtime = self.runtime is not None
         opt_lines = self._opt_lines() if runtime or self.uses_dynamic else []
         # Everything below writes text from what the lines above made, and adds no parameter: a
         # sweep's values, whose scenes differ only in their parameters, give the same inputs
@@ -1679,10 +1860,11 @@ class _Gen:
         scene = self.scene
         n, nc = self.n, self.nc
         runtime = self.runtime is not None
+        arrays = self.state_arrays
         in_block = {k for a, b in self.blocks for k in range(a, b)}
         loads = [f"p{k} = P[{k}]" for k in range(len(self.values)) if k not in in_block]
         loads += self.block_setup
-        if not runtime:  # the run-time active set reads its parameters as blocks
+        if not arrays:  # the run-time active set and the turning contacts read theirs as blocks
             loads += [f"pc{k} = PC[{k}]" for k in range(len(self.cvalues))]
         head = [
             '"""nsdyn kernel (generated by nsdyn.compiled.codegen; do not edit)."""',
@@ -1743,14 +1925,14 @@ class _Gen:
             for j in () if self.arrays else range(n):
                 L(f"q{j} = q[{j}]")
                 L(f"u{j} = u[{j}]")
-            for i in range(0 if runtime else nc):
+            for i in range(0 if arrays else nc):
                 L(f"pa{i} = act[{i}]")
                 L(f"act{i} = pa{i}")
                 L(f"pn{i} = 0.0")
                 L(f"pt{i} = 0.0")
-            for i in () if runtime else frictional:
+            for i in () if arrays else frictional:
                 L(f"sg{i} = sgn[{i}]")
-            for i in range(nc) if self.static and not runtime else ():
+            for i in range(nc) if self.static and not arrays else ():
                 L(f"sk{i} = stk[{i}]")
             L("hdt = 0.5 * dt")
             L("n_steps = 0")
@@ -1766,15 +1948,16 @@ class _Gen:
             for j in () if self.arrays else range(n):
                 L(f"q[{j}] = q{j}")
                 L(f"u[{j}] = u{j}")
-            # (the run-time active set keeps its state in ``act`` and ``sgn`` themselves)
-            for i in range(0 if runtime else nc):
+            # (the run-time active set and the turning contacts keep their state in ``act`` and
+            # ``sgn`` themselves)
+            for i in range(0 if arrays else nc):
                 L(f"act[{i}] = pa{i}")
-            for i in () if runtime else frictional:
+            for i in () if arrays else frictional:
                 L(f"sgn[{i}] = sg{i}")
-            if self.static and runtime:
+            if self.static and arrays:
                 L(f"for j_rt in range({nc}):")
                 L("    stk[j_rt] = c_sk[j_rt] != 0")
-            for i in range(nc) if self.static and not runtime else ():
+            for i in range(nc) if self.static and not arrays else ():
                 L(f"stk[{i}] = sk{i}")
             L(f"stats[{int(Slot.STEPS)}] += n_steps")
             L(f"stats[{int(Slot.CONTACT_SOLVES)}] += n_solves")
@@ -1852,7 +2035,7 @@ class _Gen:
         self._last_active(B)
         B("if rec_imp:")
         B.indent()
-        if self.runtime is not None:
+        if self.state_arrays:
             B(f"for j_rt in range({nc}):")
             B("    PN[i, j_rt] = c_pn[j_rt]")
             B("    PT[i, j_rt] = c_pt[j_rt]")
@@ -1887,11 +2070,18 @@ class _Gen:
 
     def _last_active(self, B: _Lines) -> None:
         """The step's active set becomes the last step's."""
-        if self.runtime is not None:
+        if self.state_arrays:
             B(f"for j_rt in range({self.nc}):")
             B("    c_pa[j_rt] = c_act[j_rt]")
-        for i in range(0 if self.runtime is not None else self.nc):
+        for i in range(0 if self.state_arrays else self.nc):
             B(f"pa{i} = act{i}")
+
+    @property
+    def state_arrays(self) -> bool:
+        """Whether the per-contact state is in arrays (``c_act``, ``c_pa``, ``c_pn``, ``c_pt``,
+        ``c_sg``, ``c_sk``: the run-time active set and the turning contacts), not a scalar per
+        contact (``act3``, ``pn3``, ...: the enumerated active sets)."""
+        return self.runtime is not None or self.uses_dynamic
 
     @property
     def callback(self) -> str:

@@ -13,8 +13,10 @@
   a kernel calls :func:`contact_velocity` through :func:`contact_step_c`, a
   C callback passed to it as an argument;
 - :func:`solve_step_c` and :func:`step_views`: the callback of the kernels
-  with turning contacts, which form each step's problem themselves and solve
-  it with :func:`nsdyn.contact_step.solve_step` through it.
+  with turning contacts, which form each step's problem themselves (their
+  gaps held as data, evaluated by loops over the contacts,
+  :meth:`nsdyn.compiled.codegen._Gen._turning_contacts`) and solve it with
+  :func:`nsdyn.contact_step.solve_step` through it.
 
 Why a callback: numba links the code of every compiled function a new
 function calls into that function's module and optimizes the whole again, so
