@@ -83,9 +83,9 @@ from nsdyn.stepping import (
     check_stuck,
 )
 
-from . import emitters
+from . import emitters, replay
 from .cache import cache_dir, compile_lock, counters, library_hash, load_source
-from .codegen import SolverSpec, Unsupported, generate
+from .codegen import SolverSpec, Unsupported
 from .protocol import FAIL_SIZE, Fail, FailSlot
 
 __all__ = [
@@ -598,13 +598,13 @@ def _build(scene, solver, fallback, kind) -> Kernel:
         raise ParameterError(f"`kind` must be 'periodic', 'trajectory' or 'both', got {kind!r}")
     global _GENERATED
     if _GENERATED:
-        generated = generate(scene, spec, fb, dict(keys), kind=kind)
+        generated = replay.generate(scene, spec, fb, dict(keys), kind=kind)
     else:
         # the first generation in a process compiles (or loads) the shared functions the
         # generator calls (the standard form, the LU factors: seconds from an empty cache), the
         # same in every process: one process at a time, the others load what it compiled
         with compile_lock("generator"):
-            generated = generate(scene, spec, fb, dict(keys), kind=kind)
+            generated = replay.generate(scene, spec, fb, dict(keys), kind=kind)
         _GENERATED = True
     source = f"# nsdyn library {library_hash()}\n" + generated.source
     generated.source = source

@@ -313,9 +313,13 @@ class _Gen:
         self.static = scene.has_static_friction
 
     # -- parameters and terms -------------------------------------------------------------
+    #: How a value becomes an entry of ``P`` (:func:`float`; a traced generation keeps its traced
+    #: numbers, see :mod:`nsdyn.compiled.replay`).
+    value = staticmethod(float)
+
     def param(self, value: float) -> str:
         if self.sink is self.values:
-            self.values.append(float(value))
+            self.values.append(self.value(value))
             return f"p{len(self.values) - 1}"
         self.cvalues.append(float(value))
         return f"pc{len(self.cvalues) - 1}"
@@ -326,7 +330,7 @@ class _Gen:
         if self.sink is not self.values:
             raise AssertionError("parameter blocks are not for the contact code")
         start = len(self.values)
-        self.values.extend(float(v) for v in values)
+        self.values.extend(self.value(v) for v in values)
         self.blocks.append((start, len(self.values)))
         name = f"pb{len(self.blocks) - 1}"
         self.block_setup.append(f"{name} = P[{start}:{len(self.values)}]")
@@ -2122,6 +2126,15 @@ def _contact_aliases(lines: list[str]) -> list[str]:
     return [f"{name} = {_CONTACT_ARRAY[m.group(1)]}[{m.group(2)}]" for name, m in names]
 
 
+def generation(scene: Scene, solver: SolverSpec, fallback, user_keys, kind: str, value=float):
+    """The generator of ``scene`` after it wrote the module ``kind``, and the module's source
+    (``value``: how a value becomes an entry of ``P``, see :attr:`_Gen.value`)."""
+    gen = _Gen(scene, solver, fallback, dict(user_keys or {}))
+    if value is not float:
+        gen.value = value
+    return gen, gen.module(kind)
+
+
 def generate(
     scene: Scene,
     solver: SolverSpec,
@@ -2138,8 +2151,7 @@ def generate(
     Unsupported
         Naming the part that has no compiled form.
     """
-    gen = _Gen(scene, solver, fallback, dict(user_keys or {}))
-    source = gen.module(kind)
+    gen, source = generation(scene, solver, fallback, user_keys, kind)
     return Generated(
         source=source,
         params=np.array(gen.values, dtype=float),

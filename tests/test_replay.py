@@ -1,0 +1,267 @@
+"""A sweep value's kernel from a template (nsdyn.compiled.replay) is its full generation, bit for bit.
+
+Every scene is generated both ways: through :func:`nsdyn.compiled.replay.generate` (a template's
+source and recipes where one matches, else the emitters) and by
+:func:`nsdyn.compiled.codegen.generate`; the sources must be equal and ``P`` and ``PC`` equal to
+the bit. The scenes are every bundled model, at its defaults and along sweeps of a random
+parameter through random values (zero and one among them: a frictionless contact, a spring
+without stiffness, restitution 0 and 1, a unit amplitude), and the scenes of the test suite with
+turning contacts, static friction, run-time active sets and a researcher's own laws and forces.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import nsdyn
+import nsdyn.compiled as compiled
+from nsdyn.compiled import codegen, emitters, replay, solver_spec
+from nsdyn.errors import NsdynError
+from nsdyn.forces import Spring
+from nsdyn.modelfile import bundled_models, load_model
+from nsdyn.observables import MeanVelocity
+from nsdyn.periodic import prepare
+
+SOLVERS = ("enum", "lemke")
+
+
+def suite_module(name: str):
+    """A test module of this folder, for its scene builders (the suite runs with importlib mode)."""
+    spec = importlib.util.spec_from_file_location(f"replay_{name}", Path(__file__).with_name(f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # (its dataclasses look their module up)
+    spec.loader.exec_module(module)
+    return module
+
+
+_FRICTION = suite_module("test_compiled_static_friction")
+_TURNING = suite_module("test_compiled_turning")
+belts, pushed_box, two_blocks = _FRICTION.belts, _FRICTION.pushed_box, _FRICTION.two_blocks
+user_scene, wheel_on_a_hub = _TURNING.user_scene, _TURNING.wheel_on_a_hub
+
+
+def same(a: codegen.Generated, b: codegen.Generated) -> bool:
+    """Whether two generations are the same kernel: source, callback, and ``P`` and ``PC`` to the bit."""
+    return (
+        a.source == b.source
+        and a.callback == b.callback
+        and a.params.dtype == b.params.dtype == np.float64
+        and a.params.shape == b.params.shape
+        and a.params.tobytes() == b.params.tobytes()
+        and a.contact_params.shape == b.contact_params.shape
+        and a.contact_params.tobytes() == b.contact_params.tobytes()
+    )
+
+
+def check(scenes, solver: str = "enum", kind: str = "both") -> int:
+    """Generate each scene both ways and assert they agree; returns how many were replayed."""
+    spec = solver_spec(solver)
+    before = replay.counters["replayed"]
+    for scene in scenes:
+        keys = compiled._user_keys(scene)
+        try:
+            full = codegen.generate(scene, spec, None, keys, kind)
+        except NsdynError:
+            with pytest.raises(NsdynError):
+                replay.generate(scene, spec, None, keys, kind)
+            continue
+        fast = replay.generate(scene, spec, None, keys, kind)
+        assert same(fast, full), f"scene {scene.name!r} ({solver}, {kind}): replay differs from generation"
+    return replay.counters["replayed"] - before
+
+
+@pytest.fixture(autouse=True)
+def fresh_templates():
+    replay.clear()
+    yield
+    replay.clear()
+
+
+def numeric(model) -> list[str]:
+    return sorted(k for k, v in model.defaults.items() if isinstance(v, float) and not isinstance(v, bool))
+
+
+def scenes_of(model, params_list):
+    out = []
+    for params in params_list:
+        try:
+            out.append(model.build(**params))
+        except NsdynError:  # (a value the model refuses)
+            pass
+    return out
+
+
+@pytest.mark.parametrize("name", bundled_models())
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_bundled_model_along_a_sweep_of_each_parameter(name, solver):
+    """Each numeric parameter of each model swept through values that keep and change structure."""
+    model = load_model(name)
+    for p in numeric(model):
+        d = model.defaults[p]
+        values = [d, d, 1.05 * d + 0.01, 0.0, 1.0, 0.5 * d, d, 2.0 * d + 1.0]
+        check(scenes_of(model, [{p: v} for v in values]), solver)
+
+
+@pytest.mark.parametrize("name", bundled_models())
+@given(data=st.data())
+def test_bundled_model_at_random_values(name, data):
+    model = load_model(name)
+    names = numeric(model)
+    if not names:
+        pytest.skip("no numeric parameters")
+    value = st.one_of(
+        st.sampled_from([0.0, 1.0, -1.0, 0.5]),
+        st.floats(min_value=1e-3, max_value=1e3, allow_nan=False, allow_infinity=False),
+    )
+    base = model.defaults
+    params = data.draw(st.dictionaries(st.sampled_from(names), value, max_size=3))
+    swept = data.draw(st.sampled_from(names))
+    factors = data.draw(st.lists(st.sampled_from([1.0, 1.0, 0.0, 1.1, 0.9, 3.0]), min_size=2, max_size=6))
+    sweep = [{**params, swept: f * float(params.get(swept, base[swept])) + (f == 3.0)} for f in factors]
+    check(scenes_of(model, [params, params, *sweep]), data.draw(st.sampled_from(SOLVERS)))
+
+
+def test_wrmma_frequency_sweep_is_replayed():
+    """The WRMMA's values differ in the forcing frequency: after two full generations, replays."""
+    model = load_model("wrmma")
+    scenes = [model.build(f_ratio=float(f), Fc=0.0, beta=10.0, B=5e-3) for f in np.linspace(0.8, 1.3, 12)]
+    for solver in SOLVERS:
+        replay.clear()
+        assert check(scenes, solver, "periodic") == len(scenes) - 2
+
+
+@pytest.mark.parametrize(
+    "sweep",
+    [
+        pytest.param(lambda v: two_blocks(period=0.5) if v else two_blocks(), id="static-friction-runtime"),
+        pytest.param(lambda v: belts(9), id="arrays-static-friction"),
+        pytest.param(lambda v: pushed_box(mu=0.15 * v, mu_s=0.25 * v + 0.1), id="turning-static-friction"),
+        pytest.param(lambda v: pushed_mass(a=v, v=0.1), id="push-amplitude"),
+        pytest.param(lambda v: pushed_mass(a=1.0, v=v), id="belt-velocity"),
+        pytest.param(lambda v: wheel_on_a_hub(0.2 + 0.1 * v), id="disks-turning"),
+        pytest.param(lambda v: user_scene(), id="user-laws"),
+    ],
+)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_scenes_of_the_test_suite(sweep, solver):
+    values = [1.0, 1.0, 0.0, 0.5, 1.0, 2.0, -1.0, 1.5]
+    check(scenes_of_sweep(sweep, values), solver)
+
+
+def pushed_mass(a: float = 0.0, v: float = 0.1) -> nsdyn.Scene:
+    """A mass on a belt with static friction, on a spring, pushed by a sine of amplitude ``a``."""
+    b = nsdyn.SceneBuilder("pushed mass")
+    mass = b.point_mass("mass", mass=1.0, x="x", y="y")
+    b.unilateral("belt", b.gap("belt", b.fixed_point(), mass.point()), friction=0.3, static_friction=0.4,
+                 surface_velocity=v)  # fmt: skip
+    b.spring("spring", b.gap("spring", b.fixed_point(), mass.point(), normal=(1.0, 0.0)), stiffness=100.0)
+    b.constant_force("gravity", {"y": -9.81})
+    b.signal_force("push", {"x": a}, nsdyn.Sine(1.0, 2.0))
+    b.period = 0.5
+    b.observable(MeanVelocity("v", "x"))
+    return b.build()
+
+
+def scenes_of_sweep(sweep, values):
+    out = []
+    for v in values:
+        try:
+            out.append(sweep(v))
+        except NsdynError:
+            pass
+    return out
+
+
+def drag(q, u, t):
+    out = np.zeros(q.shape[0])
+    out[0] = -0.5 * u[0] * abs(u[0])
+    return out
+
+
+def test_a_user_force_is_generated_in_full():
+    b = nsdyn.SceneBuilder("user force")
+    block = b.point_mass("block", mass=1.0, x="x", y="y")
+    b.unilateral("floor", b.gap("floor", b.fixed_point(), block.point()), friction=0.2)
+    b.user_force("drag", drag, acts_on=["x"])
+    scenes = [b.build() for _ in range(4)]
+    before = replay.counters["full"]
+    assert replay.fingerprint(scenes[0]) is None
+    assert check(scenes, "enum", "trajectory") == 0
+    assert replay.counters["full"] - before == len(scenes)
+
+
+# -- an emitter that branches on a value ---------------------------------------------------------
+class Kinked(Spring):
+    """A spring whose emitter writes other code above a stiffness of 2 (a branch on a value)."""
+
+
+def _kinked(gen, element, L) -> None:
+    g = gen.gap_value(element.gap, element.name, L)
+    if element.k > 2.0:  # any use of a value but arithmetic and gen.param pins it
+        L("# stiff")
+    L(f"spk = {gen.param(element.k * 0.5)} * ({g} - {gen.param(element.rest)})")
+    gen.add_along_gap(element.gap, "spk", "-", L)
+
+
+def kinked_scenes(stiffnesses):
+    out = []
+    for k in stiffnesses:
+        b = nsdyn.SceneBuilder("kinked")
+        b.point_mass("m", 1.0, x="x", y="y")
+        b.unilateral("floor", b.linear_gap("floor", {"y": 1.0}), restitution=0.5)
+        gx = b.linear_gap("gx", {"x": 1.0})
+        b.spring("s", gx, stiffness=1.0)
+        scene = b.build()
+        s = scene.forces[0]
+        kinked = Kinked(s.name, s.gap, k, s.rest)
+        out.append(nsdyn.Scene(**{**scene.__dict__, "forces": (kinked,)}))
+    return out
+
+
+def test_a_branch_on_a_value_is_caught(monkeypatch):
+    monkeypatch.setitem(emitters.FORCES, Kinked, emitters.Emitter(_kinked))
+    scenes = kinked_scenes([1.0, 1.5, 3.0, 2.5, 1.0, 1.25, 4.0])
+    assert check(scenes, "enum", "trajectory") == 0  # the comparison pinned k: nothing replayed
+
+
+def test_the_check_fails_where_a_comparison_goes_unseen(monkeypatch):
+    """The test above can fail: with comparisons that record nothing, a replay differs."""
+    monkeypatch.setitem(emitters.FORCES, Kinked, emitters.Emitter(_kinked))
+    monkeypatch.setattr(replay.Traced, "__gt__", lambda self, other: self.value > other)
+    with pytest.raises(AssertionError, match="replay differs"):
+        check(kinked_scenes([1.0, 1.5, 3.0]), "enum", "trajectory")
+
+
+def test_prepare_replays_a_sweep_and_runs_as_generated():
+    """The sweep's path (nsdyn.periodic.prepare) takes the templates, and the kernels run alike."""
+    model = load_model("wrmma")
+    before = replay.counters["replayed"]
+    prepared = [prepare(model.build(f_ratio=f), "enum", "compiled") for f in (0.9, 1.0, 1.1, 1.2)]
+    assert replay.counters["replayed"] - before == 2
+    full = codegen.generate(prepared[-1].scene, solver_spec("enum"), None, {}, "periodic")
+    assert prepared[-1].kernel.params.tobytes() == full.params.tobytes()
+    a = prepared[-1].run(steps_per_period=50, transient_periods=1, record_periods=2)
+    replay.clear()
+    codegen._ASSEMBLED.clear()
+    b = prepare(prepared[-1].scene, "enum", "compiled").run(steps_per_period=50, transient_periods=1,
+                                                            record_periods=2)  # fmt: skip
+    assert a.values.tobytes() == b.values.tobytes()
+    assert math.isfinite(float(a.values[0, 0]))
+
+
+def test_the_generators_settings_are_part_of_the_key(monkeypatch):
+    """A template made with scalar coordinates is not taken for a kernel with arrays."""
+    model = load_model("wrmma")
+    scenes = [model.build(f_ratio=f) for f in (0.9, 1.0, 1.1)]
+    assert check(scenes, "enum", "periodic") == 1
+    monkeypatch.setattr(codegen, "ARRAY_COORDINATES", 0)
+    assert check(scenes, "enum", "periodic") == 1  # (a template of its own)
+    assert "qs = q.copy()" in replay.generate(scenes[0], solver_spec("enum"), None, {}, "periodic").source
