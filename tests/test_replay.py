@@ -265,3 +265,22 @@ def test_the_generators_settings_are_part_of_the_key(monkeypatch):
     monkeypatch.setattr(codegen, "ARRAY_COORDINATES", 0)
     assert check(scenes, "enum", "periodic") == 1  # (a template of its own)
     assert "qs = q.copy()" in replay.generate(scenes[0], solver_spec("enum"), None, {}, "periodic").source
+
+
+@pytest.mark.parametrize("name", bundled_models())
+def test_a_matcher_finds_the_key_the_walk_finds(name):
+    """A key's matcher (the walk written out) accepts a scene iff the walk gives the scene that key,
+    and then reads the same leaves."""
+    model = load_model(name)
+    scenes = [model.build()]
+    for p in numeric(model):
+        d = model.defaults[p]
+        scenes += scenes_of(model, [{p: 1.5 * d + 0.25}, {p: 0.0}, {p: 1.0}])
+    walked = [replay.fingerprint(s) for s in scenes]
+    for a, wa in zip(scenes, walked, strict=True):
+        match, tokens = replay._matcher(a)
+        assert tokens == wa[0]
+        for b, wb in zip(scenes, walked, strict=True):
+            leaves = match(b)
+            assert (leaves is not None) == (wb[0] == tokens)
+            assert leaves is None or leaves == wb[1]

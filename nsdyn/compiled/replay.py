@@ -86,59 +86,98 @@ _ATOMS = (str, int, bool, type(None))
 
 
 class _Walk:
-    """One walk of a scene: its key's tokens, its leaves and (``trace``) its traced copy.
+    """One walk of a scene: its key's tokens, its leaves and (``trace``) its traced copy, or
+    (``record``) the source of its matcher (:func:`_matcher`).
 
     The tokens are a serialization of the parts in which every value has a tag that says how
     many tokens follow (a string and the bits of a float stand for themselves), so that two
-    walks give equal tokens only for parts that are equal but for their leaves.
+    walks give equal tokens only for parts that are equal but for their leaves. Where the walk
+    records, each token comes with the test of the matcher that a scene's part gives it.
     """
 
-    __slots__ = ("tokens", "leaves", "trace", "memo")
+    __slots__ = ("tokens", "leaves", "trace", "memo", "program", "constants", "firsts")
 
-    def __init__(self, trace: _Trace | None):
+    def __init__(self, trace: _Trace | None = None, record: bool = False):
         self.tokens: list = []
         self.leaves: list[float] = []
         self.trace = trace
         self.memo: dict[int, Any] = {}
+        #: the matcher's lines, the constants they compare with, and the names of the parts met first
+        self.program: list[str] | None = [] if record else None
+        self.constants: list = []
+        self.firsts: list[str] = []
 
-    def part(self, obj: Any, free: bool) -> Any:
+    def _test(self, var: str, condition: str, *constants: Any) -> None:
+        """Record the matcher's line ``if not (condition): return None`` (``{}``: the constants)."""
+        names = []
+        for c in constants:
+            self.constants.append(c)
+            names.append(f"C[{len(self.constants) - 1}]")
+        self.program.append(f"if not ({condition.format(*names, v=var)}): return None")
+
+    def part(self, obj: Any, free: bool, expr: str = "") -> Any:
         """Add ``obj`` to the key (its floats to the leaves where ``free``); returns its copy
-        with traced leaves (the object itself when not tracing)."""
+        with traced leaves (the object itself when not tracing). ``expr``: the matcher's
+        expression of the part (recording)."""
         t = type(obj)
         tokens = self.tokens
+        rec = self.program
+        var = "x"
+        if rec is not None and (t in _ATOMS or t is float):
+            rec.append(f"x = {expr}")
         if t is str:
             tokens.append(obj)
+            if rec is not None:
+                self._test(var, "type({v}) is str and {v} == {0}", obj)
             return obj
         if t is float:
             if not free:
                 tokens.append(_PACK(obj))
+                if rec is not None:
+                    self._test(var, "type({v}) is float and pack({v}) == {0}", _PACK(obj))
                 return obj
             tokens.append(float)
             self.leaves.append(obj)
+            if rec is not None:
+                self._test(var, "type({v}) is float")
+                rec.append("leaves.append(x)")
             return obj if self.trace is None else self.trace.leaf(obj)
         if t in _ATOMS:
             tokens.append(t)
             tokens.append(obj)
+            if rec is not None:
+                self._test(var, "type({v}) is {0} and {v} == {1}", t, obj)
             return obj
         seen = self.memo.get(id(obj))
         if seen is not None:
             tokens.append(_Walk)  # a part met before: the same object again
             tokens.append(seen[0])
+            if rec is not None:
+                self._test(expr, "{v} is " + seen[2])
             return seen[1]
         index = len(self.memo)
-        self.memo[id(obj)] = (index, obj)  # (kept alive by the scene during the walk)
+        if rec is not None:
+            var = f"v{index}"
+            rec.append(f"{var} = {expr}")
+            self.firsts.append(var)
+        self.memo[id(obj)] = (index, obj, var)  # (kept alive by the scene during the walk)
         tokens.append(t)
         copy = obj
         tracing = self.trace is not None
         if t is np.ndarray:
             if obj.dtype.hasobject:
                 raise _Unreplayable("an array of objects")
-            tokens.append(obj.dtype.str)
+            tokens.append(obj.dtype)
             tokens.append(obj.shape)
             tokens.append(obj.tobytes())
+            if rec is not None:
+                self._test(var, "type({v}) is {0} and {v}.dtype == {1} and {v}.shape == {2} "
+                           "and {v}.tobytes() == {3}", t, obj.dtype, obj.shape, obj.tobytes())  # fmt: skip
         elif t is tuple or t is list:
             tokens.append(len(obj))
-            out = self.values(obj, free)
+            if rec is not None:
+                self._test(var, "type({v}) is {0} and len({v}) == {1}", t, len(obj))
+            out = self.values(obj, free, rec is not None and [f"{var}[{i}]" for i in range(len(obj))])
             if tracing:
                 copy = t(out)
         elif t is dict:
@@ -146,19 +185,29 @@ class _Walk:
             if not all(type(k) is str for k in keys):
                 raise _Unreplayable("a dict with keys other than strings")
             tokens.append(keys)
-            out = self.values(obj.values(), free)
+            if rec is not None:
+                self._test(var, "type({v}) is {0} and tuple({v}) == {1}", t, keys)
+            out = self.values(obj.values(), free, rec is not None and [f"{var}[{k!r}]" for k in keys])
             if tracing:
                 copy = dict(zip(keys, out, strict=True))
         elif _is_record(t):
             fields = obj.__dict__
             keys = tuple(fields)
             tokens.append(keys)
+            exprs = None
+            if rec is not None:
+                self._test(var, "type({v}) is {0} and tuple({v}.__dict__) == {1}", t, keys)
+                rec.append(f"d{index} = {var}.__dict__")
+                exprs = [f"d{index}[{k!r}]" for k in keys]
             if isinstance(obj, Gap):  # a gap's numbers shape the contact code: by their bits
-                out = [self.part(v, False) for v in fields.values()]
+                out = [self.part(v, False, e) for v, e in zip(fields.values(), exprs or keys, strict=True)]
             elif t is Contact:  # so do a contact's, but its given normal force is a signal
-                out = [self.part(v, k == "normal_force") for k, v in fields.items()]
+                out = [
+                    self.part(v, k == "normal_force", e)
+                    for (k, v), e in zip(fields.items(), exprs or keys, strict=True)
+                ]
             else:
-                out = self.values(fields.values(), free)
+                out = self.values(fields.values(), free, exprs)
             if tracing:
                 copy = object.__new__(t)
                 copy.__dict__.update(zip(keys, out, strict=True))
@@ -166,17 +215,23 @@ class _Walk:
             tokens.append(obj)  # (a member by identity; a numpy scalar by its type and bits)
             if isinstance(obj, np.generic):
                 tokens.append(obj.tobytes())
+                if rec is not None:
+                    self._test(var, "type({v}) is {0} and {v} == {1} and {v}.tobytes() == {2}", t, obj,
+                               obj.tobytes())  # fmt: skip
+            elif rec is not None:
+                self._test(var, "type({v}) is {0} and {v} == {1}", t, obj)
         else:
             raise _Unreplayable(f"a part of type {t.__name__}")
         if tracing:
-            self.memo[id(obj)] = (index, copy)
+            self.memo[id(obj)] = (index, copy, var)
         return copy
 
-    def values(self, values, free: bool) -> list | None:
-        """:meth:`part` of each of ``values``, the strings and the floats of an untraced walk
-        taken here (the bulk of a scene); returns the copies (tracing), else None."""
-        if self.trace is not None:
-            return [self.part(v, free) for v in values]
+    def values(self, values, free: bool, exprs: list[str] | None = None) -> list | None:
+        """:meth:`part` of each of ``values`` (``exprs``: their matcher's expressions), the
+        strings and the floats of a plain walk taken here (the bulk of a scene); returns the
+        copies (tracing), else None."""
+        if self.trace is not None or self.program is not None:
+            return [self.part(v, free, e) for v, e in zip(values, exprs or [""] * len(values), strict=True)]
         tokens = self.tokens
         for v in values:
             t = type(v)
@@ -197,17 +252,47 @@ class _Walk:
         names = set(scene.__dict__)
         if type(scene) is not Scene or names != set(_SCENE_FREE + _SCENE_EXACT + _SCENE_UNREAD):
             raise _Unreplayable("a scene with other fields")
+        rec = self.program
+        if rec is not None:
+            rec.append("if type(s) is not Scene: return None")
+            rec.append("d = s.__dict__")
+            self._test("d", "set({v}) == {0}", names)
         fields = {}
         for name in _SCENE_EXACT + _SCENE_FREE:
             self.tokens.append(name)
-            fields[name] = self.part(scene.__dict__[name], name in _SCENE_FREE)
+            fields[name] = self.part(scene.__dict__[name], name in _SCENE_FREE, f"d[{name!r}]")
         self.tokens.append(scene.period is None)
+        if rec is not None:
+            self._test("d", "({v}['period'] is None) == {0}", scene.period is None)
         if self.trace is None:
             return None
         copy = object.__new__(Scene)
         copy.__dict__.update(fields)
         copy.__dict__.update({name: _Unread(name) for name in _SCENE_UNREAD})
         return copy
+
+
+def _matcher(scene: Scene):
+    """The matcher of ``scene``'s key: a function of a scene that returns its leaves if its key
+    is ``scene``'s (as :func:`fingerprint` finds it), else None; and that key.
+
+    It is the walk of ``scene`` written out (each test of :meth:`_Walk.part` recorded with the
+    token it gives), so that checking a scene of the same structure costs a few comparisons per
+    part instead of a walk; the parts met first must be distinct objects, as the walk's memo
+    makes them.
+    """
+    walk = _Walk(record=True)
+    walk.scene(scene)
+    body = ["def match(s):", "    leaves = []"]
+    body += ["    " + line for line in walk.program]
+    if walk.firsts:
+        body.append(
+            f"    if len({{{', '.join(f'id({v})' for v in walk.firsts)}}}) != {len(walk.firsts)}: return None"
+        )
+    body.append("    return leaves")
+    namespace = {"C": tuple(walk.constants), "Scene": Scene, "pack": _PACK}
+    exec(compile("\n".join(body), "<nsdyn scene matcher>", "exec"), namespace)
+    return namespace["match"], tuple(walk.tokens)
 
 
 #: Whether a type is walked as a record of fields (see :func:`_is_record`), by type.
@@ -526,7 +611,24 @@ _FAILED: dict[tuple, int] = {}
 #: Most templates kept per key (one per pattern of classes and pinned bits), keys kept, and
 #: traced generations tried per key that gave no template.
 MAX_TEMPLATES, MAX_KEYS, MAX_FAILURES = 4, 256, 2
+#: The matchers of the keys with templates, by everything in a key but the scene's part; the
+#: latest first, at most :data:`MAX_MATCHERS` per context (each tried costs a few comparisons).
+_MATCHERS: dict[tuple, list[tuple[Any, tuple]]] = {}
+MAX_MATCHERS = 8
 _LOCK = threading.Lock()
+
+
+def _replayed(templates: list[_Template], leaves: list[float]) -> codegen.Generated | None:
+    """The generation of a scene with ``leaves`` from the first of ``templates`` that matches it."""
+    for template in templates:
+        if template.matches(leaves):
+            try:
+                out = template.generated(leaves)
+            except Exception:  # (a recipe the scene's numbers make fail: a full generation says why)
+                return None
+            counters["replayed"] += 1
+            return out
+    return None
 
 
 def generate(
@@ -539,25 +641,34 @@ def generate(
     """:func:`nsdyn.compiled.codegen.generate`, the same result: from a template where one
     matches the scene (see the module docstring), else by a full generation.
 
+    The scene's key is found by the matchers of the keys that have templates (:func:`_matcher`,
+    the walk written out for one structure), and only where none matches by the walk.
+
     Parameters and result as for :func:`~nsdyn.compiled.codegen.generate`: the source, ``P``
     (shape (number of parameters,)) and ``PC`` (shape (number of contact parameters,)).
     """
     user_keys = dict(user_keys or {})
+    context = (solver, fallback, tuple(user_keys.items()), kind, _settings())
+    for match, key in _MATCHERS.get(context, ()):
+        try:
+            leaves = match(scene)
+        except Exception:  # (a scene of another shape: not this key)
+            leaves = None
+        if leaves is not None:
+            out = _replayed(_TEMPLATES.get(key, ()), leaves)
+            if out is not None:
+                return out
+            break  # its key, but not its classes or bits: the walk finds the key again below
     walked = fingerprint(scene)
     if walked is None:
         counters["full"] += 1
         return codegen.generate(scene, solver, fallback, user_keys, kind)
     tokens, leaves = walked
-    key = (tokens, solver, fallback, tuple(user_keys.items()), kind, _settings())
+    key = (tokens, context)
     templates = _TEMPLATES.get(key)
-    for template in templates or ():
-        if template.matches(leaves):
-            try:
-                out = template.generated(leaves)
-            except Exception:  # (a recipe the scene's numbers make fail: a full generation says why)
-                break
-            counters["replayed"] += 1
-            return out
+    out = _replayed(templates or (), leaves)
+    if out is not None:
+        return out
     full = codegen.generate(scene, solver, fallback, user_keys, kind)
     counters["full"] += 1
     if templates is None:  # the first scene of its key: made once, perhaps only once
@@ -571,8 +682,14 @@ def generate(
         with _LOCK:
             if template is None:
                 _FAILED[key] = _FAILED.get(key, 0) + 1
-            else:
-                templates.append(template)
+                return full
+            if not templates:  # the key's first template: its matcher
+                match, recorded = _matcher(scene)
+                if recorded == tokens:
+                    matchers = _MATCHERS.setdefault(context, [])
+                    matchers.insert(0, (match, key))
+                    del matchers[MAX_MATCHERS:]
+            templates.append(template)
     return full
 
 
@@ -581,3 +698,4 @@ def clear() -> None:
     with _LOCK:
         _TEMPLATES.clear()
         _FAILED.clear()
+        _MATCHERS.clear()
