@@ -61,6 +61,20 @@ def same(a: codegen.Generated, b: codegen.Generated) -> bool:
     )
 
 
+def difference(a: codegen.Generated, b: codegen.Generated) -> str:
+    """Where two generations differ (for a failure's message)."""
+    if a.source != b.source:
+        la, lb = a.source.splitlines(), b.source.splitlines()
+        k = next((i for i, (x, y) in enumerate(zip(la, lb, strict=False)) if x != y), min(len(la), len(lb)))
+        return f"source line {k}: {la[k : k + 1]} != {lb[k : k + 1]}"
+    for what in ("params", "contact_params"):
+        x, y = getattr(a, what), getattr(b, what)
+        if x.shape != y.shape or x.tobytes() != y.tobytes():
+            bad = [i for i in range(min(x.size, y.size)) if x[i].tobytes() != y[i].tobytes()]
+            return f"{what} shapes {x.shape} {y.shape}, first entries {bad[:5]}: {x[bad[:5]]} != {y[bad[:5]]}"
+    return f"callback {a.callback!r} != {b.callback!r}"
+
+
 def check(scenes, solver: str = "enum", kind: str = "both") -> int:
     """Generate each scene both ways and assert they agree; returns how many were replayed."""
     spec = solver_spec(solver)
@@ -74,7 +88,8 @@ def check(scenes, solver: str = "enum", kind: str = "both") -> int:
                 replay.generate(scene, spec, None, keys, kind)
             continue
         fast = replay.generate(scene, spec, None, keys, kind)
-        assert same(fast, full), f"scene {scene.name!r} ({solver}, {kind}): replay differs from generation"
+        where = f"scene {scene.name!r} ({solver}, {kind})"
+        assert same(fast, full), f"{where}: replay differs from generation: {difference(fast, full)}"
     return replay.counters["replayed"] - before
 
 
@@ -284,3 +299,21 @@ def test_a_matcher_finds_the_key_the_walk_finds(name):
             leaves = match(b)
             assert (leaves is not None) == (wb[0] == tokens)
             assert leaves is None or leaves == wb[1]
+
+
+def test_a_full_generation_does_not_depend_on_the_scenes_generated_before():
+    """The contact code cached for one scene is not taken for a scene whose contact has another name
+    (the code's comments) or a restitution of -0.0 (its bits in PC): replays compare with it."""
+    import dataclasses
+
+    scene = load_model("sliding_block").build()
+    contact = scene.contacts[0]
+    renamed = dataclasses.replace(scene, contacts=(dataclasses.replace(contact, name="plane"),))
+    spec = solver_spec("enum")
+    assert "# active: floor" in codegen.generate(scene, spec, None, {}, "both").source
+    assert "# active: plane" in codegen.generate(renamed, spec, None, {}, "both").source
+    ball = load_model("bouncing_ball").build(e=0.0)
+    negative = dataclasses.replace(ball, contacts=(dataclasses.replace(ball.contacts[0], restitution=-0.0),))
+    a = codegen.generate(ball, spec, None, {}, "both").contact_params
+    b = codegen.generate(negative, spec, None, {}, "both").contact_params
+    assert np.signbit(a).sum() + 1 == np.signbit(b).sum()

@@ -585,6 +585,9 @@ def _deep_recursion():
 
 #: Whether this process has generated a kernel (see :func:`_build`).
 _GENERATED = False
+#: The last generated source and its text with the library's hash (a sweep's replayed values
+#: share their template's source).
+_HEADED: tuple[str | None, str] = (None, "")
 
 
 def _build(scene, solver, fallback, kind) -> Kernel:
@@ -606,7 +609,13 @@ def _build(scene, solver, fallback, kind) -> Kernel:
         with compile_lock("generator"):
             generated = replay.generate(scene, spec, fb, dict(keys), kind=kind)
         _GENERATED = True
-    source = f"# nsdyn library {library_hash()}\n" + generated.source
+    global _HEADED
+    headed = _HEADED  # (one read: another thread may replace it)
+    if generated.source is headed[0]:  # a replayed source: its text (and its hash) made once
+        source = headed[1]
+    else:
+        source = f"# nsdyn library {library_hash()}\n" + generated.source
+        _HEADED = (generated.source, source)
     generated.source = source
     module, key = _load(source)
     return Kernel(scene, spec, fb, module, key, generated)

@@ -96,6 +96,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import re
+import struct
 
 import numpy as np
 
@@ -266,6 +267,10 @@ class _Lines:
 
 def _lit(value: float) -> str:
     return repr(float(value))
+
+
+#: The bits of six numbers (a key's floats, exactly: ``0.0 == -0.0`` would merge two keys).
+_BITS6 = struct.Struct("<6d").pack
 
 
 def _restitution_folded(contact, tangent: bool, eps: float) -> bool:
@@ -617,6 +622,9 @@ class _Gen:
         self.runtime = runtime
 
     def _contact_key(self):
+        """Everything the contact code and its parameters are made from: the contacts' names (the
+        code's comments), kinds and gaps, and their numbers by their bits (-0.0 is not 0.0 in
+        ``PC``), so that the code cached for one scene is the code of every scene with the key."""
         scene = self.scene
         parts = [self.n, self.nc, self.arrays, scene.inverse_mass.tobytes(), self.solver, self.fallback]
         for c in scene.contacts:
@@ -624,19 +632,16 @@ class _Gen:
             form = GAPS.get(type(g))
             parts.append(
                 (
+                    c.name,
                     type(g).__name__,
                     None if g.is_linear or form is None else form.key(g),
                     c.kind.value,
                     g.w0.tobytes(),
                     g.tangent_w0.tobytes(),
-                    float(g.b0),
-                    c.restitution,
-                    c.tangent_restitution,
-                    c.friction,
+                    _BITS6(g.b0, c.restitution, c.tangent_restitution, c.friction, c.surface_velocity,
+                           c.activation_tolerance),  # fmt: skip
                     c.normal_force is None,
-                    c.surface_velocity,
-                    c.activation_tolerance,
-                    c.static_friction,
+                    None if c.static_friction is None else _BITS6(c.static_friction, 0, 0, 0, 0, 0),
                 )
             )
         return tuple(parts)

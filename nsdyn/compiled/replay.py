@@ -611,9 +611,10 @@ _FAILED: dict[tuple, int] = {}
 #: Most templates kept per key (one per pattern of classes and pinned bits), keys kept, and
 #: traced generations tried per key that gave no template.
 MAX_TEMPLATES, MAX_KEYS, MAX_FAILURES = 4, 256, 2
-#: The matchers of the keys with templates, by everything in a key but the scene's part; the
-#: latest first, at most :data:`MAX_MATCHERS` per context (each tried costs a few comparisons).
-_MATCHERS: dict[tuple, list[tuple[Any, tuple]]] = {}
+#: The matchers of the keys with templates and the keys' templates, by everything in a key but
+#: the scene's part; the latest first, at most :data:`MAX_MATCHERS` per context (each tried
+#: costs a few comparisons).
+_MATCHERS: dict[tuple, list[tuple[Any, list[_Template]]]] = {}
 MAX_MATCHERS = 8
 _LOCK = threading.Lock()
 
@@ -649,13 +650,13 @@ def generate(
     """
     user_keys = dict(user_keys or {})
     context = (solver, fallback, tuple(user_keys.items()), kind, _settings())
-    for match, key in _MATCHERS.get(context, ()):
+    for match, templates in _MATCHERS.get(context, ()):
         try:
             leaves = match(scene)
         except Exception:  # (a scene of another shape: not this key)
             leaves = None
         if leaves is not None:
-            out = _replayed(_TEMPLATES.get(key, ()), leaves)
+            out = _replayed(templates, leaves)
             if out is not None:
                 return out
             break  # its key, but not its classes or bits: the walk finds the key again below
@@ -687,7 +688,7 @@ def generate(
                 match, recorded = _matcher(scene)
                 if recorded == tokens:
                     matchers = _MATCHERS.setdefault(context, [])
-                    matchers.insert(0, (match, key))
+                    matchers.insert(0, (match, templates))
                     del matchers[MAX_MATCHERS:]
             templates.append(template)
     return full
