@@ -502,7 +502,10 @@ class _Template:
     #: (leaf, class) of the classified leaves, (leaf, bits) of the pinned ones
     classes: tuple[tuple[int, int], ...]
     bits: tuple[tuple[int, bytes], ...]
-    #: the values of ``P`` from the leaves ``x`` and the constants ``c``, as a list
+    #: ``P`` with the values that do not depend on the leaves, the entries that do, and their
+    #: values from the leaves ``x`` and the constants ``c`` (a function that returns them as a list)
+    params: np.ndarray
+    slots: np.ndarray
     recipes: Any
     constants: tuple
     contact_params: np.ndarray
@@ -522,9 +525,12 @@ class _Template:
 
     def generated(self, leaves: list[float]) -> codegen.Generated:
         """The :class:`~nsdyn.compiled.codegen.Generated` of a scene the template matches."""
+        params = self.params.copy()
+        if self.slots.size:
+            params[self.slots] = self.recipes(leaves, self.constants)
         return codegen.Generated(
             source=self.source,
-            params=np.array(self.recipes(leaves, self.constants), dtype=float),
+            params=params,
             contact_params=self.contact_params.copy(),
             n=self.n,
             nc=self.nc,
@@ -544,21 +550,17 @@ def _trace(scene: Scene, solver, fallback, user_keys, kind: str, full: codegen.G
         callback = gen.callback
     except (Exception, _Unreplayable):
         return None
-    consts = trace.constants
-    exprs = []
-    for v in values:
-        if type(v) is Traced:
-            exprs.append(v.source)
-        else:
-            consts.append(v)
-            exprs.append(f"c[{len(consts) - 1}]")
-    recipes = eval(f"lambda x, c: [{', '.join(exprs)}]")  # the expressions the trace recorded
+    slots = [k for k, v in enumerate(values) if type(v) is Traced]
+    # each value as gen.param converts it (float), from the expression the trace recorded
+    recipes = eval(f"lambda x, c: [{', '.join(f'float({values[k].source})' for k in slots)}]")
     template = _Template(
         source=source,
         classes=tuple((i, _class_of(walk.leaves[i])) for i in sorted(trace.classed - trace.pinned)),
         bits=tuple((i, _PACK(walk.leaves[i])) for i in sorted(trace.pinned)),
+        params=np.array([0.0 if type(v) is Traced else v for v in values], dtype=float),
+        slots=np.array(slots, dtype=np.int64),
         recipes=recipes,
-        constants=tuple(consts),
+        constants=tuple(trace.constants),
         contact_params=cvalues,
         n=full.n,
         nc=full.nc,
