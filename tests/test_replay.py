@@ -317,3 +317,18 @@ def test_a_full_generation_does_not_depend_on_the_scenes_generated_before():
     a = codegen.generate(ball, spec, None, {}, "both").contact_params
     b = codegen.generate(negative, spec, None, {}, "both").contact_params
     assert np.signbit(a).sum() + 1 == np.signbit(b).sum()
+
+
+def _reads_parameters(gen, element, L) -> None:
+    """A spring emitter that reads the scene's model parameters (outside the key)."""
+    _kinked(gen, element, L)
+    L(f"# built with {sorted(gen.scene.parameters.items())}")
+
+
+def test_a_generator_that_reads_outside_the_key_gets_no_template(monkeypatch):
+    monkeypatch.setitem(emitters.FORCES, Kinked, emitters.Emitter(_reads_parameters))
+    scenes = []
+    for i, scene in enumerate(kinked_scenes([1.0, 1.0, 1.5, 1.25, 1.0])):
+        scenes.append(nsdyn.Scene(**{**scene.__dict__, "parameters": {"value": i}}))
+    assert check(scenes, "enum", "trajectory") == 0
+    assert replay._FAILED  # the traced generation stopped where it read the parameters
