@@ -11,6 +11,7 @@ turning contacts, static friction, run-time active sets and a researcher's own l
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 import sys
@@ -75,19 +76,20 @@ def difference(a: codegen.Generated, b: codegen.Generated) -> str:
     return f"callback {a.callback!r} != {b.callback!r}"
 
 
-def check(scenes, solver: str = "enum", kind: str = "both") -> int:
+def check(scenes, solver: str = "enum", kind: str = "both", fallback: str | None = None) -> int:
     """Generate each scene both ways and assert they agree; returns how many were replayed."""
     spec = solver_spec(solver)
+    fb = None if fallback is None else solver_spec(fallback)
     before = replay.counters["replayed"]
     for scene in scenes:
         keys = compiled._user_keys(scene)
         try:
-            full = codegen.generate(scene, spec, None, keys, kind)
+            full = codegen.generate(scene, spec, fb, keys, kind)
         except NsdynError:
             with pytest.raises(NsdynError):
-                replay.generate(scene, spec, None, keys, kind)
+                replay.generate(scene, spec, fb, keys, kind)
             continue
-        fast = replay.generate(scene, spec, None, keys, kind)
+        fast = replay.generate(scene, spec, fb, keys, kind)
         where = f"scene {scene.name!r} ({solver}, {kind})"
         assert same(fast, full), f"{where}: replay differs from generation: {difference(fast, full)}"
     return replay.counters["replayed"] - before
@@ -165,10 +167,12 @@ def test_wrmma_frequency_sweep_is_replayed():
         pytest.param(lambda v: user_scene(), id="user-laws"),
     ],
 )
-@pytest.mark.parametrize("solver", SOLVERS)
-def test_scenes_of_the_test_suite(sweep, solver):
+@pytest.mark.parametrize("solver, fallback", [("enum", None), ("lemke", None), ("pgs", "lemke")])
+def test_scenes_of_the_test_suite(sweep, solver, fallback):
     values = [1.0, 1.0, 0.0, 0.5, 1.0, 2.0, -1.0, 1.5]
-    check(scenes_of_sweep(sweep, values), solver)
+    check(scenes_of_sweep(sweep, values), solver, "both", fallback)
+    replay.clear()
+    check(scenes_of_sweep(sweep, values), solver, "trajectory", fallback)
 
 
 def pushed_mass(a: float = 0.0, v: float = 0.1) -> nsdyn.Scene:
@@ -332,3 +336,49 @@ def test_a_generator_that_reads_outside_the_key_gets_no_template(monkeypatch):
         scenes.append(nsdyn.Scene(**{**scene.__dict__, "parameters": {"value": i}}))
     assert check(scenes, "enum", "trajectory") == 0
     assert replay._FAILED  # the traced generation stopped where it read the parameters
+
+
+#: The numbers of forces, signals and laws that :func:`vary` scales (a stiffness, an amplitude...).
+VARIED = {"k", "c", "rest", "amplitude", "level", "frequency", "phase", "a", "q1", "q2"}
+
+
+def vary(part, v: float):
+    """``part`` with its numbers named in :data:`VARIED` scaled by ``v`` (0 and 1 among them), through
+    the parts' own constructors (their checks)."""
+    if isinstance(part, tuple):
+        return tuple(vary(p, v) for p in part)
+    if not dataclasses.is_dataclass(part) or isinstance(part, type):
+        return part
+    changes = {}
+    for f in dataclasses.fields(part):
+        value = getattr(part, f.name)
+        if f.name in VARIED and type(value) is float:
+            changes[f.name] = value * v
+        elif dataclasses.is_dataclass(value) or isinstance(value, tuple):
+            new = vary(value, v)
+            if new is not value:
+                changes[f.name] = new
+    return dataclasses.replace(part, **changes) if changes else part
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        pytest.param(lambda: two_blocks(period=0.5), id="static-friction-runtime"),
+        pytest.param(lambda: belts(9), id="arrays-static-friction"),
+        pytest.param(pushed_box, id="turning-static-friction"),
+        pytest.param(lambda: pushed_mass(a=1.0), id="belt"),
+        pytest.param(wheel_on_a_hub, id="disks-turning"),
+        pytest.param(lambda: load_model("wrmma").build(n_hammers=2), id="two-hammers"),
+    ],
+)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_scenes_of_the_test_suite_with_their_numbers_varied(make, solver):
+    scene = make()
+    scenes = []
+    for v in (1.0, 1.0, 1.3, 0.0, 0.7, 1.0, 2.0, 0.5):
+        try:
+            scenes.append(dataclasses.replace(scene, forces=vary(scene.forces, v)))
+        except NsdynError:
+            pass
+    assert check(scenes, solver) >= 4
