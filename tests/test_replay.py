@@ -382,3 +382,20 @@ def test_scenes_of_the_test_suite_with_their_numbers_varied(make, solver):
         except NsdynError:
             pass
     assert check(scenes, solver) >= 4
+
+
+def test_solver_options_are_keyed_by_their_bits():
+    """Two equal solver specs whose options differ in the sign of a zero give kernels with their own
+    parameters (the options are in P)."""
+    lemke = solver_spec("lemke")
+    plus = dataclasses.replace(lemke, options=(*lemke.options[:-1], 0.0))
+    minus = dataclasses.replace(lemke, options=(*lemke.options[:-1], -0.0))
+    assert plus == minus and plus.bits != minus.bits
+    scenes = [load_model("stick_slip").build() for _ in range(3)]
+    for spec in (plus, plus, plus, minus):
+        for scene in scenes:
+            full = codegen.generate(scene, spec, None, {}, "both")
+            assert same(replay.generate(scene, spec, None, {}, "both"), full)
+    a = codegen.generate(scenes[0], plus, None, {}, "both").params
+    b = codegen.generate(scenes[0], minus, None, {}, "both").params
+    assert a.tobytes() != b.tobytes()

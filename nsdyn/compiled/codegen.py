@@ -213,6 +213,12 @@ class SolverSpec:
     options: tuple[float, ...]
     tol: float
 
+    @property
+    def bits(self) -> bytes:
+        """The options' and the tolerance's bits: a key of what a kernel is made from holds them
+        (equal specs may differ in them, -0.0 and 0.0, and the kernel's parameters with them)."""
+        return struct.pack(f"<{len(self.options) + 1}d", *self.options, self.tol)
+
 
 @dataclasses.dataclass
 class Generated:
@@ -626,7 +632,9 @@ class _Gen:
         code's comments), kinds and gaps, and their numbers by their bits (-0.0 is not 0.0 in
         ``PC``), so that the code cached for one scene is the code of every scene with the key."""
         scene = self.scene
-        parts = [self.n, self.nc, self.arrays, scene.inverse_mass.tobytes(), self.solver, self.fallback]
+        fallback = None if self.fallback is None else (self.fallback, self.fallback.bits)
+        parts = [self.n, self.nc, self.arrays, scene.inverse_mass.tobytes(), self.solver, self.solver.bits,
+                 fallback]  # fmt: skip
         for c in scene.contacts:
             g = c.gap
             form = GAPS.get(type(g))

@@ -651,7 +651,15 @@ def generate(
     (shape (number of parameters,)) and ``PC`` (shape (number of contact parameters,)).
     """
     user_keys = dict(user_keys or {})
-    context = (solver, fallback, tuple(user_keys.items()), kind, _settings())
+    context = (
+        solver,
+        solver.bits,
+        fallback,
+        None if fallback is None else fallback.bits,
+        tuple(user_keys.items()),
+        kind,
+        _settings(),
+    )
     for match, templates in _MATCHERS.get(context, ()):
         try:
             leaves = match(scene)
