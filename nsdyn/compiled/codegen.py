@@ -649,7 +649,7 @@ class _Gen:
                     _BITS6(g.b0, c.restitution, c.tangent_restitution, c.friction, c.surface_velocity,
                            c.activation_tolerance),  # fmt: skip
                     c.normal_force is None,
-                    None if c.static_friction is None else _BITS6(c.static_friction, 0, 0, 0, 0, 0),
+                    None if c.static_friction is None else struct.pack("<d", c.static_friction),
                 )
             )
         return tuple(parts)
