@@ -1,6 +1,10 @@
 """The Python work per value of a sweep: the model's build, ``prepare`` (the kernel's source and
 parameters, the kernel looked up), and a run's set-up.
 
+From the third value of a structure on, ``prepare`` takes the source and the parameters' recipes
+of a template (:mod:`nsdyn.compiled.replay`) instead of generating them: the warm-up value and
+the first round's first value are generated in full, every other value is replayed.
+
 The scene is the untethered, unclamped WRMMA (``Fc = 0``, ``beta = 10``,
 ``B = 5 mT``) at ``--values`` values of ``f~``. Each round builds every value's
 scene, prepares each, and runs each for 10 steps (so the run is almost all

@@ -13,11 +13,11 @@ keys, the kernel functions asked for and the generator's settings (its module co
 its emitters' tables, which a test or a new part may change). The scene is *walked*
 (:func:`fingerprint`): every part the generator can read (the scene's
 name, coordinates, inverse mass, forces, contacts, gaps and observables) is reduced to a key
-of everything in it that is not a Python ``float`` of a force, a signal, a gap law or an
-observable (types, names, integers, arrays by their bytes, the floats of contacts and gaps by
-their bits), and a list of those floats, the *leaves*. A part the walk does not know (a
-function, an object that is not a dataclass) makes the scene not replayable: it is generated
-in full, always.
+of everything in it that is not a Python ``float`` of a force, a signal (a contact's given
+normal force too), a gap law or an observable (types, names, integers, arrays by their bytes,
+the floats of contacts and gaps by their bits), and a list of those floats, the *leaves*. A
+part the walk does not know (a function, an object that is not a dataclass) makes the scene
+not replayable: it is generated in full, always.
 
 The template of a key is made by one generation of the scene in which each leaf is a
 :class:`Traced` number (:func:`_trace`): it computes as the float it stands for, but it is
@@ -28,7 +28,8 @@ bits become part of the template's condition): a comparison, a conversion (``flo
 ``repr``, formatting into the source, ``math`` functions, a numpy array of floats), hashing,
 an attribute. A comparison with 0 or +-1 (``x == 0.0``, ``x in (0.0, 1.0, -1.0)``,
 ``bool(x)``: how ``_lit``, ``_const``, ``term`` and ``_restitution_folded`` decide) of a leaf
-itself records only the leaf's class (zero, one, minus one or other). The fields of the scene
+itself records only the leaf's class (zero, one, minus one or other); of a number computed
+from leaves, it pins them. The fields of the scene
 the generator does not read (masses, the initial state, the model's parameters, the period,
 the bodies, the aggregates) are replaced by objects that stop the traced generation on any
 use, so that a generator that starts reading them loses the reuse, not its correctness.
@@ -44,6 +45,20 @@ of that scene (:func:`generate` makes the template for the second scene of a key
 that a scene generated once pays nothing more); a template that differs is not kept.
 ``tests/test_replay.py`` holds the reuse to full generation on every bundled model and on
 random values that change the structure.
+
+What a traced number cannot see: a test of its type (``isinstance(x, float)`` is False for it,
+so a generator that branched on a value's type would take its other branch, which the
+comparison with the full generation catches for the template's own scene only; the generator
+and the emitters test no value's type), and ``is`` on the fields it does not read (so the
+period's being None is part of the key). The contact code that :meth:`_Gen.contacts
+<nsdyn.compiled.codegen._Gen.contacts>` caches is keyed by the contacts' numbers' bits and
+names, so that a full generation, and the comparison with it, does not depend on the scenes
+generated before.
+
+Finding the key of a value's scene by the walk costs about half a generation; so a key with a
+template also has a *matcher* (:func:`_matcher`): the walk of its first scene written out as a
+function, each token with the test that gives it, which returns a scene's leaves if the walk
+would give it the key (``tests/test_replay.py`` holds every matcher to the walk).
 """
 
 from __future__ import annotations
