@@ -105,6 +105,9 @@ def solver_class(name: str) -> type[LCPSolver]:
     SolverNotFound
         If no solver has that name.
     """
+    entry = _REGISTRY.get(name) if _ENTRY_POINTS_LOADED else None
+    if isinstance(entry, type):  # resolved before (a sweep asks at every value): no reload
+        return entry
     names = registered()
     if name not in _REGISTRY:
         raise SolverNotFound(f"no solver named {name!r}; registered solvers: {', '.join(names)}")
