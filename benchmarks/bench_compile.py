@@ -117,31 +117,12 @@ def scene_for(name: str, n: int):
     return scene, scene.q0, DT
 
 
-def disks_in_a_box(n: int, r: float = 0.05):
-    """``n`` turning disks (radius ``r`` [m], 0.1 kg) in a box ``3 n r + 4 r`` wide under gravity, with
-    friction 0.3 and restitution 0.5: each against the floor and both walls, and each pair against
-    each other (``3 n + n (n - 1) / 2`` turning contacts), dropped in a row with spins."""
-    import nsdyn
+def disks_in_a_box(n: int):
+    """``models/disks_in_a_box.py`` with ``n`` disks (``3 n + n (n - 1) / 2`` turning contacts with
+    friction and restitution), from its initial state, the first disk not thrown."""
+    from nsdyn.modelfile import load_model
 
-    width = 3 * n * r + 4 * r  # [m]: room for all on the floor
-    b = nsdyn.SceneBuilder(f"{n} disks in a box")
-    disks = [b.rigid_body(f"d{i}", mass=0.1, inertia=0.5 * 0.1 * r**2, x=f"x{i}", y=f"y{i}", angle=f"t{i}")
-             for i in range(n)]  # fmt: skip
-    walls = {"floor": ((0.0, 0.0), (0.0, 1.0)), "left": ((-width / 2, 0.0), (1.0, 0.0)),
-             "right": ((width / 2, 0.0), (-1.0, 0.0))}  # fmt: skip
-    for i, d in enumerate(disks):
-        for wall, (point, normal) in walls.items():
-            gap = b.disk_line_gap(f"{wall}{i}", d, r, point=point, normal=normal)
-            b.unilateral(f"{wall}{i}", gap, restitution=0.5, friction=0.3)
-        for k in range(i):
-            pair = b.disk_gap(f"d{k}d{i}", disks[k], r, d, r)
-            b.unilateral(f"d{k}d{i}", pair, restitution=0.5, friction=0.3)
-    b.constant_force("gravity", {f"y{i}": -0.1 * 9.81 for i in range(n)})
-    pitch = (width - 2 * r) / max(n, 1)
-    b.initial(q={**{f"x{i}": -width / 2 + r + pitch * (i + 0.5) for i in range(n)},
-                 **{f"y{i}": r + 0.01 + 0.03 * i for i in range(n)}},
-              u={f"t{i}": (-1.0) ** i * 3.0 for i in range(n)})  # fmt: skip
-    scene = b.build()
+    scene = load_model("disks_in_a_box").build(n=n, v0=0.0)
     return scene, scene.q0, DT
 
 

@@ -488,3 +488,21 @@ def test_the_summary_says_how_many_solves_the_fallback_made(tmp_path, capsys, ba
             "--backend", backend, "--out", str(tmp_path / "rod.csv")]  # fmt: skip
     assert main(argv) == 0
     assert "contact solves, 1 of them by the fallback enum (newton-fb" in capsys.readouterr().out
+
+
+def test_a_model_sets_its_default_solver(tmp_path, capsys):
+    """``DEFAULT_SOLVER`` of a model file is the solver without ``--solver``; ``--solver`` wins."""
+    model = tmp_path / "ball.py"
+    model.write_text(
+        "from nsdyn.models.bouncing_ball import build\n"
+        "DEFAULT_SOLVER = 'pgs'\n"
+        "DEFAULT_DT = 1e-3\n"
+    )
+    run = ["simulate", str(model), "--t-end", "0.5"]
+    assert main([*run, "--out", str(tmp_path / "a.csv")]) == 0
+    assert "(pgs, " in capsys.readouterr().out
+    assert main([*run, "--solver", "lemke", "--out", str(tmp_path / "b.csv")]) == 0
+    assert "(lemke, " in capsys.readouterr().out
+    disks = ["simulate", "disks_in_a_box", "--set", "n=2", "--t-end", "0.01"]
+    assert main([*disks, "--out", str(tmp_path / "c.csv")]) == 0
+    assert "(lemke, " in capsys.readouterr().out

@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
-from nsdyn.models import rocking_block
+from nsdyn.models import disks_in_a_box, rocking_block
 from nsdyn.solvers import available, get_solver
 
 import nsdyn
@@ -424,29 +424,6 @@ def test_numba_compiles_a_kernel_with_a_raised_recursion_limit(monkeypatch):
     assert second.limit >= package.COMPILE_RECURSION_LIMIT and sys.getrecursionlimit() == before
 
 
-def disks_in_a_box(n: int, r: float = 0.05, width: float = 0.5, mu: float = 0.3) -> nsdyn.Scene:
-    """``n`` spinning disks dropped in a box: each against the floor and both walls, each pair
-    against each other (``3 n + n (n - 1) / 2`` turning contacts with friction and restitution)."""
-    b = nsdyn.SceneBuilder(f"{n} disks in a box")
-    disks = [b.rigid_body(f"d{i}", mass=0.1, inertia=0.5 * 0.1 * r**2, x=f"x{i}", y=f"y{i}", angle=f"t{i}")
-             for i in range(n)]  # fmt: skip
-    walls = {"floor": ((0.0, 0.0), (0.0, 1.0)), "left": ((-width / 2, 0.0), (1.0, 0.0)),
-             "right": ((width / 2, 0.0), (-1.0, 0.0))}  # fmt: skip
-    for i, d in enumerate(disks):
-        for wall, (point, normal) in walls.items():
-            gap = b.disk_line_gap(f"{wall}{i}", d, r, point=point, normal=normal)
-            b.unilateral(f"{wall}{i}", gap, restitution=0.5, friction=mu)
-        for k in range(i):
-            pair = b.disk_gap(f"d{k}d{i}", disks[k], r, d, r)
-            b.unilateral(f"d{k}d{i}", pair, restitution=0.5, friction=mu)
-    b.constant_force("gravity", {f"y{i}": -0.1 * G for i in range(n)})
-    pitch = (width - 2 * r) / n
-    b.initial(q={**{f"x{i}": -width / 2 + r + pitch * (i + 0.5) for i in range(n)},
-                 **{f"y{i}": r + 0.01 + 0.03 * i for i in range(n)}},
-              u={**{f"t{i}": (-1.0) ** i * 3.0 for i in range(n)}, "x0": 1.0})  # fmt: skip
-    return b.build()
-
-
 def box_on_points(n: int, static: float | None = 0.6) -> nsdyn.Scene:
     """A box tilted and turning, landing on ``n`` points of its bottom side (redundant contacts once
     it lies flat) with Coulomb friction 0.4 and, by default, a static coefficient 0.6."""
@@ -464,7 +441,7 @@ def box_on_points(n: int, static: float | None = 0.6) -> nsdyn.Scene:
 def test_disks_in_a_box_agree(solver):
     """Four spinning disks in a box (18 turning contacts: floor, walls and every pair, with friction):
     they hit the walls and each other, roll and come to rest on both paths alike."""
-    scene = disks_in_a_box(4)
+    scene = disks_in_a_box.build(n=4, width=0.5)
     assert len(scene.contacts) == 18
     fast = assert_agree(scene, solver, 1e-3, 600)
     touched = fast.active.any(axis=0)
@@ -491,3 +468,20 @@ def test_the_source_of_a_turning_kernel_does_not_grow_with_its_contacts():
     small, large = (compiled.build(box_on_points(n), "lemke", kind="trajectory") for n in (4, 40))
     assert len(small.source.splitlines()) == len(large.source.splitlines())
     assert large.contact_params.size > 5 * small.contact_params.size
+
+
+def test_disks_in_a_box_end_on_the_floor_rolling():
+    """Three disks dropped spinning into the box bounce, meet and end on the floor: each carries its
+    weight (a floor impulse of m g dt a step), has no vertical velocity and rolls without
+    slipping (v + r omega = 0), the only contacts closed those with the floor."""
+    n, r, m, g, dt = 3, 0.05, 0.1, 9.81, 1e-3
+    scene = disks_in_a_box.build(n=n, r=r, m=m, g=g)
+    fast = compiled.simulate(scene, dt=dt, steps=4000, solver="lemke", record_impulses=True)
+    names = [c.name for c in scene.contacts]
+    floors = [names.index(f"floor{i}") for i in range(n)]
+    assert sorted(np.nonzero(fast.active[-1])[0]) == floors
+    np.testing.assert_allclose(fast.impulse_normal[-1, floors], m * g * dt, rtol=1e-9)
+    q, u = fast.q[-1], fast.u[-1]
+    assert np.all(np.abs(q[1::3] - r) < 1e-5) and np.all(np.abs(u[1::3]) < 1e-12)
+    assert np.all(np.abs(u[0::3] + r * u[2::3]) < 1e-9)
+    assert any(fast.active[:, names.index(p)].any() for p in ("d0d1", "d1d2", "d0d2"))  # they met

@@ -41,7 +41,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     step.add_argument("--dt", type=float, metavar="SECONDS", help="time step [s]")
     step.add_argument("--steps-per-period", type=int, metavar="N", help="time steps per forcing period")
     p.add_argument(
-        "--solver", default=None, metavar="NAME", help=f"contact solver (default {DEFAULT_SOLVER})"
+        "--solver", default=None, metavar="NAME",
+        help=f"contact solver (default: the model's DEFAULT_SOLVER, else {DEFAULT_SOLVER})"
     )
     p.add_argument(
         "--fallback", default=None, metavar="NAME", help="second solver tried when the first fails"
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         dt = period / 1000
     else:
         raise ParameterError(f"give --dt: model {model.name!r} has no default time step")
-    solver = args.solver or DEFAULT_SOLVER
+    solver = args.solver or getattr(model.module, "DEFAULT_SOLVER", None) or DEFAULT_SOLVER
     from nsdyn.sweep import check_output
 
     if Path(args.out).suffix.lower() == ".nc":  # a sweep's .nc is NetCDF: this would be CSV under that name
