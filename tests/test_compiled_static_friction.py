@@ -13,6 +13,7 @@ cycle, the block on an incline) on the compiled path.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -297,27 +298,9 @@ def test_stuck0_is_checked():
             run(scene, dt=1e-3, steps=2, stuck0=[1.0])
 
 
-PUSHED_MASS = '''
-"""A mass on a belt with static friction, held by a spring, optionally pushed by a sine (for sweeps).
+#: A model file of the suite: a mass on a belt with static friction, on a spring, pushed by a sine.
+PUSHED_MASS = Path(__file__).parent / "scenes" / "pushed_mass.py"
 
-Parameters: a [N] push amplitude, v [m/s] belt velocity.
-"""
-import nsdyn
-from nsdyn.observables import MeanVelocity
-
-
-def build(a: float = 0.0, v: float = 0.1):
-    b = nsdyn.SceneBuilder("pushed mass")
-    mass = b.point_mass("mass", mass=1.0, x="x", y="y")
-    b.unilateral("belt", b.gap("belt", b.fixed_point(), mass.point()), friction=0.3, static_friction=0.4,
-                 surface_velocity=v)
-    b.spring("spring", b.gap("spring", b.fixed_point(), mass.point(), normal=(1.0, 0.0)), stiffness=100.0)
-    b.constant_force("gravity", {"y": -9.81})
-    b.signal_force("push", {"x": a}, nsdyn.Sine(1.0, 2.0))
-    b.period = 0.5
-    b.observable(MeanVelocity("v", "x"))
-    return b.build()
-'''
 
 
 def test_sweep_carries_the_stick_state(tmp_path):
@@ -326,8 +309,7 @@ def test_sweep_carries_the_stick_state(tmp_path):
     from nsdyn.checkpoints import BranchState
     from nsdyn.sweep import sweep
 
-    path = tmp_path / "pushed_mass.py"
-    path.write_text(PUSHED_MASS)
+    path = PUSHED_MASS
     values = [0.05, 0.06, 0.07]  # belt velocities [m/s]
     settings = dict(steps_per_period=100, transient_periods=1, record_periods=2)
     model = load_model(str(path))

@@ -28,7 +28,6 @@ from nsdyn.compiled import codegen, emitters, replay, solver_spec
 from nsdyn.errors import NsdynError
 from nsdyn.forces import Spring
 from nsdyn.modelfile import bundled_models, load_model
-from nsdyn.observables import MeanVelocity
 from nsdyn.periodic import prepare
 
 SOLVERS = ("enum", "lemke")
@@ -176,17 +175,9 @@ def test_scenes_of_the_test_suite(sweep, solver, fallback):
 
 
 def pushed_mass(a: float = 0.0, v: float = 0.1) -> nsdyn.Scene:
-    """A mass on a belt with static friction, on a spring, pushed by a sine of amplitude ``a``."""
-    b = nsdyn.SceneBuilder("pushed mass")
-    mass = b.point_mass("mass", mass=1.0, x="x", y="y")
-    b.unilateral("belt", b.gap("belt", b.fixed_point(), mass.point()), friction=0.3, static_friction=0.4,
-                 surface_velocity=v)  # fmt: skip
-    b.spring("spring", b.gap("spring", b.fixed_point(), mass.point(), normal=(1.0, 0.0)), stiffness=100.0)
-    b.constant_force("gravity", {"y": -9.81})
-    b.signal_force("push", {"x": a}, nsdyn.Sine(1.0, 2.0))
-    b.period = 0.5
-    b.observable(MeanVelocity("v", "x"))
-    return b.build()
+    """A mass on a belt with static friction, on a spring, pushed by a sine of amplitude ``a``
+    (the suite's model file ``tests/scenes/pushed_mass.py``)."""
+    return load_model(str(Path(__file__).parent / "scenes" / "pushed_mass.py")).build(a=a, v=v)
 
 
 def scenes_of_sweep(sweep, values):
