@@ -104,14 +104,14 @@ from nsdyn.contact_problem import ContactLCP, ContactProblem
 from nsdyn.contact_step import Slot
 from nsdyn.errors import ParameterError
 from nsdyn.forces import ConstantForce
-from nsdyn.geometry import DiskDiskGap, Gap
+from nsdyn.geometry import DiskDiskGap
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.signals import Signal
 from nsdyn.solvers import kernels as K
 from nsdyn.solvers.kernels import Code, Kind
 
 from . import runtime as RT
-from .emitters import FORCES, GAPS, OBSERVABLES, SIGNALS, lookup
+from .emitters import CONTACT_GAPS, FORCES, GAPS, OBSERVABLES, SIGNALS, lookup
 from .expr import Term, emit_linear
 from .protocol import Fail, fail_lines
 
@@ -917,12 +917,11 @@ class _Gen:
         width = 1
         for c in contacts:
             g = c.gap
-            disks = not g.is_linear and type(g) is DiskDiskGap
-            if not g.is_linear and not disks:
-                form = self._gap_form(g, c.name)  # raises Unsupported for a class without a form
-                if type(g) is not Gap:
-                    raise Unsupported(f"{c.name!r}: gap {g.name!r} ({type(g).__name__}) has no compiled form")
-                del form
+            disks = type(g) is DiskDiskGap
+            if not g.is_linear and type(g) not in CONTACT_GAPS:  # (explain says so before)
+                raise Unsupported(
+                    f"contact {c.name!r}: gap {g.name!r} ({type(g).__name__}) has no compiled form"
+                )
             width = max(width, len(self._touches(g, c.name)))
             ints["tk"].append(int(disks))
             ints["tbil"].append(int(c.kind is ContactKind.BILATERAL))

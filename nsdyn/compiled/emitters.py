@@ -54,8 +54,8 @@ from nsdyn.observables import Extremum, GapExtremum, ImpactCount, MeanVelocity, 
 from nsdyn.signals import Constant, Signal, Sine, SquareWave
 
 __all__ = [
-    "Emitter", "GapForm", "FORCES", "GAP_LAWS", "GAPS", "SIGNALS", "OBSERVABLES", "register", "reasons",
-    "lookup",
+    "Emitter", "GapForm", "CONTACT_GAPS", "FORCES", "GAP_LAWS", "GAPS", "SIGNALS", "OBSERVABLES", "register",
+    "reasons", "lookup",
 ]
 
 
@@ -339,9 +339,16 @@ def _disk_gap_key(gap: DiskDiskGap) -> tuple:
 GAPS[DiskDiskGap] = GapForm(_disk_gap_value, _disk_gap_direction, _disk_gap_touches, _disk_gap_key)
 
 
-def gap_reasons(gap, owner: str) -> list[str]:
-    """Why ``gap`` has no compiled form (empty if it has)."""
-    if type(gap) in GAPS:
+#: The gap classes a contact's gap may have beyond the linear ones: the kernels' turning contacts
+#: hold such gaps as data and evaluate them in loops (:meth:`nsdyn.compiled.codegen._Gen._turning_contacts`);
+#: a class of :data:`GAPS` outside them compiles in forces and observables only.
+CONTACT_GAPS = (Gap, DiskDiskGap)
+
+
+def gap_reasons(gap, owner: str, contact: bool = False) -> list[str]:
+    """Why ``gap`` has no compiled form (empty if it has); of a ``contact``'s gap, also a nonlinear
+    gap of a class outside :data:`CONTACT_GAPS`."""
+    if type(gap) in GAPS and not (contact and not gap.is_linear and type(gap) not in CONTACT_GAPS):
         return []
     return [f"{owner}: gap {gap.name!r} ({type(gap).__name__}) has no compiled form"]
 
@@ -574,7 +581,7 @@ def reasons(scene) -> list[str]:
     """What of ``scene``'s forces, signals and observables has no compiled form (one line each)."""
     out: list[str] = []
     for c in scene.contacts:
-        out += gap_reasons(c.gap, f"contact {c.name!r}")
+        out += gap_reasons(c.gap, f"contact {c.name!r}", contact=True)
         if c.normal_force is not None:
             out += signal_reasons(c.normal_force, f"normal force of contact {c.name!r}")
     for element in scene.forces:
