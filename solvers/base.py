@@ -87,8 +87,10 @@ class Status(enum.Enum):
 
 
 _STATUS_OF_CODE = {int(c): Status[c.name] for c in Code if c.name in Status.__members__}
+#: The empty warm start. Writable like every array handed to the compiled solvers: numba compiles
+#: a function again for a read-only argument, and a later call with a writable one may then run
+#: either version, whichever this process loaded first, and they can round differently.
 _EMPTY = np.empty(0)
-_EMPTY.setflags(write=False)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -391,12 +393,13 @@ def check_lcp(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _real_array(name: str, value: Any) -> np.ndarray:
-    """``value`` as a C-contiguous float array; a ParameterError naming ``name`` if it holds
-    anything but real numbers (a string, an object, a complex number)."""
+    """``value`` as a C-contiguous, writable float array (a copy only where it is neither: see
+    :data:`_EMPTY`); a ParameterError naming ``name`` if it holds anything but real numbers (a
+    string, an object, a complex number)."""
     array = real_array(value, copy=False)
     if array is None:
         raise ParameterError(f"`{name}` must be an array of real numbers, got {value!r}")
-    return np.ascontiguousarray(array)
+    return np.require(array, requirements=("C", "W"))
 
 
 def _lcp_shapes(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -209,3 +209,48 @@ def test_a_step_enum_refuses_names_the_alternatives_and_auto_takes():
     np.testing.assert_allclose(result.u[1][1::2], 0.5, rtol=1e-12)
     mass = 1.0 + 0.1 * np.arange(17)
     np.testing.assert_allclose(result.impulse_normal[0], mass * (1.5 + 9.81e-3), rtol=1e-12)
+
+
+def test_no_read_only_array_reaches_a_compiled_solver():
+    """numba compiles a function again for a read-only argument, and a later call with a writable
+    one may run either version, whichever the process loaded first (and numba's cache holds):
+    the answers then depended on the calls before them, by rounding. Every array handed to the
+    compiled solvers is writable: a read-only M, q, z0 or warm start is copied, and the Python
+    stepper's first step (no warm start) and later ones (warm) call one version."""
+    import sys
+
+    import numba
+    from numba.core.dispatcher import Dispatcher
+
+    import nsdyn
+
+    M = np.array([[2.0, 1.0], [1.0, 2.0]])
+    q = np.array([-1.0, 1.0])
+    frozen = [a.copy() for a in (M, q)]
+    for a in frozen:
+        a.setflags(write=False)
+    for name in ("lemke", "pgs", "enum"):
+        solver = get_solver(name)
+        a, b = solver.solve(*frozen), solver.solve(M, q)
+        np.testing.assert_array_equal(a.z, b.z)
+        warm = np.zeros(2)
+        warm.setflags(write=False)
+        solver.solve(M, q, warm)
+    box = nsdyn.SceneBuilder("box")
+    body = box.rigid_body("box", 1.0, 0.01, x="x", y="y", angle="th")
+    for i, dx in enumerate((-0.1, 0.1)):
+        box.unilateral(f"c{i}", box.gap(f"c{i}", box.fixed_point(), body.point(dx, -0.05)), friction=0.3)
+    box.constant_force("gravity", {"y": -9.81})
+    box.initial(q={"y": 0.06, "th": 0.1})
+    nsdyn.simulate(box.build(), dt=1e-3, steps=100, solver="lemke")
+    problem = ContactProblem.from_arrays(M, q, 2)
+    impulse0 = np.zeros(2)
+    impulse0.setflags(write=False)
+    get_solver("lemke").solve_contact(problem, impulse0=impulse0)
+    modules = [m for name, m in list(sys.modules.items()) if name.split(".")[0] in ("nsdyn", "solvers")]
+    dispatchers = {id(d): d for m in modules for d in vars(m).values() if isinstance(d, Dispatcher)}
+    assert len(dispatchers) > 20
+    for dispatcher in dispatchers.values():
+        for signature in dispatcher.signatures:
+            read_only = [t for t in signature if isinstance(t, numba.types.Array) and not t.mutable]
+            assert not read_only, (dispatcher.py_func.__qualname__, signature)
