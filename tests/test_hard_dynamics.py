@@ -178,11 +178,7 @@ def test_nanometre_scene_is_the_metre_scene(length, mass):
     a = nsdyn.simulate(unit, dt=1e-3 * ts_unit, steps=1500, solver="lemke")
     b = nsdyn.simulate(small, dt=1e-3 * ts, steps=1500, solver="lemke")
     scale = np.array([length, length, 1.0])
-    # the defect made a difference of 2e-6 rad at rest; the scalings (not powers of two) round
-    # differently, and the impacts and the sliding of 1500 steps amplify it: 3e-9 has been seen on
-    # one machine, from one state of numba's cache to another; agreement to rounding
-    np.testing.assert_allclose(b.q / scale, a.q, rtol=0, atol=1e-7)
-    assert np.sign(b.q[-1, 2]) == np.sign(a.q[-1, 2]) and abs(a.q[-1, 2]) > 1e-7  # tilted the same way
+    np.testing.assert_allclose(b.q / scale, a.q, rtol=0, atol=1e-12)
     chain = [
         nsdyn.simulate(
             ball_chain.build(n=8, r=0.01 * s, m=m, h0=0.02 * s, delta=0.005 * s),
