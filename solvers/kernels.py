@@ -41,6 +41,7 @@ __all__ = [
     "scale_lcp",
     "rescale",
     "natural_map",
+    "row_velocity",
     "lcp_residual",
     "row_residual",
     "row_residual_at",
@@ -752,7 +753,7 @@ def friction_bound(nn, mu, nof, bound, sign, imp, beta):
 
 
 @jit
-def _row_velocity(G, c, imp, i):
+def row_velocity(G, c, imp, i):
     """``c_i + sum_j G_ij imp_j`` [m/s], the relative velocity of row ``i`` after the impulses."""
     s = c[i]
     for j in range(c.shape[0]):
@@ -782,13 +783,13 @@ def contact_residual(G, c, nn, bil, mu, nof, bound, sign, imp):
             r = max(r, abs(imp[i]))
         return r
     for i in range(nn):
-        xi = _row_velocity(G, c, imp, i) / v_ref
+        xi = row_velocity(G, c, imp, i) / v_ref
         ri = abs(xi) if bil[i] else abs(min(imp[i] / p_ref, xi))
         if not math.isfinite(ri):
             return math.inf
         r = max(r, ri)
     for t in range(m - nn):
-        xi = _row_velocity(G, c, imp, nn + t) / v_ref
+        xi = row_velocity(G, c, imp, nn + t) / v_ref
         beta = row_bound(mu[t], sign[t], imp[nof[t]] if nof[t] >= 0 else 0.0, nof[t], bound[t]) / p_ref
         lt = imp[nn + t] / p_ref
         b = abs(beta)

@@ -70,6 +70,7 @@ from .kernels import (
     refine,
     refine_contact,
     row_bound,
+    row_velocity,
     usable_start,
 )
 
@@ -240,9 +241,7 @@ def _contact_res(G, c, nn, bilateral, mu, normal_of, bound, sign, P):
     m = c.shape[0]
     res = 0.0
     for i in range(m):
-        xi = c[i]
-        for j in range(m):
-            xi += G[i, j] * P[j]
+        xi = row_velocity(G, c, P, i)
         if i < nn:
             r = abs(xi) if bilateral[i] else abs(min(P[i], xi))
         else:
