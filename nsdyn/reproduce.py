@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from nsdyn.errors import ParameterError
+from nsdyn.floattext import write_rows
 from nsdyn.modelfile import load_model
 from nsdyn.periodic import run_periodic
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint
@@ -621,10 +622,8 @@ class StudyOutcome:
 
 def _write_columns(path: Path, columns: dict[str, np.ndarray]) -> Path:
     with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(list(columns))
-        for row in zip(*columns.values(), strict=True):
-            writer.writerow([repr(float(v)) for v in row])
+        csv.writer(fh).writerow(list(columns))
+        write_rows(fh, np.column_stack([np.asarray(v, dtype=float) for v in columns.values()]))
     return path
 
 

@@ -126,11 +126,11 @@ class Trajectory:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         data = np.column_stack([self.t, self.q, self.u])
+        from nsdyn.floattext import write_rows
+
         with path.open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(self.header)
-            for row in data:
-                writer.writerow([repr(float(v)) for v in row])
+            csv.writer(fh).writerow(self.header)
+            write_rows(fh, data)  # repr of each value (no digit lost), in compiled code
         return path
 
     @property

@@ -35,6 +35,7 @@ import numpy as np
 from nsdyn.backends import compiled_backend
 from nsdyn.checkpoints import atomic_write, write_elsewhere
 from nsdyn.errors import OutputError, StepFailure
+from nsdyn.floattext import write_rows
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
@@ -189,7 +190,7 @@ def simulate_to_csv(
                 fh = path.open("w", newline="")
                 writer = csv.writer(fh)
                 writer.writerow(traj.header)
-            _write_rows(writer, data)
+            write_rows(fh, data)
             fh.flush()
         except OSError as exc:  # a full disk, a file system gone: stop, and keep the chunk elsewhere
             if fh is not None:
@@ -245,11 +246,6 @@ def _rows(n: int) -> str:
     return "1 row" if n == 1 else f"{n} rows"
 
 
-def _write_rows(writer, data: np.ndarray) -> None:
-    """Write the rows of ``data`` to a CSV writer (``repr`` of each float: no digit lost)."""
-    writer.writerows([repr(float(v)) for v in row] for row in data)
-
-
 def _unwritten(
     path: Path, exc: OSError, header: list[str], data: np.ndarray, rows: int, t_last: float
 ) -> OutputError:
@@ -260,7 +256,7 @@ def _unwritten(
     def fill(fh) -> None:
         writer = csv.writer(fh)
         writer.writerow(header)
-        _write_rows(writer, data)
+        write_rows(fh, data)
 
     rescue, failed = write_elsewhere(path, lambda place: atomic_write(place, fill))
     t0, t1 = float(data[0, 0]), float(data[-1, 0])

@@ -69,6 +69,7 @@ from nsdyn import checkpoints
 from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
 from nsdyn.errors import NsdynError, OutputError, ParameterError
+from nsdyn.floattext import reprs, row_texts
 from nsdyn.modelfile import Model, is_model_file, load_model, source_file
 from nsdyn.periodic import prepare, recorded_names
 from nsdyn.results import Stats
@@ -542,11 +543,49 @@ def _run_branch(
         state = BranchState.empty()
     elif on_progress is not None and resumed:
         on_progress(resumed)
-    stats = Stats()
+    stats = _Totals()
     backends: set[str] = set()
     saver = _Saver(path, branch.identity(), state)
+    todo = branch.values[state.done :]
+    value = todo[0] if todo else math.nan
     try:
-        for value in branch.values[state.done :]:
+        for first in range(0, len(todo), PREPARE_AHEAD):
+            chunk = todo[first : first + PREPARE_AHEAD]
+            readies, failure = _prepare_values(branch, chunk, model, prepared)
+            for value, ready in zip(chunk, readies, strict=False):  # noqa: B007 - the note names it
+                _run_value(branch, ready, state, saver, on_progress, backends, stats)
+            if failure is not None:
+                value = chunk[len(readies)]  # (named by the note below)
+                raise failure
+    except BaseException as exc:
+        if isinstance(exc, NsdynError):
+            # the failure says when in the run; this says which run of the sweep
+            exc.add_note(f"branch {branch.label!r} at {branch.param} = {value:g}")
+        # the values walked before the error go with it (an exception's attributes pickle with it,
+        # from a worker process too), for the caller to keep (:data:`PARTIAL`)
+        if state.done:
+            setattr(exc, PARTIAL, _branch_result(branch, state, stats.total, backends, resumed))
+        raise
+    finally:
+        saver.flush()  # the values since the last save, also when the walk stops on an error
+    return _branch_result(branch, state, stats.total, backends, resumed)
+
+
+#: Values of a branch whose kernels (or parameter vectors) are made together before they are run:
+#: the work of a value between two runs costs about twice as much when each run has pushed it
+#: out of the processor's caches.
+PREPARE_AHEAD = 32
+
+
+def _prepare_values(
+    branch: Branch, values: Sequence[float], model: Model, prepared: dict[Any, Any] | None
+) -> tuple[list[Any], Exception | None]:
+    """The prepared scenes of ``values`` (:func:`~nsdyn.periodic.prepare`), and the error that
+    stopped their preparation, if one did (the values before it still run first)."""
+    s = branch.settings
+    readies: list[Any] = []
+    for value in values:
+        try:
             key = None if prepared is None else _prepared_key(branch, value)
             ready = None if key is None else prepared.get(key)
             if ready is None:
@@ -555,39 +594,51 @@ def _run_branch(
                 ready = prepare(scene, s.solver, s.backend, s.theta)
                 if key is not None:
                     prepared[key] = ready  # for the other branches of the group
-            start = time.perf_counter()
-            result = ready.run(
-                steps_per_period=s.steps_per_period,
-                transient_periods=s.transient_periods,
-                record_periods=s.record_periods,
-                q0=state.q,
-                u0=state.u,
-                active0=state.active,
-                stuck0=state.stuck,
-            )
-            state.elapsed.append(time.perf_counter() - start)
-            stats = stats.merge(result.stats)
-            backends.add(str(result.settings.get("backend", s.backend)))
-            state.names, state.units = result.names, result.units
-            state.values.append(result.values)
-            state.q, state.u, state.active = result.q, result.u, result.active
-            state.stuck = result.stuck  # static friction: the stick state goes on too
-            state.done += 1
-            saver.value_done(last=state.done == len(branch.values))
-            if on_progress is not None:
-                on_progress(1)
-    except BaseException as exc:
-        if isinstance(exc, NsdynError):
-            # the failure says when in the run; this says which run of the sweep
-            exc.add_note(f"branch {branch.label!r} at {branch.param} = {value:g}")
-        # the values walked before the error go with it (an exception's attributes pickle with it,
-        # from a worker process too), for the caller to keep (:data:`PARTIAL`)
-        if state.done:
-            setattr(exc, PARTIAL, _branch_result(branch, state, stats, backends, resumed))
-        raise
-    finally:
-        saver.flush()  # the values since the last save, also when the walk stops on an error
-    return _branch_result(branch, state, stats, backends, resumed)
+        except Exception as exc:
+            return readies, exc
+        readies.append(ready)
+    return readies, None
+
+
+class _Totals:
+    """A branch's :class:`Stats`, summed as its values run."""
+
+    def __init__(self) -> None:
+        self.total = Stats()
+
+
+def _run_value(
+    branch: Branch,
+    ready: Any,
+    state: BranchState,
+    saver: _Saver,
+    on_progress: Callable[[int], Any] | None,
+    backends: set[str],
+    stats: _Totals,
+) -> None:
+    """Run one prepared value of ``branch`` from ``state``, and add its result to ``state``."""
+    s = branch.settings
+    start = time.perf_counter()
+    result = ready.run(
+        steps_per_period=s.steps_per_period,
+        transient_periods=s.transient_periods,
+        record_periods=s.record_periods,
+        q0=state.q,
+        u0=state.u,
+        active0=state.active,
+        stuck0=state.stuck,
+    )
+    state.elapsed.append(time.perf_counter() - start)
+    stats.total = stats.total.merge(result.stats)
+    backends.add(str(result.settings.get("backend", s.backend)))
+    state.names, state.units = result.names, result.units
+    state.values.append(result.values)
+    state.q, state.u, state.active = result.q, result.u, result.active
+    state.stuck = result.stuck  # static friction: the stick state goes on too
+    state.done += 1
+    saver.value_done(last=state.done == len(branch.values))
+    if on_progress is not None:
+        on_progress(1)
 
 
 #: The attribute of an error raised while a branch was walked that holds the
@@ -1276,22 +1327,34 @@ class SweepResult:
         """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        # format column by column (a row-by-row csv.writer is several times slower on
-        # the 10^5-row tables of the studies); cells are those of _cell
-        cells = [_column_cells(v) for v in self.columns.values()]
+        # format column by column (a row-by-row csv.writer is several times slower on the
+        # 10^5-row tables of the studies); the floats in compiled code (nsdyn.floattext)
+        columns = list(self.columns.values())
+        floating = [np.asarray(v).dtype.kind == "f" for v in columns]
+        others = {j: _column_cells(v) for j, v in enumerate(columns) if not floating[j]}
         # reprs of floats never need quotes; other cells might
-        quoted = any(
-            _needs_quotes(c) for c, v in zip(cells, self.columns.values(), strict=True) if v.dtype.kind != "f"
-        )
+        quoted = any(_needs_quotes(c) for c in others.values())
 
         def fill(fh) -> None:
             writer = csv.writer(fh)
             writer.writerow(self.header)
             if quoted:
+                cells = [others[j] if j in others else reprs(v) for j, v in enumerate(columns)]
                 writer.writerows(zip(*cells, strict=True))
-            elif cells and cells[0]:
-                # no cell needs quoting: rows joined as csv.writer joins them ("," and "\r\n")
-                fh.write("\r\n".join(map(",".join, zip(*cells, strict=True))))
+            elif columns and len(columns[0]):
+                # no cell needs quoting: rows joined as csv.writer joins them ("," and "\r\n"),
+                # each run of float columns formatted as one block of row texts
+                parts, run = [], []
+                for j, v in enumerate(columns + [None]):
+                    if j < len(columns) and floating[j]:
+                        run.append(v)
+                        continue
+                    if run:
+                        parts.append(row_texts(np.column_stack(run)))
+                        run = []
+                    if j < len(columns):
+                        parts.append(others[j])
+                fh.write("\r\n".join(map(",".join, zip(*parts, strict=True))))
                 fh.write("\r\n")
 
         return checkpoints.atomic_write(path, fill)
@@ -1476,15 +1539,7 @@ def _column_cells(values: Any) -> list[str]:
     arr = np.asarray(values)
     kind = arr.dtype.kind
     if kind == "f":
-        flat = np.ascontiguousarray(arr, dtype=np.float64).reshape(-1)
-        if flat.size >= 64:
-            # a column of few distinct values (the swept parameter, grid values, counts):
-            # format each distinct double once (distinct bit patterns: -0.0 stays "-0.0")
-            uniq, inverse = np.unique(flat.view(np.uint64), return_inverse=True)
-            if 2 * uniq.size <= flat.size:
-                texts = np.array([repr(v) for v in uniq.view(np.float64).tolist()], dtype=object)
-                return texts[inverse.reshape(-1)].tolist()
-        return [repr(v) for v in flat.tolist()]
+        return reprs(arr)
     if kind in "iub" or kind == "U":
         # tolist() gives Python ints, bools and strs, whose str() is that of _cell
         return [str(v) for v in arr.reshape(-1).tolist()]

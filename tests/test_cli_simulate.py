@@ -330,23 +330,18 @@ def _full_after(monkeypatch, path, chunks: int) -> None:
 
     import nsdyn.streaming as streaming
 
-    real = streaming.csv.writer
+    real = streaming.write_rows
+    calls = {"n": 0}
 
-    class Writer:
-        def __init__(self, fh):
-            self.inner, self.fh, self.calls = real(fh), fh, 0
-
-        def writerow(self, row):
-            self.inner.writerow(row)
-
-        def writerows(self, rows):
-            self.calls += 1
-            if self.calls > chunks and str(getattr(self.fh, "name", "")) == str(path):
-                self.fh.write("0.0,1.")  # part of a row, then the disk is full
+    def write_rows(fh, data):
+        if str(getattr(fh, "name", "")) == str(path):
+            calls["n"] += 1
+            if calls["n"] > chunks:
+                fh.write("0.0,1.")  # part of a row, then the disk is full
                 raise OSError(errno.ENOSPC, "No space left on device")
-            self.inner.writerows(rows)
+        real(fh, data)
 
-    monkeypatch.setattr(streaming.csv, "writer", Writer)
+    monkeypatch.setattr(streaming, "write_rows", write_rows)
 
 
 @pytest.fixture()
