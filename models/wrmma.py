@@ -207,6 +207,9 @@ _RULES = {
 def _problem(name: str, value: Any) -> str | None:
     """What is wrong with one value of parameter ``name`` (None if nothing)."""
     expected, ok = _RULES[name]
+    if type(value) is float:  # the common case first
+        if math.isfinite(value) and ok(value):
+            return None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         return f"`{name}` must be a finite number {expected}, got {value!r}"
     if not ok(value):
@@ -216,7 +219,8 @@ def _problem(name: str, value: Any) -> str | None:
 
 def _per_hammer(name: str, value: Any, n: int, problems: list[str]) -> tuple[Any, ...]:
     """``value`` as one value per hammer: a shared scalar repeated, or a sequence of ``n``."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+    scalar = type(value) in (float, int) or isinstance(value, (str, bytes))
+    if scalar or not isinstance(value, (Sequence, np.ndarray)):
         values = (value,) * n
     else:
         values = tuple(v.item() if isinstance(v, np.generic) else v for v in value)

@@ -7,6 +7,7 @@ Each subcommand lives in a module of :mod:`nsdyn.commands` that defines
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 
@@ -43,6 +44,12 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if argv is None:
+        # the process is this command: what the imports made lives as long as it does, and the
+        # collector need not walk it again and again (a sweep of fast values allocates at each
+        # value: the walks cost it tens of microseconds a value); a call with arguments (a
+        # caller's process) leaves the collector alone
+        gc.freeze()
     try:
         with one_line_warnings(args.command):
             return int(args._run(args) or 0)

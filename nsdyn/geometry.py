@@ -203,8 +203,8 @@ class Gap:
         of ``g`` is a few units in the last place of this length (used for the
         contacts' activation tolerance, :mod:`nsdyn.scene`).
         """
-        lever = float(np.sum(np.hypot(self.rot_vec[:, 0], self.rot_vec[:, 1]))) if self.rot_vec.size else 0.0
-        return abs(self.b0) + float(np.sum(np.abs(self.w0 * q))) + lever
+        lever = float(np.hypot(self.rot_vec[:, 0], self.rot_vec[:, 1]).sum()) if self.rot_vec.size else 0.0
+        return abs(self.b0) + float(np.abs(self.w0 * q).sum()) + lever
 
 
 @dataclasses.dataclass(frozen=True)

@@ -233,7 +233,7 @@ class Scene:
                 )
         if out.shape != (self.n,):
             raise ParameterError(f"`{what}` has shape {out.shape}, expected ({self.n},)")
-        if not np.all(np.isfinite(out)):
+        if not all(map(math.isfinite, out.tolist())):  # (a few numbers: numpy's reduction costs more)
             raise ParameterError(f"`{what}` holds a non-finite value: {out}")
         return out
 
@@ -334,7 +334,7 @@ class SceneBuilder:
         """``position`` ([m], [m], and [rad] for a body's angle) if it is ``size`` finite numbers;
         else a problem noted and zeros."""
         try:
-            ok = len(position) == size and all(_finite_number(v) for v in position)
+            ok = len(position) == size and all(map(_finite_number, position))
         except TypeError:  # not a sequence
             ok = False
         if ok:
@@ -361,7 +361,7 @@ class SceneBuilder:
         coords = [c for c in (x, y) if c is not None]
         self._add_coords(coords, f"point mass {name!r}")
         if _finite_number(mass):
-            self._mass_blocks.append((coords, np.full(len(coords), float(mass))))
+            self._mass_blocks.append((coords, np.array([float(mass)] * len(coords))))
         body = PointMass(name, x, y, None, (float(position[0]), float(position[1]), 0.0), _as_float(mass))
         self._add_body(body)
         return body
@@ -760,9 +760,10 @@ class SceneBuilder:
         Minv = np.zeros((n, n))
         if n and diagonal:
             d = np.diagonal(M)
-            if not np.all(np.isfinite(d)):
+            masses = d.tolist()  # (a few numbers: Python's tests cost less than numpy's reductions)
+            if not all(map(math.isfinite, masses)):
                 problems.append(f"the mass matrix holds a non-finite value:\n{M}")
-            elif np.all(d > 0):
+            elif min(masses) > 0:
                 Minv = np.diag(1.0 / d)
             else:
                 problems.append(f"the mass matrix is not positive definite (eigenvalues {np.sort(d)})")
@@ -868,9 +869,9 @@ class SceneBuilder:
                     default_tol = _default_activation(gaps, q0)
                 tol = default_tol
             gap = gaps[spec["gap"]]
-            if _finite_number(mu) and mu > 0 and not np.any(gap.tangent_w0) and gap.is_linear:
+            if _finite_number(mu) and mu > 0 and gap.is_linear and not gap.tangent_w0.any():
                 problems.append(f"{owner} has friction but its gap {gap.name!r} has no tangent direction")
-            if not np.any(gap.w0) and gap.is_linear:
+            if gap.is_linear and not gap.w0.any():
                 problems.append(f"{owner}: its gap {gap.name!r} does not depend on any coordinate")
             contacts.append(
                 Contact(

@@ -50,6 +50,7 @@ explicit (and are part of the check).
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Any
 
 import numpy as np
@@ -224,14 +225,18 @@ def check_step(scene: Scene, dt: float, theta: Any = None) -> float | None:
         and the remedies.
     """
     theta = check_theta(theta)
-    key = _limit_key(scene, theta)
-    limit = None if key is None else _LIMIT.get(key)
+    limits = _SCENE_LIMITS.get(scene)
+    limit = None if limits is None else limits.get(theta)
     if limit is None:
-        limit = _stable_limit(scene, theta)
-        if key is not None:
-            if len(_LIMIT) >= 1024:
-                _LIMIT.clear()
-            _LIMIT[key] = limit
+        key = _limit_key(scene, theta)
+        limit = None if key is None else _LIMIT.get(key)
+        if limit is None:
+            limit = _stable_limit(scene, theta)
+            if key is not None:
+                if len(_LIMIT) >= 1024:
+                    _LIMIT.clear()
+                _LIMIT[key] = limit
+        _SCENE_LIMITS.setdefault(scene, {})[theta] = limit
     if dt <= 0.9 * limit:
         return theta  # well inside the stable steps of these springs, dampers and masses
     if _radius(scene, dt, theta) <= 1.0 + RADIUS_TOL:
@@ -243,6 +248,9 @@ def check_step(scene: Scene, dt: float, theta: Any = None) -> float | None:
 #: :func:`_stable_limit` by :func:`_limit_key`: the check of a sweep value whose springs,
 #: dampers, masses and constraints are those of an earlier value is a lookup.
 _LIMIT: dict[tuple, float] = {}
+#: The limits found for a scene object, by ``theta``: a sweep checks each value's scene when the
+#: values are checked and again when it runs, and the second check is a lookup.
+_SCENE_LIMITS: weakref.WeakKeyDictionary[Scene, dict[Any, float]] = weakref.WeakKeyDictionary()
 
 
 def _limit_key(scene: Scene, theta: float | None) -> tuple | None:
