@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["is_number", "machine_memory", "real_array"]
+__all__ = ["file_path", "is_number", "machine_memory", "real_array"]
 
 
 def real_array(value: Any, copy: bool = True) -> np.ndarray | None:
@@ -38,3 +39,19 @@ def machine_memory() -> int:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
         return 0
+
+
+def file_path(value: Any, name: str = "path") -> Path:
+    """``value`` as a :class:`~pathlib.Path`, for an output or input file named ``name``.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not a string or an ``os.PathLike`` (None, a number, an open file), or is
+        the empty string.
+    """
+    from nsdyn.errors import ParameterError
+
+    if isinstance(value, bytes) or not isinstance(value, (str, os.PathLike)) or value == "":
+        raise ParameterError(f"`{name}` must be a file path (a str or os.PathLike), got {value!r}")
+    return Path(value)

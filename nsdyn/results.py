@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from nsdyn.checks import file_path
+
 __all__ = ["Stats", "Trajectory"]
 
 
@@ -123,7 +125,7 @@ class Trajectory:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write ``t, q..., u_...`` with a header row; returns the path."""
-        path = Path(path)
+        path = file_path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         data = np.column_stack([self.t, self.q, self.u])
         from nsdyn.floattext import write_rows

@@ -83,6 +83,8 @@ def check_recording(
     """
     n_steps = check_count("n_steps", n_steps, 0)
     record_every = check_count("record_every", record_every, 1)
+    if not isinstance(record_impulses, (bool, np.bool_)):
+        raise ParameterError(f"`record_impulses` must be True or False, got {record_impulses!r}")
     if record_impulses and record_every != 1:
         raise ParameterError("`record_impulses` needs `record_every` = 1")
     if not isinstance(t0, (int, float, np.floating)) or not math.isfinite(t0):

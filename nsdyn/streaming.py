@@ -34,6 +34,7 @@ import numpy as np
 
 from nsdyn.backends import compiled_backend
 from nsdyn.checkpoints import atomic_write, write_elsewhere
+from nsdyn.checks import file_path
 from nsdyn.errors import OutputError, StepFailure
 from nsdyn.floattext import write_rows
 from nsdyn.results import Stats
@@ -169,7 +170,7 @@ def simulate_to_csv(
             return stepper.run(n, t0=t, q0=q, u0=u, record_every=record_every, stuck0=stuck)
 
     per_chunk = record_every * chunk_rows
-    path = Path(path)
+    path = file_path(path)
     q, u, stuck = q0, u0, None
     done = rows = chunks = 0
     t_last = t0

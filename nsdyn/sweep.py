@@ -68,6 +68,7 @@ import numpy as np
 from nsdyn import checkpoints
 from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
+from nsdyn.checks import file_path
 from nsdyn.errors import NsdynError, OutputError, ParameterError
 from nsdyn.floattext import reprs, row_texts
 from nsdyn.modelfile import Model, is_model_file, load_model, source_file
@@ -1325,7 +1326,7 @@ class SweepResult:
         file is written under a temporary name and renamed (a failure leaves
         the old file, if any, as it was).
         """
-        path = Path(path)
+        path = file_path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         # format column by column (a row-by-row csv.writer is several times slower on the
         # 10^5-row tables of the studies); the floats in compiled code (nsdyn.floattext)
@@ -1427,14 +1428,14 @@ class SweepResult:
         under a temporary name and renamed. Read it back with
         ``xarray.open_dataset(path)``.
         """
-        path = Path(path)
+        path = file_path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         content = self.to_xarray().to_netcdf(engine="scipy")
         return checkpoints.atomic_write(path, lambda fh: fh.write(bytes(content)), binary=True)
 
     def write(self, path: str | Path) -> Path:
         """Write the result as NetCDF if ``path`` ends with ``.nc``, else as CSV; returns the path."""
-        if Path(path).suffix.lower() == ".nc":
+        if file_path(path).suffix.lower() == ".nc":
             return self.to_netcdf(path)
         return self.to_csv(path)
 

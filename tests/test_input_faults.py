@@ -709,3 +709,39 @@ def test_a_model_file_that_fails_as_it_is_loaded_is_a_model_error(tmp_path):
     path.write_text("raise RuntimeError('boom')\n")
     with pytest.raises(nsdyn.ModelError, match="broken.py.*RuntimeError: boom"):
         load_model(str(path))
+
+
+@pytest.mark.parametrize("path", [None, "", 3, b"out.csv"])
+def test_a_write_to_no_file_path_is_refused_naming_it(path, tmp_path):
+    """Each writer of results names `path` and the value, instead of passing on a TypeError."""
+    from nsdyn.errors import ParameterError
+    from nsdyn.modelfile import load_model
+    from nsdyn.streaming import simulate_to_csv
+    from nsdyn.sweep import sweep
+
+    scene = load_model("bouncing_ball").build()
+    trajectory = nsdyn.simulate(scene, dt=1e-3, steps=5)
+    result = sweep("wrmma", "f_ratio", [1.0], transient_periods=0, record_periods=1, steps_per_period=50)
+    message = re.escape(f"`path` must be a file path (a str or os.PathLike), got {path!r}")
+    for write in (trajectory.to_csv, result.to_csv, result.write):
+        with pytest.raises(ParameterError, match=message):
+            write(path)
+    with pytest.raises(ParameterError, match=message):
+        simulate_to_csv(scene, path, dt=1e-3, steps=5)
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None])
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_record_impulses_takes_a_bool(value, backend):
+    from nsdyn.errors import ParameterError
+    from nsdyn.modelfile import load_model
+
+    scene = load_model("bouncing_ball").build()
+    if backend == "python":
+        run = nsdyn.simulate
+    else:
+        from nsdyn.compiled import simulate as run
+    message = re.escape(f"`record_impulses` must be True or False, got {value!r}")
+    with pytest.raises(ParameterError, match=message):
+        run(scene, dt=1e-3, steps=5, record_impulses=value)
