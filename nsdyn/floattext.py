@@ -78,6 +78,14 @@ def _pow5_factor(v):
 
 
 @cached_njit(nogil=True)
+def _drop_digit(vr, vp, vm, last, vr_zeros):
+    """Ryu's general case: the last digit of the candidate and of the interval's ends removed,
+    with the removed digit and whether every digit removed before it was zero."""
+    vr_zeros = vr_zeros and last == _U(0)
+    return vr // _U(10), vp // _U(10), vm // _U(10), vr % _U(10), vr_zeros
+
+
+@cached_njit(nogil=True)
 def _shortest(bits):
     """Ryu's shortest decimal ``(digits, exponent)`` of a finite double > 0 given by its bits."""
     mantissa = bits & _U((1 << 52) - 1)
@@ -132,20 +140,11 @@ def _shortest(bits):
     if vm_zeros or vr_zeros:
         while vp // _U(10) > vm // _U(10):
             vm_zeros = vm_zeros and vm % _U(10) == _U(0)
-            vr_zeros = vr_zeros and last == _U(0)
-            last = vr % _U(10)
-            vr //= _U(10)
-            vp //= _U(10)
-            vm //= _U(10)
+            vr, vp, vm, last, vr_zeros = _drop_digit(vr, vp, vm, last, vr_zeros)
             removed += 1
-        if vm_zeros:
-            while vm % _U(10) == _U(0):
-                vr_zeros = vr_zeros and last == _U(0)
-                last = vr % _U(10)
-                vr //= _U(10)
-                vp //= _U(10)
-                vm //= _U(10)
-                removed += 1
+        while vm_zeros and vm % _U(10) == _U(0):
+            vr, vp, vm, last, vr_zeros = _drop_digit(vr, vp, vm, last, vr_zeros)
+            removed += 1
         if vr_zeros and last == _U(5) and vr % _U(2) == _U(0):
             last = _U(4)  # round half to even
         up = (vr == vm and (not accept or not vm_zeros)) or last >= _U(5)
