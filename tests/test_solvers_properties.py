@@ -251,9 +251,16 @@ def _check_scaled(name, problem, factors):
     back = scaled.z * (a / b)
     assert np.all(np.isfinite(back))
     # the residual is relative to the powers of two nearest to max|M| and max|q|: the same
-    # for factors that are powers of two, within a factor 4 for others (plus the rounding of
-    # a M, b q and of z a / b)
-    assert lcp_residual(M, q, back) <= (1.0 if exact else 4.0) * solver.options.tol + 1e-12, where
+    # for factors that are powers of two, within a factor 4 for others, plus the rounding of
+    # a M and b q: the solver solved the rounded data, whose w differs from that of LCP(M, q)
+    # by a few units in the last place of the terms |M_ij z_j|, which the residual counts
+    # relative to max|q| (large where the answer lies far out on an unbounded set of
+    # solutions of a singular M: z ~ 5e15 for entries and q of order one)
+    rounding = 0.0
+    if not exact:
+        terms = float(np.abs(M).max() * np.abs(back).max())
+        rounding = 4 * len(q) * np.finfo(float).eps * terms / (float(np.abs(q).max()) or 1.0)
+    assert lcp_residual(M, q, back) <= (1.0 if exact else 4.0) * solver.options.tol + rounding + 1e-12, where
     return reference, back
 
 
