@@ -573,8 +573,9 @@ def _run_branch(
 
 
 #: Values of a branch whose kernels (or parameter vectors) are made together before they are run:
-#: the work of a value between two runs costs about twice as much when each run has pushed it
-#: out of the processor's caches.
+#: a value's preparation costs less right after another's than after a run, which has pushed
+#: its code and data out of the processor's caches (about 67 instead of 80 us a value of the
+#: WRMMA on a shared 2-core machine, against 41 us for preparations alone).
 PREPARE_AHEAD = 32
 
 
