@@ -155,8 +155,13 @@ def per_step(scene, q0, solver: str, dt: float = DT, short: int = 50) -> float:
         compiled.simulate(scene, dt=dt, steps=steps, solver=solver, q0=q0, record_every=steps)
         return time.process_time() - t
 
-    probe = max(run(short + 200) - run(short), 1e-6) / 200
-    extra = int(min(max(0.3 / probe, 200), 200_000))
+    # the steps between grow (doubling) until they take 0.3 s: a run's first steps (a free fall)
+    # may cost a thousandth of its later ones (a box resting on many contacts), so the length is
+    # found on the steps measured, never extrapolated from the first ones
+    extra = 200
+    while extra < 200_000 and run(short + extra) - run(short) < 0.3:
+        extra *= 2
+    extra = min(extra, 200_000)
     return min((run(short + extra) - run(short)) / extra for _ in range(3)) * 1e9
 
 
