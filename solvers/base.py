@@ -402,6 +402,28 @@ def _real_array(name: str, value: Any) -> np.ndarray:
     return np.require(array, requirements=("C", "W"))
 
 
+def warm_impulses(impulse0: Any, problem: ContactProblem) -> np.ndarray | None:
+    """A contact warm start checked: None, or ``impulse0`` as a float array of shape
+    ``(problem.size,)`` [N s] with finite entries.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``impulse0``, for anything else (a wrong length, a NaN, a string).
+    """
+    if impulse0 is None:
+        return None
+    warm = _real_array("impulse0", impulse0)
+    if warm.shape != (problem.size,):
+        raise ParameterError(
+            f"`impulse0` must have shape ({problem.size},), one impulse [N s] per row of the contact "
+            f"problem, got shape {warm.shape}"
+        )
+    if not np.all(np.isfinite(warm)):
+        raise ParameterError(f"`impulse0` holds a non-finite value: {warm}")
+    return warm
+
+
 def _lcp_shapes(M: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
     """``M``, ``q`` as C-contiguous float arrays of shapes (n, n) and (n,) (ParameterError if not)."""
     M = _real_array("M", M)
@@ -846,8 +868,9 @@ class LCPSolver:
     def solve_contact(self, problem: ContactProblem, impulse0: np.ndarray | None = None) -> ContactSolution:
         """Solve one step's contact problem.
 
-        ``impulse0`` (shape (m,), [N s]) is a warm start, such as the previous
-        step's impulses; the stepper passes it to every solver. The methods
+        ``impulse0`` (shape (m,), [N s], finite) is a warm start, such as the previous
+        step's impulses; the stepper passes it to every solver (:func:`warm_impulses`
+        refuses any other, naming it). The methods
         that iterate from a starting point start there (``pgs``, the Newton
         methods, mapped to the LCP unknowns), and ``auto``'s enumeration tries
         its support first, which makes a resting or steadily sliding contact
@@ -866,15 +889,12 @@ class LCPSolver:
         into two rows), and an answer within ``tol`` in one can be just beyond
         it in the other.
         """
+        impulse0 = warm_impulses(impulse0, problem)
         form = self._contact_form()
         if form is not None:
             return self._solve_contact_compiled(form, problem, impulse0)
         lcp = problem.to_lcp()
-        start = None
-        if impulse0 is not None:
-            impulse0 = _real_array("impulse0", impulse0)
-            if impulse0.shape == (problem.size,) and np.all(np.isfinite(impulse0)):
-                start = lcp.unknowns(impulse0)
+        start = None if impulse0 is None else lcp.unknowns(impulse0)
         result = self.solve(lcp.M, lcp.q, start)
         sol = lcp.solution(result)
         return finalize_contact(
@@ -891,7 +911,7 @@ class LCPSolver:
     def _solve_contact_compiled(self, form, problem: ContactProblem, impulse0) -> ContactSolution:
         step = _compiled()
         kind, opt = form
-        warm = _EMPTY if impulse0 is None else _real_array("impulse0", impulse0)
+        warm = _EMPTY if impulse0 is None else impulse0
         imp = np.zeros(problem.size)
         code, it, aux, residual = step.solve_contact(kind, opt, *problem.arrays(), warm, imp)
         if code >= _BAD_DATA:

@@ -102,7 +102,15 @@ import numpy as np
 
 from nsdyn.errors import ParameterError
 
-from .base import LCPSolver, Status, finalize_contact, lcp_residual, refine_contact, refine_on_support
+from .base import (
+    LCPSolver,
+    Status,
+    finalize_contact,
+    lcp_residual,
+    refine_contact,
+    refine_on_support,
+    warm_impulses,
+)
 
 __all__ = ["QPSolver", "QpsolversQP", "OSQPNative", "ClarabelNative", "family", "BACKEND_OPTIONS"]
 
@@ -291,13 +299,15 @@ class QPSolver(LCPSolver):
         ----------
         problem : ContactProblem
         impulse0 : ndarray, shape (m,), optional
-            Ignored (accepted for a uniform interface with ``pgs``).
+            Checked as every solver checks it (:func:`~nsdyn.solvers.base.warm_impulses`), then
+            ignored (accepted for a uniform interface with ``pgs``).
 
         Returns
         -------
         ContactSolution
             ``iterations`` counts the QPs solved.
         """
+        warm_impulses(impulse0, problem)  # (checked as every solver checks it, then not used)
         opts = self.options
         m = problem.size
         if m == 0:

@@ -110,6 +110,31 @@ def test_separating_contact_gives_zero_impulse(name):
     np.testing.assert_allclose(sol.impulse, 0.0, atol=1e-9)
 
 
+@pytest.mark.parametrize("name", SOLVERS)
+@pytest.mark.parametrize(
+    ("impulse0", "message"),
+    [
+        ([1.0], r"`impulse0` must have shape \(2,\), one impulse \[N s\] per row of the contact problem, got "
+         r"shape \(1,\)"),
+        ([1.0, 0.0, 0.0], r"must have shape \(2,\).*got shape \(3,\)"),
+        ([[1.0, 0.0]], r"must have shape \(2,\).*got shape \(1, 2\)"),
+        ([np.nan, 0.0], r"`impulse0` holds a non-finite value"),
+        ([1.0, np.inf], r"`impulse0` holds a non-finite value"),
+        (["a", "b"], r"`impulse0` must be an array of real numbers"),
+    ],
+)
+def test_a_bad_warm_start_is_refused_naming_it(name, impulse0, message):
+    """Every solver checks ``impulse0`` alike (a wrong length was dropped without a word)."""
+    from nsdyn.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=message):
+        get_solver(name).solve_contact(_one_contact_with_friction(), impulse0=impulse0)
+    # the right one is taken
+    sol = get_solver(name).solve_contact(_one_contact_with_friction(), impulse0=[1.0, -0.3])
+    if sol.ok:
+        np.testing.assert_allclose(sol.impulse, [1.0, -0.3], atol=1e-6)
+
+
 def test_pgs_reports_a_zero_delassus_diagonal():
     G = np.array([[1.0, 0.0], [0.0, 0.0]])
     problem = ContactProblem.from_arrays(G, np.array([-1.0, -1.0]), 2, names=["floor", "wall"])

@@ -67,6 +67,10 @@ def psd_feasible_lcps(draw, tiny=0.0):
     if not symmetric:
         B = _matrix(draw, n, tiny=tiny)
         M = M + (B - B.T)
+    # no entries at the end of the doubles (products of tiny drawn entries): there ``M z`` of the
+    # known solution rounds to a neighbouring subnormal, and that row's w is off by half its
+    # size, which no solver's row-wise measure calls solved (as for p_matrix_lcps' q)
+    M[np.abs(M) < 2.0**-960] = 0.0
     support = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
     z = np.where(support, np.array(draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))), 0.0)
     w = np.where(support, 0.0, _flush(draw(st.lists(st.floats(0.0, 3.0), min_size=n, max_size=n)), tiny))
