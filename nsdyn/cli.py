@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import gc
 import importlib
+import re
 import sys
 
 from nsdyn.errors import NsdynError
@@ -24,6 +25,12 @@ COMMANDS = [
 ]
 
 
+#: What argparse takes for a negative number rather than an option, exponents included: before
+#: Python 3.13 its own pattern missed ``-1e-3``, so ``--dt -1e-3`` was "expected one argument"
+#: instead of the check of the value.
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -35,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(name)
         p = module.add_parser(sub)
         p.set_defaults(_run=module.run)
+        p._negative_number_matcher = NEGATIVE_NUMBER  # (argparse's own, per parser)
     return parser
 
 

@@ -501,3 +501,13 @@ def test_a_model_sets_its_default_solver(tmp_path, capsys):
     disks = ["simulate", "disks_in_a_box", "--set", "n=2", "--t-end", "0.01"]
     assert main([*disks, "--out", str(tmp_path / "c.csv")]) == 0
     assert "(lemke, " in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("value", ["-1e-3", "-1E-3", "-.5e-2", "-2"])
+def test_a_negative_step_in_exponent_notation_reaches_the_check(value, tmp_path, capsys):
+    """``--dt -1e-3`` is the value -0.001 (refused by the step's check, naming it), not a missing
+    argument followed by an unknown option."""
+    out = str(tmp_path / "o.csv")
+    assert main(["simulate", "bouncing_ball", "--t-end", "0.01", "--dt", value, "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert f"`dt` must be a finite number > 0 [s], got {float(value)!r}" in err, err
