@@ -220,14 +220,21 @@ def scale_lcp(M, q):
 
 
 @jit
-def natural_map(M, q, z, w):
-    """``w = M z + q`` into ``w``; returns ``max |min(z, w)|`` (``inf`` if anything is not finite)."""
+def affine(M, q, z, w):
+    """``w = M z + q`` into ``w``, each row summed from ``q_i`` in the order of ``j``."""
     n = q.shape[0]
     for i in range(n):
         s = q[i]
         for j in range(n):
             s += M[i, j] * z[j]
         w[i] = s
+
+
+@jit
+def natural_map(M, q, z, w):
+    """``w = M z + q`` into ``w``; returns ``max |min(z, w)|`` (``inf`` if anything is not finite)."""
+    n = q.shape[0]
+    affine(M, q, z, w)
     r = 0.0
     for i in range(n):
         if not (math.isfinite(z[i]) and math.isfinite(w[i])):

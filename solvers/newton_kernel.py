@@ -28,6 +28,7 @@ from .kernels import (
     NOT_CONVERGED,
     NUMERICAL_FAILURE,
     SOLVED,
+    affine,
     copy_into,
     jit,
     lcp_residual,
@@ -67,13 +68,10 @@ DEGENERATE = 1e-14
 def _merit(M, q, x, w, phi):
     """``w = M x + q``, ``phi = FB(x, w)`` into the arrays; returns ``1/2 |phi|^2``."""
     n = q.shape[0]
+    affine(M, q, x, w)
     s = 0.0
     for i in range(n):
-        wi = q[i]
-        for j in range(n):
-            wi += M[i, j] * x[j]
-        w[i] = wi
-        f = math.sqrt(x[i] * x[i] + wi * wi) - x[i] - wi
+        f = math.sqrt(x[i] * x[i] + w[i] * w[i]) - x[i] - w[i]
         phi[i] = f
         s += f * f
     return 0.5 * s
