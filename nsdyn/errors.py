@@ -136,12 +136,13 @@ class StepFailure(SolverFailure):
         return type(self), (self.args[0], self.t, self.active, self.result), self.__dict__
 
     @classmethod
-    def non_finite_contact_data(cls, t: float, active: tuple[str, ...]) -> StepFailure:
+    def non_finite_contact_data(cls, t: float, active: tuple[str, ...], hint: str = "") -> StepFailure:
         """The failure of a step whose contact problem holds a NaN or an infinity: a force or
-        the state blew up before the contacts were solved (both paths raise this one)."""
+        the state blew up before the contacts were solved (both paths raise this one, with the
+        ``hint`` of :func:`nsdyn.stability.unchecked_forces`)."""
         return cls(
             f"non-finite velocity before the contact problem of the step at t = {t:.9g} s "
-            f"(active contacts: {', '.join(active)}): a force or the state is not finite",
+            f"(active contacts: {', '.join(active)}): a force or the state is not finite{hint}",
             t,
             tuple(active),
         )

@@ -57,7 +57,7 @@ import numpy as np
 
 from nsdyn.contact_step import STICK_MARGIN  # noqa: F401 - the stick test's margin (defined with the test)
 from nsdyn.errors import ParameterError, UnstableStep
-from nsdyn.forces import Damper, ForceElement, Spring
+from nsdyn.forces import ConstantForce, Damper, ForceElement, GapForce, SignalForce, Spring
 from nsdyn.scene import ContactKind, Scene
 
 __all__ = ["ThetaSprings", "check_step", "check_theta", "amplification", "spring_matrices", "initially_stuck"]
@@ -280,6 +280,29 @@ def _stable_limit(scene: Scene, theta: float | None) -> float:
     if theta is not None and theta >= 0.5 and not (np.any(Ke) or np.any(Ce)):
         return math.inf  # unconditionally stable
     return _critical_step(scene, theta, (Ki, Ci, Ke, Ce))
+
+
+def unchecked_forces(scene: Scene) -> str:
+    """What a run that blew up adds to its message: the force elements whose stiffness
+    :func:`check_step` does not see (every one but the linear springs and dampers and the
+    forces that do not depend on the state), or ``""`` if there are none.
+
+    A stiff force law of the gap (a :class:`~nsdyn.forces.GapForce`'s law, a
+    :class:`~nsdyn.forces.FunctionForce`, a user force) makes the explicit step unstable as a
+    stiff spring does, but its stiffness changes with the state, so it is not refused before
+    the run: the run fails where it blows up, and says which forces to look at.
+    """
+    names = [
+        f"{type(e).__name__} {e.name!r}" + (f" ({type(e.law).__name__})" if isinstance(e, GapForce) else "")
+        for e in scene.forces
+        if not isinstance(e, (Spring, Damper, ConstantForce, SignalForce))
+    ]
+    if not names:
+        return ""
+    return (
+        f" (the stable step is checked for linear springs and dampers only, not for {', '.join(names)}: "
+        "a stiff force law blows up the explicit step as a stiff spring does; try a smaller dt)"
+    )
 
 
 def _refuse(scene: Scene, dt: float, theta: float | None, limit: float) -> None:

@@ -36,7 +36,7 @@ from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, Status, get_solver
 from nsdyn.solvers.kernels import Code
-from nsdyn.stability import ThetaSprings, check_step, initially_stuck
+from nsdyn.stability import ThetaSprings, check_step, initially_stuck, unchecked_forces
 
 __all__ = ["MoreauMidpoint", "simulate", "DEFAULT_SOLVER", "check_stuck"]
 
@@ -323,8 +323,9 @@ class MoreauMidpoint:
             u_free = u_free + self._contact_velocity(t, tM, qM, u, u_free, active)
         self.stats.steps += 1
         if not np.all(np.isfinite(u_free)):
+            hint = unchecked_forces(self.scene)
             raise StepFailure(
-                f"non-finite velocity after the step at t = {t:.9g} s: {u_free}",
+                f"non-finite velocity after the step at t = {t:.9g} s: {u_free}{hint}",
                 t,
                 tuple(n for n, a in zip(self._names, active, strict=True) if a),
             )
@@ -383,7 +384,7 @@ class MoreauMidpoint:
             G = np.ascontiguousarray(Wt @ MinvW)
         c = Wt @ u_free + s.eps * (Wt @ u)
         if not np.isfinite(c).all():
-            raise StepFailure.non_finite_contact_data(t, s.names[: a.size])
+            raise StepFailure.non_finite_contact_data(t, s.names[: a.size], unchecked_forces(self.scene))
         if s.surface is not None:
             # moving counter-surface: gamma_T = w_T^T u - v_s, at both ends of the step
             c[a.size :] -= s.surface

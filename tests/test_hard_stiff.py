@@ -295,3 +295,44 @@ def test_a_step_so_long_that_the_map_overflows_is_unstable_with_a_real_remedy():
     scene = load_model("twin_hammer").build(f_ratio=1e-300)
     with pytest.raises(UnstableStep, match=r"dt <= 8\.0\d*e-05 s"):
         check_step(scene, scene.period / 50)
+
+
+def test_a_run_blown_up_by_a_law_the_check_cannot_see_names_it():
+    """A stiff force law of the gap is not refused before the run (its stiffness depends on the
+    state), but the run it blows up says which forces the stability check did not see, on both
+    paths, with and without a closed contact."""
+    from nsdyn import compiled
+    from nsdyn.errors import StepFailure
+    from nsdyn.forces import FunctionLaw
+
+    b = nsdyn.SceneBuilder("stiff law alone")
+    b.point_mass("m", mass=1e-3, x="x")
+    b.gap_force("spring", b.linear_gap("g", {"x": 1.0}), FunctionLaw(_stiff_law_of_the_gap, (1e6,)))
+    b.initial(q={"x": 1e-3})
+    scene = b.build()
+    check_step(scene, 1e-3)  # nothing for it to see: a linear spring this stiff is refused
+    hint = (
+        "(the stable step is checked for linear springs and dampers only, not for GapForce 'spring' "
+        "(FunctionLaw): a stiff force law blows up the explicit step as a stiff spring does; try a "
+        "smaller dt)"
+    )
+    for run in (nsdyn.simulate, compiled.simulate):
+        with pytest.raises(StepFailure, match=r"non-finite velocity after the step at t = ") as info:
+            run(scene, dt=1e-3, steps=2000)
+        assert str(info.value).endswith(hint), str(info.value)
+    # against a closed contact (the scene of the test above)
+    b = nsdyn.SceneBuilder("stiff law")
+    b.point_mass("p", mass=1e-3, x="x")
+    b.function_force("spring", b.linear_gap("anchor", {"x": 1.0}), _stiff_law, (1e9,))
+    b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-6), restitution=0.5)
+    b.initial(q={"x": 0.0}, u={"x": 1.0})
+    scene = b.build()
+    for run in (nsdyn.simulate, compiled.simulate):
+        with pytest.raises(StepFailure, match=r"not for FunctionForce 'spring': a stiff force law"):
+            run(scene, dt=1e-5, t_end=1e-2)
+    # a scene of linear springs only gets no hint (its check refuses it before the run)
+    assert nsdyn.stability.unchecked_forces(oscillator()) == ""
+
+
+def _stiff_law_of_the_gap(g, k):
+    return -k * g

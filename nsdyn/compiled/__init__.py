@@ -73,7 +73,7 @@ from nsdyn.results import Stats, Trajectory
 from nsdyn.scene import ContactKind, Scene
 from nsdyn.solvers import LCPSolver, available, get_solver, solver_class
 from nsdyn.solvers.kernels import Code, jit
-from nsdyn.stability import check_step, initially_stuck
+from nsdyn.stability import check_step, initially_stuck, unchecked_forces
 from nsdyn.stepping import (
     DEFAULT_SOLVER,
     check_duration,
@@ -380,9 +380,11 @@ class Kernel:
             )
         code = Fail(code)
         if code is Fail.NONFINITE_VELOCITY:
-            raise StepFailure(f"non-finite velocity after the step at t = {t:.9g} s", t, active)
+            raise StepFailure(
+                f"non-finite velocity after the step at t = {t:.9g} s{unchecked_forces(scene)}", t, active
+            )
         if code is Fail.BAD_DATA or (code is Fail.CONTACT and status == Code.BAD_DATA):
-            raise StepFailure.non_finite_contact_data(t, active)
+            raise StepFailure.non_finite_contact_data(t, active, unchecked_forces(scene))
         if code is Fail.CONTACT and status == Code.SINGULAR_BILATERAL:
             raise ModelError(
                 "the bilateral constraints are redundant or inconsistent (their Delassus block is singular)"
