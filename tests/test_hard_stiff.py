@@ -265,6 +265,16 @@ def _stiff_law(g, v, t, k):
     return -k * g
 
 
+def _stiff_law_against_a_stop():
+    """A point pushed at 1 m/s into a stop 1 um away, held by a force law of k = 1e9 N/m."""
+    b = nsdyn.SceneBuilder("stiff law")
+    b.point_mass("p", mass=1e-3, x="x")
+    b.function_force("spring", b.linear_gap("anchor", {"x": 1.0}), _stiff_law, (1e9,))
+    b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-6), restitution=0.5)
+    b.initial(q={"x": 0.0}, u={"x": 1.0})
+    return b.build()
+
+
 def test_a_law_stiffer_than_the_step_fails_at_its_step_against_a_contact():
     """A force law the stability check cannot see (a function of the gap) blows up against a
     closed contact: the step that meets it fails with its time, the same on both paths, instead
@@ -272,12 +282,7 @@ def test_a_law_stiffer_than_the_step_fails_at_its_step_against_a_contact():
     from nsdyn import compiled
     from nsdyn.errors import StepFailure
 
-    b = nsdyn.SceneBuilder("stiff law")
-    b.point_mass("p", mass=1e-3, x="x")
-    b.function_force("spring", b.linear_gap("anchor", {"x": 1.0}), _stiff_law, (1e9,))
-    b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-6), restitution=0.5)
-    b.initial(q={"x": 0.0}, u={"x": 1.0})
-    scene = b.build()
+    scene = _stiff_law_against_a_stop()
     failures = []
     for run in (nsdyn.simulate, compiled.simulate):
         with pytest.raises(StepFailure, match=r"non-finite velocity before the contact problem") as info:
@@ -320,13 +325,8 @@ def test_a_run_blown_up_by_a_law_the_check_cannot_see_names_it():
         with pytest.raises(StepFailure, match=r"non-finite velocity after the step at t = ") as info:
             run(scene, dt=1e-3, steps=2000)
         assert str(info.value).endswith(hint), str(info.value)
-    # against a closed contact (the scene of the test above)
-    b = nsdyn.SceneBuilder("stiff law")
-    b.point_mass("p", mass=1e-3, x="x")
-    b.function_force("spring", b.linear_gap("anchor", {"x": 1.0}), _stiff_law, (1e9,))
-    b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-6), restitution=0.5)
-    b.initial(q={"x": 0.0}, u={"x": 1.0})
-    scene = b.build()
+    # against a closed contact
+    scene = _stiff_law_against_a_stop()
     for run in (nsdyn.simulate, compiled.simulate):
         with pytest.raises(StepFailure, match=r"not for FunctionForce 'spring': a stiff force law"):
             run(scene, dt=1e-5, t_end=1e-2)
