@@ -98,6 +98,8 @@ def atomic_write(
         ``path`` is left as it was).
     """
     path = Path(path)
+    if path.is_dir():  # (named as open() names it, before a temporary file is made beside it)
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         # mkstemp makes the file private; the target gets the mode a plain open() would give it

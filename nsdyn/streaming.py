@@ -171,6 +171,8 @@ def simulate_to_csv(
 
     per_chunk = record_every * chunk_rows
     path = file_path(path)
+    if path.is_dir():  # refused before a step is computed, as the other writers refuse it
+        raise OutputError(f"cannot write {str(path)!r} (Is a directory); no step was computed")
     q, u, stuck = q0, u0, None
     done = rows = chunks = 0
     t_last = t0

@@ -745,3 +745,25 @@ def test_record_impulses_takes_a_bool(value, backend):
     message = re.escape(f"`record_impulses` must be True or False, got {value!r}")
     with pytest.raises(ParameterError, match=message):
         run(scene, dt=1e-3, steps=5, record_impulses=value)
+
+
+def test_a_directory_given_for_a_result_file_is_named_as_open_names_it(tmp_path):
+    """``to_csv`` of a directory fails as ``open`` does, naming the directory (not a temporary
+    file made beside it, which it no longer makes)."""
+    from nsdyn.modelfile import load_model
+    from nsdyn.sweep import sweep
+
+    scene = load_model("bouncing_ball").build()
+    trajectory = nsdyn.simulate(scene, dt=1e-3, steps=5)
+    result = sweep("wrmma", "f_ratio", [1.0], transient_periods=0, record_periods=1, steps_per_period=50)
+    for write in (trajectory.to_csv, result.to_csv):
+        with pytest.raises(IsADirectoryError) as info:
+            write(tmp_path)
+        assert info.value.filename == str(tmp_path) and info.value.filename2 is None
+    from nsdyn.errors import OutputError
+    from nsdyn.streaming import simulate_to_csv
+
+    message = re.escape(f"cannot write {str(tmp_path)!r} (Is a directory); no step was computed")
+    with pytest.raises(OutputError, match=message):
+        simulate_to_csv(scene, tmp_path, dt=1e-3, steps=5)
+    assert list(tmp_path.iterdir()) == []
