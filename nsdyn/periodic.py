@@ -25,6 +25,7 @@ from nsdyn.observables import PeriodRecord
 from nsdyn.results import Stats
 from nsdyn.scene import Scene
 from nsdyn.solvers import LCPSolver
+from nsdyn.stability import check_theta
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count, check_scene
 
 __all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_periodic", "with_aggregates"]
@@ -261,12 +262,14 @@ def prepare(
     Raises
     ------
     ParameterError
-        For a scene without a period, an unknown backend, or ``backend="compiled"``
-        with a scene or solver the kernels do not support (naming why).
+        For a scene without a period, a ``theta`` that is not None or in [0, 1], an
+        unknown backend, or ``backend="compiled"`` with a scene or solver the kernels
+        do not support (naming why).
     """
     check_scene(scene)
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
+    theta = check_theta(theta)  # (now, not when the prepared scene first runs)
     compiled = compiled_backend(scene, solver, backend, theta)
     if compiled is not None:
         # compiled_backend made the checks: build (or find) the kernel without repeating them

@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import importlib.util
 import json
+import math
 import os
 import re
 import sys
@@ -767,3 +768,19 @@ def test_a_directory_given_for_a_result_file_is_named_as_open_names_it(tmp_path)
     with pytest.raises(OutputError, match=message):
         simulate_to_csv(scene, tmp_path, dt=1e-3, steps=5)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("theta", [2.0, -1, "a", math.nan])
+def test_prepare_refuses_a_bad_theta_at_once(theta):
+    """``prepare`` checks ``theta`` itself (it was taken, with a fallback warning, and refused only
+    when the prepared scene first ran)."""
+    from nsdyn.errors import ParameterError
+    from nsdyn.modelfile import load_model
+    from nsdyn.periodic import prepare
+
+    scene = load_model("wrmma").build()
+    message = re.escape(f"`theta` must be None or a number in [0, 1], got {theta!r}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no fallback warning before the refusal
+        with pytest.raises(ParameterError, match=message):
+            prepare(scene, "enum", "auto", theta=theta)
