@@ -60,7 +60,15 @@ from nsdyn.errors import ParameterError, UnstableStep
 from nsdyn.forces import ConstantForce, Damper, ForceElement, GapForce, SignalForce, Spring
 from nsdyn.scene import ContactKind, Scene
 
-__all__ = ["ThetaSprings", "check_step", "check_theta", "amplification", "spring_matrices", "initially_stuck"]
+__all__ = [
+    "ThetaSprings",
+    "check_step",
+    "check_theta",
+    "amplification",
+    "spring_matrices",
+    "initially_stuck",
+    "unchecked_forces",
+]
 
 #: Spectral radius above one by more than this counts as unstable (rounding of the eigenvalues).
 RADIUS_TOL = 1e-6

@@ -54,6 +54,7 @@ __all__ = [
     "finalize_contact",
     "refine_on_support",
     "refine_contact",
+    "warm_impulses",
 ]
 
 
