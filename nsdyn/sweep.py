@@ -458,10 +458,10 @@ def run_branch_group(
     return results
 
 
-def _prepared_key(branch: Branch, value: float) -> tuple:
-    params = tuple(sorted(branch.parameters(value).items()))
+def _prepared_key(branch: Branch, params: Mapping[str, Any]) -> tuple:
+    """What a value's prepared scene is made from: the model, its ``params`` and the settings."""
     s = branch.settings
-    return (branch.model, params, s.solver_label, s.backend, s.theta)
+    return (branch.model, tuple(sorted(params.items())), s.solver_label, s.backend, s.theta)
 
 
 #: Scenes that :func:`make_branches` built to check the values, taken (once) by the branch runs
@@ -544,7 +544,7 @@ def _run_branch(
         state = BranchState.empty()
     elif on_progress is not None and resumed:
         on_progress(resumed)
-    stats = _Totals()
+    stats = Stats()
     backends: set[str] = set()
     saver = _Saver(path, branch.identity(), state)
     todo = branch.values[state.done :]
@@ -554,7 +554,10 @@ def _run_branch(
             chunk = todo[first : first + PREPARE_AHEAD]
             readies, failure = _prepare_values(branch, chunk, model, prepared)
             for value, ready in zip(chunk, readies, strict=False):  # noqa: B007 - the note names it
-                _run_value(branch, ready, state, saver, on_progress, backends, stats)
+                stats = stats.merge(_run_value(branch, ready, state, backends))
+                saver.value_done(last=state.done == len(branch.values))
+                if on_progress is not None:
+                    on_progress(1)
             if failure is not None:
                 value = chunk[len(readies)]  # (named by the note below)
                 raise failure
@@ -565,11 +568,11 @@ def _run_branch(
         # the values walked before the error go with it (an exception's attributes pickle with it,
         # from a worker process too), for the caller to keep (:data:`PARTIAL`)
         if state.done:
-            setattr(exc, PARTIAL, _branch_result(branch, state, stats.total, backends, resumed))
+            setattr(exc, PARTIAL, _branch_result(branch, state, stats, backends, resumed))
         raise
     finally:
         saver.flush()  # the values since the last save, also when the walk stops on an error
-    return _branch_result(branch, state, stats.total, backends, resumed)
+    return _branch_result(branch, state, stats, backends, resumed)
 
 
 #: Values of a branch whose kernels (or parameter vectors) are made together before they are run:
@@ -588,10 +591,10 @@ def _prepare_values(
     readies: list[Any] = []
     for value in values:
         try:
-            key = None if prepared is None else _prepared_key(branch, value)
+            params = branch.parameters(value)
+            key = None if prepared is None else _prepared_key(branch, params)
             ready = None if key is None else prepared.get(key)
             if ready is None:
-                params = branch.parameters(value)
                 scene = _CHECKED.pop(_scene_key(branch.model, params), None) or model.build(**params)
                 ready = prepare(scene, s.solver, s.backend, s.theta)
                 if key is not None:
@@ -602,23 +605,9 @@ def _prepare_values(
     return readies, None
 
 
-class _Totals:
-    """A branch's :class:`Stats`, summed as its values run."""
-
-    def __init__(self) -> None:
-        self.total = Stats()
-
-
-def _run_value(
-    branch: Branch,
-    ready: Any,
-    state: BranchState,
-    saver: _Saver,
-    on_progress: Callable[[int], Any] | None,
-    backends: set[str],
-    stats: _Totals,
-) -> None:
-    """Run one prepared value of ``branch`` from ``state``, and add its result to ``state``."""
+def _run_value(branch: Branch, ready: Any, state: BranchState, backends: set[str]) -> Stats:
+    """Run one prepared value of ``branch`` from ``state``, and add its result to ``state``;
+    returns the run's :class:`Stats`."""
     s = branch.settings
     start = time.perf_counter()
     result = ready.run(
@@ -631,16 +620,13 @@ def _run_value(
         stuck0=state.stuck,
     )
     state.elapsed.append(time.perf_counter() - start)
-    stats.total = stats.total.merge(result.stats)
     backends.add(str(result.settings.get("backend", s.backend)))
     state.names, state.units = result.names, result.units
     state.values.append(result.values)
     state.q, state.u, state.active = result.q, result.u, result.active
     state.stuck = result.stuck  # static friction: the stick state goes on too
     state.done += 1
-    saver.value_done(last=state.done == len(branch.values))
-    if on_progress is not None:
-        on_progress(1)
+    return result.stats
 
 
 #: The attribute of an error raised while a branch was walked that holds the
@@ -1341,7 +1327,7 @@ class SweepResult:
             writer = csv.writer(fh)
             writer.writerow(self.header)
             if quoted:
-                cells = [others[j] if j in others else reprs(v) for j, v in enumerate(columns)]
+                cells = [others[j] if j in others else _column_cells(v) for j, v in enumerate(columns)]
                 writer.writerows(zip(*cells, strict=True))
             elif columns and len(columns[0]):
                 # no cell needs quoting: rows joined as csv.writer joins them ("," and "\r\n"),
