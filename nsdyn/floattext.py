@@ -162,6 +162,16 @@ def _shortest(bits):
 
 
 @cached_njit(nogil=True)
+def _put_digits(buf, n, digits, first, last):
+    """``digits[first]`` down to ``digits[last]`` (the most significant first: ``digits`` holds
+    them from the least) into ``buf`` at ``n``; returns the new end."""
+    for k in range(first, last - 1, -1):
+        buf[n] = digits[k]
+        n += 1
+    return n
+
+
+@cached_njit(nogil=True)
 def _write(values, words, buf, ncols):
     """The reprs of ``values`` (``words``: their bits) into ``buf`` as CSV rows of ``ncols`` cells
     (cells joined by ``,``, each row ended by ``\\r\\n``); returns the length used."""
@@ -220,35 +230,24 @@ def _write(values, words, buf, ncols):
                 for _ in range(-point):
                     buf[n] = 48
                     n += 1
-                for k in range(nd - 1, -1, -1):
-                    buf[n] = digits[k]
-                    n += 1
+                n = _put_digits(buf, n, digits, nd - 1, 0)
             elif point >= nd:
-                for k in range(nd - 1, -1, -1):
-                    buf[n] = digits[k]
-                    n += 1
+                n = _put_digits(buf, n, digits, nd - 1, 0)
                 for _ in range(point - nd):
                     buf[n] = 48
                     n += 1
                 buf[n] = 46
                 buf[n + 1] = 48
                 n += 2
-            else:
-                for k in range(nd - 1, -1, -1):
-                    if k == nd - 1 - point:
-                        buf[n] = 46
-                        n += 1
-                    buf[n] = digits[k]
-                    n += 1
+            else:  # the point inside the digits
+                n = _put_digits(buf, n, digits, nd - 1, nd - point)
+                buf[n] = 46
+                n = _put_digits(buf, n + 1, digits, nd - point - 1, 0)
         else:
-            buf[n] = digits[nd - 1]
-            n += 1
+            n = _put_digits(buf, n, digits, nd - 1, nd - 1)
             if nd > 1:
                 buf[n] = 46
-                n += 1
-                for k in range(nd - 2, -1, -1):
-                    buf[n] = digits[k]
-                    n += 1
+                n = _put_digits(buf, n + 1, digits, nd - 2, 0)
             x10 = point - 1
             buf[n] = 101  # "e"
             buf[n + 1] = 45 if x10 < 0 else 43
