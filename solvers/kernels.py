@@ -40,6 +40,7 @@ __all__ = [
     "lcp_scales",
     "scale_lcp",
     "rescale",
+    "affine",
     "natural_map",
     "row_velocity",
     "lcp_residual",
