@@ -15,6 +15,8 @@ This is the unit of work of a parameter sweep (:mod:`nsdyn.sweep`).
 from __future__ import annotations
 
 import dataclasses
+import time
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -28,7 +30,7 @@ from nsdyn.solvers import LCPSolver
 from nsdyn.stability import check_theta
 from nsdyn.stepping import DEFAULT_SOLVER, MoreauMidpoint, check_count, check_scene
 
-__all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_periodic", "with_aggregates"]
+__all__ = ["PeriodicResult", "PreparedScene", "prepare", "run_in_turn", "run_periodic", "with_aggregates"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -208,6 +210,75 @@ class PreparedScene:
                 stuck0,
             )
         return with_aggregates(self.scene, result)
+
+
+def run_in_turn(
+    readies: Sequence[PreparedScene],
+    *,
+    steps_per_period: int = 1000,
+    transient_periods: int = 30,
+    record_periods: int = 20,
+    q0: Any = None,
+    u0: Any = None,
+    active0: np.ndarray | None = None,
+    stuck0: np.ndarray | None = None,
+) -> Iterator[tuple[PeriodicResult, float]]:
+    """Run prepared scenes one after the other, each from the state the one before it ended in
+    (a continuation: the values of a sweep's branch).
+
+    The results are those of each ``ready.run(...)`` in turn with the end state of the one
+    before it as ``q0``, ``u0``, ``active0`` and ``stuck0``. Scenes in a row whose kernels
+    share a module (one structure, other values) run in one call of the kernel
+    (:func:`nsdyn.compiled.run_periodic_values`), without Python between them; the others
+    run one by one.
+
+    Parameters
+    ----------
+    readies : sequence of PreparedScene
+    steps_per_period, transient_periods, record_periods : int
+        As for :func:`run_periodic`, the same for every run.
+    q0, u0, active0, stuck0 : optional
+        The start of the first run, as for :func:`run_periodic`.
+
+    Yields
+    ------
+    (PeriodicResult, float)
+        Each run's result and its run time [s], in the order of ``readies``.
+
+    Raises
+    ------
+    NsdynError
+        A run's failure, as its ``run`` raises it, after the results of the runs before it.
+    """
+    from nsdyn.compiled import run_periodic_values
+
+    check_periods(steps_per_period, transient_periods, record_periods)  # before any run
+    periods = dict(
+        steps_per_period=steps_per_period, transient_periods=transient_periods, record_periods=record_periods
+    )
+    start = dict(q0=q0, u0=u0, active0=active0, stuck0=stuck0)
+    i = 0
+    while i < len(readies):
+        kernel = readies[i].kernel
+        j = i + 1
+        while kernel is not None and j < len(readies) and _shares_module(readies[j], kernel):
+            j += 1
+        if kernel is None:
+            began = time.perf_counter()
+            result = readies[i].run(**periods, **start)
+            runs: Iterable[tuple[PeriodicResult, float]] = [(result, time.perf_counter() - began)]
+        else:
+            runs = run_periodic_values([r.kernel for r in readies[i:j]], **periods, **start)
+        for ready, (result, seconds) in zip(readies[i:j], runs, strict=False):
+            if kernel is not None:  # (``run`` adds them on the Python path)
+                result = with_aggregates(ready.scene, result)
+            start = dict(q0=result.q, u0=result.u, active0=result.active, stuck0=result.stuck)
+            yield result, seconds
+        i = j
+
+
+def _shares_module(ready: PreparedScene, kernel: Any) -> bool:
+    return ready.kernel is not None and ready.kernel.module is kernel.module
 
 
 def recorded_names(scene: Scene) -> tuple[str, ...]:

@@ -72,7 +72,7 @@ from nsdyn.checks import file_path
 from nsdyn.errors import NsdynError, OutputError, ParameterError
 from nsdyn.floattext import reprs, row_texts
 from nsdyn.modelfile import Model, is_model_file, load_model, source_file
-from nsdyn.periodic import prepare, recorded_names
+from nsdyn.periodic import prepare, recorded_names, run_in_turn
 from nsdyn.results import Stats
 from nsdyn.solvers import LCPSolver, get_solver
 from nsdyn.stability import check_step, check_theta
@@ -548,22 +548,21 @@ def _run_branch(
     backends: set[str] = set()
     saver = _Saver(path, branch.identity(), state)
     todo = branch.values[state.done :]
-    value = todo[0] if todo else math.nan
     try:
         for first in range(0, len(todo), PREPARE_AHEAD):
-            chunk = todo[first : first + PREPARE_AHEAD]
-            readies, failure = _prepare_values(branch, chunk, model, prepared)
-            for value, ready in zip(chunk, readies, strict=False):  # noqa: B007 - the note names it
-                stats = stats.merge(_run_value(branch, ready, state, backends))
+            readies, failure = _prepare_values(branch, todo[first : first + PREPARE_AHEAD], model, prepared)
+            for result, seconds in run_in_turn(readies, **_continued(branch, state)):
+                _add_value(state, result, seconds, backends)
+                stats = stats.merge(result.stats)
                 saver.value_done(last=state.done == len(branch.values))
                 if on_progress is not None:
                     on_progress(1)
             if failure is not None:
-                value = chunk[len(readies)]  # (named by the note below)
                 raise failure
     except BaseException as exc:
         if isinstance(exc, NsdynError):
-            # the failure says when in the run; this says which run of the sweep
+            # the failure says when in the run; this says which run of the sweep (the first not done)
+            value = branch.values[state.done] if state.done < len(branch.values) else math.nan
             exc.add_note(f"branch {branch.label!r} at {branch.param} = {value:g}")
         # the values walked before the error go with it (an exception's attributes pickle with it,
         # from a worker process too), for the caller to keep (:data:`PARTIAL`)
@@ -605,12 +604,10 @@ def _prepare_values(
     return readies, None
 
 
-def _run_value(branch: Branch, ready: Any, state: BranchState, backends: set[str]) -> Stats:
-    """Run one prepared value of ``branch`` from ``state``, and add its result to ``state``;
-    returns the run's :class:`Stats`."""
+def _continued(branch: Branch, state: BranchState) -> dict[str, Any]:
+    """The arguments of :func:`~nsdyn.periodic.run_in_turn` that continue ``branch`` from ``state``."""
     s = branch.settings
-    start = time.perf_counter()
-    result = ready.run(
+    return dict(
         steps_per_period=s.steps_per_period,
         transient_periods=s.transient_periods,
         record_periods=s.record_periods,
@@ -619,14 +616,17 @@ def _run_value(branch: Branch, ready: Any, state: BranchState, backends: set[str
         active0=state.active,
         stuck0=state.stuck,
     )
-    state.elapsed.append(time.perf_counter() - start)
-    backends.add(str(result.settings.get("backend", s.backend)))
+
+
+def _add_value(state: BranchState, result: Any, seconds: float, backends: set[str]) -> None:
+    """Add the run of a value (its :class:`~nsdyn.periodic.PeriodicResult`, its run time [s]) to ``state``."""
+    state.elapsed.append(seconds)
+    backends.add(str(result.settings.get("backend", "python")))
     state.names, state.units = result.names, result.units
     state.values.append(result.values)
     state.q, state.u, state.active = result.q, result.u, result.active
     state.stuck = result.stuck  # static friction: the stick state goes on too
     state.done += 1
-    return result.stats
 
 
 #: The attribute of an error raised while a branch was walked that holds the

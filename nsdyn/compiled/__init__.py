@@ -61,12 +61,13 @@ import contextlib
 import sys
 import threading
 import warnings
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
 
 from nsdyn.contact_step import Slot
-from nsdyn.errors import ModelError, ParameterError, SolverNotFound, StepFailure
+from nsdyn.errors import ModelError, NsdynError, ParameterError, SolverNotFound, StepFailure
 from nsdyn.forces import UserForce
 from nsdyn.geometry import DiskDiskGap
 from nsdyn.results import Stats, Trajectory
@@ -98,6 +99,7 @@ __all__ = [
     "explain",
     "periodic_kernel",
     "run_periodic",
+    "run_periodic_values",
     "simulate",
     "solver_spec",
     "supports",
@@ -270,48 +272,47 @@ class Kernel:
         PeriodicResult
             With ``settings["backend"] == "compiled"``.
         """
-        from nsdyn.periodic import PeriodicResult, check_periods
+        spp, transient, record = self._periods(steps_per_period, transient_periods, record_periods)
+        q, u, act, stk = self._start(spp, q0, u0, active0, stuck0)
+        nc = len(self.scene.contacts)
+        values = np.empty((record, len(self.scene.observables)))
+        stats = np.zeros(len(Slot))
+        fail = np.zeros(FAIL_SIZE)
+        period = float(self.scene.period)
+        dt = period / spp
+        args = (self.params, self.contact_params, q, u, act, np.ones(max(nc, 1)), stk, transient, record, spp)
+        args += (period, dt, values, stats, fail, *self.callbacks)
+        self.call(self.module.periodic, args, fail, nc, act)
+        return self._result(spp, transient, record, values, q, u, act, stk, stats)
 
-        scene = self.scene
-        if scene.period is None:
-            raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
+    def _periods(self, steps_per_period: Any, transient_periods: Any, record_periods: Any) -> tuple[int, ...]:
+        """The checked steps per period, transient and recorded periods of a periodic run."""
+        from nsdyn.periodic import check_periods
+
+        if self.scene.period is None:
+            raise ParameterError(f"scene {self.scene.name!r} declares no forcing `period`")
         if not hasattr(self.module, "periodic"):
             raise ParameterError("this kernel was built without the periodic function (kind='trajectory')")
-        spp, transient, record = check_periods(steps_per_period, transient_periods, record_periods)
-        period = scene.period
-        dt = period / spp
-        check_step(scene, dt)
+        return check_periods(steps_per_period, transient_periods, record_periods)
+
+    def _start(self, spp: int, q0: Any, u0: Any, active0: Any, stuck0: Any) -> tuple[np.ndarray, ...]:
+        """The checked start of a periodic run at ``spp`` steps per period: the kernel's
+        ``q``, ``u``, ``act`` and ``stk`` (new arrays)."""
+        scene = self.scene
+        check_step(scene, scene.period / spp)
         q = scene._state(q0, scene.q0, "q0")
         u = scene._state(u0, scene.u0, "u0")
         nc = len(scene.contacts)
         act = np.zeros(nc, dtype=np.bool_) if active0 is None else np.asarray(active0, dtype=np.bool_).copy()
         if act.shape != (nc,):
             raise ParameterError(f"`active0` has shape {act.shape}, expected ({nc},)")
-        sgn = np.ones(max(nc, 1))
-        stk = _stuck0(scene, q, u, stuck0)
-        observables = scene.observables
-        values = np.empty((record, len(observables)))
-        stats = np.zeros(len(Slot))
-        fail = np.zeros(FAIL_SIZE)
-        args = (
-            self.params,
-            self.contact_params,
-            q,
-            u,
-            act,
-            sgn,
-            stk,
-            transient,
-            record,
-            spp,
-            float(period),
-            float(dt),
-            values,
-            stats,
-            fail,
-            *self.callbacks,
-        )
-        self.call(self.module.periodic, args, fail, nc, act)
+        return q, u, act, _stuck0(scene, q, u, stuck0)
+
+    def _result(self, spp, transient, record, values, q, u, act, stk, stats):
+        """The :class:`~nsdyn.periodic.PeriodicResult` of a run of this kernel."""
+        from nsdyn.periodic import PeriodicResult
+
+        observables = self.scene.observables
         return PeriodicResult(
             names=tuple(o.name for o in observables),
             units=tuple(o.unit for o in observables),
@@ -320,9 +321,9 @@ class Kernel:
             u=u,
             active=act,
             stats=_stats(stats),
-            stuck=stk if scene.has_static_friction else None,
+            stuck=stk if self.scene.has_static_friction else None,
             settings={
-                "dt": dt,
+                "dt": float(self.scene.period) / spp,
                 "steps_per_period": spp,
                 "transient_periods": transient,
                 "record_periods": record,
@@ -343,9 +344,21 @@ class Kernel:
             If a researcher's compiled function raised (numba's own exceptions, such as
             ``ZeroDivisionError``, carry no time: the reference path names the step).
         """
+        code = self.invoke(function, args)
+        if code:
+            self.raise_failure(int(code), fail, n_contacts, active)
+
+    def invoke(self, function, args: tuple) -> Any:
+        """``function(*args)``, compiled or loaded first (:func:`_first_call`): what it returns.
+
+        Raises
+        ------
+        ModelError
+            As :meth:`call` does.
+        """
         _first_call(self.key, function, args)
         try:
-            code = function(*args)
+            return function(*args)
         except MemoryError:
             raise
         except Exception as exc:  # nsdyn's compiled code returns codes: this came from a user's
@@ -353,8 +366,6 @@ class Kernel:
                 f"a compiled function of scene {self.scene.name!r} raised {type(exc).__name__}: {exc} "
                 "(the reference path, --backend python, names the part and the step)"
             ) from exc
-        if code:
-            self.raise_failure(int(code), fail, n_contacts, active)
 
     def raise_failure(
         self, code: int, fail: np.ndarray, n_contacts: int, active_flags: np.ndarray | None = None
@@ -670,6 +681,97 @@ def run_periodic(
         active0=active0,
         stuck0=stuck0,
     )
+
+
+def run_periodic_values(
+    kernels: Sequence[Kernel],
+    *,
+    steps_per_period: int = 1000,
+    transient_periods: int = 30,
+    record_periods: int = 20,
+    q0: Any = None,
+    u0: Any = None,
+    active0: np.ndarray | None = None,
+    stuck0: np.ndarray | None = None,
+) -> Iterator[tuple[Any, float]]:
+    """Periodic runs of kernels of one structure (the values of a sweep), each from the state
+    the one before it ended in, in one call of their module's ``periodic_values``.
+
+    The results are those of ``kernels[k].run_periodic(...)`` called in turn, each run
+    started from the end state of the one before it (a continuation), to the bit; the
+    values run without Python between them.
+
+    Parameters
+    ----------
+    kernels : sequence of Kernel
+        Kernels of one module (:attr:`Kernel.module`): the same structure, each with its values.
+    steps_per_period, transient_periods, record_periods : int
+        As for :meth:`Kernel.run_periodic`, the same for every run.
+    q0, u0, active0, stuck0 : optional
+        The start of the first run, as for :meth:`Kernel.run_periodic`.
+
+    Yields
+    ------
+    (PeriodicResult, float)
+        Each run's result and its run time [s], in the order of ``kernels``.
+
+    Raises
+    ------
+    ParameterError
+        If the kernels do not share a module, before any run.
+    NsdynError
+        A run's failure, or a value's unstable step (:func:`~nsdyn.stability.check_step`), as
+        :meth:`Kernel.run_periodic` raises it: after the results of the runs before it.
+    """
+    from . import runtime
+
+    kernels = list(kernels)
+    if not kernels:
+        return
+    first = kernels[0]
+    if any(k.module is not first.module for k in kernels):
+        raise ParameterError("run_periodic_values: the kernels must share one module (one scene structure)")
+    spp, transient, record = first._periods(steps_per_period, transient_periods, record_periods)
+    q, u, act, stk = first._start(spp, q0, u0, active0, stuck0)
+    unstable = None  # the first value after the first whose step is unstable: it ends the runs
+    for i, k in enumerate(kernels[1:], 1):
+        try:
+            check_step(k.scene, k.scene.period / spp)
+        except NsdynError as exc:
+            kernels, unstable = kernels[:i], exc
+            break
+    nv, n, nc = len(kernels), first.scene.n, len(first.scene.contacts)
+    PS = np.array([k.params for k in kernels], dtype=float).reshape(nv, -1)
+    PCS = np.array([k.contact_params for k in kernels], dtype=float).reshape(nv, -1)
+    periods = np.array([k.scene.period for k in kernels], dtype=float)
+    dts = periods / spp
+    values = np.empty((nv, record, len(first.scene.observables)))
+    stats = np.zeros((nv, len(Slot)))
+    fail = np.zeros(FAIL_SIZE)
+    elapsed = np.zeros(nv)
+    Q, U = np.empty((nv, n)), np.empty((nv, n))
+    ACT, STK = np.empty((nv, nc), np.bool_), np.empty((nv, nc), np.bool_)
+    sgn = np.ones(max(nc, 1))
+    done = 0
+    while done < nv:
+        d = slice(done, None)
+        args = (PS[d], PCS[d], q, u, act, sgn, stk, transient, record, spp, periods[d], dts[d], values[d])
+        args += (stats[d], fail, runtime.CLOCK, CALL_SECONDS, elapsed[d], Q[d], U[d], ACT[d], STK[d])
+        ran, code = first.invoke(first.module.periodic_values, args + first.callbacks)
+        for i in range(done, done + ran):
+            end = (values[i], Q[i], U[i], ACT[i], STK[i], stats[i])
+            yield kernels[i]._result(spp, transient, record, *end), float(elapsed[i])
+        done += ran
+        if code:
+            kernels[done].raise_failure(int(code), fail, nc, act)
+    if unstable is not None:
+        raise unstable
+
+
+#: A call of a kernel's ``periodic_values`` returns after the value that takes it past this
+#: many seconds [s], and the rest run in the next call: the results of a sweep's values (its
+#: checkpoint, its progress, an interrupt) wait at most this long, and one value, for Python.
+CALL_SECONDS = 0.1
 
 
 def periodic_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> Kernel:
