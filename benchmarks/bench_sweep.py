@@ -31,8 +31,9 @@ Usage::
 
     python benchmarks/bench_sweep.py [--short 11] [--long 401] [--extra-periods 4000] [--repeats 3]
 
-Each sweep's minimum over the repeats is taken (the machine is shared: the
-minimum is the least disturbed run), and the difference made of the minima.
+Each round of the repeats runs the three, short and long, in turn; each one's
+minimum over the rounds is taken (the machine is shared: the minimum is the
+least disturbed run), and the difference made of the minima.
 """
 
 from __future__ import annotations
@@ -134,17 +135,25 @@ def handwritten_cpu(n: int, transient: int = TRANSIENT) -> float:
     return total
 
 
-def per_step(measure, short: tuple[int, int], long: tuple[int, int], repeats: int) -> float:
-    """(min cost(long) - min cost(short)) / (steps(long) - steps(short)) [ns], the minima over
-    ``repeats`` interleaved runs of each (the least disturbed run of each: the minimum of the
-    differences would take a short run slowed by the machine's other work as a fast long one);
-    ``short`` and ``long`` are (values, transient periods)."""
-    measure(*short)  # compile and warm the caches
-    a = b = np.inf
+def per_step(measures: dict, short: tuple[int, int], long: tuple[int, int], repeats: int) -> dict[str, float]:
+    """``(min cost(long) - min cost(short)) / (steps(long) - steps(short))`` [ns] of each of
+    ``measures`` (name: function), the minima over ``repeats`` rounds; ``short`` and ``long``
+    are (values, transient periods).
+
+    Each round runs every measure, short and long, in turn, so that the machine's other work
+    slows them alike (a ratio of two measures taken minutes apart is the machine's as much as
+    theirs); the minimum of each is its least disturbed run (the minimum of the differences
+    would take a short run slowed by the machine's other work as a fast long one).
+    """
+    for measure in measures.values():
+        measure(*short)  # compile and warm the caches
+    best = {(name, size): np.inf for name in measures for size in ("short", "long")}
     for _ in range(repeats):
-        a = min(a, measure(*short))
-        b = min(b, measure(*long))
-    return (b - a) / (_steps(*long) - _steps(*short)) * 1e9
+        for name, measure in measures.items():
+            for size, run in (("short", short), ("long", long)):
+                best[name, size] = min(best[name, size], measure(*run))
+    steps = _steps(*long) - _steps(*short)
+    return {name: (best[name, "long"] - best[name, "short"]) / steps * 1e9 for name in measures}
 
 
 def main(argv=None) -> int:
@@ -169,10 +178,10 @@ def main(argv=None) -> int:
         "more values": ((args.short, TRANSIENT), (args.long, TRANSIENT)),
         "longer values": ((args.short, TRANSIENT), (args.short, TRANSIENT + args.extra_periods)),
     }
+    measures = {"hand": handwritten_cpu, "generated": generated_cpu, "cli": cli_sweep_cpu}
     for way, (short, long) in ways.items():
-        hand = per_step(handwritten_cpu, short, long, args.repeats)
-        gen = per_step(generated_cpu, short, long, args.repeats)
-        cli = per_step(cli_sweep_cpu, short, long, args.repeats)
+        ns = per_step(measures, short, long, args.repeats)
+        hand, gen, cli = ns["hand"], ns["generated"], ns["cli"]
         print(f"{way}:")
         print(f"  hand-written (tightest)     {hand:7.1f} ns/step")
         print(f"  generated kernel alone      {gen:7.1f} ns/step   {gen / hand:5.2f} x hand-written")

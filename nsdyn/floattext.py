@@ -17,7 +17,7 @@ import numpy as np
 
 from nsdyn.numba_cache import cached_njit
 
-__all__ = ["CHUNK_ROWS", "reprs", "row_texts", "write_rows"]
+__all__ = ["CHUNK_ROWS", "reprs", "row_texts", "write_rows", "write_table"]
 
 _U = np.uint64
 _M32 = _U(0xFFFFFFFF)
@@ -172,6 +172,81 @@ def _put_digits(buf, n, digits, first, last):
 
 
 @cached_njit(nogil=True)
+def _put_float(buf, n, x, bits, digits):
+    """The repr of ``x`` (``bits``: its bits) into ``buf`` at ``n``; returns the new end
+    (``digits``: room for 20 digits)."""
+    if x != x:
+        buf[n] = 110  # "nan"
+        buf[n + 1] = 97
+        buf[n + 2] = 110
+        return n + 3
+    if bits >> _U(63):
+        buf[n] = 45  # "-"
+        n += 1
+        x = -x
+        bits = bits & _U((1 << 63) - 1)
+    if x == 0.0:
+        buf[n] = 48  # "0.0"
+        buf[n + 1] = 46
+        buf[n + 2] = 48
+        return n + 3
+    if x == np.inf:
+        buf[n] = 105  # "inf"
+        buf[n + 1] = 110
+        buf[n + 2] = 102
+        return n + 3
+    d, e = _shortest(bits)
+    while d % _U(10) == _U(0):
+        d //= _U(10)
+        e += 1
+    nd = 0
+    while d:
+        digits[nd] = 48 + np.uint8(d % _U(10))
+        d //= _U(10)
+        nd += 1
+    # digits[nd - 1] is the first; the value is 0.d1d2... * 10^point
+    point = nd + e
+    if -4 < point <= 16:
+        if point <= 0:
+            buf[n] = 48
+            buf[n + 1] = 46
+            n += 2
+            for _ in range(-point):
+                buf[n] = 48
+                n += 1
+            n = _put_digits(buf, n, digits, nd - 1, 0)
+        elif point >= nd:
+            n = _put_digits(buf, n, digits, nd - 1, 0)
+            for _ in range(point - nd):
+                buf[n] = 48
+                n += 1
+            buf[n] = 46
+            buf[n + 1] = 48
+            n += 2
+        else:  # the point inside the digits
+            n = _put_digits(buf, n, digits, nd - 1, nd - point)
+            buf[n] = 46
+            n = _put_digits(buf, n + 1, digits, nd - point - 1, 0)
+    else:
+        n = _put_digits(buf, n, digits, nd - 1, nd - 1)
+        if nd > 1:
+            buf[n] = 46
+            n = _put_digits(buf, n + 1, digits, nd - 2, 0)
+        x10 = point - 1
+        buf[n] = 101  # "e"
+        buf[n + 1] = 45 if x10 < 0 else 43
+        n += 2
+        x10 = abs(x10)
+        if x10 >= 100:
+            buf[n] = 48 + x10 // 100
+            n += 1
+        buf[n] = 48 + (x10 // 10) % 10
+        buf[n + 1] = 48 + x10 % 10
+        n += 2
+    return n
+
+
+@cached_njit(nogil=True)
 def _write(values, words, buf, ncols):
     """The reprs of ``values`` (``words``: their bits) into ``buf`` as CSV rows of ``ncols`` cells
     (cells joined by ``,``, each row ended by ``\\r\\n``); returns the length used."""
@@ -186,80 +261,56 @@ def _write(values, words, buf, ncols):
                 buf[n] = 13
                 buf[n + 1] = 10
                 n += 2
-        x = values[idx]
-        bits = words[idx]
-        if x != x:
-            buf[n] = 110  # "nan"
-            buf[n + 1] = 97
-            buf[n + 2] = 110
-            n += 3
-            continue
-        if bits >> _U(63):
-            buf[n] = 45  # "-"
-            n += 1
-            x = -x
-            bits = bits & _U((1 << 63) - 1)
-        if x == 0.0:
-            buf[n] = 48  # "0.0"
-            buf[n + 1] = 46
-            buf[n + 2] = 48
-            n += 3
-            continue
-        if x == np.inf:
-            buf[n] = 105  # "inf"
-            buf[n + 1] = 110
-            buf[n + 2] = 102
-            n += 3
-            continue
-        d, e = _shortest(bits)
-        while d % _U(10) == _U(0):
-            d //= _U(10)
-            e += 1
-        nd = 0
-        while d:
-            digits[nd] = 48 + np.uint8(d % _U(10))
-            d //= _U(10)
-            nd += 1
-        # digits[nd - 1] is the first; the value is 0.d1d2... * 10^point
-        point = nd + e
-        if -4 < point <= 16:
-            if point <= 0:
-                buf[n] = 48
-                buf[n + 1] = 46
-                n += 2
-                for _ in range(-point):
-                    buf[n] = 48
-                    n += 1
-                n = _put_digits(buf, n, digits, nd - 1, 0)
-            elif point >= nd:
-                n = _put_digits(buf, n, digits, nd - 1, 0)
-                for _ in range(point - nd):
-                    buf[n] = 48
-                    n += 1
-                buf[n] = 46
-                buf[n + 1] = 48
-                n += 2
-            else:  # the point inside the digits
-                n = _put_digits(buf, n, digits, nd - 1, nd - point)
-                buf[n] = 46
-                n = _put_digits(buf, n + 1, digits, nd - point - 1, 0)
-        else:
-            n = _put_digits(buf, n, digits, nd - 1, nd - 1)
-            if nd > 1:
-                buf[n] = 46
-                n = _put_digits(buf, n + 1, digits, nd - 2, 0)
-            x10 = point - 1
-            buf[n] = 101  # "e"
-            buf[n + 1] = 45 if x10 < 0 else 43
-            n += 2
-            x10 = abs(x10)
-            if x10 >= 100:
-                buf[n] = 48 + x10 // 100
-                n += 1
-            buf[n] = 48 + (x10 // 10) % 10
-            buf[n + 1] = 48 + x10 % 10
-            n += 2
+        n = _put_float(buf, n, values[idx], words[idx], digits)
     if values.size:
+        buf[n] = 13
+        buf[n + 1] = 10
+        n += 2
+    return n
+
+
+@cached_njit(nogil=True)
+def _put_int(buf, n, value, digits):
+    """``str`` of the integer ``value`` into ``buf`` at ``n``; returns the new end."""
+    if value < 0:
+        buf[n] = 45  # "-"
+        n += 1
+        m = _U(-(value + 1)) + _U(1)  # (the most negative int64 too)
+    else:
+        m = _U(value)
+    nd = 0
+    while True:
+        digits[nd] = 48 + np.uint8(m % _U(10))
+        m //= _U(10)
+        nd += 1
+        if m == _U(0):
+            break
+    return _put_digits(buf, n, digits, nd - 1, 0)
+
+
+@cached_njit(nogil=True)
+def _write_table(kinds, F, W, I, text, offsets, buf):
+    """Rows of cells into ``buf`` (cells joined by ``,``, rows ended by ``\\r\\n``); returns
+    the length used. Cell ``j`` of row ``i`` is, by ``kinds[j]``: 0, the repr of ``F[i, j]``
+    (``W``: its bits); 1, the integer ``I[i, j]``; 2, text number ``I[i, j]``, the bytes
+    ``text[offsets[c]:offsets[c + 1]]``."""
+    digits = np.empty(20, dtype=np.uint8)
+    n = 0
+    for i in range(F.shape[0]):
+        for j in range(kinds.size):
+            if j:
+                buf[n] = 44
+                n += 1
+            kind = kinds[j]
+            if kind == 0:
+                n = _put_float(buf, n, F[i, j], W[i, j], digits)
+            elif kind == 1:
+                n = _put_int(buf, n, I[i, j], digits)
+            else:
+                c = I[i, j]
+                for b in range(offsets[c], offsets[c + 1]):
+                    buf[n] = text[b]
+                    n += 1
         buf[n] = 13
         buf[n + 1] = 10
         n += 2
@@ -336,3 +387,53 @@ def write_rows(fh, data) -> None:
     for start in range(0, data.shape[0], CHUNK_ROWS):
         block = np.ascontiguousarray(data[start : start + CHUNK_ROWS]).reshape(-1)
         fh.write(_text(block, data.shape[1]))
+
+
+
+def write_table(fh, columns: list) -> None:
+    """Write the rows made of ``columns`` to the text file ``fh`` as :class:`csv.writer` writes
+    them where no cell needs quotes (cells joined by ``,``, rows ended by ``\\r\\n``), from
+    compiled code.
+
+    Parameters
+    ----------
+    fh : text file
+    columns : list of array_like, each of length rows, at least one
+        A float array's cells are the ``repr`` of its values, an integer array's the ``str``
+        of its values, an array of strings its strings; anything else is a sequence of cells,
+        written as their ``str``. The caller has found that no text needs quotes (no ``,``,
+        quote or line break, none empty).
+    """
+    rows, ncols = len(columns[0]), len(columns)
+    kinds = np.empty(ncols, dtype=np.int64)
+    data = []  # each column as floats, integers or the numbers of its texts
+    texts: dict[str, int] = {}  # each distinct text cell (of any column) once, by its number
+    for j, column in enumerate(columns):
+        kind = column.dtype.kind if isinstance(column, np.ndarray) else ""
+        if kind == "f":
+            kinds[j] = 0
+        elif kind and kind in "iu" and np.can_cast(column.dtype, np.int64):
+            kinds[j] = 1
+        else:
+            kinds[j] = 2
+            if kind == "U":  # an array of strings: its distinct cells found by numpy
+                distinct, numbers = np.unique(column, return_inverse=True)
+                known = [texts.setdefault(c, len(texts)) for c in distinct.tolist()]
+                column = np.array(known, dtype=np.int64)[numbers.reshape(-1)]
+            else:
+                column = np.array([texts.setdefault(str(c), len(texts)) for c in column], dtype=np.int64)
+        data.append(column)
+    encoded = [c.encode() for c in texts]
+    offsets = np.cumsum([0] + [len(b) for b in encoded], dtype=np.int64)
+    text = np.frombuffer(b"".join(encoded), dtype=np.uint8).copy() if encoded else np.zeros(0, np.uint8)
+    longest = max((len(b) for b in encoded), default=0)
+    width = 2 + sum(_WIDTH if k == 0 else 21 if k == 1 else 1 + longest for k in kinds.tolist())
+    for start in range(0, rows, CHUNK_ROWS):
+        stop = min(start + CHUNK_ROWS, rows)
+        F = np.zeros((stop - start, ncols))
+        I = np.zeros((stop - start, ncols), dtype=np.int64)
+        for j, column in enumerate(data):
+            (F if kinds[j] == 0 else I)[:, j] = column[start:stop]
+        buf = np.empty(width * (stop - start), dtype=np.uint8)
+        n = _write_table(kinds, F, F.view(np.uint64), I, text, offsets, buf)
+        fh.write(buf[:n].tobytes().decode())

@@ -70,7 +70,7 @@ from nsdyn.backends import check_backend
 from nsdyn.checkpoints import BranchState, CheckpointWarning
 from nsdyn.checks import file_path
 from nsdyn.errors import NsdynError, OutputError, ParameterError
-from nsdyn.floattext import reprs, row_texts
+from nsdyn.floattext import reprs, write_table
 from nsdyn.modelfile import Model, is_model_file, load_model, source_file
 from nsdyn.periodic import prepare, recorded_names, run_in_turn
 from nsdyn.results import Stats
@@ -1315,35 +1315,22 @@ class SweepResult:
         """
         path = file_path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        # format column by column (a row-by-row csv.writer is several times slower on the
-        # 10^5-row tables of the studies); the floats in compiled code (nsdyn.floattext)
-        columns = list(self.columns.values())
-        floating = [np.asarray(v).dtype.kind == "f" for v in columns]
-        others = {j: _column_cells(v) for j, v in enumerate(columns) if not floating[j]}
-        # reprs of floats never need quotes; other cells might
-        quoted = any(_needs_quotes(c) for c in others.values())
+        # the rows in compiled code (nsdyn.floattext: a row-by-row csv.writer is several times
+        # slower on the 10^5-row tables of the studies), unless a text cell needs quotes
+        columns = [np.asarray(v) for v in self.columns.values()]
+        # the texts of the columns that are not numbers (an array of strings is its texts)
+        cells = {j: v if v.dtype.kind == "U" else _column_cells(v) for j, v in enumerate(columns)
+                 if v.dtype.kind not in "fiu"}  # fmt: skip
+        quoted = any(_needs_quotes(c) for c in cells.values())
 
         def fill(fh) -> None:
             writer = csv.writer(fh)
             writer.writerow(self.header)
             if quoted:
-                cells = [others[j] if j in others else _column_cells(v) for j, v in enumerate(columns)]
-                writer.writerows(zip(*cells, strict=True))
+                texts = [cells[j] if j in cells else _column_cells(v) for j, v in enumerate(columns)]
+                writer.writerows(zip(*texts, strict=True))
             elif columns and len(columns[0]):
-                # no cell needs quoting: rows joined as csv.writer joins them ("," and "\r\n"),
-                # each run of float columns formatted as one block of row texts
-                parts, run = [], []
-                for j, v in enumerate(columns + [None]):
-                    if j < len(columns) and floating[j]:
-                        run.append(v)
-                        continue
-                    if run:
-                        parts.append(row_texts(np.column_stack(run)))
-                        run = []
-                    if j < len(columns):
-                        parts.append(others[j])
-                fh.write("\r\n".join(map(",".join, zip(*parts, strict=True))))
-                fh.write("\r\n")
+                write_table(fh, [cells.get(j, v) for j, v in enumerate(columns)])
 
         return checkpoints.atomic_write(path, fill)
 
@@ -1534,9 +1521,9 @@ def _column_cells(values: Any) -> list[str]:
     return [_cell(v) for v in values]
 
 
-def _needs_quotes(cells: list[str]) -> bool:
+def _needs_quotes(cells: list[str] | np.ndarray) -> bool:
     """True if csv.writer would quote some cell (a comma, a quote or a line break in it)."""
-    for text in set(cells):
+    for text in np.unique(cells).tolist() if isinstance(cells, np.ndarray) else set(cells):
         if any(ch in text for ch in ',"\r\n') or text == "":
             return True
     return False

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from nsdyn.floattext import reprs, row_texts, write_rows
+from nsdyn.floattext import reprs, row_texts, write_rows, write_table
 
 
 def _expected(values) -> list[str]:
@@ -74,6 +74,50 @@ def test_rows_are_those_of_csv_writer(shape, monkeypatch):
     assert got.getvalue() == expected.getvalue()
     if shape[1]:
         assert row_texts(data) == [line for line in expected.getvalue().split("\r\n")[:-1]]
+
+
+def _csv_text(columns) -> str:
+    """What csv.writer writes of the rows of ``columns`` (repr of floats, str of the rest)."""
+    out = io.StringIO()
+    rows = zip(*[[repr(float(v)) if isinstance(v, float) else str(v) for v in np.asarray(c).tolist()]
+                 for c in columns], strict=True)  # fmt: skip
+    csv.writer(out).writerows(rows)
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("rows", [1, 5, 300])
+def test_tables_are_those_of_csv_writer(rows, monkeypatch):
+    """Float, integer, unsigned, boolean and text columns (a text column given as a list of its
+    cells or as an array of strings), over several chunks of rows."""
+    import nsdyn.floattext as ft
+
+    monkeypatch.setattr(ft, "CHUNK_ROWS", 64)
+    rng = np.random.default_rng(rows)
+    ints = rng.integers(-(2**63), 2**63 - 1, size=rows, endpoint=True)
+    ints[:3] = [-(2**63), 2**63 - 1, 0][:rows]
+    columns = [
+        np.array(["up", "down"] * rows)[:rows],
+        rng.normal(size=rows) * 10.0 ** rng.integers(-30, 30, size=rows),
+        ints,
+        np.arange(rows, dtype=np.uint64) + np.uint64(2**63),  # beyond int64: written from its text
+        np.arange(rows, dtype=np.int16) - 7,
+        rng.random(rows) < 0.5,
+        [f"x\u00e9{k % 3}" for k in range(rows)],
+        np.float32(1.1) * np.arange(rows, dtype=np.float32),
+    ]
+    got = io.StringIO()
+    write_table(got, columns)
+    assert got.getvalue() == _csv_text(columns)
+
+
+@given(st.lists(st.tuples(st.integers(-(2**63), 2**63 - 1), st.floats(), st.sampled_from(["a", "bc", "up"])),
+                min_size=1, max_size=40))  # fmt: skip
+def test_any_table(rows):
+    columns = [np.array(c) for c in zip(*rows, strict=True)]
+    columns[1] = columns[1].astype(float)
+    got = io.StringIO()
+    write_table(got, columns)
+    assert got.getvalue() == _csv_text(columns)
 
 
 def test_bad_shapes_are_refused():
