@@ -221,14 +221,16 @@ def _per_hammer(name: str, value: Any, n: int, problems: list[str]) -> tuple[Any
     """``value`` as one value per hammer: a shared scalar repeated, or a sequence of ``n``."""
     scalar = type(value) in (float, int) or isinstance(value, (str, bytes))
     if scalar or not isinstance(value, (Sequence, np.ndarray)):
-        values = (value,) * n
-    else:
-        values = tuple(v.item() if isinstance(v, np.generic) else v for v in value)
-        if len(values) != n:
-            problems.append(
-                f"`{name}` must be one value or {n} values (one per hammer), got {len(values)}: {value!r}"
-            )
-            return (value,) * n
+        problem = _problem(name, value)  # (one value for every hammer: checked once)
+        if problem is not None:
+            problems.append(problem)
+        return (value,) * n
+    values = tuple(v.item() if isinstance(v, np.generic) else v for v in value)
+    if len(values) != n:
+        problems.append(
+            f"`{name}` must be one value or {n} values (one per hammer), got {len(values)}: {value!r}"
+        )
+        return (value,) * n
     for i, v in enumerate(values):
         problem = _problem(name, v)
         if problem is not None:

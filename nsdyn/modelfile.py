@@ -48,13 +48,15 @@ class Model:
 
     def build(self, **parameters: Any) -> Scene:
         """Build the scene; unknown parameter names are an error."""
-        unknown = sorted(set(parameters) - set(self.defaults))
-        if unknown:
+        if not parameters.keys() <= self.defaults.keys():
+            unknown = sorted(set(parameters) - set(self.defaults))
             raise ParameterError(
                 f"unknown parameter(s) {unknown} for model {self.name!r}; "
                 f"its parameters are {sorted(self.defaults)}"
             )
         for key, value in parameters.items():
+            if type(value) is float and math.isfinite(value):
+                continue  # the common case (a finite float passes both checks below)
             items = value if isinstance(value, (tuple, list)) else (value,)
             if any(isinstance(v, float) and not math.isfinite(v) for v in items):
                 raise ParameterError(f"parameter `{key}` of model {self.name!r} is {value!r}")

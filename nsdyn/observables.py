@@ -77,13 +77,17 @@ class PeriodRecord:
     period: float
 
 
-def _enum(owner: str, field: str, cls: type[enum.Enum], value) -> enum.Enum:
-    """``value`` as a member of ``cls`` (a member, or its value such as ``"min"``)."""
+def _enum(kind: str, field: str, cls: type[enum.Enum], value, name: str) -> enum.Enum:
+    """``value`` as a member of ``cls`` (a member, or its value such as ``"min"``), for the
+    observable ``name`` of class ``kind``."""
+    if type(value) is cls:
+        return value
     try:
         return cls(value)
     except ValueError:
         raise ParameterError(
-            f"{owner}: `{field}` must be one of {[m.value for m in cls]} ({cls.__name__}), got {value!r}"
+            f"{kind} {name!r}: `{field}` must be one of {[m.value for m in cls]} ({cls.__name__}), "
+            f"got {value!r}"
         ) from None
 
 
@@ -132,7 +136,7 @@ class GapExtremum(Observable):
 
     def __post_init__(self) -> None:
         _names("GapExtremum", name=self.name, gap=self.gap)
-        which = _enum(f"GapExtremum {self.name!r}", "which", Extremum, self.which)
+        which = _enum("GapExtremum", "which", Extremum, self.which, self.name)
         if which not in (Extremum.MIN, Extremum.MAX):
             raise ParameterError(
                 f"GapExtremum {self.name!r}: `which` must be 'min' or 'max', got {self.which!r}"
@@ -160,7 +164,7 @@ class VelocityExtremum(Observable):
 
     def __post_init__(self) -> None:
         _names("VelocityExtremum", name=self.name, coordinate=self.coordinate)
-        which = _enum(f"VelocityExtremum {self.name!r}", "which", Extremum, self.which)
+        which = _enum("VelocityExtremum", "which", Extremum, self.which, self.name)
         object.__setattr__(self, "which", which)
 
     def evaluate(self, scene, record):
@@ -229,7 +233,7 @@ class Aggregate(Observable):
         if isinstance(self.parts, str) or not isinstance(self.parts, (tuple, list)):
             raise ParameterError(f"{owner}: `parts` must be a tuple of observable names, got {self.parts!r}")
         object.__setattr__(self, "parts", tuple(self.parts))
-        object.__setattr__(self, "how", _enum(owner, "how", Aggregation, self.how))
+        object.__setattr__(self, "how", _enum("Aggregate", "how", Aggregation, self.how, self.name))
 
     def combine(self, columns: tuple[str, ...], values: np.ndarray) -> np.ndarray:
         """This aggregate of the columns ``values[:, columns.index(part)]``.

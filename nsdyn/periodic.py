@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from nsdyn.backends import compiled_backend
+from nsdyn.backends import check_backend, compiled_backend
 from nsdyn.errors import ParameterError
 from nsdyn.observables import PeriodRecord
 from nsdyn.results import Stats
@@ -341,11 +341,26 @@ def prepare(
     if scene.period is None:
         raise ParameterError(f"scene {scene.name!r} declares no forcing `period`")
     theta = check_theta(theta)  # (now, not when the prepared scene first runs)
+    kernel = _replayed_kernel(scene, solver, backend, theta)
+    if kernel is not None:  # a sweep's later value: the kernel of its first's structure
+        return PreparedScene(scene, solver, kernel)
     compiled = compiled_backend(scene, solver, backend, theta)
     if compiled is not None:
         # compiled_backend made the checks: build (or find) the kernel without repeating them
         return PreparedScene(scene, solver, compiled.periodic_kernel(scene, solver))
     return PreparedScene(scene, solver, None, theta)
+
+
+def _replayed_kernel(scene: Scene, solver, backend: str, theta: float | None) -> Any:
+    """:func:`nsdyn.compiled.replayed_kernel` where ``backend`` and ``theta`` allow the kernels."""
+    check_backend(backend)
+    if backend == "python" or theta is not None:
+        return None
+    try:
+        from nsdyn.compiled import replayed_kernel
+    except ImportError:  # numba missing
+        return None
+    return replayed_kernel(scene, solver)
 
 
 def _run_python(

@@ -273,6 +273,11 @@ def _as_float(value: Any) -> float:
     return float(value) if isinstance(value, (int, float, np.floating, np.integer)) else math.nan
 
 
+def _any(a: np.ndarray) -> bool:
+    """``a.any()``; for a few numbers, Python's ``any`` (which costs less than numpy's reduction)."""
+    return any(a.tolist()) if a.size <= 16 else bool(a.any())
+
+
 def _finite_number(value: Any) -> bool:
     if type(value) is float:  # the common case, without numpy's scalar machinery
         return math.isfinite(value)
@@ -333,6 +338,9 @@ class SceneBuilder:
     def _position(self, owner: str, position, size: int) -> tuple[float, ...]:
         """``position`` ([m], [m], and [rad] for a body's angle) if it is ``size`` finite numbers;
         else a problem noted and zeros."""
+        if type(position) is tuple and len(position) == size and all(type(v) is float for v in position):
+            if all(map(math.isfinite, position)):
+                return position  # (the common case: finite floats already)
         try:
             ok = len(position) == size and all(map(_finite_number, position))
         except TypeError:  # not a sequence
@@ -354,15 +362,16 @@ class SceneBuilder:
 
         An axis without a coordinate stays at ``position`` [m].
         """
-        self._check_positive(f"point mass {name!r}", mass=mass)
-        position = self._position(f"point mass {name!r}", position, 2)
+        owner = f"point mass {name!r}"
+        self._check_positive(owner, mass=mass)
+        position = self._position(owner, position, 2)
         if x is None and y is None:
-            self._problems.append(f"point mass {name!r}: give at least one of `x`, `y`")
+            self._problems.append(f"{owner}: give at least one of `x`, `y`")
         coords = [c for c in (x, y) if c is not None]
-        self._add_coords(coords, f"point mass {name!r}")
+        self._add_coords(coords, owner)
         if _finite_number(mass):
             self._mass_blocks.append((coords, np.array([float(mass)] * len(coords))))
-        body = PointMass(name, x, y, None, (float(position[0]), float(position[1]), 0.0), _as_float(mass))
+        body = PointMass(name, x, y, None, (position[0], position[1], 0.0), _as_float(mass))
         self._add_body(body)
         return body
 
@@ -869,9 +878,9 @@ class SceneBuilder:
                     default_tol = _default_activation(gaps, q0)
                 tol = default_tol
             gap = gaps[spec["gap"]]
-            if _finite_number(mu) and mu > 0 and gap.is_linear and not gap.tangent_w0.any():
+            if _finite_number(mu) and mu > 0 and gap.is_linear and not _any(gap.tangent_w0):
                 problems.append(f"{owner} has friction but its gap {gap.name!r} has no tangent direction")
-            if gap.is_linear and not gap.w0.any():
+            if gap.is_linear and not _any(gap.w0):
                 problems.append(f"{owner}: its gap {gap.name!r} does not depend on any coordinate")
             contacts.append(
                 Contact(

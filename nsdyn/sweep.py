@@ -471,8 +471,15 @@ _CHECKED: dict[str, Any] = {}
 CHECKED_SCENES = 4096
 
 
-def _scene_key(model: str, params: Mapping[str, Any]) -> str:
-    return repr((model, sorted((k, _plain(v)) for k, v in params.items())))
+def _scene_key(model: str, params: Mapping[str, Any]) -> Any:
+    """The key of a value's scene in :data:`_CHECKED`: its model and parameters, each float by
+    its bits (``-0.0`` is not ``0.0``), each other value by its type and value."""
+    try:
+        items = tuple(sorted((k, v.hex() if type(v) is float else (type(v), v)) for k, v in params.items()))
+        hash(items)
+    except TypeError:  # a value that is not hashable (a list of values per part): by its text
+        return repr((model, sorted((k, _plain(v)) for k, v in params.items())))
+    return (model, items)
 
 
 def _keep_checked(model: str, params: Mapping[str, Any], scene: Any) -> None:
@@ -1123,15 +1130,14 @@ def make_branches(
     recorded = walked = None
     for combo, value in checks:
         params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
-        # the model's message may name only what it derived from the value; this names the value
-        at = f"at {param} = {value:g}"
-        at += "".join(f", {n} = {_plain(v)!r}" for n, v in zip(names, combo, strict=True))
         try:
             scene = loaded.build(**params)
             if scene.period is not None:  # an unstable step is found now, not at its value mid-sweep
                 check_step(scene, scene.period / settings.steps_per_period, settings.theta)
         except NsdynError as exc:
-            exc.add_note(at)
+            # the model's message may name only what it derived from the value; this names the value
+            at = f"at {param} = {value:g}"
+            exc.add_note(at + "".join(f", {n} = {_plain(v)!r}" for n, v in zip(names, combo, strict=True)))
             raise
         _keep_checked(ref, params, scene)
         if scene.period is None:

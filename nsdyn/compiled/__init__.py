@@ -98,6 +98,7 @@ __all__ = [
     "counters",
     "explain",
     "periodic_kernel",
+    "replayed_kernel",
     "run_periodic",
     "run_periodic_values",
     "simulate",
@@ -622,6 +623,11 @@ def _build(scene, solver, fallback, kind) -> Kernel:
         with compile_lock("generator"):
             generated = replay.generate(scene, spec, fb, dict(keys), kind=kind)
         _GENERATED = True
+    return _kernel(scene, spec, fb, generated)
+
+
+def _kernel(scene, spec, fb, generated) -> Kernel:
+    """The :class:`Kernel` of a generation (its module loaded or found)."""
     global _HEADED
     headed = _HEADED  # (one read: another thread may replace it)
     if generated.source is headed[0]:  # a replayed source: its text (and its hash) made once
@@ -772,6 +778,27 @@ def run_periodic_values(
 #: many seconds [s], and the rest run in the next call: the results of a sweep's values (its
 #: checkpoint, its progress, an interrupt) wait at most this long, and one value, for Python.
 CALL_SECONDS = 0.1
+
+
+def replayed_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> Kernel | None:
+    """The periodic kernel of ``scene`` from a template of its structure, or None.
+
+    A sweep's later values have the structure of its first: their kernels come from its
+    template (:func:`nsdyn.compiled.replay.replayed`) without :func:`explain`'s checks, which a
+    template's scene passed, and whose answer depends only on what the template's matcher
+    compares (the classes of the parts, their exact fields, the solver and the emitters).
+    None where no template matches (or the scene has no period): :func:`explain`, then
+    :func:`periodic_kernel`, as for any scene.
+    """
+    if not _GENERATED or not isinstance(scene, Scene) or scene.period is None:
+        return None
+    try:
+        spec = solver_spec(solver)
+        keys = _user_keys(scene)
+    except NsdynError:  # (explain says why)
+        return None
+    generated = replay.replayed(scene, spec, None, keys, kind="periodic")
+    return None if generated is None else _kernel(scene, spec, None, generated)
 
 
 def periodic_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> Kernel:

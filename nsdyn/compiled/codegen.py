@@ -94,6 +94,7 @@ each step (``STK``) with the impulses.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import re
 import struct
@@ -213,7 +214,7 @@ class SolverSpec:
     options: tuple[float, ...]
     tol: float
 
-    @property
+    @functools.cached_property
     def bits(self) -> bytes:
         """The options' and the tolerance's bits: a key of what a kernel is made from holds them
         (equal specs may differ in them, -0.0 and 0.0, and the kernel's parameters with them)."""

@@ -77,7 +77,7 @@ from nsdyn.scene import Contact, Scene
 
 from . import codegen, emitters
 
-__all__ = ["Traced", "fingerprint", "generate", "counters"]
+__all__ = ["Traced", "fingerprint", "generate", "replayed", "counters"]
 
 #: Scenes generated through :func:`generate`, by how: ``"full"`` (the emitters ran) or
 #: ``"replayed"`` (a template's source and recipes).
@@ -616,9 +616,18 @@ _TABLES = (
 )
 
 
+#: The emitters' tables as :func:`_settings` last read them, and the number of their version.
+_TABLES_READ: list = [None, 0]
+
+
 def _settings() -> tuple:
-    """The generator's settings and registered emitters, as they are now."""
-    return (tuple(getattr(m, name) for m, name in _SETTINGS), tuple(tuple(t.items()) for t in _TABLES))
+    """The generator's settings as they are now, and the version of the registered emitters
+    (a number that changes where a table does)."""
+    tables = tuple(tuple(t.items()) for t in _TABLES)
+    read = _TABLES_READ
+    if tables != read[0]:  # (entries that are the same objects compare by identity: cheaply)
+        read[:] = [tables, read[1] + 1]
+    return (tuple(getattr(m, name) for m, name in _SETTINGS), read[1])
 
 
 #: Templates by (scene key, solver, fallback, user keys, kind, settings); an empty list: seen once.
@@ -649,6 +658,36 @@ def _replayed(templates: list[_Template], leaves: list[float]) -> codegen.Genera
     return None
 
 
+def _context(solver, fallback, user_keys: dict[str, str], kind: str) -> tuple:
+    """What a scene's key holds besides the scene's part."""
+    fallback_bits = None if fallback is None else fallback.bits
+    return (solver, solver.bits, fallback, fallback_bits, tuple(user_keys.items()), kind, _settings())
+
+
+def _matched(scene: Scene, context: tuple) -> codegen.Generated | None:
+    """The generation of ``scene`` from the template of a matcher of ``context``, if one matches."""
+    for match, templates in _MATCHERS.get(context, ()):
+        try:
+            leaves = match(scene)
+        except Exception:  # (a scene of another shape: not this key)
+            leaves = None
+        if leaves is not None:
+            return _replayed(templates, leaves)  # (its key; None if not its classes or bits)
+    return None
+
+
+def replayed(
+    scene: Scene,
+    solver: codegen.SolverSpec,
+    fallback: codegen.SolverSpec | None = None,
+    user_keys: dict[str, str] | None = None,
+    kind: str = "both",
+) -> codegen.Generated | None:
+    """What :func:`generate` gives, where a template of the scene's structure gives it (the
+    later values of a sweep); else None (and nothing else is done)."""
+    return _matched(scene, _context(solver, fallback, dict(user_keys or {}), kind))
+
+
 def generate(
     scene: Scene,
     solver: codegen.SolverSpec,
@@ -666,25 +705,10 @@ def generate(
     (shape (number of parameters,)) and ``PC`` (shape (number of contact parameters,)).
     """
     user_keys = dict(user_keys or {})
-    context = (
-        solver,
-        solver.bits,
-        fallback,
-        None if fallback is None else fallback.bits,
-        tuple(user_keys.items()),
-        kind,
-        _settings(),
-    )
-    for match, templates in _MATCHERS.get(context, ()):
-        try:
-            leaves = match(scene)
-        except Exception:  # (a scene of another shape: not this key)
-            leaves = None
-        if leaves is not None:
-            out = _replayed(templates, leaves)
-            if out is not None:
-                return out
-            break  # its key, but not its classes or bits: the walk finds the key again below
+    context = _context(solver, fallback, user_keys, kind)
+    out = _matched(scene, context)
+    if out is not None:
+        return out
     walked = fingerprint(scene)
     if walked is None:
         counters["full"] += 1
