@@ -267,6 +267,70 @@ def test_prepare_replays_a_sweep_and_runs_as_generated():
     assert math.isfinite(float(a.values[0, 0]))
 
 
+def _no_explain(*args, **kwargs):
+    raise AssertionError("explain ran")
+
+
+def test_a_later_value_skips_explain_and_gets_the_full_kernel(monkeypatch):
+    """From a template, ``prepare`` makes the kernel without explain's checks (which the template's
+    scene passed), the same kernel as the full path."""
+    model = load_model("wrmma")
+    for f in (0.9, 1.0, 1.1):  # (the template)
+        prepare(model.build(f_ratio=f, Fc=0.0), "enum", "compiled")
+    scene = model.build(f_ratio=1.23, Fc=0.0)
+    monkeypatch.setattr(compiled, "explain", _no_explain)
+    fast = prepare(scene, "enum", "compiled")
+    monkeypatch.undo()
+    replay.clear()
+    full = prepare(scene, "enum", "compiled")
+    assert fast.kernel.key == full.kernel.key
+    assert fast.kernel.params.tobytes() == full.kernel.params.tobytes()
+    assert fast.kernel.contact_params.tobytes() == full.kernel.contact_params.tobytes()
+    # the other backends and a theta go the usual way
+    monkeypatch.setattr(compiled, "explain", _no_explain)
+    assert prepare(scene, "enum", "python").kernel is None
+    with pytest.raises(AssertionError, match="explain ran"):
+        prepare(scene, "enum", "compiled", theta=0.5)
+
+
+def _decay(g, a):
+    return a / (1.0 + g * g)
+
+
+@dataclasses.dataclass(frozen=True)
+class Decaying(nsdyn.forces.GapLaw):
+    """A researcher's gap law with its own compiled form (a replayable record of one number)."""
+
+    a: float
+
+    def value(self, g):
+        return _decay(g, self.a)
+
+    def compiled_form(self):
+        return _decay, (self.a,)
+
+
+def test_a_researchers_function_is_checked_at_every_value(monkeypatch):
+    """A kernel that calls a researcher's compiled function keeps explain's checks per value."""
+    scenes = []
+    for a in (1.0, 2.0, 3.0, 4.0):
+        b = nsdyn.SceneBuilder("law")
+        b.point_mass("p", mass=1e-3, x="x")
+        b.gap_force("push", b.linear_gap("anchor", {"x": 1.0}), Decaying(a))
+        b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-3))
+        b.period = 0.1
+        b.observable(nsdyn.observables.MeanVelocity("v", "x"))
+        scenes.append(b.build())
+    for s in scenes[:3]:
+        prepare(s, "enum", "compiled")
+    generated = replay.replayed(scenes[3], solver_spec("enum"), None, {}, "periodic")
+    assert generated is not None and generated.user_functions  # (a template exists)
+    assert compiled.replayed_kernel(scenes[3], "enum") is None
+    monkeypatch.setattr(compiled, "explain", _no_explain)
+    with pytest.raises(AssertionError, match="explain ran"):
+        prepare(scenes[3], "enum", "compiled")
+
+
 def test_the_generators_settings_are_part_of_the_key(monkeypatch):
     """A template made with scalar coordinates is not taken for a kernel with arrays."""
     model = load_model("wrmma")

@@ -785,10 +785,13 @@ def replayed_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> K
 
     A sweep's later values have the structure of its first: their kernels come from its
     template (:func:`nsdyn.compiled.replay.replayed`) without :func:`explain`'s checks, which a
-    template's scene passed, and whose answer depends only on what the template's matcher
-    compares (the classes of the parts, their exact fields, the solver and the emitters).
-    None where no template matches (or the scene has no period): :func:`explain`, then
-    :func:`periodic_kernel`, as for any scene.
+    template's scene passed, and whose answer then depends only on what the template's matcher
+    compares (the classes of the parts, their exact fields, the solver and the emitters). Not
+    so for a kernel that calls a researcher's compiled functions (a user force, a part's
+    ``compiled_form``): numba's verdict on such a function can depend on the part's numbers,
+    so those scenes are checked at every value. None where no template matches, for those,
+    or for a scene without a period: :func:`explain`, then :func:`periodic_kernel`, as for
+    any scene.
     """
     if not _GENERATED or not isinstance(scene, Scene) or scene.period is None:
         return None
@@ -798,7 +801,9 @@ def replayed_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> K
     except NsdynError:  # (explain says why)
         return None
     generated = replay.replayed(scene, spec, None, keys, kind="periodic")
-    return None if generated is None else _kernel(scene, spec, None, generated)
+    if generated is None or generated.user_functions:
+        return None
+    return _kernel(scene, spec, None, generated)
 
 
 def periodic_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> Kernel:

@@ -235,6 +235,9 @@ class Generated:
     #: (:func:`nsdyn.compiled.runtime.solve_step_c`), ``"refine"``
     #: (:func:`nsdyn.compiled.runtime.refine_c`) or ``""`` (none)
     callback: str = ""
+    #: whether the kernel calls a researcher's compiled functions (a user force, a part's
+    #: ``compiled_form``), whose checks (:func:`nsdyn.compiled.explain`) can depend on the numbers
+    user_functions: bool = False
 
 
 def _lu(A: np.ndarray):
@@ -2210,4 +2213,5 @@ def generate(
         n=scene.n,
         nc=len(scene.contacts),
         callback=gen.callback,
+        user_functions=bool(gen.user_keys or gen.user_functions),
     )

@@ -527,6 +527,7 @@ class _Template:
     n: int
     nc: int
     callback: str
+    user_functions: bool
 
     def matches(self, leaves: list[float]) -> bool:
         """Whether a scene with these leaves (and the template's key) has the template's source."""
@@ -550,6 +551,7 @@ class _Template:
             n=self.n,
             nc=self.nc,
             callback=self.callback,
+            user_functions=self.user_functions,
         )
 
 
@@ -580,6 +582,7 @@ def _trace(scene: Scene, solver, fallback, user_keys, kind: str, full: codegen.G
         n=full.n,
         nc=full.nc,
         callback=callback,
+        user_functions=full.user_functions,
     )
     try:
         again = template.generated(walk.leaves)
