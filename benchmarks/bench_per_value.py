@@ -8,7 +8,9 @@ the first round's first value are generated in full, every other value is replay
 The scene is the untethered, unclamped WRMMA (``Fc = 0``, ``beta = 10``,
 ``B = 5 mT``) at ``--values`` values of ``f~``. Each round builds every value's
 scene, prepares each, and runs each for 10 steps (so the run is almost all
-set-up); then the sweep's table of those values (20 recorded periods each, as ``nsdyn sweep``
+set-up): alone (``ready.run`` value by value), and in turn as a sweep runs them
+(:func:`nsdyn.periodic.run_in_turn`, one call of the kernel for the values);
+then the sweep's table of those values (20 recorded periods each, as ``nsdyn sweep``
 records them at the paper's numerics: 8 columns, 5 of them observables) is written with
 :meth:`nsdyn.sweep.SweepResult.to_csv`. The minimum over ``--rounds`` rounds is reported, in
 microseconds per value.
@@ -30,7 +32,7 @@ import time
 import numpy as np
 
 from nsdyn.modelfile import load_model
-from nsdyn.periodic import prepare
+from nsdyn.periodic import prepare, run_in_turn
 from nsdyn.sweep import SweepResult
 
 SCENE = {"Fc": 0.0, "beta": 10.0, "B": 5e-3}
@@ -47,7 +49,7 @@ def main(argv=None) -> int:
     first = prepare(model.build(f_ratio=1.0, **SCENE), "enum", "compiled")
     first.run(steps_per_period=10, transient_periods=0, record_periods=1)  # compile or load
     values = np.linspace(0.8, 1.3, args.values)
-    best = [np.inf] * 4
+    best = [np.inf] * 5
     table = _table(first, values)
     path = os.path.join(tempfile.mkdtemp(), "sweep.csv")
     for _ in range(args.rounds):
@@ -62,14 +64,18 @@ def main(argv=None) -> int:
             r.run(steps_per_period=10, transient_periods=0, record_periods=1)
         t_run = time.perf_counter() - t
         t = time.perf_counter()
+        for _ in run_in_turn(ready, steps_per_period=10, transient_periods=0, record_periods=1):
+            pass
+        t_turn = time.perf_counter() - t
+        t = time.perf_counter()
         table.to_csv(path)
         t_csv = time.perf_counter() - t
-        times = (t_build, t_prepare, t_run, t_csv)
+        times = (t_build, t_prepare, t_run, t_turn, t_csv)
         best = [min(b, x / len(values) * 1e6) for b, x in zip(best, times, strict=True)]
     os.remove(path)
-    b, p, r, c = best
+    b, p, r, rt, c = best
     print(
-        f"build {b:.0f} us, prepare {p:.0f} us, run of 10 steps {r:.0f} us, "
+        f"build {b:.0f} us, prepare {p:.0f} us, run of 10 steps {r:.0f} us alone, {rt:.0f} us in turn, "
         f"CSV rows {c:.0f} us (per value)"
     )
     return 0

@@ -29,7 +29,12 @@ For each:
 
 Usage::
 
-    python benchmarks/bench_sweep.py [--short 11] [--long 401] [--extra-periods 4000] [--repeats 3]
+    python benchmarks/bench_sweep.py [--short 11] [--long 1601] [--extra-periods 4000] [--repeats 3]
+
+A process's start (imports, loading the kernels) varies by some 25 ms from
+one run to the next on a shared machine; the long sweep's 1601 values make
+that at most 16 us a value (it was 64 us with 401 values, a tenth of the
+per-value work measured).
 
 Each round of the repeats runs the three, short and long, in turn; each one's
 minimum over the rounds is taken (the machine is shared: the minimum is the
@@ -159,7 +164,7 @@ def per_step(measures: dict, short: tuple[int, int], long: tuple[int, int], repe
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--short", type=int, default=11, help="values of the short sweep")
-    ap.add_argument("--long", type=int, default=401, help="values of the long sweep (more values)")
+    ap.add_argument("--long", type=int, default=1601, help="values of the long sweep (more values)")
     ap.add_argument(
         "--extra-periods", type=int, default=4000, help="transient periods added per value (longer values)"
     )
