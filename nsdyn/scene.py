@@ -754,29 +754,31 @@ class SceneBuilder:
         n = len(self._coords)
         if n == 0:
             problems.append("the scene has no coordinates")
-        M = np.zeros((n, n))
+        blocks = [(names, block) for names, block in self._mass_blocks if all(c in index for c in names)]
         # the mass matrix is diagonal where every block is (point masses, bodies on principal axes)
-        diagonal = True
-        for names, block in self._mass_blocks:
-            if not all(c in index for c in names):
-                continue
-            ids = [index[c] for c in names]
-            if block.ndim == 1:  # the diagonal of a body's block
-                M[ids, ids] = block
-            else:
-                M[np.ix_(ids, ids)] = block
-                diagonal = diagonal and not np.count_nonzero(block - np.diag(np.diagonal(block)))
-        Minv = np.zeros((n, n))
+        diagonal = all(block.ndim == 1 for _, block in blocks)
+        M = Minv = np.zeros((n, n))
         if n and diagonal:
-            d = np.diagonal(M)
-            masses = d.tolist()  # (a few numbers: Python's tests cost less than numpy's reductions)
+            # (a few numbers: Python's arithmetic and tests cost less than numpy's calls)
+            masses = [0.0] * n
+            for names, block in blocks:
+                for c, mass in zip(names, block.tolist(), strict=True):
+                    masses[index[c]] = mass
+            M = np.diag(masses)
             if not all(map(math.isfinite, masses)):
                 problems.append(f"the mass matrix holds a non-finite value:\n{M}")
             elif min(masses) > 0:
-                Minv = np.diag(1.0 / d)
+                Minv = np.diag([1.0 / mass for mass in masses])  # (IEEE division, as numpy's)
             else:
-                problems.append(f"the mass matrix is not positive definite (eigenvalues {np.sort(d)})")
+                problems.append(f"the mass matrix is not positive definite (eigenvalues {np.sort(masses)})")
         elif n:
+            M = np.zeros((n, n))
+            for names, block in blocks:
+                ids = [index[c] for c in names]
+                if block.ndim == 1:  # the diagonal of a body's block
+                    M[ids, ids] = block
+                else:
+                    M[np.ix_(ids, ids)] = block
             if not np.all(np.isfinite(M)):
                 problems.append(f"the mass matrix holds a non-finite value:\n{M}")
             elif not np.all(np.abs(M - M.T) <= 1e-12 * np.abs(M.T)):

@@ -315,8 +315,8 @@ class Kernel:
 
         observables = self.scene.observables
         return PeriodicResult(
-            names=tuple(o.name for o in observables),
-            units=tuple(o.unit for o in observables),
+            names=tuple([o.name for o in observables]),
+            units=tuple([o.unit for o in observables]),
             values=values,
             q=q,
             u=u,
@@ -641,14 +641,19 @@ def _kernel(scene, spec, fb, generated) -> Kernel:
 
 
 def _stats(arr: np.ndarray) -> Stats:
+    slots = arr.tolist()  # (Python floats: one conversion, not one numpy scalar per slot)
     return Stats(
-        steps=int(arr[Slot.STEPS]),
-        contact_solves=int(arr[Slot.CONTACT_SOLVES]),
-        solver_iterations=int(arr[Slot.ITERATIONS]),
-        failures=int(arr[Slot.FAILURES]),
-        fallbacks=int(arr[Slot.FALLBACKS]),
-        max_residual=float(arr[Slot.MAX_RESIDUAL]),
+        steps=int(slots[_STEPS]),
+        contact_solves=int(slots[_SOLVES]),
+        solver_iterations=int(slots[_ITERATIONS]),
+        failures=int(slots[_FAILURES]),
+        fallbacks=int(slots[_FALLBACKS]),
+        max_residual=slots[_MAX_RESIDUAL],
     )
+
+
+_STEPS, _SOLVES, _ITERATIONS = int(Slot.STEPS), int(Slot.CONTACT_SOLVES), int(Slot.ITERATIONS)
+_FAILURES, _FALLBACKS, _MAX_RESIDUAL = int(Slot.FAILURES), int(Slot.FALLBACKS), int(Slot.MAX_RESIDUAL)
 
 
 def run_periodic(
