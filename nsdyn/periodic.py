@@ -228,9 +228,8 @@ def run_in_turn(
 
     The results are those of each ``ready.run(...)`` in turn with the end state of the one
     before it as ``q0``, ``u0``, ``active0`` and ``stuck0``. Scenes in a row whose kernels
-    share a module (one structure, other values) run in one call of the kernel
-    (:func:`nsdyn.compiled.run_periodic_values`), without Python between them; the others
-    run one by one.
+    share a module (one structure, other values) share their runs' set-up
+    (:func:`nsdyn.compiled.run_periodic_values`); the others run one by one.
 
     Parameters
     ----------

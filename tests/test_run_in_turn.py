@@ -64,13 +64,6 @@ def test_the_start_state_is_the_first_runs():
     assert_same(chained(readies, **start), list(run_in_turn(readies, **SETTINGS, **start)))
 
 
-def test_a_call_per_value_gives_the_same_runs(monkeypatch):
-    """A call returns after the value that passes its time budget; the next call goes on."""
-    readies = wrmma_values(Fc=0.0)
-    monkeypatch.setattr(nsdyn.compiled, "CALL_SECONDS", 0.0)
-    assert_same(chained(readies), list(run_in_turn(readies, **SETTINGS)))
-
-
 def test_static_friction_carries_the_stick_state():
     model = load_model(str(PUSHED_MASS))
     readies = [prepare(model.build(v=v), backend="compiled") for v in (0.05, 0.06, 0.07)]

@@ -60,6 +60,7 @@ from __future__ import annotations
 import contextlib
 import sys
 import threading
+import time
 import warnings
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -274,17 +275,9 @@ class Kernel:
             With ``settings["backend"] == "compiled"``.
         """
         spp, transient, record = self._periods(steps_per_period, transient_periods, record_periods)
-        q, u, act, stk = self._start(spp, q0, u0, active0, stuck0)
-        nc = len(self.scene.contacts)
-        values = np.empty((record, len(self.scene.observables)))
-        stats = np.zeros(len(Slot))
-        fail = np.zeros(FAIL_SIZE)
-        period = float(self.scene.period)
-        dt = period / spp
-        args = (self.params, self.contact_params, q, u, act, np.ones(max(nc, 1)), stk, transient, record, spp)
-        args += (period, dt, values, stats, fail, *self.callbacks)
-        self.call(self.module.periodic, args, fail, nc, act)
-        return self._result(spp, transient, record, values, q, u, act, stk, stats)
+        start = self._start(spp, q0, u0, active0, stuck0)
+        ((result, _),) = _periodic_runs([self], spp, transient, record, *start)
+        return result
 
     def _periods(self, steps_per_period: Any, transient_periods: Any, record_periods: Any) -> tuple[int, ...]:
         """The checked steps per period, transient and recorded periods of a periodic run."""
@@ -335,7 +328,7 @@ class Kernel:
         )
 
     def call(self, function, args: tuple, fail: np.ndarray, n_contacts: int, active: np.ndarray) -> None:
-        """Call the kernel function ``function`` (``module.periodic`` or ``module.trajectory``)
+        """Call the kernel function ``function`` (``module.trajectory``)
         with ``args``, compiled or loaded first (:func:`_first_call`); a failure it reports is
         raised (:meth:`raise_failure`).
 
@@ -706,11 +699,12 @@ def run_periodic_values(
     stuck0: np.ndarray | None = None,
 ) -> Iterator[tuple[Any, float]]:
     """Periodic runs of kernels of one structure (the values of a sweep), each from the state
-    the one before it ended in, in one call of their module's ``periodic_values``.
+    the one before it ended in.
 
     The results are those of ``kernels[k].run_periodic(...)`` called in turn, each run
-    started from the end state of the one before it (a continuation), to the bit; the
-    values run without Python between them.
+    started from the end state of the one before it (a continuation), to the bit; the runs
+    share their set-up (the start's checks, the kernel's arrays), and each value adds only
+    its stable-step check and the call of the kernel.
 
     Parameters
     ----------
@@ -734,8 +728,6 @@ def run_periodic_values(
         A run's failure, or a value's unstable step (:func:`~nsdyn.stability.check_step`), as
         :meth:`Kernel.run_periodic` raises it: after the results of the runs before it.
     """
-    from . import runtime
-
     kernels = list(kernels)
     if not kernels:
         return
@@ -743,46 +735,34 @@ def run_periodic_values(
     if any(k.module is not first.module for k in kernels):
         raise ParameterError("run_periodic_values: the kernels must share one module (one scene structure)")
     spp, transient, record = first._periods(steps_per_period, transient_periods, record_periods)
-    q, u, act, stk = first._start(spp, q0, u0, active0, stuck0)
-    unstable = None  # the first value after the first whose step is unstable: it ends the runs
-    for i, k in enumerate(kernels[1:], 1):
-        try:
-            check_step(k.scene, k.scene.period / spp)
-        except NsdynError as exc:
-            kernels, unstable = kernels[:i], exc
-            break
+    yield from _periodic_runs(kernels, spp, transient, record, *first._start(spp, q0, u0, active0, stuck0))
+
+
+def _periodic_runs(kernels: list[Kernel], spp: int, transient: int, record: int, q, u, act, stk):
+    """The runs of :func:`run_periodic_values` from the kernel's arrays ``q``, ``u``, ``act``,
+    ``stk`` (the checked start, carried from run to run): (result, seconds) each."""
+    first = kernels[0]
     nv, n, nc = len(kernels), first.scene.n, len(first.scene.contacts)
-    PS = np.array([k.params for k in kernels], dtype=float).reshape(nv, -1)
-    PCS = np.array([k.contact_params for k in kernels], dtype=float).reshape(nv, -1)
-    periods = np.array([k.scene.period for k in kernels], dtype=float)
-    dts = periods / spp
+    function = first.module.periodic
     values = np.empty((nv, record, len(first.scene.observables)))
     stats = np.zeros((nv, len(Slot)))
     fail = np.zeros(FAIL_SIZE)
-    elapsed = np.zeros(nv)
     Q, U = np.empty((nv, n)), np.empty((nv, n))
     ACT, STK = np.empty((nv, nc), np.bool_), np.empty((nv, nc), np.bool_)
-    sgn = np.ones(max(nc, 1))
-    done = 0
-    while done < nv:
-        d = slice(done, None)
-        args = (PS[d], PCS[d], q, u, act, sgn, stk, transient, record, spp, periods[d], dts[d], values[d])
-        args += (stats[d], fail, runtime.CLOCK, CALL_SECONDS, elapsed[d], Q[d], U[d], ACT[d], STK[d])
-        ran, code = first.invoke(first.module.periodic_values, args + first.callbacks)
-        for i in range(done, done + ran):
-            end = (values[i], Q[i], U[i], ACT[i], STK[i], stats[i])
-            yield kernels[i]._result(spp, transient, record, *end), float(elapsed[i])
-        done += ran
+    sgn = np.empty(max(nc, 1))
+    for i, k in enumerate(kernels):
+        period = float(k.scene.period)
+        if i:  # (the first's, with its start)
+            check_step(k.scene, period / spp)
+        sgn[:] = 1.0
+        args = (k.params, k.contact_params, q, u, act, sgn, stk, transient, record, spp, period, period / spp)
+        start = time.perf_counter()
+        code = first.invoke(function, (*args, values[i], stats[i], fail, *first.callbacks))
+        seconds = time.perf_counter() - start
         if code:
-            kernels[done].raise_failure(int(code), fail, nc, act)
-    if unstable is not None:
-        raise unstable
-
-
-#: A call of a kernel's ``periodic_values`` returns after the value that takes it past this
-#: many seconds [s], and the rest run in the next call: the results of a sweep's values (its
-#: checkpoint, its progress, an interrupt) wait at most this long, and one value, for Python.
-CALL_SECONDS = 0.1
+            k.raise_failure(int(code), fail, nc, act)
+        Q[i], U[i], ACT[i], STK[i] = q, u, act, stk
+        yield k._result(spp, transient, record, values[i], Q[i], U[i], ACT[i], STK[i], stats[i]), seconds
 
 
 def replayed_kernel(scene: Scene, solver: str | LCPSolver = DEFAULT_SOLVER) -> Kernel | None:

@@ -2035,44 +2035,6 @@ class _Gen:
         B.dedent()
         B("")
         B("")
-        self._periodic_values(B, cv)
-
-    @staticmethod
-    def _periodic_values(B, cv: str) -> None:
-        """``periodic_values``: ``periodic`` at each of a sweep's values, in one call that returns
-        after the value that takes it past ``budget`` seconds (:func:`run_periodic_values`)."""
-        B(KERNEL_DECORATOR)
-        B(
-            "def periodic_values(PS, PCS, q, u, act, sgn, stk, n_transient, n_record, spp, periods, dts, "
-            f"values, stats, fail, clock, budget, elapsed, Q_end, U_end, ACT_end, STK_end{cv}):"
-        )
-        B.indent()
-        B('"""``periodic`` at the rows of ``PS``, ``PCS``, ``periods``, ``dts`` in turn; (runs, code)."""')
-        B("began = clock()")
-        B("start = began")
-        B("for k in range(PS.shape[0]):")
-        B.indent()
-        B("sgn[:] = 1.0")
-        B(
-            "code = periodic(PS[k], PCS[k], q, u, act, sgn, stk, n_transient, n_record, spp, periods[k], "
-            f"dts[k], values[k], stats[k], fail{cv})"
-        )
-        B("now = clock()")
-        B("elapsed[k] = now - start")
-        B("start = now")
-        B("if code != 0:")
-        B("    return k, code")
-        B("Q_end[k, :] = q")
-        B("U_end[k, :] = u")
-        B("ACT_end[k, :] = act")
-        B("STK_end[k, :] = stk")
-        B("if now - began >= budget:")
-        B("    return k + 1, 0")
-        B.dedent()
-        B("return PS.shape[0], 0")
-        B.dedent()
-        B("")
-        B("")
 
     def _trajectory(self, B, setup, writeback, step) -> None:
         n, nc = self.n, self.nc

@@ -32,11 +32,9 @@ Everything else a kernel calls is shared with the Python path
 
 from __future__ import annotations
 
-import ctypes
 import enum
 import functools
 import math
-import time
 
 import numpy as np
 from llvmlite import ir
@@ -570,32 +568,6 @@ class Callback(WrapperAddressProtocol):
 @typeof_impl.register(Callback)
 def _typeof_callback(val, c):
     return val.numba_type
-
-
-class Clock(WrapperAddressProtocol):
-    """:func:`time.perf_counter` [s] as a kernel's argument: ``clock()`` in compiled code.
-
-    A ctypes callback into Python (about 0.1 us a call, which takes the GIL), for what is
-    timed once per run, not per step: ``periodic_values`` times each of its values with it.
-    """
-
-    _function = ctypes.CFUNCTYPE(ctypes.c_double)(time.perf_counter)
-    numba_type = FunctionType(types.float64())
-
-    def __wrapper_address__(self):
-        return ctypes.cast(self._function, ctypes.c_void_p).value
-
-    def signature(self):
-        return types.float64()
-
-
-@typeof_impl.register(Clock)
-def _typeof_clock(val, c):
-    return val.numba_type
-
-
-#: The clock the kernels are given.
-CLOCK = Clock()
 
 
 @functools.cache
