@@ -1,5 +1,5 @@
-"""Prepared scenes run in turn (:func:`nsdyn.periodic.run_in_turn`): a sweep's values in one call of
-their kernel are the chain of single runs, each from the end state of the one before, to the bit."""
+"""Prepared scenes run in turn (:func:`nsdyn.periodic.run_in_turn`): a sweep's values with their runs'
+set-up shared are the chain of single runs, each from the end state of the one before, to the bit."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def wrmma_values(**fixed):
 )
 def test_values_of_one_structure_are_the_chain_of_runs(fixed):
     readies = wrmma_values(**fixed)
-    assert len({r.kernel.module for r in readies}) == 1  # one call of one kernel
+    assert len({r.kernel.module for r in readies}) == 1  # (one structure: the shared set-up)
     assert_same(chained(readies), list(run_in_turn(readies, **SETTINGS)))
 
 
@@ -91,11 +91,17 @@ def _law(g, v, t, k):
     return -k * g
 
 
-def spring_law(k: float) -> nsdyn.Scene:
-    """A mass on a compiled force law of stiffness ``k`` [N/m], pushed by a sine of period 0.1 s."""
-    b = nsdyn.SceneBuilder("law")
+def pushed_mass(k: float, law: bool) -> nsdyn.Scene:
+    """A mass on a spring of stiffness ``k`` [N/m] against a stop, pushed by a sine of period
+    0.1 s: a compiled force law (``law``, which the stable-step check does not see) or a linear
+    :class:`~nsdyn.forces.Spring`."""
+    b = nsdyn.SceneBuilder("pushed mass")
     b.point_mass("p", mass=1e-3, x="x")
-    b.function_force("spring", b.linear_gap("anchor", {"x": 1.0}, constant=-1e-3), _law, (k,))
+    anchor = b.linear_gap("anchor", {"x": 1.0}, constant=-1e-3)
+    if law:
+        b.function_force("spring", anchor, _law, (k,))
+    else:
+        b.spring("spring", anchor, stiffness=k)
     b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-3), restitution=0.5)
     b.signal_force("push", {"x": 1e-3}, nsdyn.signals.Sine(1.0, 10.0))
     b.period = 0.1
@@ -105,8 +111,8 @@ def spring_law(k: float) -> nsdyn.Scene:
 
 def test_a_failing_value_ends_the_runs_after_the_ones_before_it():
     """A value whose run blows up is raised as its single run raises it, after the values before it."""
-    readies = [prepare(spring_law(k), backend="compiled") for k in (1.0, 2.0, 1e200, 3.0)]
-    assert len({r.kernel.module for r in readies}) == 1  # the failure comes from the one call
+    readies = [prepare(pushed_mass(k, law=True), backend="compiled") for k in (1.0, 2.0, 1e200, 3.0)]
+    assert len({r.kernel.module for r in readies}) == 1  # (one structure)
     single = chained(readies[:2])
     start = dict(q0=single[-1].q, u0=single[-1].u, active0=single[-1].active)
     with pytest.raises(StepFailure) as expected:
@@ -119,20 +125,9 @@ def test_a_failing_value_ends_the_runs_after_the_ones_before_it():
     assert_same(single, got)
 
 
-def spring(k: float) -> nsdyn.Scene:
-    """``spring_law`` with a linear spring (:func:`~nsdyn.stability.check_step` sees it)."""
-    b = nsdyn.SceneBuilder("spring")
-    b.point_mass("p", mass=1e-3, x="x")
-    b.spring("spring", b.linear_gap("anchor", {"x": 1.0}, constant=-1e-3), stiffness=k)
-    b.unilateral("stop", b.linear_gap("stop", {"x": 1.0}, constant=1e-3), restitution=0.5)
-    b.signal_force("push", {"x": 1e-3}, nsdyn.signals.Sine(1.0, 10.0))
-    b.period = 0.1
-    b.observable(MeanVelocity("v", "x"))
-    return b.build()
-
-
 def test_an_unstable_value_ends_the_runs_after_the_ones_before_it():
-    readies = [prepare(spring(k), backend="compiled") for k in (1.0, 2.0, 1e6, 3.0)]  # dt = 1e-3 s
+    # dt = 1 ms: k = 1e6 N/m is beyond the stable step
+    readies = [prepare(pushed_mass(k, law=False), backend="compiled") for k in (1.0, 2.0, 1e6, 3.0)]
     assert len({r.kernel.module for r in readies}) == 1
     with pytest.raises(UnstableStep) as expected:
         readies[2].run(**SETTINGS)
