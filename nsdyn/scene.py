@@ -757,7 +757,7 @@ class SceneBuilder:
         blocks = [(names, block) for names, block in self._mass_blocks if all(c in index for c in names)]
         # the mass matrix is diagonal where every block is (point masses, bodies on principal axes)
         diagonal = all(block.ndim == 1 for _, block in blocks)
-        M = Minv = np.zeros((n, n))
+        Minv = np.zeros((n, n))
         if n and diagonal:
             # (a few numbers: Python's arithmetic and tests cost less than numpy's calls)
             masses = [0.0] * n
@@ -771,7 +771,7 @@ class SceneBuilder:
                 Minv = np.diag([1.0 / mass for mass in masses])  # (IEEE division, as numpy's)
             else:
                 problems.append(f"the mass matrix is not positive definite (eigenvalues {np.sort(masses)})")
-        elif n:
+        else:
             M = np.zeros((n, n))
             for names, block in blocks:
                 ids = [index[c] for c in names]
@@ -779,6 +779,7 @@ class SceneBuilder:
                     M[ids, ids] = block
                 else:
                     M[np.ix_(ids, ids)] = block
+        if n and not diagonal:
             if not np.all(np.isfinite(M)):
                 problems.append(f"the mass matrix holds a non-finite value:\n{M}")
             elif not np.all(np.abs(M - M.T) <= 1e-12 * np.abs(M.T)):
