@@ -183,33 +183,17 @@ class PreparedScene:
         stuck0: np.ndarray | None = None,
     ) -> PeriodicResult:
         """:func:`run_periodic` of the prepared scene (same arguments and result)."""
-        steps_per_period, transient_periods, record_periods = check_periods(
-            steps_per_period, transient_periods, record_periods
+        ((result, _),) = run_in_turn(
+            [self],
+            steps_per_period=steps_per_period,
+            transient_periods=transient_periods,
+            record_periods=record_periods,
+            q0=q0,
+            u0=u0,
+            active0=active0,
+            stuck0=stuck0,
         )
-        if self.kernel is not None:
-            result = self.kernel.run_periodic(
-                steps_per_period=steps_per_period,
-                transient_periods=transient_periods,
-                record_periods=record_periods,
-                q0=q0,
-                u0=u0,
-                active0=active0,
-                stuck0=stuck0,
-            )
-        else:
-            result = _run_python(
-                self.scene,
-                steps_per_period,
-                transient_periods,
-                record_periods,
-                q0,
-                u0,
-                active0,
-                self.solver,
-                self.theta,
-                stuck0,
-            )
-        return with_aggregates(self.scene, result)
+        return result
 
 
 def run_in_turn(
@@ -251,10 +235,8 @@ def run_in_turn(
     """
     from nsdyn.compiled import run_periodic_values
 
-    check_periods(steps_per_period, transient_periods, record_periods)  # before any run
-    periods = dict(
-        steps_per_period=steps_per_period, transient_periods=transient_periods, record_periods=record_periods
-    )
+    spp, transient, record = check_periods(steps_per_period, transient_periods, record_periods)
+    periods = dict(steps_per_period=spp, transient_periods=transient, record_periods=record)
     start = dict(q0=q0, u0=u0, active0=active0, stuck0=stuck0)
     i = 0
     while i < len(readies):
@@ -263,14 +245,14 @@ def run_in_turn(
         while kernel is not None and j < len(readies) and _shares_module(readies[j], kernel):
             j += 1
         if kernel is None:
+            r = readies[i]
             began = time.perf_counter()
-            result = readies[i].run(**periods, **start)
+            result = _run_python(r.scene, spp, transient, record, solver=r.solver, theta=r.theta, **start)
             runs: Iterable[tuple[PeriodicResult, float]] = [(result, time.perf_counter() - began)]
         else:
             runs = run_periodic_values([r.kernel for r in readies[i:j]], **periods, **start)
         for ready, (result, seconds) in zip(readies[i:j], runs, strict=False):
-            if kernel is not None:  # (``run`` adds them on the Python path)
-                result = with_aggregates(ready.scene, result)
+            result = with_aggregates(ready.scene, result)
             start = dict(q0=result.q, u0=result.u, active0=result.active, stuck0=result.stuck)
             yield result, seconds
         i = j

@@ -274,9 +274,16 @@ class Kernel:
         PeriodicResult
             With ``settings["backend"] == "compiled"``.
         """
-        spp, transient, record = self._periods(steps_per_period, transient_periods, record_periods)
-        start = self._start(spp, q0, u0, active0, stuck0)
-        ((result, _),) = _periodic_runs([self], spp, transient, record, *start)
+        ((result, _),) = run_periodic_values(
+            [self],
+            steps_per_period=steps_per_period,
+            transient_periods=transient_periods,
+            record_periods=record_periods,
+            q0=q0,
+            u0=u0,
+            active0=active0,
+            stuck0=stuck0,
+        )
         return result
 
     def _periods(self, steps_per_period: Any, transient_periods: Any, record_periods: Any) -> tuple[int, ...]:
