@@ -284,6 +284,39 @@ def _finite_number(value: Any) -> bool:
     return isinstance(value, (int, float, np.floating, np.integer)) and bool(np.isfinite(value))
 
 
+def _force_vector(spec: Mapping[str, float], index: Mapping[str, int], owner: str) -> np.ndarray:
+    """A generalized force given by coordinate (``spec``), as a vector in the scene's order, shape (n,)."""
+    if not isinstance(spec, Mapping):
+        raise ParameterError(
+            f"{owner}: `force` must be a mapping from coordinate names to numbers, got {spec!r}"
+        )
+    v = np.zeros(len(index))
+    for c, value in spec.items():
+        if c not in index:
+            raise ParameterError(f"{owner} names an unknown coordinate {c!r}; coordinates are {list(index)}")
+        if not _finite_number(value):
+            raise ParameterError(f"{owner}: the value for {c!r} must be finite, got {value!r}")
+        v[index[c]] = float(value)
+    return v
+
+
+def _named(spec: Mapping[str, float], index: Mapping[str, int]) -> np.ndarray:
+    """The coordinates ``spec`` gives a value for, whatever the value, as a mask, shape (n,)."""
+    mask = np.zeros(len(index), dtype=bool)
+    mask[[index[c] for c in spec]] = True
+    return mask
+
+
+def _named_gap(gaps: dict[str, Gap], name: str, owner: str) -> Gap:
+    if not isinstance(name, str) or name not in gaps:
+        raise ParameterError(f"{owner!r} refers to an unknown gap {name!r}; gaps are {list(gaps)}")
+    return gaps[name]
+
+
+# (The parts' makers below are closures over the values given, never over the builder: a
+# builder and its scene are then freed as soon as they are dropped, without a garbage collection.)
+
+
 class SceneBuilder:
     """Collects the parts of a scene; :meth:`build` validates and freezes them.
 
@@ -503,35 +536,12 @@ class SceneBuilder:
         return self._add_gap(name, lambda index: disk_disk_gap(name, a, radius_a, b, radius_b, index))
 
     # -- force elements -----------------------------------------------------------
-    def _vector(self, spec: Mapping[str, float], index: Mapping[str, int], owner: str) -> np.ndarray:
-        if not isinstance(spec, Mapping):
-            raise ParameterError(
-                f"{owner}: `force` must be a mapping from coordinate names to numbers, got {spec!r}"
-            )
-        v = np.zeros(len(index))
-        for c, value in spec.items():
-            if c not in index:
-                raise ParameterError(
-                    f"{owner} names an unknown coordinate {c!r}; coordinates are {list(index)}"
-                )
-            if not _finite_number(value):
-                raise ParameterError(f"{owner}: the value for {c!r} must be finite, got {value!r}")
-            v[index[c]] = float(value)
-        return v
-
-    @staticmethod
-    def _named(spec: Mapping[str, float], index: Mapping[str, int]) -> np.ndarray:
-        """The coordinates ``spec`` gives a value for, whatever the value, as a mask, shape (n,)."""
-        mask = np.zeros(len(index), dtype=bool)
-        mask[[index[c] for c in spec]] = True
-        return mask
-
     def constant_force(self, name: str, force: Mapping[str, float]) -> None:
         """A constant generalized force by coordinate [N or N m] (gravity, a preload)."""
 
         def make(gaps, index):
-            vector = self._vector(force, index, f"force {name!r}")
-            return ConstantForce(name, vector, self._named(force, index))
+            vector = _force_vector(force, index, f"force {name!r}")
+            return ConstantForce(name, vector, _named(force, index))
 
         self._forces.append((name, make))
 
@@ -540,8 +550,8 @@ class SceneBuilder:
         sig = as_signal(signal)
 
         def make(gaps, index):
-            vector = self._vector(force, index, f"force {name!r}")
-            return SignalForce(name, vector, sig, self._named(force, index))
+            vector = _force_vector(force, index, f"force {name!r}")
+            return SignalForce(name, vector, sig, _named(force, index))
 
         self._forces.append((name, make))
 
@@ -554,7 +564,7 @@ class SceneBuilder:
             (
                 name,
                 lambda gaps, index: Spring(
-                    name, self._gap(gaps, gap, name), _as_float(stiffness), _as_float(rest)
+                    name, _named_gap(gaps, gap, name), _as_float(stiffness), _as_float(rest)
                 ),
             )
         )
@@ -564,7 +574,7 @@ class SceneBuilder:
         if not _finite_number(damping) or damping < 0:
             self._problems.append(f"damper {name!r}: `damping` must be finite and >= 0, got {damping!r}")
         self._forces.append(
-            (name, lambda gaps, index: Damper(name, self._gap(gaps, gap, name), _as_float(damping)))
+            (name, lambda gaps, index: Damper(name, _named_gap(gaps, gap, name), _as_float(damping)))
         )
 
     def gap_force(self, name: str, gap: str, law: GapLaw, signal: Signal | float = 1.0) -> None:
@@ -575,7 +585,7 @@ class SceneBuilder:
                 f"gap force {name!r}: `law` must be a GapLaw (RationalAttraction, FunctionLaw), got {law!r}"
             )
             return
-        self._forces.append((name, lambda gaps, index: GapForce(name, self._gap(gaps, gap, name), law, sig)))
+        self._forces.append((name, lambda gaps, index: GapForce(name, _named_gap(gaps, gap, name), law, sig)))
 
     def function_force(self, name: str, gap: str, func, params=()) -> None:
         """A force law along a gap, ``func(g, v, t, *params)`` [N] (see :class:`~nsdyn.forces.FunctionForce`).
@@ -589,7 +599,7 @@ class SceneBuilder:
             self._problems.append(str(exc))
             return
         self._forces.append(
-            (name, lambda gaps, index: FunctionForce(name, self._gap(gaps, gap, name), func, values))
+            (name, lambda gaps, index: FunctionForce(name, _named_gap(gaps, gap, name), func, values))
         )
 
     def user_force(
@@ -620,11 +630,6 @@ class SceneBuilder:
             return UserForce(name, func, mask)
 
         self._forces.append((name, make))
-
-    def _gap(self, gaps: dict[str, Gap], name: str, owner: str) -> Gap:
-        if not isinstance(name, str) or name not in gaps:
-            raise ParameterError(f"{owner!r} refers to an unknown gap {name!r}; gaps are {list(gaps)}")
-        return gaps[name]
 
     # -- contacts -----------------------------------------------------------------
     def unilateral(

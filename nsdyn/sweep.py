@@ -47,6 +47,7 @@ import csv
 import dataclasses
 import enum
 import functools
+import gc
 import hashlib
 import itertools
 import json
@@ -366,6 +367,41 @@ class Deferred:
         return [next(rest) if r is None else r for r in self.done]
 
 
+#: How many :func:`heap_frozen` contexts are open in this process (its threads share one heap).
+_FROZEN_DEPTH = 0
+_FROZEN_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def heap_frozen():
+    """Leave the objects that exist on entry out of the garbage collector's passes until exit.
+
+    A sweep makes some hundreds of objects a value (scenes, results) and keeps some of them,
+    which sets off the collector's full passes; each traverses every object of the process
+    (numba's compiler alone holds about a hundred thousand), some 25 ms, and at a few a
+    thousand values they cost about 20 us a value. Inside this context a pass traverses only
+    what was made since its entry (:func:`gc.freeze`). Objects are freed by their reference
+    counts as before, and the collector's cycles among new objects too; a cycle among the frozen
+    objects waits for the exit. Nested and concurrent contexts share one freeze; where the
+    process froze its heap itself (``gc.get_freeze_count()`` nonzero), nothing is changed.
+    """
+    global _FROZEN_DEPTH
+    with _FROZEN_LOCK:
+        owner = _FROZEN_DEPTH > 0 or gc.get_freeze_count() == 0
+        if owner:
+            if _FROZEN_DEPTH == 0:
+                gc.freeze()
+            _FROZEN_DEPTH += 1
+    try:
+        yield
+    finally:
+        if owner:
+            with _FROZEN_LOCK:
+                _FROZEN_DEPTH -= 1
+                if _FROZEN_DEPTH == 0:
+                    gc.unfreeze()
+
+
 def run_branch(
     branch: Branch,
     checkpoint_dir: str | Path | None = None,
@@ -400,6 +436,7 @@ def run_branch(
     return out[0]
 
 
+@heap_frozen()
 def run_branch_group(
     branches: Sequence[Branch],
     checkpoint_dir: str | Path | None = None,
@@ -1041,6 +1078,7 @@ def _check_values(name: str, values: Iterable[Any]) -> tuple[float, ...]:
     return tuple(ordered)
 
 
+@heap_frozen()  # (the scenes it builds to check the values are kept for the runs)
 def make_branches(
     model: str | Path | Model,
     param: str,

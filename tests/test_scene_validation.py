@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 import pytest
 
 import nsdyn
 from nsdyn.errors import ModelError, ParameterError
-from nsdyn.modelfile import load_model
+from nsdyn.modelfile import bundled_models, load_model
 
 
 def ball(**contact):
@@ -234,3 +236,20 @@ def test_impacts_are_counted_on_unilateral_contacts_only():
     assert "'rail_impacts' counts the impacts of contact 'rail', which is bilateral" in message
     assert "'nowhere' names an unknown contact 'nowhere'" in message
     assert "wall_impacts" not in message
+
+
+@pytest.mark.parametrize("name", bundled_models())
+def test_a_built_scene_is_freed_without_the_garbage_collector(name):
+    """A scene and its builder hold no reference cycles: they are freed as soon as they are
+    dropped (a sweep builds one scene a value; cycles would wait for the collector's passes)."""
+    gc.collect()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        scene = load_model(name).build()
+        assert scene.n > 0
+        del scene
+        assert gc.collect() == 0
+    finally:
+        if enabled:
+            gc.enable()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures
+import gc
 import re
 import textwrap
 
@@ -17,6 +18,7 @@ from nsdyn.sweep import (
     Direction,
     SweepResult,
     SweepSettings,
+    heap_frozen,
     make_branches,
     parse_values,
     read_csv,
@@ -487,3 +489,33 @@ def test_a_checkpoint_name_fits_a_file_name_with_many_grid_parameters(tmp_path):
     assert max(len(n) for n in names) + len(".lock") + len(".bad-20261224T000000-9999999") < 255
     result = run_branch(branches[-1], tmp_path)
     assert run_branch(branches[-1], tmp_path).resumed == len(result.branch.values)
+
+
+def test_heap_frozen_nests_and_leaves_a_heap_frozen_by_the_process_alone():
+    """Inside :func:`heap_frozen` the objects made before it are out of the collector's passes
+    (frozen); nested contexts share one freeze, undone when the outermost exits, also on an
+    error; a heap the process froze itself stays as it was."""
+    assert gc.get_freeze_count() == 0
+    with heap_frozen():
+        frozen = gc.get_freeze_count()
+        assert frozen > 0
+        with heap_frozen():
+            assert gc.get_freeze_count() == frozen
+        assert gc.get_freeze_count() == frozen
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(RuntimeError), heap_frozen():
+        raise RuntimeError("inside")
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        mine = gc.get_freeze_count()
+        with heap_frozen():
+            pass
+        assert gc.get_freeze_count() == mine
+    finally:
+        gc.unfreeze()
+
+
+def test_a_sweep_leaves_the_heap_unfrozen(oscillator):
+    sweep(oscillator, "ratio", [0.9, 1.0], transient_periods=1, record_periods=1, steps_per_period=20)
+    assert gc.get_freeze_count() == 0
