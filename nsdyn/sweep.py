@@ -402,6 +402,15 @@ def heap_frozen():
                     gc.unfreeze()
 
 
+def _heap_settled() -> None:
+    """Inside :func:`heap_frozen`: the objects made so far join the frozen ones. A sweep keeps
+    what it makes (the scenes built to check the values, the results of the values run), and
+    each kept object is otherwise traversed by a young pass or two before it is old (some 15 us
+    a value); cycles of garbage made since the last young pass wait for the exit."""
+    if _FROZEN_DEPTH:
+        gc.freeze()
+
+
 def run_branch(
     branch: Branch,
     checkpoint_dir: str | Path | None = None,
@@ -595,6 +604,7 @@ def _run_branch(
     try:
         for first in range(0, len(todo), PREPARE_AHEAD):
             readies, failure = _prepare_values(branch, todo[first : first + PREPARE_AHEAD], model, prepared)
+            _heap_settled()
             for result, seconds in run_in_turn(readies, **_continued(branch, state)):
                 _add_value(state, result, seconds, backends)
                 stats = stats.merge(result.stats)
@@ -1166,7 +1176,9 @@ def make_branches(
     first = ordered if check_values else ordered[:1]
     checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
     recorded = walked = None
-    for combo, value in checks:
+    for k, (combo, value) in enumerate(checks):
+        if k % 64 == 63:
+            _heap_settled()
         params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
         try:
             scene = loaded.build(**params)

@@ -242,11 +242,12 @@ def test_impacts_are_counted_on_unilateral_contacts_only():
 def test_a_built_scene_is_freed_without_the_garbage_collector(name):
     """A scene and its builder hold no reference cycles: they are freed as soon as they are
     dropped (a sweep builds one scene a value; cycles would wait for the collector's passes)."""
+    model = load_model(name)  # (a model file's module, loaded, is a cycle of its own)
     gc.collect()
     enabled = gc.isenabled()
     gc.disable()
     try:
-        scene = load_model(name).build()
+        scene = model.build()
         assert scene.n > 0
         del scene
         assert gc.collect() == 0
