@@ -563,6 +563,50 @@ def test_the_kernels_scalar_helpers_follow_the_shared_rules(x):
 
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    f=st.floats(1e-2, 1e6),
+    phase=st.floats(-10.0, 10.0),
+    periods=st.integers(0, 10**5),
+    spp=st.integers(4, 4000),
+    at=st.floats(0.0, 1.0, exclude_max=True),
+)
+def test_a_square_wave_keeps_its_sign_for_the_steps_counted(f, phase, periods, spp, at):
+    """``sin_positive_steps`` counts only steps whose argument, computed afresh from the step's
+    time as a kernel computes it, gets the same ``sin_positive`` as this step's: a kernel that
+    evaluates a square wave only where the count runs out gives every step's bit."""
+    from nsdyn.compiled.runtime import sin_positive, sin_positive_steps
+
+    w, period = 2.0 * math.pi * f, 1.0 / f
+    dt = period / spp
+    t0 = periods * period
+
+    def arg(i):
+        return w * (t0 + i * dt + 0.5 * dt) + phase
+
+    i = int(at * spp)
+    x = arg(i)
+    count = sin_positive_steps(x, phase, w * dt, t0)
+    assert 0 <= count < spp
+    if count:
+        assert 1e-7 < x - math.floor(x / math.pi) * math.pi < math.pi - 1e-7  # the certain zone
+    sign = sin_positive(x)
+    assert all(sin_positive(arg(i + j)) == sign for j in range(1, count + 1))
+
+
+def test_a_square_wave_is_evaluated_every_step_where_its_sign_is_not_certain():
+    from nsdyn.compiled.runtime import sin_positive_steps
+
+    step = 1e-3
+    for x in (0.0, 1e-7, math.pi - 1e-9, math.pi, 3 * math.pi + 5e-8):  # at a zero crossing
+        assert sin_positive_steps(x, 0.0, step, 0.0) == 0
+    assert sin_positive_steps(1.0, 0.0, step, 0.0) > 2000  # (pi - 1 - 1e-7) / 1e-3 steps
+    for x, phase, t0 in ((2e5, 0.0, 0.0), (1.0, 2e5, 0.0), (1.0, 0.0, -1.0), (1.0, 0.0, math.nan)):
+        assert sin_positive_steps(x, phase, step, t0) == 0  # outside the bounds of the count
+    assert sin_positive_steps(1.0, 0.0, 0.0, 0.0) == 0
+    assert sin_positive_steps(1.0, 0.0, 1e-300, 0.0) == 10**18 - 1  # (an int64 whatever the step)
+
+
 def test_the_refinement_callback_is_the_shared_refinement():
     """The unrolled enumeration polishes a degenerate row through ``runtime.refine_c``: on the
     block of ``runtime.refine_views`` it does what ``kernels.refine_scaled`` does (the same

@@ -306,6 +306,9 @@ class _Gen:
         self.nc = len(scene.contacts)
         #: per step: the signal terms so far, by function (see emitters._shared)
         self.signal_cache: dict[str, list[tuple[str, str]]] = {}
+        #: the square waves' state, carried from step to step: (their sign, the step number
+        #: from which it is evaluated again, the line of its argument's growth per step)
+        self.signal_state: list[tuple[str, str, str]] = []
         #: a researcher's compiled functions the kernel calls: key -> the part they belong to
         self.user_functions: dict[str, str] = {}
         self.tmp = 0
@@ -534,6 +537,7 @@ class _Gen:
         n, nc = self.n, self.nc
         L = _Lines()
         self.signal_cache = {}
+        self.signal_state = []
         L("tM = t + hdt")
         if self.arrays:  # the midpoint; the constant forces a block of P, whatever their values
             hc = self.param_block(self.constant_forces())
@@ -1865,6 +1869,7 @@ class _Gen:
             any(not g.is_linear for g in scene.gaps.values()),
             tuple(self.user_keys.items()),
             tuple(self.user_functions.items()),
+            tuple(self.signal_state),
         )
         text = _ASSEMBLED.get(frame)
         if text is None:
@@ -1897,7 +1902,7 @@ class _Gen:
             "import numpy as np",
             "from numba import njit",
             "",
-            "from nsdyn.compiled.runtime import pow2_bits, pow2_pair, sin_positive",
+            "from nsdyn.compiled.runtime import pow2_bits, pow2_pair, sin_positive, sin_positive_steps",
         ]
         if self.uses_dynamic:
             head.append("from nsdyn.compiled.runtime import step_views")
@@ -1955,6 +1960,10 @@ class _Gen:
             for i in range(nc) if self.static and not arrays else ():
                 L(f"sk{i} = stk[{i}]")
             L("hdt = 0.5 * dt")
+            for on, until, growth in self.signal_state:
+                L(growth)
+                L(f"{until} = 0")
+                L(f"{on} = False")
             L("n_steps = 0")
             L("n_solves = 0")
             L("n_iter = 0")
@@ -2005,6 +2014,8 @@ class _Gen:
         B("for per in range(n_transient + n_record):")
         B.indent()
         B("t0 = per * period")
+        for _, until, _ in self.signal_state:  # (a period's steps are counted from its start)
+            B(f"{until} = 0")
         B("rec = per >= n_transient")
         B("row = per - n_transient")
         if obs and obs_init.lines:  # an empty block is a syntax error (a mean velocity needs none)

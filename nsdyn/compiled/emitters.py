@@ -219,7 +219,18 @@ def _constant(gen, p: Constant, L) -> str:
 
 @register(SIGNALS, SquareWave)
 def _square_wave(gen, p: SquareWave, L) -> str:
-    on = _shared(gen, "sin_positive", _phase_arg(gen, p, L), "on", L)
+    # evaluated at the steps where it may switch: from the step numbered ``until`` on, its
+    # argument is computed and the sign taken, and ``until`` moved past the steps that give
+    # the same sign for certain (runtime.sin_positive_steps; each period's first step starts
+    # afresh); the others keep the last sign, the very bit that ``sin_positive`` would give
+    on, until, growth = gen.fresh("on"), gen.fresh("until"), gen.fresh("growth")
+    w, phase = gen.param(2.0 * math.pi * p.frequency), gen.param(p.phase)
+    gen.signal_state.append((on, until, f"{growth} = {w} * dt"))
+    L(f"if n_steps >= {until}:")
+    x = gen.fresh("x")
+    L(f"    {x} = {w} * tM + {phase}")
+    L(f"    {on} = sin_positive({x})")
+    L(f"    {until} = n_steps + 1 + sin_positive_steps({x}, {phase}, {growth}, t0)")
     # a unit square wave (a switch, as a magnet's) is 1 or 0: what it scales needs no product;
     # every other amplitude, 0 too, is a parameter
     amp = _lit(1.0) if p.amplitude == 1.0 else gen.param(p.amplitude)

@@ -4,7 +4,9 @@
   reciprocal) from the bits of a float (the closed-form contact and the
   unrolled enumeration scale by them every step);
 - :func:`sin_positive`: the sign of a square wave without calling ``sin``
-  where it is certain;
+  where it is certain, and :func:`sin_positive_steps`: for how many steps after
+  this one the sign is certainly the same (a kernel evaluates a square wave
+  only where it may switch);
 - :func:`active_contacts` and :func:`contact_velocity`: the run-time active
   set of a kernel with many contacts (which contacts are active, the rows of
   the Delassus matrix they select, the contact problem of those rows solved by
@@ -50,6 +52,7 @@ __all__ = [
     "pow2_bits",
     "pow2_pair",
     "sin_positive",
+    "sin_positive_steps",
     "active_contacts",
     "contact_velocity",
     "contact_step_c",
@@ -145,6 +148,39 @@ def sin_positive(x):
         if 1e-7 < r < _PI - 1e-7:
             return (int(k) & 1) == 0
     return math.sin(x) > 0.0
+
+
+#: How far from the edges of :func:`sin_positive`'s certain zone a square wave's argument must
+#: stay for :func:`sin_positive_steps` to count a step [rad]: ten times the rounding error of
+#: the argument where it counts steps at all (see that function).
+_STEPS_MARGIN = 1e-8
+
+
+@jit
+def sin_positive_steps(x, phase, step, t0):
+    """How many steps after this one :func:`sin_positive` certainly gives the answer it gives
+    for ``x`` (0 where that is not certain).
+
+    ``x = w tM + phase`` is a square wave's argument at this step's midpoint ``tM`` (as
+    the kernel computes it), ``step = w dt > 0`` its growth per step [rad], and the steps
+    are those of one run from ``t0 >= 0`` (``t = t0 + i dt``), so that later arguments are
+    larger. Where ``x`` lies in the certain zone of :func:`sin_positive` (its remainder ``r``
+    more than 1e-7 from a zero crossing, and here by :data:`_STEPS_MARGIN` more), the
+    arguments of the next ``floor(((pi - 1e-7 - margin) - r) / step) - 1`` steps stay in that
+    zone with the same quotient, so the answer is the same bit: each is computed from
+    ``t0 + i dt`` (not by adding up steps), with a rounding error below 1e-9 rad where
+    ``|x|``, ``|phase|`` < 1e5 (four roundings of numbers below 3e5) and ``t0`` >= 0. Outside
+    those bounds, 0: the kernel then calls :func:`sin_positive` every step, as it would anyway.
+    """
+    if not (t0 >= 0.0 and -1e5 < x < 1e5 and -1e5 < phase < 1e5 and step > 0.0):
+        return 0
+    k = math.floor(x * _INV_PI)
+    r = x - k * _PI
+    room = (_PI - 1e-7 - _STEPS_MARGIN) - r
+    if not (r > 1e-7 + _STEPS_MARGIN and room > 0.0):
+        return 0
+    steps = min(room / step, 1e18)  # (an integer of int64 for a tiny step)
+    return max(int(math.floor(steps)) - 1, 0)
 
 
 # -- the run-time active set ------------------------------------------------------------------
