@@ -504,34 +504,35 @@ def run_branch_group(
     return results
 
 
-def _prepared_key(branch: Branch, params: Mapping[str, Any]) -> tuple:
-    """What a value's prepared scene is made from: the model, its ``params`` and the settings."""
-    s = branch.settings
-    return (branch.model, tuple(sorted(params.items())), s.solver_label, s.backend, s.theta)
-
-
-#: Scenes that :func:`make_branches` built to check the values, taken (once) by the branch runs
-#: of this process, and of the worker processes forked after it, instead of building them again.
-_CHECKED: dict[str, Any] = {}
-#: At most this many are kept (a scene takes a few kB).
-CHECKED_SCENES = 4096
-
-
-def _scene_key(model: str, params: Mapping[str, Any]) -> Any:
-    """The key of a value's scene in :data:`_CHECKED`: its model and parameters, each float by
-    its bits (``-0.0`` is not ``0.0``), each other value by its type and value."""
+def _base_key(model: str, params: Mapping[str, Any]) -> Any:
+    """What the keys of a branch's scenes share: its model and the parameters other than the
+    swept one, each float by its bits (``-0.0`` is not ``0.0``), each other value by its type
+    and value (a value that is not hashable, a list of values per part, by its text)."""
     try:
         items = tuple(sorted((k, v.hex() if type(v) is float else (type(v), v)) for k, v in params.items()))
         hash(items)
-    except TypeError:  # a value that is not hashable (a list of values per part): by its text
+    except TypeError:
         return repr((model, sorted((k, _plain(v)) for k, v in params.items())))
     return (model, items)
 
 
-def _keep_checked(model: str, params: Mapping[str, Any], scene: Any) -> None:
+def _scene_key(base: Any, param: str, value: Any) -> tuple:
+    """The key of the scene at ``param = value`` in :data:`_CHECKED` (``base``: :func:`_base_key`
+    of the other parameters)."""
+    return (base, param, value.hex() if type(value) is float else repr(value))
+
+
+#: Scenes that :func:`make_branches` built to check the values, taken (once) by the branch runs
+#: of this process, and of the worker processes forked after it, instead of building them again.
+_CHECKED: dict[tuple, Any] = {}
+#: At most this many are kept (a scene takes a few kB).
+CHECKED_SCENES = 4096
+
+
+def _keep_checked(key: tuple, scene: Any) -> None:
     if len(_CHECKED) >= CHECKED_SCENES:
         _CHECKED.pop(next(iter(_CHECKED)))  # the oldest
-    _CHECKED[_scene_key(model, params)] = scene
+    _CHECKED[key] = scene
 
 
 #: Least time [s] between two saves of a branch's checkpoint. The first value and the last are
@@ -642,16 +643,18 @@ def _prepare_values(
     stopped their preparation, if one did (the values before it still run first)."""
     s = branch.settings
     readies: list[Any] = []
+    base = _base_key(branch.model, dict(branch.fixed))
     for value in values:
         try:
-            params = branch.parameters(value)
-            key = None if prepared is None else _prepared_key(branch, params)
-            ready = None if key is None else prepared.get(key)
+            key = _scene_key(base, branch.param, value)
+            # (what a value's prepared scene is made from: the model, its parameters, the settings)
+            made = (key, s.solver_label, s.backend, s.theta)
+            ready = None if prepared is None else prepared.get(made)
             if ready is None:
-                scene = _CHECKED.pop(_scene_key(branch.model, params), None) or model.build(**params)
+                scene = _CHECKED.pop(key, None) or model.build(**branch.parameters(value))
                 ready = prepare(scene, s.solver, s.backend, s.theta)
-                if key is not None:
-                    prepared[key] = ready  # for the other branches of the group
+                if prepared is not None:
+                    prepared[made] = ready  # for the other branches of the group
         except Exception as exc:
             return readies, exc
         readies.append(ready)
@@ -1176,9 +1179,12 @@ def make_branches(
     first = ordered if check_values else ordered[:1]
     checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
     recorded = walked = None
+    base = last = None
     for k, (combo, value) in enumerate(checks):
         if k % 64 == 63:
             _heap_settled()
+        if combo is not last:  # (the checks come combination by combination)
+            base, last = _base_key(ref, {**fixed, **dict(zip(names, combo, strict=True))}), combo
         params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
         try:
             scene = loaded.build(**params)
@@ -1189,7 +1195,7 @@ def make_branches(
             at = f"at {param} = {value:g}"
             exc.add_note(at + "".join(f", {n} = {_plain(v)!r}" for n, v in zip(names, combo, strict=True)))
             raise
-        _keep_checked(ref, params, scene)
+        _keep_checked(_scene_key(base, param, value), scene)
         if scene.period is None:
             raise ParameterError(f"model {loaded.name!r} declares no forcing period, so it cannot be swept")
         if not scene.observables:
