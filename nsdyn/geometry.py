@@ -472,6 +472,19 @@ def point_gap(
     )
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+#: The rotation terms and directions every affine gap has (none; the plane's axes): shared by
+#: the gaps of every scene, so read-only.
+_NO_ROT_INDEX = _frozen(np.zeros(0, dtype=np.int64))
+_NO_ROT_VEC = _frozen(np.zeros((0, 2)))
+_X_AXIS = _frozen(np.array([1.0, 0.0]))
+_Y_AXIS = _frozen(np.array([0.0, 1.0]))
+
+
 def linear_gap(
     name: str,
     weights: Mapping[str, float],
@@ -487,7 +500,7 @@ def linear_gap(
             raise ParameterError(
                 f"{what} of gap {name!r} must be a mapping from coordinate names to numbers, got {spec!r}"
             )
-        v = np.zeros(n)
+        v = [0.0] * n  # (a few numbers: a list, then one array)
         for coord, value in spec.items():
             if coord not in index:
                 raise ParameterError(
@@ -499,7 +512,7 @@ def linear_gap(
                     f"{what}[{coord!r}] of gap {name!r} must be a finite number, got {value!r}"
                 )
             v[index[coord]] = float(value)
-        return v
+        return np.array(v)
 
     if not _real(constant):
         raise ParameterError(f"`constant` of gap {name!r} must be finite, got {constant!r}")
@@ -507,9 +520,9 @@ def linear_gap(
         name=name,
         w0=vec(weights, "`weights`"),
         b0=float(constant),
-        rot_index=np.zeros(0, dtype=np.int64),
-        rot_vec=np.zeros((0, 2)),
-        normal=np.array([1.0, 0.0]),
+        rot_index=_NO_ROT_INDEX,
+        rot_vec=_NO_ROT_VEC,
+        normal=_X_AXIS,
         tangent_w0=vec(tangent or {}, "`tangent`"),
-        tangent=np.array([0.0, 1.0]),
+        tangent=_Y_AXIS,
     )
