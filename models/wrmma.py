@@ -137,6 +137,7 @@ gap_min_i, gap_max_i, impacts_i, v_hammer_max_i : m, m, 1, m/s
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -237,6 +238,39 @@ def _per_hammer(name: str, value: Any, n: int, problems: list[str]) -> tuple[Any
             problems.append(problem if len(set(values)) == 1 else f"{problem} (hammer {i + 1} of {value!r})")
             break
     return values
+
+
+@functools.lru_cache(maxsize=64)
+def _observables(n: int, tethered: bool, per_hammer_observables: bool) -> tuple:
+    """The observables of a scene of ``n`` hammers (per forcing period). They depend on no
+    number of the scene, so one tuple serves every build of a sweep (observables are frozen)."""
+    out = []
+    if not tethered:
+        out.append(MeanVelocity("v_robot", "x1", description="mean body velocity over the period"))
+    names = [("" if n == 1 else f"_{i}", f"x{i + 1}") for i in range(1, n + 1)]
+    for suffix, x in names:
+        which = "" if n == 1 else f" of hammer {suffix[1:]}"
+        gap = "hammer" + suffix
+        out += [
+            GapExtremum("gap_min" + suffix, gap, Extremum.MIN, description="smallest hammer gap" + which),
+            GapExtremum("gap_max" + suffix, gap, Extremum.MAX, description="largest hammer gap" + which),
+            ImpactCount("impacts" + suffix, gap, description="hammer-body impacts" + which),
+            VelocityExtremum(
+                "v_hammer_max" + suffix, x, Extremum.MAX_ABS, description="largest hammer speed" + which
+            ),
+        ]
+    if n > 1:
+        for name, how, unit, what in (
+            ("gap_min", Aggregation.MIN, "m", "smallest gap of all hammers"),
+            ("gap_max", Aggregation.MAX, "m", "largest gap of all hammers"),
+            ("impacts", Aggregation.SUM, "1", "hammer-body impacts of all hammers"),
+            ("v_hammer_max", Aggregation.MAX, "m/s", "largest speed of all hammers"),
+        ):
+            parts = tuple(name + suffix for suffix, _ in names)
+            out.append(
+                Aggregate(name, parts, how, unit=unit, description=what, keep_parts=per_hammer_observables)
+            )
+    return tuple(out)
 
 
 def build(
@@ -352,29 +386,6 @@ def build(
         b.initial(q={"x1": 0.0, "y1": H / 2, **rest})
 
     # -- the observables (per forcing period) ------------------------------------------
-    if not tethered:
-        b.observable(MeanVelocity("v_robot", "x1", description="mean body velocity over the period"))
-    for suffix, x in names:
-        which = "" if n == 1 else f" of hammer {suffix[1:]}"
-        gap = "hammer" + suffix
-        for observable in (
-            GapExtremum("gap_min" + suffix, gap, Extremum.MIN, description="smallest hammer gap" + which),
-            GapExtremum("gap_max" + suffix, gap, Extremum.MAX, description="largest hammer gap" + which),
-            ImpactCount("impacts" + suffix, gap, description="hammer-body impacts" + which),
-            VelocityExtremum(
-                "v_hammer_max" + suffix, x, Extremum.MAX_ABS, description="largest hammer speed" + which
-            ),
-        ):
-            b.observable(observable)
-    if n > 1:
-        for name, how, unit, what in (
-            ("gap_min", Aggregation.MIN, "m", "smallest gap of all hammers"),
-            ("gap_max", Aggregation.MAX, "m", "largest gap of all hammers"),
-            ("impacts", Aggregation.SUM, "1", "hammer-body impacts of all hammers"),
-            ("v_hammer_max", Aggregation.MAX, "m/s", "largest speed of all hammers"),
-        ):
-            parts = tuple(name + suffix for suffix, _ in names)
-            b.observable(
-                Aggregate(name, parts, how, unit=unit, description=what, keep_parts=per_hammer_observables)
-            )
+    for observable in _observables(n, tethered, per_hammer_observables):
+        b.observable(observable)
     return b.build()
