@@ -99,6 +99,7 @@ __all__ = [
     "save_result",
     "check_kernel_cache",
     "parse_values",
+    "heap_frozen",
 ]
 
 
@@ -367,8 +368,10 @@ class Deferred:
         return [next(rest) if r is None else r for r in self.done]
 
 
-#: How many :func:`heap_frozen` contexts are open in this process (its threads share one heap).
+#: How many :func:`heap_frozen` contexts are open in this process (its threads share one heap),
+#: and whether the outermost froze the heap (and so unfreezes it at its exit).
 _FROZEN_DEPTH = 0
+_FROZEN_OWNED = False
 _FROZEN_LOCK = threading.Lock()
 
 
@@ -377,36 +380,39 @@ def heap_frozen():
     """Leave the objects that exist on entry out of the garbage collector's passes until exit.
 
     A sweep makes some hundreds of objects a value (scenes, results) and keeps some of them,
-    which sets off the collector's full passes; each traverses every object of the process
-    (numba's compiler alone holds about a hundred thousand), some 25 ms, and at a few a
-    thousand values they cost about 20 us a value. Inside this context a pass traverses only
-    what was made since its entry (:func:`gc.freeze`). Objects are freed by their reference
-    counts as before, and the collector's cycles among new objects too; a cycle among the frozen
-    objects waits for the exit. Nested and concurrent contexts share one freeze; where the
-    process froze its heap itself (``gc.get_freeze_count()`` nonzero), nothing is changed.
+    and what it keeps sets off the collector's passes; a full pass traverses every object of the
+    process (numpy's, scipy's and numba's are some 120,000: about 25 ms). Inside this context a
+    pass traverses only what was made since its entry, or since the sweep last added what it
+    keeps to the frozen objects (:func:`gc.freeze`). Objects are freed by their reference
+    counts as before, and cycles of garbage among the new ones by the collector; a cycle among
+    the frozen ones waits for the exit, where the heap is unfrozen. Nested and concurrent
+    contexts share one freeze. A process that froze its heap itself (``gc.get_freeze_count()``
+    nonzero on entry, as the ``nsdyn`` command does after its imports) keeps it frozen: what the
+    context froze stays frozen with it.
+
+    Used by :func:`make_branches` and :func:`run_branch_group`; around a loop of one's own
+    that keeps many results it does the same.
     """
-    global _FROZEN_DEPTH
+    global _FROZEN_DEPTH, _FROZEN_OWNED
     with _FROZEN_LOCK:
-        owner = _FROZEN_DEPTH > 0 or gc.get_freeze_count() == 0
-        if owner:
-            if _FROZEN_DEPTH == 0:
-                gc.freeze()
-            _FROZEN_DEPTH += 1
+        if _FROZEN_DEPTH == 0:
+            _FROZEN_OWNED = gc.get_freeze_count() == 0
+            gc.freeze()
+        _FROZEN_DEPTH += 1
     try:
         yield
     finally:
-        if owner:
-            with _FROZEN_LOCK:
-                _FROZEN_DEPTH -= 1
-                if _FROZEN_DEPTH == 0:
-                    gc.unfreeze()
+        with _FROZEN_LOCK:
+            _FROZEN_DEPTH -= 1
+            if _FROZEN_DEPTH == 0 and _FROZEN_OWNED:
+                gc.unfreeze()
 
 
 def _heap_settled() -> None:
     """Inside :func:`heap_frozen`: the objects made so far join the frozen ones. A sweep keeps
     what it makes (the scenes built to check the values, the results of the values run), and
-    each kept object is otherwise traversed by a young pass or two before it is old (some 15 us
-    a value); cycles of garbage made since the last young pass wait for the exit."""
+    each kept object would otherwise be traversed by a young pass or two before it is old; cycles
+    of garbage made since the last young pass wait for the exit."""
     if _FROZEN_DEPTH:
         gc.freeze()
 

@@ -491,10 +491,10 @@ def test_a_checkpoint_name_fits_a_file_name_with_many_grid_parameters(tmp_path):
     assert run_branch(branches[-1], tmp_path).resumed == len(result.branch.values)
 
 
-def test_heap_frozen_nests_and_leaves_a_heap_frozen_by_the_process_alone():
+def test_heap_frozen_nests_and_keeps_a_heap_the_process_froze():
     """Inside :func:`heap_frozen` the objects made before it are out of the collector's passes
     (frozen); nested contexts share one freeze, undone when the outermost exits, also on an
-    error; a heap the process froze itself stays as it was."""
+    error; a heap the process froze itself stays frozen, with what the context added."""
     assert gc.get_freeze_count() == 0
     with heap_frozen():
         frozen = gc.get_freeze_count()
@@ -509,9 +509,10 @@ def test_heap_frozen_nests_and_leaves_a_heap_frozen_by_the_process_alone():
     gc.freeze()
     try:
         mine = gc.get_freeze_count()
+        kept = [[i] for i in range(1000)]  # (objects made after the process's freeze)
         with heap_frozen():
-            pass
-        assert gc.get_freeze_count() == mine
+            assert gc.get_freeze_count() >= mine + len(kept)
+        assert gc.get_freeze_count() >= mine + len(kept)
     finally:
         gc.unfreeze()
 
