@@ -30,6 +30,10 @@ For each:
 Usage::
 
     python benchmarks/bench_sweep.py [--short 11] [--long 1601] [--extra-periods 4000] [--repeats 3]
+                                     [--python OTHER_VENV/bin/python ...]
+
+``--python`` times another version's ``nsdyn sweep`` (its own venv) in the same rounds, beside
+this one's: a ratio of two versions measured minutes apart is the shared machine's as much as theirs.
 
 A process's start (imports, loading the kernels) varies by some 25 ms from
 one run to the next on a shared machine; the long sweep's 1601 values make
@@ -44,6 +48,7 @@ least disturbed run), and the difference made of the minima.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import resource
 import subprocess
@@ -71,13 +76,18 @@ def _steps(n: int, transient: int = TRANSIENT) -> int:
     return n * (transient + RECORD) * SPP
 
 
-def cli_sweep_cpu(n: int, transient: int = TRANSIENT) -> float:
-    """CPU seconds of ``nsdyn sweep`` over ``n`` values of ``f~`` (one worker), in a child process."""
+def cli_sweep_cpu(n: int, transient: int = TRANSIENT, python: str | None = None) -> float:
+    """CPU seconds of ``nsdyn sweep`` over ``n`` values of ``f~`` (one worker), in a child process
+    of ``python`` (default: this interpreter), run in an empty directory so that it imports the
+    nsdyn installed for it, with kernel caches of its own where it is another interpreter."""
     step = (STOP - START) / (n - 1)
     sets = [a for k, v in SCENE.items() for a in ("--set", f"{k}={v!r}")]
+    env = dict(os.environ)
+    if python is not None:  # (two versions' kernels in one cache directory would evict each other)
+        env["NSDYN_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), "nsdyn-bench-" + _slug(python))
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [
-            sys.executable,
+            python or sys.executable,
             "-m",
             "nsdyn.cli",
             "sweep",
@@ -99,9 +109,13 @@ def cli_sweep_cpu(n: int, transient: int = TRANSIENT) -> float:
             *sets,
         ]
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, cwd=tmp, env=env)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _slug(path: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in os.path.abspath(path))[-80:]
 
 
 def generated_cpu(n: int, transient: int = TRANSIENT) -> float:
@@ -169,6 +183,13 @@ def main(argv=None) -> int:
         "--extra-periods", type=int, default=4000, help="transient periods added per value (longer values)"
     )
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--python",
+        action="append",
+        default=[],
+        metavar="PATH",
+        help="also time `nsdyn sweep` of this interpreter's nsdyn (another version's venv), same rounds",
+    )
     args = ap.parse_args(argv)
     if not 2 <= args.short < args.long:
         ap.error(f"need 2 <= --short < --long, got {args.short}, {args.long}")
@@ -184,6 +205,8 @@ def main(argv=None) -> int:
         "longer values": ((args.short, TRANSIENT), (args.short, TRANSIENT + args.extra_periods)),
     }
     measures = {"hand": handwritten_cpu, "generated": generated_cpu, "cli": cli_sweep_cpu}
+    for python in args.python:
+        measures[python] = functools.partial(cli_sweep_cpu, python=python)
     for way, (short, long) in ways.items():
         ns = per_step(measures, short, long, args.repeats)
         hand, gen, cli = ns["hand"], ns["generated"], ns["cli"]
@@ -191,6 +214,9 @@ def main(argv=None) -> int:
         print(f"  hand-written (tightest)     {hand:7.1f} ns/step")
         print(f"  generated kernel alone      {gen:7.1f} ns/step   {gen / hand:5.2f} x hand-written")
         print(f"  nsdyn sweep, end to end     {cli:7.1f} ns/step   {cli / hand:5.2f} x hand-written")
+        for python in args.python:
+            other = ns[python]
+            print(f"    the same, {python}: {other:7.1f} ns/step   {other / hand:5.2f} x hand-written")
     return 0
 
 
