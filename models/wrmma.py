@@ -240,6 +240,12 @@ def _per_hammer(name: str, value: Any, n: int, problems: list[str]) -> tuple[Any
     return values
 
 
+def _hammer_names(n: int) -> list[tuple[str, str]]:
+    """(the suffix of its parts' names, its coordinate) of each of ``n`` hammers: hammer i
+    (1-based) has the coordinate x{i+1}; one hammer keeps the paper's names."""
+    return [("" if n == 1 else f"_{i}", f"x{i + 1}") for i in range(1, n + 1)]
+
+
 @functools.lru_cache(maxsize=64)
 def _observables(n: int, tethered: bool, per_hammer_observables: bool) -> tuple:
     """The observables of a scene of ``n`` hammers (per forcing period). They depend on no
@@ -247,7 +253,7 @@ def _observables(n: int, tethered: bool, per_hammer_observables: bool) -> tuple:
     out = []
     if not tethered:
         out.append(MeanVelocity("v_robot", "x1", description="mean body velocity over the period"))
-    names = [("" if n == 1 else f"_{i}", f"x{i + 1}") for i in range(1, n + 1)]
+    names = _hammer_names(n)
     for suffix, x in names:
         which = "" if n == 1 else f" of hammer {suffix[1:]}"
         gap = "hammer" + suffix
@@ -342,8 +348,7 @@ def build(
     b.period = 1.0 / f
 
     # -- the parts ----------------------------------------------------------------
-    # hammer i (1-based) has the coordinate x{i+1}; one hammer keeps the paper's names
-    names = [("" if n == 1 else f"_{i}", f"x{i + 1}") for i in range(1, n + 1)]
+    names = _hammer_names(n)
     if tethered:
         # the body is fixed at x1 = 0, so the gap is measured from its end at L
         gaps = []

@@ -1185,13 +1185,14 @@ def make_branches(
     first = ordered if check_values else ordered[:1]
     checks = [(combos[0], v) for v in first] + [(c, ordered[0]) for c in combos[1:]]
     recorded = walked = None
-    base = last = None
+    base = last = others = None
     for k, (combo, value) in enumerate(checks):
         if k % 64 == 63:
             _heap_settled()
         if combo is not last:  # (the checks come combination by combination)
-            base, last = _base_key(ref, {**fixed, **dict(zip(names, combo, strict=True))}), combo
-        params = {**fixed, **dict(zip(names, combo, strict=True)), param: value}
+            others, last = {**fixed, **dict(zip(names, combo, strict=True))}, combo
+            base = _base_key(ref, others)
+        params = {**others, param: value}
         try:
             scene = loaded.build(**params)
             if scene.period is not None:  # an unstable step is found now, not at its value mid-sweep

@@ -187,15 +187,20 @@ def lookup(table: dict[type, Emitter], part) -> Emitter | None:
 SHARE_LOOKBACK = 8
 
 
-def _phase_arg(gen, p, L) -> str:
-    """``2 pi f tM + phase`` of one signal term, in a new name.
+def _phase(gen, p) -> tuple[str, str]:
+    """The parameters ``2 pi f`` and ``phase`` of one signal term.
 
     Frequency and phase are both parameters, whatever their values: a sweep
     through phase 0, or through a phase equal to another signal's, keeps the
     kernel's structure (and so its compiled code).
     """
+    return gen.param(2.0 * math.pi * p.frequency), gen.param(p.phase)
+
+
+def _phase_arg(gen, w: str, phase: str, L) -> str:
+    """``2 pi f tM + phase`` of one signal term (its :func:`_phase` parameters), in a new name."""
     x = gen.fresh("x")
-    L(f"{x} = {gen.param(2.0 * math.pi * p.frequency)} * tM + {gen.param(p.phase)}")
+    L(f"{x} = {w} * tM + {phase}")
     return x
 
 
@@ -224,13 +229,14 @@ def _square_wave(gen, p: SquareWave, L) -> str:
     # the same sign for certain (runtime.sin_positive_steps; each period's first step starts
     # afresh); the others keep the last sign, the very bit that ``sin_positive`` would give
     on, until, growth = gen.fresh("on"), gen.fresh("until"), gen.fresh("growth")
-    w, phase = gen.param(2.0 * math.pi * p.frequency), gen.param(p.phase)
+    w, phase = _phase(gen, p)
     gen.signal_state.append((on, until, f"{growth} = {w} * dt"))
     L(f"if n_steps >= {until}:")
-    x = gen.fresh("x")
-    L(f"    {x} = {w} * tM + {phase}")
-    L(f"    {on} = sin_positive({x})")
-    L(f"    {until} = n_steps + 1 + sin_positive_steps({x}, {phase}, {growth}, t0)")
+    L.indent()
+    x = _phase_arg(gen, w, phase, L)
+    L(f"{on} = sin_positive({x})")
+    L(f"{until} = n_steps + 1 + sin_positive_steps({x}, {phase}, {growth}, t0)")
+    L.dedent()
     # a unit square wave (a switch, as a magnet's) is 1 or 0: what it scales needs no product;
     # every other amplitude, 0 too, is a parameter
     amp = _lit(1.0) if p.amplitude == 1.0 else gen.param(p.amplitude)
@@ -239,7 +245,8 @@ def _square_wave(gen, p: SquareWave, L) -> str:
 
 @register(SIGNALS, Sine)
 def _sine(gen, p: Sine, L) -> str:
-    return f"({gen.param(p.amplitude)} * {_shared(gen, 'math.sin', _phase_arg(gen, p, L), 'sn', L)})"
+    amp = gen.param(p.amplitude)  # (the parameters in the order of the terms' text)
+    return f"({amp} * {_shared(gen, 'math.sin', _phase_arg(gen, *_phase(gen, p), L), 'sn', L)})"
 
 
 # -- gaps -------------------------------------------------------------------------------
